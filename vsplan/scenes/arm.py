@@ -1,0 +1,143 @@
+"""The shipped 6-DOF arm (UR5 kinematics) with its eye-in-hand camera: loading and inverse kinematics.
+
+Frames: W is the world (table top z = 0, z up, metres); the arm's base_link is welded at X_WBase;
+the camera optical frame C is the URDF link ``camera_link`` (x right, y down, z forward), rigidly
+mounted 0.05 m in front of the flange ``tool0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.solvers import Solve
+
+from vsplan.errors import VsplanError
+
+#: Name of the camera optical frame in the shipped URDF.
+CAMERA_FRAME = "camera_link"
+#: Name of the arm's base link in the shipped URDF.
+BASE_FRAME = "base_link"
+#: A comfortable elbow-up configuration (radians) used to seed inverse kinematics.
+Q_NOMINAL = np.array([0.0, -1.9, 1.9, -1.6, -1.5708, 0.0])
+
+
+def arm_urdf_path() -> str:
+    """Filesystem path of the shipped URDF (package data vsplan/models/ur5_camera.urdf)."""
+    return str(resources.files("vsplan.models").joinpath("ur5_camera.urdf"))
+
+
+@dataclass
+class ArmConfig:
+    """Placement and joint-level control of the arm.
+
+    Attributes:
+        base_position: (3,) position of base_link in W, metres.
+        base_yaw_deg: rotation of base_link about W's z axis, degrees.
+        time_step: period of the discrete MultibodyPlant, seconds.
+        kp: proportional gain of the joint-level inverse-dynamics controller, 1/s^2.
+        kd: derivative gain, 1/s.
+        q_seed: (6,) seed of the inverse kinematics, radians (default Q_NOMINAL).
+    """
+
+    base_position: list[float] = field(default_factory=lambda: [-0.75, -0.1, 0.0])
+    base_yaw_deg: float = 0.0
+    time_step: float = 0.002
+    kp: float = 400.0
+    kd: float = 40.0
+    q_seed: list[float] | None = None
+
+    def X_WBase(self) -> RigidTransform:
+        """Pose of the arm's base in W."""
+        return RigidTransform(RollPitchYaw(0.0, 0.0, np.deg2rad(self.base_yaw_deg)),
+                              np.asarray(self.base_position, float))
+
+
+def add_arm(plant: MultibodyPlant, X_WBase: RigidTransform) -> ModelInstanceIndex:
+    """Adds the shipped arm to `plant`, welded to the world at X_WBase.
+
+    Args:
+        plant: a MultibodyPlant that is not finalized yet.
+        X_WBase: pose of base_link in W.
+
+    Returns:
+        The arm's model instance.
+    """
+    (instance,) = Parser(plant).AddModels(arm_urdf_path())
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_FRAME, instance), X_WBase)
+    return instance
+
+
+def make_arm_plant(X_WBase: RigidTransform) -> MultibodyPlant:
+    """A finalized continuous MultibodyPlant holding only the arm: the controller's model.
+
+    Used by the joint-level controller, by differential and by full inverse kinematics.
+    """
+    plant = MultibodyPlant(0.0)
+    add_arm(plant, X_WBase)
+    plant.Finalize()
+    return plant
+
+
+def solve_camera_ik(plant: MultibodyPlant, X_WC: RigidTransform,
+                    q_seed: np.ndarray | None = None, tol_m: float = 1e-4,
+                    tol_rad: float = 1e-4, what: str = "pose") -> np.ndarray:
+    """Joint positions that put the camera frame C at X_WC, within the joint limits.
+
+    Args:
+        plant: the arm plant of make_arm_plant.
+        X_WC: desired camera pose in W.
+        q_seed: initial guess, radians (default Q_NOMINAL).
+        tol_m, tol_rad: accepted position and orientation errors, metres and radians.
+        what: name of the pose for the error message ("initial pose", ...).
+
+    Returns:
+        (6,) joint positions, radians.
+
+    Raises:
+        VsplanError: when no configuration within the tolerances and joint limits is found.
+    """
+    frame_C = plant.GetFrameByName(CAMERA_FRAME)
+    seeds = [np.asarray(q_seed if q_seed is not None else Q_NOMINAL, float)]
+    seeds += [seeds[0] + d for d in (np.array([0.5, 0, 0, 0, 0, 0]), np.array([-0.5, 0, 0, 0, 0, 0]),
+                                      np.array([0, 0.3, -0.3, 0, 0, 0]))]
+    for seed in seeds:
+        ik = InverseKinematics(plant)
+        ik.AddPositionConstraint(frame_C, np.zeros(3), plant.world_frame(),
+                                 X_WC.translation() - tol_m / 2, X_WC.translation() + tol_m / 2)
+        ik.AddOrientationConstraint(frame_C, RotationMatrix(), plant.world_frame(),
+                                    X_WC.rotation(), tol_rad / 2)
+        prog = ik.get_mutable_prog()
+        prog.AddQuadraticErrorCost(np.eye(6), seed, ik.q())
+        prog.SetInitialGuess(ik.q(), seed)
+        result = Solve(prog)
+        if result.is_success():
+            q = result.GetSolution(ik.q())
+            dp, dR = _pose_error(plant, q, X_WC)
+            if dp <= tol_m and dR <= tol_rad:
+                return q
+    raise VsplanError(f"the arm cannot reach the {what}: no joint configuration puts the camera at "
+                      f"{np.round(X_WC.translation(), 3).tolist()} m (W) within the joint limits")
+
+
+def camera_pose_W(plant: MultibodyPlant, q: np.ndarray) -> RigidTransform:
+    """X_WC, the camera pose in W at joint positions q (forward kinematics)."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    return plant.GetFrameByName(CAMERA_FRAME).CalcPoseInWorld(context)
+
+
+def _pose_error(plant: MultibodyPlant, q: np.ndarray, X_WC: RigidTransform) -> tuple[float, float]:
+    X = camera_pose_W(plant, q)
+    dp = float(np.linalg.norm(X.translation() - X_WC.translation()))
+    dR = X.rotation().inverse().multiply(X_WC.rotation()).ToAngleAxis().angle()
+    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
+        return (np.inf, np.inf)
+    return (dp, float(dR))

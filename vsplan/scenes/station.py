@@ -1,0 +1,201 @@
+"""The servoing station: arm + eye-in-hand RGB camera + dice + obstacles + table, as one Diagram.
+
+``MakeServoingStation`` follows the style of manipulation's ``MakeHardwareStation``: it builds a
+discrete MultibodyPlant with SceneGraph, the shipped arm under a joint-level inverse-dynamics
+controller, the target geometry and an RgbdSensor rendered by RenderEngineVtk, and exports the
+ports a servo loop needs. World frame W: table top z = 0, z up, metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import (
+    Box,
+    ClippingRange,
+    ColorRenderCamera,
+    Cylinder,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, Die, Sphere as SphereObstacle
+from vsplan.scenes.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
+from vsplan.systems.poses import BodyPoseSelector
+
+#: Name of the RenderEngineVtk instance registered with SceneGraph.
+RENDERER = "vsplan_vtk"
+#: Colours (RGBA, 0..1) of the rendered scene.
+WHITE = np.array([0.96, 0.96, 0.94, 1.0])
+DOT_COLOUR = np.array([0.05, 0.05, 0.07, 1.0])
+TABLE_COLOUR = np.array([0.78, 0.72, 0.62, 1.0])
+OBSTACLE_COLOUR = np.array([0.85, 0.55, 0.50, 1.0])
+#: Thickness of a rendered dot (a thin cylinder sunk into the face), metres.
+DOT_THICKNESS_M = 0.002
+#: Height of a dot's top surface above the face it sits on, metres.
+DOT_RAISE_M = 1e-4
+
+
+@dataclass
+class Disc:
+    """A dark disc marking one explicit object point (for targets given as points).
+
+    Attributes:
+        centre_W: (3,) centre of the disc's visible surface in W, metres (the object point).
+        normal_W: (3,) unit normal of the disc, pointing toward the camera side.
+        radius: disc radius, metres.
+    """
+
+    centre_W: tuple[float, float, float]
+    normal_W: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    radius: float = DOT_RADIUS_M
+
+
+@dataclass
+class StationConfig:
+    """What MakeServoingStation builds.
+
+    Attributes:
+        K: (3, 3) true intrinsics of the rendered camera, pixels.
+        image_size: (width, height), pixels.
+        arm: placement and control of the arm.
+        dice: dice on the table (white cubes with dark dots).
+        discs: explicit object points drawn as dark discs.
+        obstacles_W: sphere obstacles (rendered, light red).
+        table: whether to draw the table (a box whose top is z = 0).
+        clipping_m: (near, far) clipping planes of the camera, metres.
+    """
+
+    K: np.ndarray
+    image_size: tuple[int, int] = (640, 480)
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    dice: list[Die] = field(default_factory=list)
+    discs: list[Disc] = field(default_factory=list)
+    obstacles_W: list[SphereObstacle] = field(default_factory=list)
+    table: bool = True
+    clipping_m: tuple[float, float] = (0.01, 10.0)
+
+
+def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
+    """A pose whose z axis is `z_axis` and whose origin is `origin`."""
+    z = np.asarray(z_axis, float) / np.linalg.norm(z_axis)
+    return RigidTransform(RotationMatrix.MakeFromOneVector(z, 2), np.asarray(origin, float))
+
+
+def add_disc(plant: MultibodyPlant, name: str, centre_W, normal_W, radius: float) -> None:
+    """Registers a dark disc whose visible face is centred at `centre_W` (W), facing `normal_W`."""
+    n = np.asarray(normal_W, float) / np.linalg.norm(normal_W)
+    centre = np.asarray(centre_W, float) + (DOT_RAISE_M - DOT_THICKNESS_M / 2) * n
+    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(centre, n),
+                                 Cylinder(radius, DOT_THICKNESS_M), name, DOT_COLOUR)
+
+
+def add_die(plant: MultibodyPlant, die: Die, index: int) -> None:
+    """Registers one die: a white cube and the dark dots of its shown face (examples.Die)."""
+    plant.RegisterVisualGeometry(plant.world_body(), die.pose(),
+                                 Box(DIE_SIDE_M, DIE_SIDE_M, DIE_SIDE_M), f"die{index}", WHITE)
+    normal_W = die.pose().rotation().multiply(np.asarray(die.face_normal_D, float))
+    for k, centre in enumerate(die.dot_centres_W()):
+        add_disc(plant, f"die{index}_dot{k}", centre, normal_W, DOT_RADIUS_M)
+
+
+def add_scenery(plant: MultibodyPlant, config: StationConfig) -> None:
+    """Registers the table, the dice, the discs and the obstacles on the world body."""
+    if config.table:
+        plant.RegisterVisualGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.01]),
+                                     Box(3.0, 3.0, 0.02), "table", TABLE_COLOUR)
+    for i, die in enumerate(config.dice):
+        add_die(plant, die, i)
+    for i, disc in enumerate(config.discs):
+        add_disc(plant, f"disc{i}", disc.centre_W, disc.normal_W, disc.radius)
+    for i, sphere in enumerate(config.obstacles_W):
+        plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(np.asarray(sphere.centre)),
+                                     Sphere(sphere.radius), f"obstacle{i}", OBSTACLE_COLOUR)
+
+
+def make_camera_sensor(plant: MultibodyPlant, K: np.ndarray, image_size: tuple[int, int],
+                       clipping_m: tuple[float, float]) -> RgbdSensor:
+    """An RgbdSensor on the arm's camera frame C with intrinsics K (pixels) at `image_size`."""
+    width, height = image_size
+    info = CameraInfo(width=width, height=height, focal_x=K[0, 0], focal_y=K[1, 1],
+                      center_x=K[0, 2], center_y=K[1, 2])
+    core = RenderCameraCore(RENDERER, info, ClippingRange(*clipping_m), RigidTransform())
+    frame_C = plant.GetFrameByName(CAMERA_FRAME)
+    X_BC = frame_C.GetFixedPoseInBodyFrame()
+    return RgbdSensor(plant.GetBodyFrameIdOrThrow(frame_C.body().index()), X_BC,
+                      ColorRenderCamera(core, False),
+                      DepthRenderCamera(core, DepthRange(clipping_m[0], clipping_m[1])))
+
+
+def MakeServoingStation(config: StationConfig) -> Diagram:
+    """Builds the station Diagram.
+
+    .. pydrake_system::
+
+        name: ServoingStation
+        input_ports:
+        - arm.desired_state
+        output_ports:
+        - arm.state
+        - camera.color_image
+        - camera.X_WC
+        - query_object
+
+    Ports:
+        arm.desired_state: (12,) desired joint positions (rad) and velocities (rad/s) of the
+            joint-level controller (an InverseDynamicsController with gravity compensation).
+        arm.state: (12,) measured joint positions and velocities.
+        camera.color_image: ImageRgba8U rendered by RenderEngineVtk with the true K.
+        camera.X_WC: RigidTransform, the true camera pose in W (for logging only).
+        query_object: SceneGraph's QueryObject.
+
+    Subsystems are named "plant", "scene_graph", "arm_controller" and "camera".
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.arm.time_step)
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    arm = add_arm(plant, config.arm.X_WBase())
+    add_scenery(plant, config)
+    plant.Finalize()
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+
+    controller = builder.AddNamedSystem("arm_controller", _make_controller(config.arm))
+    builder.Connect(plant.get_state_output_port(arm), controller.get_input_port_estimated_state())
+    builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port(arm))
+    builder.ExportInput(controller.get_input_port_desired_state(), "arm.desired_state")
+    builder.ExportOutput(plant.get_state_output_port(arm), "arm.state")
+
+    camera = builder.AddNamedSystem("camera", make_camera_sensor(
+        plant, config.K, config.image_size, config.clipping_m))
+    builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
+    builder.ExportOutput(camera.color_image_output_port(), "camera.color_image")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    pose = builder.AddNamedSystem("camera_pose", _camera_pose_system(plant))
+    builder.Connect(plant.get_body_poses_output_port(), pose.get_input_port())
+    builder.ExportOutput(pose.get_output_port(), "camera.X_WC")
+    diagram = builder.Build()
+    diagram.set_name("ServoingStation")
+    return diagram
+
+
+def _make_controller(arm: ArmConfig) -> InverseDynamicsController:
+    control_plant = make_arm_plant(arm.X_WBase())
+    n = control_plant.num_positions()
+    return InverseDynamicsController(control_plant, kp=np.full(n, arm.kp), ki=np.zeros(n),
+                                     kd=np.full(n, arm.kd), has_reference_acceleration=False)
+
+
+def _camera_pose_system(plant: MultibodyPlant) -> BodyPoseSelector:
+    frame_C = plant.GetFrameByName(CAMERA_FRAME)
+    return BodyPoseSelector(int(frame_C.body().index()), frame_C.GetFixedPoseInBodyFrame())

@@ -1,0 +1,211 @@
+"""Point features from colour images: dark-dot centroids (OpenCV) and frame-to-frame association.
+
+Pixel convention: Drake's, the same as the planner's: (u, v) = (column, row) with the centre of
+pixel (i, j) at (i + 0.5, j + 0.5), so that a point projected with d p = K X_C lands where the
+renderer draws it. OpenCV's centroids (pixel centres at integers) are shifted by +0.5.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
+
+#: Offset from OpenCV pixel indices to Drake/planner pixel coordinates, pixels.
+PIXEL_CENTRE_OFFSET = 0.5
+
+
+@dataclass(frozen=True)
+class BlobParams:
+    """Parameters of the dark-dot detector.
+
+    Attributes:
+        contrast: minimum darkness of a dot below its local background (black-hat), grey levels.
+        kernel_px: size of the black-hat structuring element, pixels; must exceed a dot's diameter.
+        min_area_px: smallest accepted blob, pixels.
+        max_area_px: largest accepted blob, pixels.
+        max_elongation: largest accepted ratio of the blob's principal axes (rejects slivers).
+        min_fill: smallest accepted ratio of blob area to its bounding-box area.
+    """
+
+    contrast: float = 50.0
+    kernel_px: int = 41
+    min_area_px: int = 6
+    max_area_px: int = 4000
+    max_elongation: float = 4.0
+    min_fill: float = 0.4
+
+
+def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams()) -> np.ndarray:
+    """Centroids of small dark blobs on a brighter background (the dice's dots).
+
+    Args:
+        rgb: (h, w, 3 or 4) uint8 colour image.
+        params: detector parameters.
+
+    Returns:
+        (m, 2) blob centroids (u, v) in pixels, Drake's pixel convention, weighted by darkness.
+    """
+    grey = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2GRAY)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (params.kernel_px, params.kernel_px))
+    darkness = cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
+    mask = (darkness > params.contrast).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    centroids = [c for k in range(1, count)
+                 if (c := _blob_centroid(darkness, labels, stats[k], k, params)) is not None]
+    return np.array(centroids, float).reshape(-1, 2)
+
+
+def _blob_centroid(darkness: np.ndarray, labels: np.ndarray, stat: np.ndarray, k: int,
+                   params: BlobParams) -> np.ndarray | None:
+    x, y, w, h, area = (int(v) for v in stat)
+    if not params.min_area_px <= area <= params.max_area_px or area < params.min_fill * w * h:
+        return None
+    weights = np.where(labels[y:y + h, x:x + w] == k, darkness[y:y + h, x:x + w], 0).astype(float)
+    vs, us = np.mgrid[y:y + h, x:x + w]
+    total = weights.sum()
+    mu = np.array([(weights * us).sum(), (weights * vs).sum()]) / total
+    du, dv = us - mu[0], vs - mu[1]
+    cov = np.array([[(weights * du * du).sum(), (weights * du * dv).sum()],
+                    [(weights * du * dv).sum(), (weights * dv * dv).sum()]]) / total
+    eig = np.linalg.eigvalsh(cov)
+    if eig[0] <= 0 or np.sqrt(eig[1] / eig[0]) > params.max_elongation:
+        return None
+    return mu + PIXEL_CENTRE_OFFSET
+
+
+def associate_nearest(predicted_px: np.ndarray, candidates_px: np.ndarray,
+                      gate_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy global-nearest-neighbour association of blobs to tracked features.
+
+    Pairs are taken in order of increasing distance; each candidate serves at most one feature;
+    pairs farther than `gate_px` are refused.
+
+    Args:
+        predicted_px: (n, 2) predicted feature positions, pixels.
+        candidates_px: (m, 2) detected blob centroids, pixels.
+        gate_px: largest accepted distance, pixels.
+
+    Returns:
+        features (n, 2): the associated centroid, or the prediction for a lost feature;
+        found (n,) bool: whether feature i was associated.
+    """
+    n = len(predicted_px)
+    features = np.array(predicted_px, float).reshape(n, 2)
+    found = np.zeros(n, bool)
+    if len(candidates_px) == 0 or n == 0:
+        return features, found
+    dist = np.linalg.norm(features[:, None, :] - candidates_px[None, :, :], axis=2)
+    used = np.zeros(len(candidates_px), bool)
+    for flat in np.argsort(dist, axis=None):
+        i, j = np.unravel_index(flat, dist.shape)
+        if dist[i, j] > gate_px:
+            break
+        if not found[i] and not used[j]:
+            features[i], found[i], used[j] = candidates_px[j], True, True
+    return features, found
+
+
+def label_blobs(candidates_px: np.ndarray, expected_px: np.ndarray,
+                gate_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gives each expected point the nearest blob: the correspondence of a taught view.
+
+    The paper assumes the correspondences between the views are known; the simulator labels the
+    blobs of a taught image with the nearest (true) projection, then uses only the measured
+    centroids. Same semantics as associate_nearest.
+    """
+    return associate_nearest(expected_px, candidates_px, gate_px)
+
+
+class DotFeatureTracker(LeafSystem):
+    """Tracks n dark dots in a colour image at a fixed frame rate.
+
+    Every `period` seconds the colour image is read (this is when a connected RgbdSensor
+    renders), dark blobs are detected (dark_blob_centroids) and associated to the tracked features
+    by global nearest neighbour around a constant-velocity prediction (associate_nearest). A
+    feature with no blob inside the gate is *lost*: its valid flag drops to 0 for that frame and
+    its position holds the prediction; it is re-acquired when a blob comes back inside the gate.
+    Outputs depend only on the state (no direct feedthrough), so the tracker closes loops.
+
+    .. pydrake_system::
+
+        name: DotFeatureTracker
+        input_ports:
+        - color_image
+        output_ports:
+        - features
+        - valid
+        - num_lost
+        - ever_lost
+
+    Ports:
+        color_image: ImageRgba8U.
+        features: (2n,) tracked positions (u1, v1, u2, v2, ...), pixels.
+        valid: (n,) 1.0 where feature i was found in the latest frame, else 0.0.
+        num_lost: (1,) number of features not found in the latest frame.
+        ever_lost: (n,) 1.0 for every feature that has been lost at least once (sticky).
+    """
+
+    def __init__(self, initial_features_px: np.ndarray, image_size: tuple[int, int],
+                 period_s: float = 1.0 / 30.0, gate_px: float = 25.0,
+                 blob_params: BlobParams = BlobParams()):
+        """Args:
+            initial_features_px: (n, 2) features of the first view, pixels (the taught initial
+                image), which fix the order of the features.
+            image_size: (width, height) of the input image, pixels.
+            period_s: frame period, seconds (first frame at t = 0).
+            gate_px: association gate, pixels.
+            blob_params: dot detector parameters.
+        """
+        super().__init__()
+        p0 = np.asarray(initial_features_px, float).reshape(-1, 2)
+        self._n = len(p0)
+        self._gate = float(gate_px)
+        self._blob = blob_params
+        width, height = image_size
+        self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
+        self._features = self.DeclareDiscreteState(p0.ravel())
+        self._previous = self.DeclareDiscreteState(p0.ravel())
+        self._valid = self.DeclareDiscreteState(np.ones(self._n))
+        self._ever_lost = self.DeclareDiscreteState(np.zeros(self._n))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareStateOutputPort("features", self._features)
+        self.DeclareStateOutputPort("valid", self._valid)
+        self.DeclareVectorOutputPort("num_lost", 1, self._calc_num_lost,
+                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("ever_lost", self._ever_lost)
+
+    @property
+    def num_features(self) -> int:
+        """Number of tracked features n."""
+        return self._n
+
+    def set_features(self, context: Context, features_px: np.ndarray) -> None:
+        """Resets the tracked features (and the velocity prediction) to (n, 2) pixels."""
+        flat = np.asarray(features_px, float).ravel()
+        context.SetDiscreteState(self._features, flat)
+        context.SetDiscreteState(self._previous, flat)
+        context.SetDiscreteState(self._valid, np.ones(self._n))
+        context.SetDiscreteState(self._ever_lost, np.zeros(self._n))
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        current = context.get_discrete_state(self._features).value().reshape(-1, 2)
+        previous = context.get_discrete_state(self._previous).value().reshape(-1, 2)
+        valid = context.get_discrete_state(self._valid).value() > 0.5
+        predicted = current + np.where(valid[:, None], current - previous, 0.0)
+        image = self.get_input_port().Eval(context)
+        blobs = dark_blob_centroids(image.data, self._blob)
+        features, found = associate_nearest(predicted, blobs, self._gate)
+        ever = np.maximum(context.get_discrete_state(self._ever_lost).value(), ~found)
+        discrete_state.set_value(self._previous, current.ravel())
+        discrete_state.set_value(self._features, features.ravel())
+        discrete_state.set_value(self._valid, found.astype(float))
+        discrete_state.set_value(self._ever_lost, ever.astype(float))
+
+    def _calc_num_lost(self, context: Context, output: BasicVector) -> None:
+        valid = context.get_discrete_state(self._valid).value()
+        output.SetFromVector([float(self._n - np.sum(valid > 0.5))])
