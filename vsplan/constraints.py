@@ -1,0 +1,226 @@
+"""Constraint polynomials h(a; x) = h0(a) + H(a) x of paper §3.2, affine in the free coefficients.
+
+Every family is a stack of univariate polynomials in the power basis on a in [0, 1]:
+`offset[i]` (deg + 1,) and `gain[i]` (deg + 1, n_x), so that h_i(a; x) = sum_k (offset[i, k] +
+gain[i, k] @ x) a^k. With gamma = 1 the rotation r(a) is fixed and every family is affine in x
+(DESIGN.md), so the whole planning problem is one convex program. Families carry a label per
+polynomial so that failures can name the constraint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import comb
+
+import numpy as np
+
+from vsplan.geometry import euler_matrix
+
+
+@dataclass
+class PolynomialFamily:
+    """A stack of affine polynomial families with one label per member.
+
+    Attributes:
+        offset: (N, deg + 1) coefficients at x = 0, lowest degree first.
+        gain: (N, deg + 1, n_x) coefficients multiplying x.
+        labels: N human-readable names ("visibility u >= 5 px of point 3").
+        kind: the constraint type shared by the family ("visibility", "depth", ...).
+    """
+
+    offset: np.ndarray
+    gain: np.ndarray
+    labels: list[str]
+    kind: str
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def degree(self) -> int:
+        return self.offset.shape[1] - 1
+
+    def __len__(self) -> int:
+        return self.offset.shape[0]
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        """(N, deg + 1) coefficients of every member at the decision vector x."""
+        if self.gain.shape[2] == 0:
+            return self.offset.copy()
+        return self.offset + self.gain @ np.asarray(x, float)
+
+
+def polynomial_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Coefficients of the product of polynomials along axis 0, broadcasting the other axes.
+
+    Args:
+        a: (da + 1, ...) coefficients.
+        b: (db + 1, ...) coefficients.
+
+    Returns:
+        (da + db + 1, ...) coefficients of a(x) b(x) (element-wise in the trailing axes).
+    """
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    shape = np.broadcast_shapes(a.shape[1:], b.shape[1:])
+    out = np.zeros((a.shape[0] + b.shape[0] - 1, *shape))
+    for k in range(a.shape[0]):
+        out[k:k + b.shape[0]] += a[k] * b
+    return out
+
+
+def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
+    """(3, 3, 3) coefficients [k, m, n] of E(r(a)) for linear r(a) (degree 2 in a, eq. 18)."""
+    r0, r1 = np.asarray(rotation_coefficients, float)
+    E0, Eh, E1 = (euler_matrix(r0 + s * r1) for s in (0.0, 0.5, 1.0))
+    e2 = 2.0 * (E1 - 2.0 * Eh + E0)
+    return np.stack([E0, E1 - E0 - e2, e2])
+
+
+def reparametrise(coefficients: np.ndarray, start: float, stop: float) -> np.ndarray:
+    """Coefficients in s of p(start + (stop - start) s), along axis 0 (sub-interval to [0, 1])."""
+    c = np.asarray(coefficients, float)
+    deg = c.shape[0] - 1
+    span = stop - start
+    T = np.zeros((deg + 1, deg + 1))
+    for k in range(deg + 1):
+        for m in range(k + 1):
+            T[m, k] = comb(k, m) * start ** (k - m) * span ** m
+    return np.tensordot(T, c, axes=(1, 0))
+
+
+@dataclass(frozen=True)
+class TrajectoryData:
+    """What the constraint builders need to know of the trajectory family.
+
+    Attributes:
+        C0: (delta + 1, 3) translation coefficients of the straight line (x = 0).
+        M: (3 (delta + 1), n_x) linear map from x to the translation coefficients (row-major).
+        rotation: (2, 4) coefficients of r(a).
+    """
+
+    C0: np.ndarray
+    M: np.ndarray
+    rotation: np.ndarray
+
+    @property
+    def n_free(self) -> int:
+        return self.M.shape[1]
+
+    def translation_gain(self) -> np.ndarray:
+        """(delta + 1, 3, n_x): d c_k / d x."""
+        return self.M.reshape(self.C0.shape[0], 3, -1)
+
+
+def camera_frame_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """f_i(a; x) = K E(r(a))'(q_i - t(a; x)) of eq. 29, as offset (n, D + 1, 3) and gain (D + 1, 3, n_x).
+
+    The gain is shared by all points because q_i enters only the offset. D = delta + 2.
+    """
+    A = np.einsum("jm,knm->kjn", K, rotation_polynomial(traj.rotation))  # K E(r(a))'
+    At0 = np.einsum("kjn,ln->klj", A, traj.C0)
+    At1 = np.einsum("kjn,lnx->kljx", A, traj.translation_gain())
+    deg = A.shape[0] + traj.C0.shape[0] - 2
+    t_offset = np.zeros((deg + 1, 3))
+    t_gain = np.zeros((deg + 1, 3, traj.n_free))
+    for k in range(A.shape[0]):
+        for l in range(traj.C0.shape[0]):
+            t_offset[k + l] += At0[k, l]
+            t_gain[k + l] += At1[k, l]
+    q_offset = np.zeros((points.shape[0], deg + 1, 3))
+    q_offset[:, :A.shape[0]] = np.einsum("kjn,in->ikj", A, points)
+    return q_offset - t_offset, -t_gain
+
+
+def image_corrections(f_offset: np.ndarray, p_ini: np.ndarray, p_des: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) coefficients of the eq. 28 correction w_i(a) = (1 - a) c0_i + a c1_i, pixels.
+
+    c0 = p_ini - f(0)_{1,2} / f(0)_3 and c1 = p_des - f(1)_{1,2} / f(1)_3 depend only on the fixed
+    end points, so they are evaluated at x = 0. Returns [point, power, axis].
+    """
+    f0 = f_offset[:, 0]
+    f1 = f_offset.sum(axis=1)
+    c0 = p_ini - f0[:, :2] / f0[:, 2:3]
+    c1 = p_des - f1[:, :2] / f1[:, 2:3]
+    return np.stack([c0, c1 - c0], axis=1)
+
+
+def visibility_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,
+                           p_ini: np.ndarray, p_des: np.ndarray,
+                           screen: np.ndarray, margin_px: float) -> PolynomialFamily:
+    """g_ij - s_lo_j f_i3 >= 0 and s_hi_j f_i3 - g_ij >= 0 (eq. 30-32 with the DESIGN.md errata).
+
+    Args:
+        screen: (2, 2) [[u_min, u_max], [v_min, v_max]] pixels; the margin is folded in.
+        margin_px: required distance to the screen border, pixels.
+    """
+    f_offset, f_gain = camera_frame_polynomials(traj, K, points)
+    w = image_corrections(f_offset, p_ini, p_des)
+    g_offset = np.pad(f_offset[:, :, :2], ((0, 0), (0, 1), (0, 0)))
+    g_offset += np.stack([polynomial_product(w[i], f_offset[i, :, 2:3]) for i in range(len(points))])
+    f3_offset = np.pad(f_offset[:, :, 2], ((0, 0), (0, 1)))
+    f3_gain = np.pad(f_gain[:, 2], ((0, 1), (0, 0)))
+    offsets, gains, labels = [], [], []
+    for i in range(len(points)):
+        g_gain = np.pad(f_gain[:, :2], ((0, 1), (0, 0), (0, 0)))
+        g_gain += polynomial_product(w[i][:, :, None], f_gain[:, 2:3, :])
+        for j, axis in enumerate("uv"):
+            lo, hi = screen[j, 0] + margin_px, screen[j, 1] - margin_px
+            offsets += [g_offset[i, :, j] - lo * f3_offset[i], hi * f3_offset[i] - g_offset[i, :, j]]
+            gains += [g_gain[:, j] - lo * f3_gain, hi * f3_gain - g_gain[:, j]]
+            labels += [f"visibility of point {i}: {axis} >= {screen[j, 0]:g} + {margin_px:g} px",
+                       f"visibility of point {i}: {axis} <= {screen[j, 1]:g} - {margin_px:g} px"]
+    return PolynomialFamily(np.array(offsets), np.array(gains), labels, "visibility")
+
+
+def depth_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,
+                      min_depth: float) -> PolynomialFamily:
+    """f_i3(a) - d_min ||r(a)||^2 >= 0: depth f_i3 / ||r||^2 of every point at least d_min (eq. 32)."""
+    f_offset, f_gain = camera_frame_polynomials(traj, K, points)
+    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    offset = f_offset[:, :, 2].copy()
+    offset[:, :3] -= min_depth * r_norm2
+    gain = np.broadcast_to(f_gain[:, 2], (len(points), *f_gain[:, 2].shape)).copy()
+    labels = [f"depth of point {i} >= {min_depth:g}" for i in range(len(points))]
+    return PolynomialFamily(offset, gain, labels, "depth")
+
+
+def halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, origin: np.ndarray,
+                         distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Offset (delta + 1,) and gain (delta + 1, n_x) of d'(t(a) - o) - w (eq. 31 for every a)."""
+    d = np.asarray(direction, float)
+    offset = traj.C0 @ d
+    offset[0] -= d @ np.asarray(origin, float) + distance
+    gain = np.einsum("knx,n->kx", traj.translation_gain(), d)
+    return offset, gain
+
+
+def workspace_polynomials(traj: TrajectoryData, workspace: list, backoff: float) -> PolynomialFamily:
+    """Workspace half-spaces that hold for every a (entries without an abscissa `at`)."""
+    rows = [(halfspace_polynomial(traj, w.direction, w.origin, w.distance + backoff), f"workspace {k}")
+            for k, w in enumerate(workspace) if w.at is None]
+    return _stack(rows, traj, "workspace")
+
+
+def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, centre: np.ndarray,
+                                   radius: float, normals: np.ndarray, breaks: np.ndarray
+                                   ) -> PolynomialFamily:
+    """Separating half-spaces n_k'(t(a) - c) >= rho on each sub-interval [breaks[k], breaks[k+1]].
+
+    Each member is reparametrised to s in [0, 1]; a trajectory satisfying every member keeps its
+    centre outside the sphere (centre c, radius rho) for every a, since each half-space excludes it.
+    """
+    rows = []
+    for k, n in enumerate(normals):
+        offset, gain = halfspace_polynomial(traj, n, centre, radius)
+        rows.append(((reparametrise(offset, breaks[k], breaks[k + 1]),
+                      reparametrise(gain, breaks[k], breaks[k + 1])),
+                     f"obstacle {obstacle_index} on a in [{breaks[k]:.3g}, {breaks[k + 1]:.3g}]"))
+    return _stack(rows, traj, "obstacle")
+
+
+def _stack(rows: list, traj: TrajectoryData, kind: str) -> PolynomialFamily:
+    if not rows:
+        deg = traj.C0.shape[0] - 1
+        return PolynomialFamily(np.zeros((0, deg + 1)), np.zeros((0, deg + 1, traj.n_free)), [], kind)
+    return PolynomialFamily(np.array([r[0][0] for r in rows]), np.array([r[0][1] for r in rows]),
+                            [r[1] for r in rows], kind)

@@ -1,0 +1,233 @@
+"""Relative pose and object points from two views and K_hat (paper §3.3).
+
+F_des is the absolute frame: R_des = I, t_des = 0. The estimate gives R_ini (initial camera axes in
+F_des), t_ini (its centre in F_des) and the object points q_i in F_des, with d p = K R'(q - t)
+(eq. 3). Up to scale unless two object points have a known distance (the paper's CAD case);
+normalised so that ||t_ini|| = 1 otherwise.
+
+Model choice (`auto`): a homography that transfers every point to within a threshold means a
+planar scene or (near) zero parallax; a rotation alone that does so means zero parallax, where
+depth cannot be triangulated. Otherwise the essential matrix (OpenCV, five-point RANSAC on
+normalised coordinates) with the cheirality test of `recoverPose`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from vsplan.errors import VsplanError
+from vsplan.geometry import project
+from vsplan.problem import Problem
+
+MIN_POINTS = {"homography": 4, "essential": 5}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Estimated geometry of the two views, in F_des.
+
+    Attributes:
+        R_ini: (3, 3) initial camera axes in F_des.
+        t_ini: (3,) initial camera centre in F_des (problem units).
+        points_D: (n, 3) object points in F_des (problem units).
+        method: "essential", "homography" or "rotation" (zero parallax).
+        reason: why this method was chosen, one sentence.
+        units: "m" when a scale was given and used, else "normalized".
+        reprojection_rms_px: RMS reprojection error of the estimate in both views, pixels.
+        homography_rms_px: RMS symmetric transfer error of the best homography, pixels.
+        assumptions: what had to be assumed (zero parallax: unit depths, translation held).
+    """
+
+    R_ini: np.ndarray
+    t_ini: np.ndarray
+    points_D: np.ndarray
+    method: str
+    reason: str
+    units: str
+    reprojection_rms_px: float
+    homography_rms_px: float
+    assumptions: list[str] = field(default_factory=list)
+
+
+def normalised_coordinates(K: np.ndarray, p_px: np.ndarray) -> np.ndarray:
+    """(n, 3) homogeneous normalised image coordinates K^-1 (u, v, 1)."""
+    return np.column_stack([p_px, np.ones(len(p_px))]) @ np.linalg.inv(K).T
+
+
+def estimate(problem: Problem) -> Estimate:
+    """Estimate R_ini, t_ini and the object points from the problem's two views and K_hat.
+
+    Raises:
+        VsplanError: too few points, collinear points, or a degenerate configuration.
+    """
+    K = problem.intrinsics
+    p_ini, p_des = problem.points_initial, problem.points_desired
+    choice = problem.planner.estimator
+    n = len(p_ini)
+    need = MIN_POINTS.get(choice, 4)
+    if n < need:
+        raise VsplanError(f"the {choice} estimator needs at least {need} points (got {n})")
+    for key, p in (("points_initial", p_ini), ("points_desired", p_des)):
+        _check_not_collinear(p, key)
+    m_ini, m_des = normalised_coordinates(K, p_ini), normalised_coordinates(K, p_des)
+    H, h_rms = _homography(p_des, p_ini)
+    threshold = problem.planner.homography_threshold_px
+    R_rot, rot_rms = _pure_rotation(K, m_des, m_ini, p_ini)
+    if choice != "essential" and rot_rms < threshold:
+        return _rotation_estimate(R_rot, m_des, rot_rms, h_rms, threshold)
+    if choice == "homography" or (choice == "auto" and (h_rms < threshold or n < MIN_POINTS["essential"])):
+        why = (f"homography transfers the points to {h_rms:.2f} px RMS (< {threshold:g} px): planar "
+               "scene or small parallax" if choice == "auto" and h_rms < threshold else
+               "homography requested" if choice == "homography" else
+               f"only {n} points: homography (the essential matrix needs 5)")
+        R, t = _pose_from_homography(K, H, m_des, m_ini)
+        method = "homography"
+    else:
+        why = ("essential matrix requested" if choice == "essential" else
+               f"homography transfer error {h_rms:.2f} px RMS >= {threshold:g} px: general 3D scene, "
+               "essential matrix")
+        R, t = _pose_from_essential(m_des, m_ini, K)
+        method = "essential"
+    points = _triangulate(R, t, m_des, m_ini)
+    R_ini, t_ini = R.T, -R.T @ t
+    t_ini, points, units = _apply_scale(problem, t_ini, points)
+    rms = _reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des)
+    return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms)
+
+
+def _check_not_collinear(p: np.ndarray, key: str, tol_px: float = 1.0) -> None:
+    centred = p - p.mean(axis=0)
+    spread = np.linalg.svd(centred, compute_uv=False)
+    if spread[-1] / np.sqrt(len(p)) < tol_px:
+        raise VsplanError(f"'{key}' points are (nearly) collinear: no pose can be estimated from them")
+
+
+def _homography(p_des: np.ndarray, p_ini: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares homography p_ini ~ H p_des and its RMS symmetric transfer error, pixels."""
+    H, _ = cv2.findHomography(p_des, p_ini, 0)
+    if H is None or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-12:
+        return np.eye(3), np.inf
+    forward = cv2.perspectiveTransform(p_des[None], H)[0] - p_ini
+    backward = cv2.perspectiveTransform(p_ini[None], np.linalg.inv(H))[0] - p_des
+    rms = np.sqrt(0.5 * (np.mean(np.sum(forward ** 2, 1)) + np.mean(np.sum(backward ** 2, 1))))
+    return H, float(rms)
+
+
+def _pure_rotation(K: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray, p_ini: np.ndarray
+                   ) -> tuple[np.ndarray, float]:
+    """Best rotation R with m_ini ~ R m_des (Kabsch on unit bearings) and its RMS error, pixels."""
+    b_des = m_des / np.linalg.norm(m_des, axis=1, keepdims=True)
+    b_ini = m_ini / np.linalg.norm(m_ini, axis=1, keepdims=True)
+    U, _, Vt = np.linalg.svd(b_ini.T @ b_des)
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    mapped = (b_des @ R.T) @ K.T
+    if np.any(mapped[:, 2] <= 0):
+        return R, np.inf
+    err = mapped[:, :2] / mapped[:, 2:3] - p_ini
+    return R, float(np.sqrt(np.mean(np.sum(err ** 2, axis=1))))
+
+
+def _rotation_estimate(R: np.ndarray, m_des: np.ndarray, rms: float, h_rms: float,
+                       threshold: float) -> Estimate:
+    """Zero parallax: the camera only rotates; points are placed at unit depth on their rays."""
+    assumptions = ["zero parallax: the translation cannot be estimated and is held at t = 0",
+                   "depth is not observable: object points are placed at unit depth along their "
+                   "desired-view rays (the image trajectory does not depend on it when t = 0)"]
+    why = (f"a rotation alone explains the points to {rms:.2f} px RMS (< {threshold:g} px): "
+           "zero parallax, pure rotation")
+    return Estimate(R.T, np.zeros(3), m_des / m_des[:, 2:3], "rotation", why, "normalized",
+                    rms, h_rms, assumptions)
+
+
+def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) with x_ini = R x_des + t, ||t|| = 1, from the essential matrix and cheirality."""
+    x_des = np.ascontiguousarray(m_des[:, :2] / m_des[:, 2:3])
+    x_ini = np.ascontiguousarray(m_ini[:, :2] / m_ini[:, 2:3])
+    threshold = 1.0 / np.mean(np.diag(K)[:2])
+    E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=cv2.RANSAC, prob=0.999999,
+                                threshold=threshold)
+    if E is None or E.shape != (3, 3):
+        raise VsplanError("degenerate configuration: the essential matrix could not be estimated "
+                          "(too little parallax or points in a critical configuration)")
+    _, R, t, mask = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
+    if int(np.count_nonzero(mask)) < len(x_des):
+        raise VsplanError("degenerate configuration: no pose puts every point in front of both "
+                          f"cameras ({len(x_des) - int(np.count_nonzero(mask))} points fail)")
+    return R, t.ravel() / np.linalg.norm(t)
+
+
+def _pose_from_homography(K: np.ndarray, H: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) with x_ini = R x_des + t from the homography, ambiguity resolved by positive depths.
+
+    Of the decompositions whose plane has every point in front of the desired camera and whose
+    triangulated points lie in front of both cameras, the one with the smallest reprojection
+    error is taken; an exact tie (noise-free planar data) goes to the plane that faces the
+    desired camera most directly.
+    """
+    H_norm = np.linalg.inv(K) @ H @ K
+    _, rotations, translations, normals = cv2.decomposeHomographyMat(H_norm, np.eye(3))
+    best = None
+    for R, t, n in zip(rotations, translations, normals):
+        t, n = t.ravel(), n.ravel()
+        if np.linalg.norm(t) < 1e-9 or np.any(m_des @ n <= 0):
+            continue
+        t_unit = t / np.linalg.norm(t)
+        points = _triangulate(R, t_unit, m_des, m_ini, check=False)
+        depth_ini = (points @ R.T + t_unit)[:, 2]
+        if np.any(points[:, 2] <= 0) or np.any(depth_ini <= 0):
+            continue
+        err = _normalised_reprojection(R, t_unit, points, m_des, m_ini)
+        key = (round(err, 9), -abs(n[2]))
+        if best is None or key < best[0]:
+            best = (key, R, t_unit)
+    if best is None:
+        raise VsplanError("degenerate configuration: no homography decomposition puts the points "
+                          "in front of both cameras")
+    return best[1], best[2]
+
+
+def _triangulate(R: np.ndarray, t: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray,
+                 check: bool = True) -> np.ndarray:
+    """Linear triangulation (OpenCV) of the object points in F_des, for x_ini = R x_des + t."""
+    P_des = np.hstack([np.eye(3), np.zeros((3, 1))])
+    P_ini = np.hstack([R, t.reshape(3, 1)])
+    X = cv2.triangulatePoints(P_des, P_ini, (m_des[:, :2] / m_des[:, 2:3]).T,
+                              (m_ini[:, :2] / m_ini[:, 2:3]).T)
+    points = (X[:3] / X[3]).T
+    if check:
+        depth_ini = (points @ R.T + t)[:, 2]
+        bad = np.flatnonzero((points[:, 2] <= 0) | (depth_ini <= 0) | ~np.isfinite(points).all(1))
+        if bad.size:
+            raise VsplanError(f"degenerate configuration: point {bad[0]} triangulates behind a camera "
+                              "(too little parallax?)")
+    return points
+
+
+def _normalised_reprojection(R, t, points, m_des, m_ini) -> float:
+    x_des = points[:, :2] / points[:, 2:3]
+    X_ini = points @ R.T + t
+    x_ini = X_ini[:, :2] / X_ini[:, 2:3]
+    return float(np.sum((x_des - m_des[:, :2] / m_des[:, 2:3]) ** 2)
+                 + np.sum((x_ini - m_ini[:, :2] / m_ini[:, 2:3]) ** 2))
+
+
+def _apply_scale(problem: Problem, t_ini: np.ndarray, points: np.ndarray):
+    if problem.scale is None:
+        return t_ini, points, "normalized"
+    i, j = problem.scale["points"]
+    estimated = np.linalg.norm(points[i] - points[j])
+    if estimated < 1e-12:
+        raise VsplanError(f"'scale.points' {i} and {j} coincide in the reconstruction: cannot fix the scale")
+    s = problem.scale["distance"] / estimated
+    return s * t_ini, s * points, "m"
+
+
+def _reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des) -> float:
+    e_ini = project(K, R_ini, t_ini, points)[0] - p_ini
+    e_des = project(K, np.eye(3), np.zeros(3), points)[0] - p_des
+    return float(np.sqrt(np.mean(np.concatenate([np.sum(e_ini ** 2, 1), np.sum(e_des ** 2, 1)]))))

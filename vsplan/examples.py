@@ -1,0 +1,209 @@
+"""Known-answer scenes: the paper's dice examples (§4, Figs. 1-3) and random synthetic scenes.
+
+One place for ground truth, reused by the tests, the benchmarks, the notebooks and the simulator.
+World frame W: the table top is the plane z = 0, z up, metres. Each scene knows the true camera
+poses X_WC (camera axes x right, y down, z forward) and turns itself into a problem dictionary in
+F_des (the frame of the desired camera), which is all the planner ever sees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from vsplan.geometry import look_at, project
+
+#: Side of each die, metres.
+DIE_SIDE_M = 0.06
+#: Radius of each dot on a die face, metres.
+DOT_RADIUS_M = 0.0065
+#: Offset of the corner dots from the face centre along each face axis, metres.
+DOT_OFFSET_M = 0.016
+
+#: Intrinsics of paper eq. 37 (pixels) and the coarse estimate of eq. 38.
+K_PAPER = np.array([[400.0, 0.0, 320.0], [0.0, 300.0, 240.0], [0.0, 0.0, 1.0]])
+K_HAT_PAPER = np.array([[430.0, 0.0, 338.0], [0.0, 275.0, 250.0], [0.0, 0.0, 1.0]])
+IMAGE_SIZE = (640, 480)
+
+# Dot layouts in face coordinates (units of DOT_OFFSET_M) for the faces 2, 3 and 4.
+_FACE_DOTS = {
+    2: [(-1.0, -1.0), (1.0, 1.0)],
+    3: [(-1.0, -1.0), (0.0, 0.0), (1.0, 1.0)],
+    4: [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)],
+}
+
+
+@dataclass(frozen=True)
+class Die:
+    """A die on the table: its centre (W, metres), yaw (radians) and the face shown toward -x."""
+
+    centre_W: tuple[float, float, float]
+    yaw: float
+    face: int
+    face_normal_D: tuple[float, float, float]
+
+    def pose(self) -> RigidTransform:
+        """X_WDie: the die's frame (axes of the cube) in W."""
+        return RigidTransform(RotationMatrix.MakeZRotation(self.yaw), np.array(self.centre_W))
+
+    def dot_centres_die(self) -> np.ndarray:
+        """(k, 3) dot centres on the shown face, in the die frame, metres."""
+        n = np.array(self.face_normal_D, float)
+        a = np.roll(n, 1) if abs(n[2]) < 0.5 else np.array([1.0, 0.0, 0.0])
+        b = np.cross(n, a)
+        return np.array([0.5 * DIE_SIDE_M * n + DOT_OFFSET_M * (u * a + v * b)
+                         for u, v in _FACE_DOTS[self.face]])
+
+    def dot_centres_W(self) -> np.ndarray:
+        """(k, 3) dot centres in W, metres."""
+        return self.pose().multiply(self.dot_centres_die().T).T
+
+
+def paper_dice() -> list[Die]:
+    """The three dice of paper Fig. 1: faces 2 and 3 on vertical sides toward -x, face 4 on top."""
+    h = DIE_SIDE_M / 2
+    return [
+        Die((0.0, -0.10, h), 0.35, 2, (-1.0, 0.0, 0.0)),
+        Die((0.03, 0.0, h), 0.0, 3, (-1.0, 0.0, 0.0)),
+        Die((0.0, 0.10, h), -0.35, 4, (0.0, 0.0, 1.0)),
+    ]
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A sphere obstacle: centre (metres, frame given by context) and radius (metres)."""
+
+    centre: tuple[float, float, float]
+    radius: float
+
+
+@dataclass
+class Scene:
+    """Ground truth of a teaching-by-showing experiment.
+
+    Attributes:
+        points_W: (n, 3) object points in W, metres.
+        X_WC_initial: true initial camera pose.
+        X_WC_desired: true desired camera pose.
+        K: true intrinsics, pixels.
+        image_size: (width, height), pixels.
+        obstacles_W: sphere obstacles in W.
+        scale_points: indices (i, j) of two object points whose distance is known (CAD), or None.
+        planner: planner options for the problem file.
+    """
+
+    points_W: np.ndarray
+    X_WC_initial: RigidTransform
+    X_WC_desired: RigidTransform
+    K: np.ndarray = field(default_factory=lambda: K_PAPER.copy())
+    image_size: tuple[int, int] = IMAGE_SIZE
+    obstacles_W: list[Sphere] = field(default_factory=list)
+    scale_points: tuple[int, int] | None = (0, 1)
+    planner: dict = field(default_factory=dict)
+
+    def X_DW(self) -> RigidTransform:
+        """Pose of W in F_des."""
+        return self.X_WC_desired.inverse()
+
+    def points_D(self) -> np.ndarray:
+        """(n, 3) object points in F_des, metres."""
+        return self.X_DW().multiply(self.points_W.T).T
+
+    def X_DC_initial(self) -> RigidTransform:
+        """True initial camera pose in F_des."""
+        return self.X_DW().multiply(self.X_WC_initial)
+
+    def obstacles_D(self) -> list[Sphere]:
+        """Obstacles expressed in F_des."""
+        X = self.X_DW()
+        return [Sphere(tuple(X.multiply(np.array(s.centre))), s.radius) for s in self.obstacles_W]
+
+    def image_points(self, X_WC: RigidTransform, K: np.ndarray | None = None) -> np.ndarray:
+        """(n, 2) true projections (pixels) of the object points from camera pose X_WC."""
+        p, _ = project(self.K if K is None else K, X_WC.rotation().matrix(), X_WC.translation(),
+                       self.points_W)
+        return p
+
+    def to_problem(self, noise_px: float = 0.0, K_hat: np.ndarray | None = None,
+                   seed: int = 0) -> dict:
+        """A problem dictionary (the problem-file schema) as the planner would receive it.
+
+        Args:
+            noise_px: half-width of the uniform image noise added to every coordinate, pixels.
+            K_hat: intrinsics estimate given to the planner (default: the true K).
+            seed: seed of the noise generator.
+        """
+        rng = np.random.default_rng(seed)
+        p_ini = self.image_points(self.X_WC_initial)
+        p_des = self.image_points(self.X_WC_desired)
+        if noise_px > 0:
+            p_ini = p_ini + rng.uniform(-noise_px, noise_px, p_ini.shape)
+            p_des = p_des + rng.uniform(-noise_px, noise_px, p_des.shape)
+        problem = {
+            "format": 1,
+            "intrinsics": np.round(self.K if K_hat is None else K_hat, 9).tolist(),
+            "image_size": list(self.image_size),
+            "points_initial": np.round(p_ini, 6).tolist(),
+            "points_desired": np.round(p_des, 6).tolist(),
+            "obstacles": [{"center": np.round(s.centre, 9).tolist(), "radius": s.radius}
+                          for s in self.obstacles_D()],
+        }
+        if self.scale_points is not None:
+            i, j = self.scale_points
+            problem["scale"] = {"points": [i, j],
+                                "distance": float(np.linalg.norm(self.points_W[i] - self.points_W[j]))}
+        if self.planner:
+            problem["planner"] = dict(self.planner)
+        return problem
+
+
+def _camera(position, target=(0.0, 0.0, 0.03), roll=0.0) -> RigidTransform:
+    return RigidTransform(RotationMatrix(look_at(np.array(position), np.array(target), roll=roll)),
+                          np.array(position, float))
+
+
+def fig1_scene() -> Scene:
+    """Paper Fig. 1: three dice, the camera moves from the left to the right, one sphere between."""
+    dice = paper_dice()
+    points = np.vstack([d.dot_centres_W() for d in dice])
+    X_ini = _camera((-0.30, -0.38, 0.36), roll=0.3)
+    X_des = _camera((-0.42, 0.20, 0.30))
+    mid = 0.5 * (X_ini.translation() + X_des.translation())
+    return Scene(points, X_ini, X_des, obstacles_W=[Sphere(tuple(mid), 0.08)],
+                 planner={"translation_degree": 2})
+
+
+def fig3_scene() -> Scene:
+    """Paper Fig. 3: the Fig. 1 cameras with three obstacles; degree 2 fails, degree 3 succeeds."""
+    scene = fig1_scene()
+    p0, p1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
+    d = p1 - p0
+    side = np.cross(d, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    obstacles = [
+        Sphere(tuple(p0 + 0.5 * d), 0.07),
+        Sphere(tuple(p0 + 0.5 * d - 0.16 * side + np.array([0, 0, 0.02])), 0.06),
+        Sphere(tuple(p0 + 0.5 * d + 0.16 * side), 0.06),
+    ]
+    return Scene(scene.points_W, scene.X_WC_initial, scene.X_WC_desired, obstacles_W=obstacles,
+                 planner={"translation_degree": 3})
+
+
+def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
+    """A random 3D point cloud seen from two random cameras, for property tests and benchmarks.
+
+    Points fill a 0.3 m box around the origin; both cameras stand about 0.8 m away looking at it.
+    """
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-0.15, 0.15, (n_points, 3))
+
+    def random_camera() -> RigidTransform:
+        direction = rng.normal(size=3)
+        direction[2] = abs(direction[2]) + 0.5
+        direction /= np.linalg.norm(direction)
+        roll = np.deg2rad(rng.uniform(-rotation_deg, rotation_deg))
+        return _camera(0.8 * direction, target=rng.uniform(-0.03, 0.03, 3), roll=roll)
+
+    return Scene(points, random_camera(), random_camera(), obstacles_W=[])

@@ -1,0 +1,232 @@
+"""The plan: a certified (or not) camera trajectory and what it predicts, with the plan file.
+
+A Plan is self-contained: it carries K_hat, the two views and the estimated object points, so
+that the camera pose X_DC(a), the image points p_i(a) of eq. 28, their rate dp/da and the depths
+can be evaluated at any a in [0, 1] without the problem. The plan file (JSON, format 1) is
+documented in docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+from pydrake.math import RigidTransform, RotationMatrix
+
+from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections
+from vsplan.errors import VsplanError
+from vsplan.geometry import rotation_from_euler_parameters
+from vsplan.trajectory import derivative, evaluate
+
+FORMAT = 1
+STATUSES = ("certified", "infeasible", "error")
+
+
+@dataclass
+class Plan:
+    """A planned trajectory in F_des with its certificate status.
+
+    Attributes:
+        status: "certified", "infeasible" or "error".
+        reason: one human-readable sentence on why.
+        translation: (delta + 1, 3) power-basis coefficients of t(a), F_des, `units`.
+        rotation: (gamma + 1, 4) coefficients of r(a) = (r1, r2, r3, r4), r4 scalar;
+            R(a) = E(r(a)) / ||r(a)||^2 (eq. 17-18).
+        points_D: (n, 3) estimated object points q_i in F_des, `units`.
+        K_hat: (3, 3) intrinsics used, pixels.
+        image_size: (width, height), pixels.
+        points_initial, points_desired: (n, 2) the two views, pixels.
+        units: "m" (metric scale given) or "normalized" (||t_ini|| = 1).
+        estimation: method, reason, assumptions and residuals of the estimate.
+        margins: verified minimum margins (see verification.Verification.margins).
+        timings_ms: estimate, build, solve, verify, total.
+        solver: solver name, status and iterations.
+    """
+
+    status: str
+    reason: str
+    translation: np.ndarray
+    rotation: np.ndarray
+    points_D: np.ndarray
+    K_hat: np.ndarray
+    image_size: tuple[int, int]
+    points_initial: np.ndarray
+    points_desired: np.ndarray
+    units: str
+    estimation: dict = field(default_factory=dict)
+    margins: dict = field(default_factory=dict)
+    checks: list = field(default_factory=list)
+    timings_ms: dict = field(default_factory=dict)
+    solver: dict = field(default_factory=dict)
+    planner: dict = field(default_factory=dict)
+
+    @property
+    def certified(self) -> bool:
+        return self.status == "certified"
+
+    @property
+    def translation_degree(self) -> int:
+        return self.translation.shape[0] - 1
+
+    # --- evaluation -------------------------------------------------------------------------
+
+    def translation_at(self, a: float | np.ndarray) -> np.ndarray:
+        """Camera centre t(a) in F_des, (3,) or (N, 3)."""
+        return evaluate(self.translation, a)
+
+    def rotation_at(self, a: float) -> np.ndarray:
+        """Camera axes R(a) in F_des (eq. 17), (3, 3)."""
+        return rotation_from_euler_parameters(evaluate(self.rotation, a))
+
+    def camera_pose(self, a: float) -> RigidTransform:
+        """X_DC(a): the planned camera pose in F_des."""
+        return RigidTransform(RotationMatrix(self.rotation_at(a)), self.translation_at(a))
+
+    @cached_property
+    def _frame_polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        traj = TrajectoryData(self.translation, np.zeros((self.translation.size, 0)), self.rotation)
+        f, _ = camera_frame_polynomials(traj, self.K_hat, self.points_D)
+        return f, image_corrections(f, self.points_initial, self.points_desired)
+
+    def image_points(self, a: float | np.ndarray) -> np.ndarray:
+        """Planned image points p_i(a) of eq. 28, pixels: (n, 2), or (N, n, 2) for an array a."""
+        f, w = self._frame_polynomials
+        fa = _polyval_last(f, a)  # (..., n, 3)
+        wa = _polyval_last(w, a)
+        return fa[..., :2] / fa[..., 2:3] + wa
+
+    def image_points_rate(self, a: float | np.ndarray) -> np.ndarray:
+        """dp_i/da of the planned image points, pixels per unit abscissa, shaped as image_points."""
+        f, w = self._frame_polynomials
+        fa, dfa = _polyval_last(f, a), _polyval_last(P.polyder(f, axis=1), a)
+        dwa = _polyval_last(P.polyder(w, axis=1), a)
+        f3, df3 = fa[..., 2:3], dfa[..., 2:3]
+        return (dfa[..., :2] * f3 - fa[..., :2] * df3) / f3 ** 2 + dwa
+
+    def depths(self, a: float | np.ndarray) -> np.ndarray:
+        """Planned depth of every point along the optical axis, `units`: (n,) or (N, n)."""
+        f, _ = self._frame_polynomials
+        r = evaluate(self.rotation, a)
+        return _polyval_last(f, a)[..., 2] / np.sum(r * r, axis=-1)[..., None]
+
+    def path_velocity(self, a: float | np.ndarray) -> np.ndarray:
+        """dt/da, `units` per unit abscissa."""
+        return evaluate(derivative(self.translation), a)
+
+    # --- file ---------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """The plan-file dictionary (format 1)."""
+        return {
+            "format": FORMAT,
+            "status": self.status,
+            "reason": self.reason,
+            "units": self.units,
+            "translation": self.translation.tolist(),
+            "rotation": self.rotation.tolist(),
+            "points": self.points_D.tolist(),
+            "intrinsics": self.K_hat.tolist(),
+            "image_size": list(self.image_size),
+            "points_initial": self.points_initial.tolist(),
+            "points_desired": self.points_desired.tolist(),
+            "estimation": self.estimation,
+            "margins": self.margins,
+            "checks": self.checks,
+            "timings_ms": self.timings_ms,
+            "solver": self.solver,
+            "planner": self.planner,
+        }
+
+    def save(self, path: str | Path) -> None:
+        """Write the plan file atomically (a temporary file renamed into place)."""
+        path = Path(path)
+        text = json.dumps(self.to_dict(), indent=2, default=_json_default)
+        fd, tmp = tempfile.mkstemp(dir=path.parent or Path("."), prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text + "\n")
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+
+def plan_from_dict(d: Any) -> Plan:
+    """Validate a plan-file dictionary into a Plan.
+
+    Raises:
+        VsplanError: one-line message naming the key.
+    """
+    if not isinstance(d, dict):
+        raise VsplanError("a plan must be a mapping of keys (status, translation, ...)")
+    for key in ("status", "reason", "translation", "rotation", "points", "intrinsics",
+                "image_size", "points_initial", "points_desired", "units"):
+        if key not in d:
+            raise VsplanError(f"plan is missing key '{key}'")
+    if d.get("format", FORMAT) != FORMAT:
+        raise VsplanError(f"plan key 'format' must be {FORMAT}")
+    if d["status"] not in STATUSES:
+        raise VsplanError(f"plan key 'status' must be one of {', '.join(STATUSES)}")
+    T = _matrix(d["translation"], "translation", 3)
+    R = _matrix(d["rotation"], "rotation", 4)
+    q = _matrix(d["points"], "points", 3)
+    p_ini = _matrix(d["points_initial"], "points_initial", 2)
+    p_des = _matrix(d["points_desired"], "points_desired", 2)
+    if not (len(q) == len(p_ini) == len(p_des)):
+        raise VsplanError("plan keys 'points', 'points_initial' and 'points_desired' differ in length")
+    K = _matrix(d["intrinsics"], "intrinsics", 3)
+    if K.shape != (3, 3):
+        raise VsplanError("plan key 'intrinsics' must be 3x3")
+    return Plan(status=d["status"], reason=str(d["reason"]), translation=T, rotation=R, points_D=q,
+                K_hat=K, image_size=tuple(int(v) for v in d["image_size"]), points_initial=p_ini,
+                points_desired=p_des, units=str(d["units"]), estimation=d.get("estimation", {}),
+                margins=d.get("margins", {}), checks=d.get("checks", []),
+                timings_ms=d.get("timings_ms", {}), solver=d.get("solver", {}),
+                planner=d.get("planner", {}))
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Read and validate a plan file."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except OSError as exc:
+        raise VsplanError(f"{path}: cannot read plan file ({exc.strerror or exc})") from None
+    except json.JSONDecodeError as exc:
+        raise VsplanError(f"{path}: not valid JSON: {exc}") from None
+    try:
+        return plan_from_dict(d)
+    except VsplanError as exc:
+        raise VsplanError(f"{path}: {exc}") from None
+
+
+def _matrix(value: Any, key: str, columns: int) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise VsplanError(f"plan key '{key}' must be a list of {columns}-vectors") from None
+    if a.ndim != 2 or a.shape[1] != columns or not np.all(np.isfinite(a)):
+        raise VsplanError(f"plan key '{key}' must be a list of finite {columns}-vectors (got shape {a.shape})")
+    return a
+
+
+def _polyval_last(coefficients: np.ndarray, a: float | np.ndarray) -> np.ndarray:
+    """Evaluate (n, deg + 1, m) coefficients at a: (n, m), or (N, n, m) for an array a."""
+    c = np.moveaxis(np.asarray(coefficients), 1, 0)  # (deg + 1, n, m)
+    values = P.polyval(np.asarray(a, float), c)  # (n, m) or (n, m, N)
+    return np.moveaxis(values, -1, 0) if np.ndim(a) else values
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    raise TypeError(f"cannot serialise {type(value).__name__}")

@@ -1,0 +1,351 @@
+"""The problem file (format 1): schema, validation with one-line errors, load and save.
+
+A problem is what the planner may know: two views of n points (pixels, same order), an estimate
+K_hat of the intrinsics, the screen, optional metric scale, workspace and obstacles (in F_des, in
+metres when a scale is given, else in the normalised unit ||t_ini|| = 1), and planner options.
+The full schema is documented in docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from vsplan.errors import VsplanError
+
+FORMAT = 1
+SOLVERS = ("clarabel", "scs", "csdp", "mosek")
+OBJECTIVES = ("shortest", "feasibility")
+ESTIMATORS = ("auto", "essential", "homography")
+
+
+@dataclass(frozen=True)
+class Halfspace:
+    """Workspace constraint d'(t(a) - o) >= w (eq. 31) at abscissa `at`, or every a if None."""
+
+    direction: tuple[float, float, float]
+    origin: tuple[float, float, float]
+    distance: float
+    at: float | None = None
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """Sphere the camera centre must stay out of: centre in F_des and radius (problem units)."""
+
+    center: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Planner settings; every key has a default.
+
+    Attributes:
+        translation_degree: delta, degree of t(a) (eq. 16), >= 1.
+        rotation_degree: gamma, degree of r(a) (eq. 23); only 1 is supported for now.
+        margin_px: required distance of every image point to the screen border, pixels.
+        min_depth: required depth of every point along the optical axis, problem units.
+        objective: "shortest" (minimise int ||t'(a)||^2 da) or "feasibility" (as in the paper).
+        solver: "clarabel", "scs", "csdp" or "mosek" (licensed only).
+        obstacle_clearance: extra distance kept from every sphere surface, problem units.
+        max_iterations: separating-plane refinements for obstacles (sequential convex steps).
+        estimator: "auto" (essential matrix or homography, chosen from the data), "essential"
+            or "homography".
+        homography_threshold_px: auto chooses the homography when it explains every point to
+            within this RMS transfer error, pixels.
+    """
+
+    translation_degree: int = 2
+    rotation_degree: int = 1
+    margin_px: float = 5.0
+    min_depth: float = 0.01
+    objective: str = "shortest"
+    solver: str = "clarabel"
+    obstacle_clearance: float = 0.0
+    max_iterations: int = 8
+    estimator: str = "auto"
+    homography_threshold_px: float = 2.0
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated planning problem. Arrays are numpy, pixels and problem units as documented."""
+
+    intrinsics: np.ndarray
+    image_size: tuple[int, int]
+    points_initial: np.ndarray
+    points_desired: np.ndarray
+    screen: np.ndarray
+    scale: dict | None = None
+    workspace: tuple[Halfspace, ...] = ()
+    obstacles: tuple[Obstacle, ...] = ()
+    planner: PlannerOptions = field(default_factory=PlannerOptions)
+    name: str = "problem"
+
+    @property
+    def n_points(self) -> int:
+        return self.points_initial.shape[0]
+
+    def to_dict(self) -> dict:
+        """The problem-file dictionary (JSON/YAML-ready) that `problem_from_dict` reads back."""
+        d = {
+            "format": FORMAT,
+            "name": self.name,
+            "intrinsics": self.intrinsics.tolist(),
+            "image_size": list(self.image_size),
+            "screen": {"u": self.screen[0].tolist(), "v": self.screen[1].tolist()},
+            "points_initial": self.points_initial.tolist(),
+            "points_desired": self.points_desired.tolist(),
+            "workspace": [{k: (list(v) if isinstance(v, tuple) else v)
+                           for k, v in asdict(w).items() if v is not None} for w in self.workspace],
+            "obstacles": [{"center": list(o.center), "radius": o.radius} for o in self.obstacles],
+            "planner": asdict(self.planner),
+        }
+        if self.scale is not None:
+            d["scale"] = dict(self.scale)
+        return d
+
+
+_TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
+             "points_desired", "scale", "workspace", "obstacles", "planner"}
+_REQUIRED = ("intrinsics", "image_size", "points_initial", "points_desired")
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read and validate a problem file (YAML, or JSON by extension).
+
+    Raises:
+        VsplanError: one-line message naming the file and the offending key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise VsplanError(f"{path}: cannot read problem file ({exc.strerror or exc})") from None
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+        first = str(exc).strip().splitlines()[0]
+        raise VsplanError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'YAML'}: {first}") from None
+    try:
+        return problem_from_dict(data, name=path.stem)
+    except VsplanError as exc:
+        raise VsplanError(f"{path}: {exc}") from None
+
+
+def save_problem(problem: Problem, path: str | Path) -> None:
+    """Write a problem file (YAML unless the extension is .json)."""
+    path = Path(path)
+    d = problem.to_dict()
+    text = json.dumps(d, indent=2) if path.suffix.lower() == ".json" else yaml.safe_dump(d, sort_keys=False)
+    path.write_text(text)
+
+
+def problem_from_dict(data: Any, name: str = "problem") -> Problem:
+    """Validate a problem dictionary (the file's content) into a Problem.
+
+    Raises:
+        VsplanError: one-line message naming the key and the expected shape.
+    """
+    if not isinstance(data, dict):
+        raise VsplanError("the problem must be a mapping of keys (intrinsics, image_size, ...)")
+    unknown = sorted(set(map(str, data)) - _TOP_KEYS)
+    if unknown:
+        raise VsplanError(f"unknown key '{unknown[0]}' (expected some of: {', '.join(sorted(_TOP_KEYS))})")
+    for key in _REQUIRED:
+        if key not in data:
+            raise VsplanError(f"missing key '{key}'")
+    if data.get("format", FORMAT) != FORMAT:
+        raise VsplanError(f"key 'format' must be {FORMAT} (got {data['format']!r})")
+    K = _intrinsics(data["intrinsics"])
+    w, h = _image_size(data["image_size"])
+    p_ini = _points(data["points_initial"], "points_initial")
+    p_des = _points(data["points_desired"], "points_desired")
+    if p_ini.shape != p_des.shape:
+        raise VsplanError(f"'points_initial' has {len(p_ini)} points but 'points_desired' has {len(p_des)}")
+    screen = _screen(data.get("screen"), w, h)
+    for key, p in (("points_initial", p_ini), ("points_desired", p_des)):
+        outside = np.flatnonzero((p[:, 0] < 0) | (p[:, 0] > w) | (p[:, 1] < 0) | (p[:, 1] > h))
+        if outside.size:
+            i = outside[0]
+            raise VsplanError(f"'{key}' point {i} at ({p[i, 0]:g}, {p[i, 1]:g}) px lies outside the {w}x{h} image")
+    return Problem(
+        intrinsics=K, image_size=(w, h), points_initial=p_ini, points_desired=p_des, screen=screen,
+        scale=_scale(data.get("scale"), len(p_ini)),
+        workspace=tuple(_halfspace(e, k) for k, e in enumerate(_list(data.get("workspace"), "workspace"))),
+        obstacles=tuple(_obstacle(e, k) for k, e in enumerate(_list(data.get("obstacles"), "obstacles"))),
+        planner=_planner(data.get("planner")),
+        name=str(data.get("name", name)),
+    )
+
+
+def _array(value: Any, key: str, shape: tuple, what: str) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise VsplanError(f"'{key}' must be {what} of numbers") from None
+    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
+        raise VsplanError(f"'{key}' must be {what} (got shape {a.shape})")
+    if not np.all(np.isfinite(a)):
+        raise VsplanError(f"'{key}' contains NaN or infinite values")
+    return a
+
+
+def _intrinsics(value: Any) -> np.ndarray:
+    K = _array(value, "intrinsics", (3, 3), "a 3x3 matrix")
+    if not (np.allclose(K[1:, 0], 0) and K[2, 1] == 0 and K[2, 2] == 1):
+        raise VsplanError("'intrinsics' must be upper triangular with K[2][2] = 1")
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise VsplanError("'intrinsics' must have positive focal lengths K[0][0] and K[1][1]")
+    if np.linalg.cond(K) > 1e12:
+        raise VsplanError("'intrinsics' is singular")
+    return K
+
+
+def _image_size(value: Any) -> tuple[int, int]:
+    a = _array(value, "image_size", (2,), "[width, height]")
+    if np.any(a <= 0) or np.any(a != np.round(a)):
+        raise VsplanError("'image_size' must be two positive integers [width, height] in pixels")
+    return int(a[0]), int(a[1])
+
+
+def _points(value: Any, key: str) -> np.ndarray:
+    return _array(value, key, (None, 2), "an n x 2 list of pixel coordinates")
+
+
+def _screen(value: Any, w: int, h: int) -> np.ndarray:
+    if value is None:
+        return np.array([[0.0, w], [0.0, h]])
+    if not isinstance(value, dict) or set(value) - {"u", "v"}:
+        raise VsplanError("'screen' must be a mapping {u: [min, max], v: [min, max]} in pixels")
+    u = _array(value.get("u", [0, w]), "screen.u", (2,), "[min, max]")
+    v = _array(value.get("v", [0, h]), "screen.v", (2,), "[min, max]")
+    if u[0] >= u[1] or v[0] >= v[1]:
+        raise VsplanError("'screen' limits must satisfy min < max")
+    return np.array([u, v])
+
+
+def _scale(value: Any, n: int) -> dict | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) != {"points", "distance"}:
+        raise VsplanError("'scale' must be a mapping {points: [i, j], distance: L}")
+    idx = _array(value["points"], "scale.points", (2,), "two point indices [i, j]")
+    if np.any(idx != np.round(idx)) or np.any(idx < 0) or np.any(idx >= n) or idx[0] == idx[1]:
+        raise VsplanError(f"'scale.points' must be two different point indices in 0..{n - 1}")
+    L = _number(value["distance"], "scale.distance")
+    if L <= 0:
+        raise VsplanError("'scale.distance' must be positive")
+    return {"points": [int(idx[0]), int(idx[1])], "distance": L}
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise VsplanError(f"'{key}' must be a finite number (got {value!r})")
+    return float(value)
+
+
+def _list(value: Any, key: str) -> list:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise VsplanError(f"'{key}' must be a list")
+    return value
+
+
+def _entry(value: Any, key: str, required: set, optional: set = frozenset()) -> dict:
+    if not isinstance(value, dict):
+        raise VsplanError(f"'{key}' must be a mapping with keys {', '.join(sorted(required | optional))}")
+    missing = sorted(required - set(value))
+    if missing:
+        raise VsplanError(f"'{key}' is missing key '{missing[0]}'")
+    unknown = sorted(set(value) - required - optional)
+    if unknown:
+        raise VsplanError(f"'{key}' has unknown key '{unknown[0]}'")
+    return value
+
+
+def _halfspace(value: Any, k: int) -> Halfspace:
+    key = f"workspace[{k}]"
+    e = _entry(value, key, {"direction", "origin", "distance"}, {"at"})
+    d = _array(e["direction"], f"{key}.direction", (3,), "a 3-vector")
+    if np.linalg.norm(d) == 0:
+        raise VsplanError(f"'{key}.direction' must be non-zero")
+    at = e.get("at")
+    if at is not None:
+        at = _number(at, f"{key}.at")
+        if not 0 <= at <= 1:
+            raise VsplanError(f"'{key}.at' must lie in [0, 1] (got {at:g})")
+    return Halfspace(tuple(d / np.linalg.norm(d)), tuple(_array(e["origin"], f"{key}.origin", (3,), "a 3-vector")),
+                     _number(e["distance"], f"{key}.distance"), at)
+
+
+def _obstacle(value: Any, k: int) -> Obstacle:
+    key = f"obstacles[{k}]"
+    e = _entry(value, key, {"center", "radius"})
+    r = _number(e["radius"], f"{key}.radius")
+    if r <= 0:
+        raise VsplanError(f"'{key}.radius' must be positive")
+    return Obstacle(tuple(_array(e["center"], f"{key}.center", (3,), "a 3-vector")), r)
+
+
+def _planner(value: Any) -> PlannerOptions:
+    if value is None:
+        return PlannerOptions()
+    names = {f.name: f for f in fields(PlannerOptions)}
+    e = _entry(value, "planner", set(), set(names))
+    kwargs = {}
+    for key, v in e.items():
+        default = getattr(PlannerOptions(), key)
+        if isinstance(default, str):
+            if not isinstance(v, str):
+                raise VsplanError(f"'planner.{key}' must be a string")
+            kwargs[key] = v.lower()
+        elif isinstance(default, int):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise VsplanError(f"'planner.{key}' must be an integer (got {v!r})")
+            kwargs[key] = v
+        else:
+            kwargs[key] = _number(v, f"planner.{key}")
+    options = PlannerOptions(**kwargs)
+    _check_planner(options)
+    return options
+
+
+def _check_planner(o: PlannerOptions) -> None:
+    if o.translation_degree < 1:
+        raise VsplanError(f"'planner.translation_degree' must be at least 1 (got {o.translation_degree})")
+    if o.rotation_degree < 1:
+        raise VsplanError(f"'planner.rotation_degree' must be at least 1 (got {o.rotation_degree})")
+    if o.rotation_degree > 1:
+        raise VsplanError("'planner.rotation_degree' > 1 is not supported yet (the rotation is the "
+                          "straight line gamma = 1 in Euler parameters)")
+    if o.solver not in SOLVERS:
+        raise VsplanError(f"unknown solver '{o.solver}' in 'planner.solver' (expected one of {', '.join(SOLVERS)})")
+    if o.objective not in OBJECTIVES:
+        raise VsplanError(f"unknown objective '{o.objective}' in 'planner.objective' (expected one of {', '.join(OBJECTIVES)})")
+    if o.estimator not in ESTIMATORS:
+        raise VsplanError(f"unknown estimator '{o.estimator}' in 'planner.estimator' (expected one of {', '.join(ESTIMATORS)})")
+    for key in ("margin_px", "min_depth", "obstacle_clearance"):
+        if getattr(o, key) < 0:
+            raise VsplanError(f"'planner.{key}' must be non-negative")
+    if o.min_depth <= 0:
+        raise VsplanError("'planner.min_depth' must be positive (points must stay in front of the camera)")
+    if o.max_iterations < 1:
+        raise VsplanError("'planner.max_iterations' must be at least 1")
+    if o.homography_threshold_px <= 0:
+        raise VsplanError("'planner.homography_threshold_px' must be positive")
+
+
+def with_planner(problem: Problem, **changes: Any) -> Problem:
+    """A copy of the problem with some planner options changed (validated)."""
+    options = replace(problem.planner, **changes)
+    _check_planner(options)
+    return replace(problem, planner=options)

@@ -1,0 +1,109 @@
+"""Polynomial camera trajectories of paper §3.1 (eq. 16-25) and their affine parametrisation.
+
+t(a) = sum_k c_k a^k (eq. 16) with c_0 = t_ini and sum_k c_k = t_des (eq. 24); the free vectors
+c_1..c_{delta-1} form the decision vector x (eq. 25). r(a) is the straight line gamma = 1 between
+xi(R_ini) and xi(R_des) in the Euler-parameter domain (eq. 23, 26). Coefficient arrays are in the
+power basis, lowest degree first, one row per coefficient.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+
+@dataclass(frozen=True)
+class TranslationFamily:
+    """The affine family t(a; x) of degree delta with exact boundary values (eq. 25).
+
+    Attributes:
+        t_ini: (3,) camera centre at a = 0, F_des.
+        t_des: (3,) camera centre at a = 1, F_des.
+        degree: delta >= 1.
+    """
+
+    t_ini: np.ndarray
+    t_des: np.ndarray
+    degree: int
+
+    @property
+    def n_free(self) -> int:
+        """Number of scalar decision variables, 3 (delta - 1)."""
+        return 3 * (self.degree - 1)
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficients as an affine map of x: C(x) = C0 + (M @ x).reshape(delta + 1, 3).
+
+        Returns:
+            C0 of shape (delta + 1, 3) (the straight line) and M of shape (3 (delta + 1), n_free).
+        """
+        d = self.degree
+        C0 = np.zeros((d + 1, 3))
+        C0[0] = self.t_ini
+        C0[d] = self.t_des - self.t_ini
+        M = np.zeros((d + 1, 3, max(self.n_free, 0)))
+        for k in range(1, d):
+            for axis in range(3):
+                column = 3 * (k - 1) + axis
+                M[k, axis, column] = 1.0
+                M[d, axis, column] = -1.0
+        return C0, M.reshape(3 * (d + 1), -1)
+
+    def coefficients(self, x: np.ndarray | None = None) -> np.ndarray:
+        """(delta + 1, 3) coefficients of t(a) for the decision vector x (None: straight line)."""
+        C0, M = self.basis()
+        if x is None or self.n_free == 0:
+            return C0
+        return C0 + (M @ np.asarray(x, float)).reshape(C0.shape)
+
+    def free_from_coefficients(self, C: np.ndarray) -> np.ndarray:
+        """The decision vector x whose coefficients are C (inverse of `coefficients`)."""
+        return np.asarray(C, float)[1:self.degree].reshape(-1)
+
+
+def linear_rotation_coefficients(xi_ini: np.ndarray, xi_des: np.ndarray) -> np.ndarray:
+    """(2, 4) coefficients of r(a) = xi_ini + a (xi_des - xi_ini) (eq. 25 with gamma = 1)."""
+    return np.vstack([xi_ini, np.asarray(xi_des) - np.asarray(xi_ini)])
+
+
+def evaluate(coefficients: np.ndarray, a: float | np.ndarray) -> np.ndarray:
+    """Evaluate a vector polynomial given by rows of power-basis coefficients at a.
+
+    Args:
+        coefficients: (deg + 1, m) coefficients, lowest degree first.
+        a: scalar abscissa or (N,) array.
+
+    Returns:
+        (m,) for a scalar a, else (N, m).
+    """
+    return P.polyval(np.asarray(a, float), np.asarray(coefficients, float)).T
+
+
+def derivative(coefficients: np.ndarray) -> np.ndarray:
+    """Power-basis coefficients of the derivative with respect to a (rows, lowest degree first)."""
+    C = np.asarray(coefficients, float)
+    if C.shape[0] == 1:
+        return np.zeros_like(C)
+    return P.polyder(C, axis=0)
+
+
+def path_energy_matrix(degree: int) -> np.ndarray:
+    """G with int_0^1 ||t'(a)||^2 da = sum_kl G_kl c_k . c_l for t(a) = sum_k c_k a^k.
+
+    G_kl = k l / (k + l - 1) for k, l >= 1 and zero otherwise.
+    """
+    k = np.arange(degree + 1, dtype=float)
+    G = np.outer(k, k) / np.maximum(k[:, None] + k[None, :] - 1.0, 1.0)
+    G[0, :] = 0.0
+    G[:, 0] = 0.0
+    return G
+
+
+def path_length(coefficients: np.ndarray, samples: int = 2001) -> float:
+    """Arc length of t(a) over [0, 1] (composite Simpson rule on ||t'(a)||)."""
+    a = np.linspace(0.0, 1.0, samples)
+    speed = np.linalg.norm(evaluate(derivative(coefficients), a), axis=1)
+    h = a[1] - a[0]
+    return float(h / 3 * (speed[0] + speed[-1] + 4 * speed[1:-1:2].sum() + 2 * speed[2:-1:2].sum()))

@@ -1,0 +1,147 @@
+"""Independent verification of an extracted trajectory, without the SDP.
+
+Every constraint of the problem is re-evaluated in floating point from the trajectory's
+coefficients and its exact minimum on [0, 1] is found from the roots of the derivative and the
+end points (`certificates.polynomial_minimum`, `certificates.rational_minimum`). A plan is
+"certified" only when every minimum meets its requirement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+from vsplan.certificates import Minimum, polynomial_minimum, rational_minimum
+from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
+                                polynomial_product)
+from vsplan.problem import Problem
+from vsplan.trajectory import evaluate
+
+
+@dataclass
+class Check:
+    """One verified requirement: the smallest value found and the value required."""
+
+    name: str
+    kind: str
+    value: float
+    at: float
+    required: float
+
+    @property
+    def passed(self) -> bool:
+        return self.value >= self.required - 1e-9 * max(1.0, abs(self.required))
+
+    def describe(self) -> str:
+        return f"{self.name}: {self.value:.6g} at a = {self.at:.3f} (required >= {self.required:g})"
+
+
+@dataclass
+class Verification:
+    """All checks of a trajectory, and the summary margins reported in the plan file."""
+
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def failures(self) -> list[Check]:
+        return [c for c in self.checks if not c.passed]
+
+    def worst(self, kind: str) -> Check | None:
+        of_kind = [c for c in self.checks if c.kind == kind]
+        return min(of_kind, key=lambda c: c.value - c.required) if of_kind else None
+
+    def margins(self) -> dict:
+        """Smallest margin of each kind, in the units of that kind (pixels or problem units)."""
+        out = {}
+        for kind, key in (("visibility", "min_image_margin_px"), ("depth", "min_depth"),
+                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance")):
+            worst = self.worst(kind)
+            if worst is not None:
+                out[key] = worst.value
+                out[key + "_at"] = worst.at
+                out[key + "_constraint"] = worst.name
+        return out
+
+
+def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
+           rotation: np.ndarray) -> Verification:
+    """Check visibility, depth, workspace and obstacles of a trajectory for every a in [0, 1].
+
+    Args:
+        problem: the validated problem (K_hat, screen, views, workspace, obstacles, margins).
+        points_D: (n, 3) estimated object points in F_des.
+        translation: (delta + 1, 3) coefficients of t(a).
+        rotation: (2, 4) coefficients of r(a).
+    """
+    traj = TrajectoryData(np.asarray(translation, float), np.zeros((translation.size, 0)),
+                          np.asarray(rotation, float))
+    o = problem.planner
+    checks = _depth_checks(traj, problem, points_D)
+    if all(c.value > 0 for c in checks):
+        checks += _visibility_checks(traj, problem, points_D)
+    checks += _workspace_checks(traj, problem)
+    checks += _obstacle_checks(traj, problem, o.obstacle_clearance)
+    return Verification(checks)
+
+
+def _depth_checks(traj, problem, points) -> list[Check]:
+    f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
+    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    out = []
+    for i in range(len(points)):
+        m = rational_minimum(f[i, :, 2], r_norm2)
+        out.append(Check(f"depth of point {i}", "depth", m.value, m.at, problem.planner.min_depth))
+    return out
+
+
+def _visibility_checks(traj, problem, points) -> list[Check]:
+    """Distance of each corrected image point (eq. 28) to each screen border, pixels."""
+    f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
+    w = image_corrections(f, problem.points_initial, problem.points_desired)
+    out = []
+    for i in range(len(points)):
+        f3 = f[i, :, 2]
+        for j, axis in enumerate("uv"):
+            g = P.polyadd(f[i, :, j], polynomial_product(w[i, :, j], f3))
+            lo, hi = problem.screen[j]
+            for name, numerator in ((f"{axis} - {lo:g}", P.polysub(g, lo * f3)),
+                                    (f"{hi:g} - {axis}", P.polysub(hi * f3, g))):
+                m = rational_minimum(numerator, f3)
+                out.append(Check(f"visibility of point {i} ({name})", "visibility", m.value, m.at,
+                                 problem.planner.margin_px))
+    return out
+
+
+def _workspace_checks(traj, problem) -> list[Check]:
+    out = []
+    for k, h in enumerate(problem.workspace):
+        d = np.asarray(h.direction)
+        slack = traj.C0 @ d
+        slack[0] -= d @ np.asarray(h.origin)
+        if h.at is None:
+            m = polynomial_minimum(slack)
+        else:
+            m = Minimum(float(P.polyval(h.at, slack)), h.at)
+        out.append(Check(f"workspace {k}", "workspace", m.value, m.at, h.distance))
+    return out
+
+
+def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
+    out = []
+    for k, ob in enumerate(problem.obstacles):
+        rel = traj.C0.copy()
+        rel[0] -= np.asarray(ob.center)
+        m = polynomial_minimum(polynomial_product(rel, rel).sum(axis=1))
+        out.append(Check(f"obstacle {k}", "obstacle", float(np.sqrt(max(m.value, 0.0))) - ob.radius,
+                         m.at, clearance))
+    return out
+
+
+def centre_distance(translation: np.ndarray, centre: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """||t(a) - c|| for an array of abscissae (problem units)."""
+    return np.linalg.norm(evaluate(translation, a) - np.asarray(centre), axis=-1)
