@@ -28,13 +28,15 @@ def _triangle(size: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(size)
 
 
-def gram_matching_matrix(size: int, n_coefficients: int, interval_weight: bool) -> np.ndarray:
+def gram_matching_matrix(size: int, n_coefficients: int,
+                         multiplier: tuple[float, ...] | None) -> np.ndarray:
     """Linear map from the upper triangle of a Gram matrix to polynomial coefficients.
 
     Args:
         size: Gram matrix size (monomials 1, a, ..., a^(size - 1)).
         n_coefficients: number of output coefficients (powers 0 .. n - 1).
-        interval_weight: multiply the polynomial by a (1 - a), as for u in eq. 34.
+        multiplier: coefficients of a polynomial multiplying z' S z (None: 1), e.g. (0, 1, -1)
+            for a (1 - a).
 
     Returns:
         (n_coefficients, size (size + 1) / 2) matrix.
@@ -43,12 +45,8 @@ def gram_matching_matrix(size: int, n_coefficients: int, interval_weight: bool) 
     A = np.zeros((n_coefficients, rows.size))
     weight = 2.0 - (rows == cols)
     for e, (j, k) in enumerate(zip(rows, cols)):
-        p = j + k
-        if interval_weight:
-            A[p + 1, e] += weight[e]
-            A[p + 2, e] -= weight[e]
-        else:
-            A[p, e] += weight[e]
+        for shift, c in enumerate(multiplier or (1.0,)):
+            A[j + k + shift, e] += c * weight[e]
     return A
 
 
@@ -61,6 +59,29 @@ def normalise(family: PolynomialFamily) -> PolynomialFamily:
     scale = np.where(scale > 0, scale, 1.0)
     return PolynomialFamily(family.offset / scale[:, None], family.gain / scale[:, None, None],
                             family.labels, family.kind, family.meta)
+
+
+def certificate_layout(degree: int) -> tuple[np.ndarray, list[int]]:
+    """The Markov-Lukacs certificate of a degree-D polynomial on [0, 1] as a linear map.
+
+    Even D = 2m: h = s1 + a (1 - a) s2 with Gram sizes m + 1 and m (eq. 34-36).
+    Odd D = 2m + 1: h = a s1 + (1 - a) s2 with both Gram sizes m + 1 (equivalent to eq. 34 with
+    v = a^2 s1 + (1 - a)^2 s2 and u = s1 + s2, and smaller).
+
+    Returns:
+        A (D + 1, total Gram triangle entries) matrix mapping the stacked upper triangles of the
+        Gram matrices to the coefficients of h, and the list of Gram sizes.
+    """
+    n = degree + 1
+    m = degree // 2
+    if degree % 2 == 0:
+        sizes = [m + 1, m]
+        blocks = [gram_matching_matrix(m + 1, n, None), gram_matching_matrix(m, n, (0.0, 1.0, -1.0))]
+    else:
+        sizes = [m + 1, m + 1]
+        blocks = [gram_matching_matrix(m + 1, n, (0.0, 1.0)), gram_matching_matrix(m + 1, n, (1.0, -1.0))]
+    keep = [k for k, size in enumerate(sizes) if size > 0]
+    return np.hstack([blocks[k] for k in keep]), [sizes[k] for k in keep]
 
 
 def add_nonnegative_on_unit_interval(prog: MathematicalProgram, x: np.ndarray,
@@ -78,27 +99,20 @@ def add_nonnegative_on_unit_interval(prog: MathematicalProgram, x: np.ndarray,
     N = len(family)
     if N == 0:
         return 0
-    D = family.degree
-    m = (D + 1) // 2
-    n_coef = 2 * m + 1
-    size_v, size_u = m + 1, m
-    A_v = gram_matching_matrix(size_v, n_coef, False)
-    A_u = gram_matching_matrix(size_u, n_coef, True) if size_u else np.zeros((n_coef, 0))
-    n_v, n_u = A_v.shape[1], A_u.shape[1]
-    gram = prog.NewContinuousVariables(N * (n_v + n_u), "gram")
-    offset = np.zeros((N, n_coef))
-    offset[:, :D + 1] = family.offset
-    gain = np.zeros((N, n_coef, x.size))
-    gain[:, :D + 1] = family.gain
-    block = sp.block_diag([sp.csr_matrix(np.hstack([A_v, A_u]))] * N, format="csr")
-    lhs = sp.hstack([sp.csr_matrix(-gain.reshape(N * n_coef, x.size)), block], format="csc")
-    prog.AddLinearEqualityConstraint(lhs, offset.reshape(-1), np.concatenate([x, gram]))
-    gram = gram.reshape(N, n_v + n_u)
+    A, sizes = certificate_layout(family.degree)
+    n_coef, n_gram = A.shape
+    gram = prog.NewContinuousVariables(N * n_gram, "gram")
+    block = sp.kron(sp.identity(N, format="csr"), sp.csr_matrix(A), format="csr")
+    lhs = sp.hstack([sp.csr_matrix(-family.gain.reshape(N * n_coef, x.size)), block], format="csc")
+    prog.AddLinearEqualityConstraint(lhs, family.offset.reshape(-1), np.concatenate([x, gram]))
+    gram = gram.reshape(N, n_gram)
     for i in range(N):
-        _add_psd(prog, gram[i, :n_v], size_v)
-        if size_u:
-            _add_psd(prog, gram[i, n_v:], size_u)
-    return N * (1 + (size_u > 0))
+        start = 0
+        for size in sizes:
+            count = size * (size + 1) // 2
+            _add_psd(prog, gram[i, start:start + count], size)
+            start += count
+    return N * len(sizes)
 
 
 def _add_psd(prog: MathematicalProgram, upper: np.ndarray, size: int) -> None:
