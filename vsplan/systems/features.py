@@ -129,7 +129,8 @@ class DotFeatureTracker(LeafSystem):
     by global nearest neighbour around a constant-velocity prediction (associate_nearest). A
     feature with no blob inside the gate is *lost*: its valid flag drops to 0 for that frame and
     its position holds the prediction; it is re-acquired when a blob comes back inside the gate.
-    Outputs depend only on the state (no direct feedthrough), so the tracker closes loops.
+    Outputs depend only on the state (no direct feedthrough), so the tracker closes loops. A
+    forced discrete update (CalcForcedDiscreteVariableUpdate) processes one frame on demand.
 
     .. pydrake_system::
 
@@ -173,6 +174,7 @@ class DotFeatureTracker(LeafSystem):
         self._valid = self.DeclareDiscreteState(np.ones(self._n))
         self._ever_lost = self.DeclareDiscreteState(np.zeros(self._n))
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareForcedDiscreteUpdateEvent(self._update)  # a frame on demand
         self.DeclareStateOutputPort("features", self._features)
         self.DeclareStateOutputPort("valid", self._valid)
         self.DeclareVectorOutputPort("num_lost", 1, self._calc_num_lost,

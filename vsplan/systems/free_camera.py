@@ -1,0 +1,177 @@
+"""Free-flying camera mode: a kinematic camera integrating its twist, and an analytic camera.
+
+No arm and no rendering: FreeFlyingCamera integrates the commanded twist exactly on SE(3), and
+PinholeFeatureSensor projects the true object points with the true K (paper eq. 3), optionally
+with per-frame image noise. PinholeFeatureSensor has the same output ports as DotFeatureTracker,
+so the same reference and controller systems close the loop for fast batch work.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from vsplan.geometry import project, skew
+
+
+def se3_exp(V_C: np.ndarray, dt: float) -> RigidTransform:
+    """X_C0C1, the motion of a frame moving with constant body twist V_C for dt seconds.
+
+    Args:
+        V_C: (6,) [omega; v], angular (rad/s) and linear (units/s) velocity, expressed in the
+            moving frame.
+        dt: duration, seconds.
+    """
+    w, v = np.asarray(V_C[:3], float) * dt, np.asarray(V_C[3:], float) * dt
+    theta = float(np.linalg.norm(w))
+    W = skew(w)
+    if theta < 1e-4:  # Taylor series: (1 - cos)/theta^2 and (theta - sin)/theta^3 cancel badly
+        A, B = 0.5 - theta ** 2 / 24.0, 1.0 / 6.0 - theta ** 2 / 120.0
+    else:
+        A = (1.0 - np.cos(theta)) / theta ** 2
+        B = (theta - np.sin(theta)) / theta ** 3
+    rotation = RotationMatrix(AngleAxis(theta, w / theta)) if theta > 0 else RotationMatrix()
+    return RigidTransform(rotation, (np.eye(3) + A * W + B * W @ W) @ v)
+
+
+def _pose_to_vector(X: RigidTransform) -> np.ndarray:
+    q = X.rotation().ToQuaternion()
+    return np.concatenate([[q.w(), q.x(), q.y(), q.z()], X.translation()])
+
+
+def _vector_to_pose(x: np.ndarray) -> RigidTransform:
+    q = np.asarray(x[:4], float)
+    return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(x[4:7], float))
+
+
+class FreeFlyingCamera(LeafSystem):
+    """A camera without a robot: X_WC <- X_WC * exp(V_C dt) every `period_s` (exact on SE(3)).
+
+    .. pydrake_system::
+
+        name: FreeFlyingCamera
+        input_ports:
+        - V_WC_C
+        output_ports:
+        - X_WC
+
+    Ports:
+        V_WC_C: (6,) camera spatial velocity [omega; v] in the camera frame, rad/s and units/s.
+        X_WC: RigidTransform, the camera pose in W (state; no direct feedthrough).
+    """
+
+    def __init__(self, X_WC0: RigidTransform, period_s: float = 1.0 / 30.0):
+        """Args: X_WC0: initial camera pose in W; period_s: integration period, seconds."""
+        super().__init__()
+        self._dt = float(period_s)
+        self.DeclareVectorInputPort("V_WC_C", 6)
+        self._pose = self.DeclareDiscreteState(_pose_to_vector(X_WC0))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareAbstractOutputPort("X_WC", lambda: AbstractValue.Make(RigidTransform()),
+                                       self._calc_pose, prerequisites_of_calc={self.xd_ticket()})
+
+    def set_pose(self, context: Context, X_WC: RigidTransform) -> None:
+        """Resets the camera pose in `context`."""
+        context.SetDiscreteState(self._pose, _pose_to_vector(X_WC))
+
+    def pose(self, context: Context) -> RigidTransform:
+        """The camera pose X_WC held in `context`."""
+        return _vector_to_pose(context.get_discrete_state(self._pose).value())
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        V = self.get_input_port().Eval(context)
+        X_next = self.pose(context).multiply(se3_exp(V, self._dt))
+        discrete_state.set_value(self._pose, _pose_to_vector(X_next))
+
+    def _calc_pose(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(self.pose(context))
+
+
+def visible(p_px: np.ndarray, depth: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
+    """(n,) bool: in front of the camera and inside the image [0, w] x [0, h] (pixels)."""
+    w, h = image_size
+    return (depth > 0) & (p_px[:, 0] >= 0) & (p_px[:, 0] <= w) & (p_px[:, 1] >= 0) & (p_px[:, 1] <= h)
+
+
+class PinholeFeatureSensor(LeafSystem):
+    """Analytic camera: projects the true object points every `period_s` (paper eq. 3).
+
+    Drop-in replacement for a renderer + DotFeatureTracker (same output ports). A point behind
+    the camera or outside the image is reported lost (valid = 0) and holds its last position.
+
+    .. pydrake_system::
+
+        name: PinholeFeatureSensor
+        input_ports:
+        - X_WC
+        output_ports:
+        - features
+        - valid
+        - num_lost
+        - ever_lost
+
+    Ports:
+        X_WC: RigidTransform, camera pose in W.
+        features: (2n,) projections (u1, v1, ...), pixels, plus optional uniform noise.
+        valid: (n,) 1.0 for visible points.
+        num_lost: (1,) number of points not visible in the latest frame.
+        ever_lost: (n,) 1.0 for every point that has been invisible at least once (sticky).
+    """
+
+    def __init__(self, points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
+                 period_s: float = 1.0 / 30.0, noise_px: float = 0.0, seed: int = 0):
+        """Args:
+            points_W: (n, 3) object points in W.
+            K: (3, 3) true intrinsics, pixels.
+            image_size: (width, height), pixels.
+            period_s: frame period, seconds (first frame at t = 0).
+            noise_px: half-width of uniform noise added to every coordinate of every frame.
+            seed: seed of the noise.
+        """
+        super().__init__()
+        self._points = np.asarray(points_W, float)
+        self._K = np.asarray(K, float)
+        self._size = tuple(image_size)
+        self._noise = float(noise_px)
+        self._rng = np.random.default_rng(seed)
+        n = len(self._points)
+        self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._features = self.DeclareDiscreteState(2 * n)
+        self._valid = self.DeclareDiscreteState(np.ones(n))
+        self._ever_lost = self.DeclareDiscreteState(n)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareForcedDiscreteUpdateEvent(self._update)  # a frame on demand
+        self.DeclareStateOutputPort("features", self._features)
+        self.DeclareStateOutputPort("valid", self._valid)
+        self.DeclareVectorOutputPort("num_lost", 1, self._calc_num_lost,
+                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("ever_lost", self._ever_lost)
+
+    def set_features(self, context: Context, features_px: np.ndarray) -> None:
+        """Sets the features held before the first frame, (n, 2) pixels; all valid."""
+        context.SetDiscreteState(self._features, np.asarray(features_px, float).ravel())
+        context.SetDiscreteState(self._valid, np.ones(len(self._points)))
+        context.SetDiscreteState(self._ever_lost, np.zeros(len(self._points)))
+
+    def measure(self, X_WC: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 2) noisy projections (pixels) and (n,) visibility from camera pose X_WC."""
+        p, depth = project(self._K, X_WC.rotation().matrix(), X_WC.translation(), self._points)
+        if self._noise > 0:
+            p = p + self._rng.uniform(-self._noise, self._noise, p.shape)
+        return p, visible(p, depth, self._size)
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        p, seen = self.measure(self.get_input_port().Eval(context))
+        held = context.get_discrete_state(self._features).value().reshape(-1, 2)
+        p = np.where(seen[:, None], p, held)
+        ever = np.maximum(context.get_discrete_state(self._ever_lost).value(), ~seen)
+        discrete_state.set_value(self._features, p.ravel())
+        discrete_state.set_value(self._valid, seen.astype(float))
+        discrete_state.set_value(self._ever_lost, ever.astype(float))
+
+    def _calc_num_lost(self, context: Context, output: BasicVector) -> None:
+        valid = context.get_discrete_state(self._valid).value()
+        output.SetFromVector([float(len(valid) - np.sum(valid > 0.5))])

@@ -1,0 +1,184 @@
+"""Reference image trajectories s*(t), ds*/dt and planned depths, from a Plan and a timing law.
+
+An *image trajectory* is anything with the three methods of vsplan's Plan that the servo loop
+needs (duck typing, see ImageTrajectory): image_points(a), image_points_rate(a), depths(a) for the
+normalised abscissa a in [0, 1]. Besides a Plan this module offers FixedImageGoal (classic IBVS:
+the reference is the desired image for all t) and StraightLineTrajectory (the delta = gamma = 1
+trajectory of paper eq. 26 between the plan's estimated endpoints).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from vsplan.geometry import aligned_euler_parameters, rotation_from_euler_parameters
+
+
+class ImageTrajectory(Protocol):
+    """What a reference source needs from a plan (a subset of vsplan.Plan's API)."""
+
+    def image_points(self, a: float) -> np.ndarray:
+        """(n, 2) image points at abscissa a, pixels."""
+
+    def image_points_rate(self, a: float) -> np.ndarray:
+        """(n, 2) d p / d a, pixels per unit abscissa."""
+
+    def depths(self, a: float) -> np.ndarray:
+        """(n,) depths at abscissa a, plan units."""
+
+
+def quintic_timing(t: float, duration_s: float) -> tuple[float, float]:
+    """Smooth timing law a(t) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T clipped to [0, 1].
+
+    a, da/dt and d2a/dt2 vanish at both ends, so the reference starts and stops at rest.
+
+    Args:
+        t: time, seconds.
+        duration_s: T, the time at which a reaches 1, seconds.
+
+    Returns:
+        (a, da/dt) with da/dt in 1/s.
+    """
+    if duration_s <= 0:
+        return 1.0, 0.0
+    tau = min(max(t / duration_s, 0.0), 1.0)
+    a = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2)
+    rate = 30.0 * tau ** 2 * (1.0 - tau) ** 2 / duration_s
+    return a, rate
+
+
+class FixedImageGoal:
+    """A constant image trajectory: the goal image and its depths for every a (classic IBVS)."""
+
+    def __init__(self, points_px: np.ndarray, depths: np.ndarray):
+        """Args: points_px: (n, 2) goal features, pixels; depths: (n,) goal depths, plan units."""
+        self._p = np.asarray(points_px, float).reshape(-1, 2)
+        self._z = np.asarray(depths, float).ravel()
+
+    @classmethod
+    def from_plan(cls, plan) -> "FixedImageGoal":
+        """The plan's end point: p(1) (the taught desired image) and the depths at a = 1."""
+        return cls(plan.image_points(1.0), plan.depths(1.0))
+
+    def image_points(self, a: float) -> np.ndarray:
+        return self._p.copy()
+
+    def image_points_rate(self, a: float) -> np.ndarray:
+        return np.zeros_like(self._p)
+
+    def depths(self, a: float) -> np.ndarray:
+        return self._z.copy()
+
+
+class StraightLineTrajectory:
+    """Straight line between two camera poses (paper eq. 26: gamma = delta = 1), with eq. 28.
+
+    Rotation: r(a) = (1 - a) xi(R0) + a xi(R1), R(a) = E(r)/||r||^2 (eq. 17, 23); translation:
+    t(a) = (1 - a) t0 + a t1 (eq. 16). Image points p(a) follow eq. 28-29 with K_hat and the
+    estimated object points, including the endpoint corrections to the measured images.
+    """
+
+    def __init__(self, X_D0: RigidTransform, X_D1: RigidTransform, points_D: np.ndarray,
+                 K_hat: np.ndarray, p_initial_px: np.ndarray, p_desired_px: np.ndarray):
+        """Args:
+            X_D0, X_D1: initial and final camera poses in F_des (plan units).
+            points_D: (n, 3) estimated object points in F_des.
+            K_hat: (3, 3) estimated intrinsics, pixels.
+            p_initial_px, p_desired_px: (n, 2) measured images at a = 0 and a = 1.
+        """
+        self._r0, self._r1 = aligned_euler_parameters(X_D0.rotation().matrix(),
+                                                      X_D1.rotation().matrix())
+        self._t0, self._t1 = X_D0.translation(), X_D1.translation()
+        self._q = np.asarray(points_D, float)
+        self._K = np.asarray(K_hat, float)
+        self._c0 = np.asarray(p_initial_px, float) - self._raw(0.0)[0]
+        self._c1 = np.asarray(p_desired_px, float) - self._raw(1.0)[0]
+
+    @classmethod
+    def from_plan(cls, plan) -> "StraightLineTrajectory":
+        """The straight line between the plan's estimated endpoints, with the plan's data."""
+        return cls(plan.camera_pose(0.0), plan.camera_pose(1.0), plan.points_D, plan.K_hat,
+                   plan.image_points(0.0), plan.image_points(1.0))
+
+    def camera_pose(self, a: float) -> RigidTransform:
+        """X_DC(a), the camera pose in F_des."""
+        r = (1.0 - a) * self._r0 + a * self._r1
+        R = rotation_from_euler_parameters(r)
+        return RigidTransform(RotationMatrix(R), (1.0 - a) * self._t0 + a * self._t1)
+
+    def _raw(self, a: float) -> tuple[np.ndarray, np.ndarray]:
+        X = self.camera_pose(a)
+        f = (self._q - X.translation()) @ X.rotation().matrix() @ self._K.T
+        return f[:, :2] / f[:, 2:3], f[:, 2]
+
+    def image_points(self, a: float) -> np.ndarray:
+        return self._raw(a)[0] + (1.0 - a) * self._c0 + a * self._c1
+
+    def image_points_rate(self, a: float, h: float = 1e-6) -> np.ndarray:
+        lo, hi = max(a - h, 0.0), min(a + h, 1.0)
+        return (self.image_points(hi) - self.image_points(lo)) / (hi - lo)
+
+    def depths(self, a: float) -> np.ndarray:
+        return self._raw(a)[1] / self._K[2, 2]
+
+
+class PlannedReference(LeafSystem):
+    """Reference source: s*(t) = p(a(t)), ds*/dt = dp/da(a(t)) da/dt, Z*(t) = depths(a(t)).
+
+    a(t) is the quintic timing law (quintic_timing) reaching 1 at `duration_s` and staying there.
+    Outputs depend on time only.
+
+    .. pydrake_system::
+
+        name: PlannedReference
+        output_ports:
+        - reference_features
+        - reference_rate
+        - reference_depths
+        - abscissa
+
+    Ports:
+        reference_features: (2n,) s*(t), pixels (u1, v1, u2, v2, ...).
+        reference_rate: (2n,) ds*/dt, pixels per second.
+        reference_depths: (n,) Z*(t), plan units.
+        abscissa: (2,) [a(t), da/dt (1/s)].
+    """
+
+    def __init__(self, trajectory: ImageTrajectory, duration_s: float):
+        """Args: trajectory: a Plan or any ImageTrajectory; duration_s: time to reach a = 1, s."""
+        super().__init__()
+        self._trajectory = trajectory
+        self._duration = float(duration_s)
+        n = len(np.asarray(trajectory.depths(0.0)))
+        time_only = {self.time_ticket()}
+        self.DeclareVectorOutputPort("reference_features", 2 * n, self._calc_features,
+                                     prerequisites_of_calc=time_only)
+        self.DeclareVectorOutputPort("reference_rate", 2 * n, self._calc_rate,
+                                     prerequisites_of_calc=time_only)
+        self.DeclareVectorOutputPort("reference_depths", n, self._calc_depths,
+                                     prerequisites_of_calc=time_only)
+        self.DeclareVectorOutputPort("abscissa", 2, self._calc_abscissa,
+                                     prerequisites_of_calc=time_only)
+
+    def abscissa(self, t: float) -> tuple[float, float]:
+        """(a(t), da/dt) of the timing law."""
+        return quintic_timing(t, self._duration)
+
+    def _calc_features(self, context: Context, output: BasicVector) -> None:
+        a, _ = self.abscissa(context.get_time())
+        output.SetFromVector(np.asarray(self._trajectory.image_points(a), float).ravel())
+
+    def _calc_rate(self, context: Context, output: BasicVector) -> None:
+        a, rate = self.abscissa(context.get_time())
+        output.SetFromVector(rate * np.asarray(self._trajectory.image_points_rate(a), float).ravel())
+
+    def _calc_depths(self, context: Context, output: BasicVector) -> None:
+        a, _ = self.abscissa(context.get_time())
+        output.SetFromVector(np.asarray(self._trajectory.depths(a), float).ravel())
+
+    def _calc_abscissa(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(list(self.abscissa(context.get_time())))
