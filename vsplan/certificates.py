@@ -144,7 +144,7 @@ def polynomial_minimum(coefficients: np.ndarray) -> Minimum:
     Args:
         coefficients: power-basis coefficients, lowest degree first.
     """
-    c = np.trim_zeros(np.asarray(coefficients, float), "b")
+    c = _trimmed(coefficients)
     if c.size <= 1:
         return Minimum(float(c[0]) if c.size else 0.0, 0.0)
     candidates = [0.0, 1.0, *_real_roots_in_unit_interval(P.polyder(c))]
@@ -164,11 +164,20 @@ def rational_minimum(numerator: np.ndarray, denominator: np.ndarray) -> Minimum:
     return Minimum(float(values[k]), float(candidates[k]))
 
 
+def _trimmed(coefficients: np.ndarray, rtol: float = 1e-13) -> np.ndarray:
+    """Drop leading coefficients below rtol times the largest: on [0, 1] they change the value
+    by less than that, and left in they throw the companion-matrix roots far off."""
+    c = np.asarray(coefficients, float)
+    big = np.abs(c).max(initial=0.0)
+    keep = np.flatnonzero(np.abs(c) > rtol * big)
+    return c[:keep[-1] + 1] if keep.size else c[:1]
+
+
 def _real_roots_in_unit_interval(coefficients: np.ndarray) -> list[float]:
     """Real parts in [0, 1] of all roots. Complex pairs are kept as candidates too: a double
     root perturbed off the real axis by rounding must not hide a minimum, and an extra candidate
     can only be evaluated, never lower the minimum below its true value."""
-    c = np.trim_zeros(np.asarray(coefficients, float), "b")
+    c = _trimmed(coefficients)
     if c.size <= 1:
         return []
     real = P.polyroots(c).real

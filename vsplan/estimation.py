@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
 
 from vsplan.errors import VsplanError
-from vsplan.geometry import project
+from vsplan.geometry import project, skew
 from vsplan.problem import Problem
 
 MIN_POINTS = {"homography": 4, "essential": 5}
@@ -76,7 +77,7 @@ def estimate(problem: Problem) -> Estimate:
     H, h_rms = _homography(p_des, p_ini)
     threshold = problem.planner.homography_threshold_px
     R_rot, rot_rms = _pure_rotation(K, m_des, m_ini, p_ini)
-    if choice != "essential" and rot_rms < threshold:
+    if choice != "essential" and _rotation_suffices(rot_rms, h_rms, n, threshold):
         return _rotation_estimate(R_rot, m_des, rot_rms, h_rms, threshold)
     if choice == "homography" or (choice == "auto" and (h_rms < threshold or n < MIN_POINTS["essential"])):
         why = (f"homography transfers the points to {h_rms:.2f} px RMS (< {threshold:g} px): planar "
@@ -130,6 +131,18 @@ def _pure_rotation(K: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray, p_ini: n
     return R, float(np.sqrt(np.mean(np.sum(err ** 2, axis=1))))
 
 
+def _rotation_suffices(rot_rms: float, h_rms: float, n: int, threshold: float,
+                       floor_px: float = 0.25) -> bool:
+    """Zero parallax when a rotation (3 parameters) explains the points within the threshold and
+    about as well as the homography (8 parameters) does: with pixel noise sigma the expected
+    squared residuals are sigma^2 (2n - 3) / 2n and sigma^2 (2n - 8) / 2n, so the rotation must
+    not exceed the homography by more than twice that ratio (plus a floor for exact data)."""
+    if rot_rms >= threshold:
+        return False
+    ratio = (2 * n - 3) / max(2 * n - 8, 1)
+    return rot_rms ** 2 <= 2 * ratio * h_rms ** 2 + floor_px ** 2
+
+
 def _rotation_estimate(R: np.ndarray, m_des: np.ndarray, rms: float, h_rms: float,
                        threshold: float) -> Estimate:
     """Zero parallax: the camera only rotates; points are placed at unit depth on their rays."""
@@ -144,20 +157,81 @@ def _rotation_estimate(R: np.ndarray, m_des: np.ndarray, rms: float, h_rms: floa
 
 def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """(R, t) with x_ini = R x_des + t, ||t|| = 1, from the essential matrix and cheirality."""
+    """(R, t) with x_ini = R x_des + t, ||t|| = 1: essential-matrix hypotheses refined by
+    bundle adjustment.
+
+    Every correspondence is a measured feature, not a putative match, so all points count.
+    Hypotheses come from the normalised eight-point algorithm and from five-point RANSAC and
+    LMedS (OpenCV); `recoverPose` picks each one's decomposition with positive depths; each is
+    refined by minimising the reprojection error of all points in both views (pixels, with
+    K_hat), and the refined pose with the smallest error that keeps every point in front of both
+    cameras wins. This matters with few points and a coarse K_hat, where a single linear
+    estimate can be far off.
+    """
     x_des = np.ascontiguousarray(m_des[:, :2] / m_des[:, 2:3])
     x_ini = np.ascontiguousarray(m_ini[:, :2] / m_ini[:, 2:3])
-    threshold = 1.0 / np.mean(np.diag(K)[:2])
-    E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=cv2.RANSAC, prob=0.999999,
-                                threshold=threshold)
-    if E is None or E.shape != (3, 3):
-        raise VsplanError("degenerate configuration: the essential matrix could not be estimated "
-                          "(too little parallax or points in a critical configuration)")
-    _, R, t, mask = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
-    if int(np.count_nonzero(mask)) < len(x_des):
-        raise VsplanError("degenerate configuration: no pose puts every point in front of both "
-                          f"cameras ({len(x_des) - int(np.count_nonzero(mask))} points fail)")
-    return R, t.ravel() / np.linalg.norm(t)
+    best = None
+    for E in _essential_hypotheses(x_des, x_ini, K):
+        _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
+        refined = _bundle_adjust(R, t.ravel(), x_des, x_ini, K)
+        if refined is not None and (best is None or refined[2] < best[2]):
+            best = refined
+    if best is None:
+        raise VsplanError("degenerate configuration: no essential-matrix pose puts every point in "
+                          "front of both cameras (too little parallax or a critical configuration)")
+    return best[0], best[1]
+
+
+def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
+    hypotheses = []
+    if len(x_des) >= 8:
+        F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
+        if F is not None and F.shape == (3, 3):
+            U, _, Vt = np.linalg.svd(F)
+            hypotheses.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
+    pixel = 1.0 / np.mean(np.diag(K)[:2])
+    for method, threshold in ((cv2.RANSAC, 1.0), (cv2.RANSAC, 4.0), (cv2.LMEDS, 1.0)):
+        E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
+                                    threshold=threshold * pixel)
+        if E is not None:
+            hypotheses += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3)]
+    return [E for E in hypotheses if E.shape == (3, 3) and np.all(np.isfinite(E))]
+
+
+def _bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray,
+                   K: np.ndarray):
+    """Refine (R, t, depths) by least squares on the pixel reprojection error of both views.
+
+    Returns:
+        (R, t, cost in px^2) or None when the refined geometry has a point behind a camera.
+    """
+    depths = _triangulate(R, t, np.column_stack([x_des, np.ones(len(x_des))]),
+                          np.column_stack([x_ini, np.ones(len(x_ini))]), check=False)[:, 2]
+    if np.any(~np.isfinite(depths)):
+        return None
+    depths = np.where(depths > 0, depths, np.median(np.abs(depths)) + 1e-3)
+    f = np.array([K[0, 0], K[1, 1]])
+    h_des = np.column_stack([x_des, np.ones(len(x_des))])
+
+    def unpack(params):
+        dR, _ = cv2.Rodrigues(params[:3])
+        tt = t + params[3:6]
+        return dR @ R, tt / np.linalg.norm(tt), np.exp(np.clip(params[6:], -30.0, 30.0))
+
+    def residuals(params):
+        Rk, tk, dk = unpack(params)
+        X = h_des * dk[:, None]
+        X_ini = X @ Rk.T + tk
+        proj_ini = X_ini[:, :2] / X_ini[:, 2:3]
+        return np.concatenate([((proj_ini - x_ini) * f).ravel(), ((X[:, :2] / dk[:, None] - x_des) * f).ravel()])
+
+    x0 = np.concatenate([np.zeros(6), np.log(depths)])
+    fit = least_squares(residuals, x0, method="lm", xtol=1e-10, ftol=1e-10, max_nfev=200 * x0.size)
+    Rk, tk, dk = unpack(fit.x)
+    depth_ini = ((h_des * dk[:, None]) @ Rk.T + tk)[:, 2]
+    if np.any(depth_ini <= 0) or not np.all(np.isfinite(fit.x)):
+        return None
+    return Rk, tk, float(2 * fit.cost)
 
 
 def _pose_from_homography(K: np.ndarray, H: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray

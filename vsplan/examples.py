@@ -65,9 +65,9 @@ def paper_dice() -> list[Die]:
     """The three dice of paper Fig. 1: faces 2 and 3 on vertical sides toward -x, face 4 on top."""
     h = DIE_SIDE_M / 2
     return [
-        Die((0.0, -0.10, h), 0.35, 2, (-1.0, 0.0, 0.0)),
-        Die((0.03, 0.0, h), 0.0, 3, (-1.0, 0.0, 0.0)),
-        Die((0.0, 0.10, h), -0.35, 4, (0.0, 0.0, 1.0)),
+        Die((-0.05, -0.10, h), 0.5, 2, (-1.0, 0.0, 0.0)),
+        Die((0.05, 0.0, h), 0.0, 3, (-1.0, 0.0, 0.0)),
+        Die((-0.03, 0.10, h), -0.5, 4, (0.0, 0.0, 1.0)),
     ]
 
 
@@ -168,10 +168,10 @@ def fig1_scene() -> Scene:
     """Paper Fig. 1: three dice, the camera moves from the left to the right, one sphere between."""
     dice = paper_dice()
     points = np.vstack([d.dot_centres_W() for d in dice])
-    X_ini = _camera((-0.30, -0.38, 0.36), roll=0.3)
-    X_des = _camera((-0.42, 0.20, 0.30))
+    X_ini = _camera((-0.15, -0.18, 0.20), roll=0.5)
+    X_des = _camera((-0.22, 0.10, 0.18))
     mid = 0.5 * (X_ini.translation() + X_des.translation())
-    return Scene(points, X_ini, X_des, obstacles_W=[Sphere(tuple(mid), 0.08)],
+    return Scene(points, X_ini, X_des, obstacles_W=[Sphere(tuple(mid), 0.05)],
                  planner={"translation_degree": 2})
 
 
@@ -207,3 +207,18 @@ def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
         return _camera(0.8 * direction, target=rng.uniform(-0.03, 0.03, 3), roll=roll)
 
     return Scene(points, random_camera(), random_camera(), obstacles_W=[])
+
+
+def shipped_problems() -> dict[str, dict]:
+    """The example problem files shipped in vsplan/data, by name, each with a `description`."""
+    fig1 = fig1_scene().to_problem()
+    fig1["name"] = "fig1"
+    fig3 = fig3_scene().to_problem()
+    fig3["name"] = "fig3"
+    return {
+        "fig1": {"description": "Paper Fig. 1: three dice (faces 2, 3, 4), K of eq. 37, one sphere "
+                                "between the initial and desired cameras. Degree 1 is not certified, "
+                                "degree 2 is.", **fig1},
+        "fig3": {"description": "Paper Fig. 3: the Fig. 1 views with three obstacles. Degree 2 is "
+                                "not certified, degree 3 is.", **fig3},
+    }

@@ -1,0 +1,17 @@
+"""Shared fixtures: the known-answer problems of vsplan.examples."""
+
+import pytest
+
+from vsplan.examples import fig1_scene
+from vsplan.problem import problem_from_dict
+
+
+@pytest.fixture(scope="session")
+def fig1_problem():
+    return problem_from_dict(fig1_scene().to_problem(), name="fig1")
+
+
+@pytest.fixture(scope="session")
+def fig1_plan(fig1_problem):
+    from vsplan.planner import plan
+    return plan(fig1_problem)

@@ -1,0 +1,79 @@
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from numpy.polynomial import polynomial as P
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+from vsplan.certificates import (add_nonnegative_on_unit_interval, certificate_layout, normalise,
+                                 polynomial_minimum, rational_minimum)
+from vsplan.constraints import PolynomialFamily, polynomial_product, reparametrise
+
+
+def certify(coefficients) -> bool:
+    """Solve the SOS feasibility program of one fixed polynomial on [0, 1]."""
+    c = np.asarray(coefficients, float)[None]
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(0)
+    add_nonnegative_on_unit_interval(prog, x, normalise(PolynomialFamily(c, np.zeros((1, c.shape[1], 0)), ["h"], "test")))
+    result = ClarabelSolver().Solve(prog)
+    return result.is_success() and result.get_solver_details().status == "Solved"
+
+
+@pytest.mark.parametrize("coefficients, expected", [
+    (P.polyfromroots([0.5, 0.5]), True),                      # (a - 1/2)^2
+    (P.polysub(P.polyfromroots([0.5, 0.5]), [0.01]), False),  # dips below zero at 1/2
+    ([0.0, 1.0, -1.0], True),                                  # a (1 - a): zero at both ends
+    (P.polyfromroots([1.2]) * -1, True),                       # 1.2 - a: odd degree, positive
+    (P.polyfromroots([0.9]), False),                           # a - 0.9: negative on [0, 0.9)
+    (P.polymul(P.polyfromroots([0.3, 0.3]), [1, 1, 1]), True),  # degree 4 with a double root
+    (P.polyfromroots([-0.1, 1.1, 0.5]), False),               # odd degree, sign change at 1/2
+])
+def test_known_answers(coefficients, expected):
+    assert certify(coefficients) is expected
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=2, max_size=8))
+def test_certificate_agrees_with_exact_minimum(coefficients):
+    """Markov-Lukacs: the certificate exists exactly when h >= 0 on [0, 1] (away from the border)."""
+    c = np.array(coefficients)
+    minimum = polynomial_minimum(c).value
+    assume(abs(minimum) > 1e-3 * max(1.0, np.abs(c).max()))
+    assert certify(c) is (minimum > 0)
+
+
+@given(st.lists(st.floats(-5, 5, allow_nan=False), min_size=1, max_size=9))
+def test_polynomial_minimum_is_below_dense_samples(coefficients):
+    c = np.array(coefficients)
+    m = polynomial_minimum(c)
+    samples = P.polyval(np.linspace(0, 1, 2001), c)
+    assert m.value <= samples.min() + 1e-9 * (1 + np.abs(c).sum())
+    assert np.isclose(P.polyval(m.at, c), m.value)
+    assert m.value >= samples.min() - 1e-3 * (1 + np.abs(c).sum())
+
+
+def test_rational_minimum_known_answer():
+    # (a^2 + 1) / (a + 1) has its minimum 2 (sqrt 2 - 1) at a = sqrt 2 - 1.
+    m = rational_minimum([1.0, 0.0, 1.0], [1.0, 1.0])
+    assert np.isclose(m.at, np.sqrt(2) - 1)
+    assert np.isclose(m.value, 2 * (np.sqrt(2) - 1))
+
+
+@pytest.mark.parametrize("degree", range(0, 9))
+def test_layout_sizes_follow_lukacs(degree):
+    A, sizes = certificate_layout(degree)
+    assert A.shape[0] == degree + 1
+    assert sum(s * (s + 1) // 2 for s in sizes) == A.shape[1]
+    assert max(sizes) == degree // 2 + 1
+
+
+def test_reparametrise_maps_sub_interval():
+    c = np.array([1.0, -2.0, 0.5, 3.0])
+    s = np.linspace(0, 1, 7)
+    np.testing.assert_allclose(P.polyval(s, reparametrise(c, 0.25, 0.75)), P.polyval(0.25 + 0.5 * s, c))
+
+
+def test_polynomial_product_matches_numpy():
+    a, b = np.array([1.0, 2.0, 3.0]), np.array([-1.0, 0.5])
+    np.testing.assert_allclose(polynomial_product(a, b), P.polymul(a, b))

@@ -1,0 +1,97 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pydrake.math import RigidTransform, RotationMatrix
+
+from vsplan.errors import VsplanError
+from vsplan.estimation import estimate
+from vsplan.examples import K_HAT_PAPER, Scene, fig1_scene, random_scene
+from vsplan.geometry import look_at
+from vsplan.problem import problem_from_dict
+
+
+def rotation_error_deg(R1, R2):
+    return np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1, 1)))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(8, 40), st.integers(0, 10_000))
+def test_random_scenes_recover_pose_and_points(n, seed):
+    scene = random_scene(n, seed)
+    scene.scale_points = None
+    d = scene.to_problem()
+    est = estimate(problem_from_dict(d))
+    X = scene.X_DC_initial()
+    truth_t = X.translation() / np.linalg.norm(X.translation())
+    assert est.method == "essential"
+    assert est.units == "normalized"
+    assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 1e-3
+    np.testing.assert_allclose(est.t_ini, truth_t, atol=1e-5)
+    np.testing.assert_allclose(est.points_D, scene.points_D() / np.linalg.norm(X.translation()), atol=1e-4)
+    assert est.reprojection_rms_px < 1e-3
+
+
+def test_metric_scale_from_known_distance():
+    scene = fig1_scene()
+    est = estimate(problem_from_dict(scene.to_problem()))
+    assert est.units == "m"
+    np.testing.assert_allclose(est.t_ini, scene.X_DC_initial().translation(), atol=1e-6)
+    np.testing.assert_allclose(est.points_D, scene.points_D(), atol=1e-6)
+
+
+def test_noise_and_coarse_calibration_stay_close():
+    scene = fig1_scene()
+    est = estimate(problem_from_dict(scene.to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=3)))
+    X = scene.X_DC_initial()
+    assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 10
+    assert np.linalg.norm(est.t_ini - X.translation()) < 0.2 * np.linalg.norm(X.translation())
+
+
+def planar_scene(rotation_only: bool) -> Scene:
+    rng = np.random.default_rng(4)
+    points = np.column_stack([rng.uniform(-0.15, 0.15, (12, 2)), np.zeros(12)])
+    X_des = RigidTransform(RotationMatrix(look_at(np.array([0.05, -0.05, 0.5]), np.zeros(3), up=(0, 1, 0))),
+                           [0.05, -0.05, 0.5])
+    if rotation_only:
+        X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)),
+                               X_des.translation())
+    else:
+        p = np.array([-0.15, 0.1, 0.55])
+        X_ini = RigidTransform(RotationMatrix(look_at(p, np.zeros(3), up=(0, 1, 0))), p)
+    return Scene(points, X_ini, X_des, scale_points=None)
+
+
+def test_planar_scene_uses_homography():
+    scene = planar_scene(rotation_only=False)
+    est = estimate(problem_from_dict(scene.to_problem()))
+    X = scene.X_DC_initial()
+    assert est.method == "homography"
+    assert "homography" in est.reason
+    assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 1e-3
+    np.testing.assert_allclose(est.t_ini, X.translation() / np.linalg.norm(X.translation()), atol=1e-5)
+
+
+def test_pure_rotation_is_detected_and_assumptions_stated():
+    scene = planar_scene(rotation_only=True)
+    est = estimate(problem_from_dict(scene.to_problem(noise_px=0.5)))
+    assert est.method == "rotation"
+    np.testing.assert_allclose(est.t_ini, 0.0)
+    assert any("zero parallax" in a for a in est.assumptions)
+    assert rotation_error_deg(est.R_ini, scene.X_DC_initial().rotation().matrix()) < 0.5
+
+
+def test_too_few_points_for_the_essential_matrix():
+    d = fig1_scene().to_problem()
+    d["points_initial"], d["points_desired"] = d["points_initial"][:4], d["points_desired"][:4]
+    d["planner"] = {"estimator": "essential"}
+    del d["scale"]
+    with pytest.raises(VsplanError, match="at least 5 points"):
+        estimate(problem_from_dict(d))
+
+
+def test_collinear_points_are_refused():
+    d = fig1_scene().to_problem()
+    d["points_initial"] = [[100 + 10 * i, 200 + 5 * i] for i in range(9)]
+    with pytest.raises(VsplanError, match="collinear"):
+        estimate(problem_from_dict(d))

@@ -1,0 +1,129 @@
+"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`).
+
+Exit codes: 0 certified, 1 not certified (infeasible), 2 error (bad input or solver failure).
+Errors are one line on stderr; set VSPLAN_DEBUG=1 for a traceback of unexpected failures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from importlib import resources
+from pathlib import Path
+
+from vsplan.errors import VsplanError
+
+EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
+EXAMPLES = ("fig1", "fig3")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit code 2
+        self.exit(EXIT_ERROR, f"vsplan: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="vsplan", description="Certified trajectory planning for visual servoing.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("plan", help="plan a certified camera trajectory from a problem file")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("problem", nargs="?", help="problem file (YAML or JSON)")
+    source.add_argument("--example", choices=EXAMPLES, help="use a built-in problem (paper §4)")
+    p.add_argument("-o", "--output", required=True, help="plan file to write (JSON)")
+    p.add_argument("--figure", help="also write the 3D and image-plane figure (PNG, PDF, SVG)")
+    p.add_argument("--degree", type=int, help="override planner.translation_degree")
+    p.add_argument("--solver", help="override planner.solver (clarabel, scs, csdp, mosek)")
+    p.add_argument("--objective", help="override planner.objective (shortest, feasibility)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    return parser
+
+
+def example_path(name: str) -> Path:
+    """Path of a shipped example problem file."""
+    return Path(str(resources.files("vsplan") / "data" / f"{name}.yaml"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "plan":
+            return _plan_command(args)
+    except VsplanError as exc:
+        print(f"vsplan: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("vsplan: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: still one line unless debugging
+        if os.environ.get("VSPLAN_DEBUG"):
+            raise
+        print(f"vsplan: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    return EXIT_ERROR
+
+
+def _plan_command(args: argparse.Namespace) -> int:
+    from vsplan.planner import plan
+    from vsplan.problem import load_problem, with_planner
+
+    problem = load_problem(example_path(args.example) if args.example else args.problem)
+    overrides = {k: v for k, v in (("translation_degree", args.degree), ("solver", args.solver and args.solver.lower()),
+                                   ("objective", args.objective and args.objective.lower())) if v is not None}
+    if overrides:
+        problem = with_planner(problem, **overrides)
+    output = Path(args.output)
+    if not output.parent.exists():
+        raise VsplanError(f"output folder '{output.parent}' does not exist")
+    result = plan(problem)
+    result.save(output)
+    if args.figure:
+        _write_figure(result, problem, Path(args.figure))
+    if not args.quiet:
+        print(summary(result, problem, output, args.figure))
+    return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
+
+
+def _write_figure(result, problem, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from vsplan.plotting import plot_plan
+
+    fig = plot_plan(result, problem.obstacles, problem.screen)
+    try:
+        fig.savefig(path, dpi=120)
+    except (ValueError, OSError) as exc:
+        raise VsplanError(f"cannot write figure '{path}': {exc}") from None
+    finally:
+        plt.close(fig)
+
+
+def summary(result, problem, output: Path, figure: str | None) -> str:
+    """The certificate summary printed by `vsplan plan`."""
+    m, t = result.margins, result.timings_ms
+    unit = "m" if result.units == "m" else "normalised units"
+    lines = [
+        f"problem      {problem.name}: {problem.n_points} points, translation degree "
+        f"{result.translation_degree}, solver {problem.planner.solver}",
+        f"estimation   {result.estimation['method']}: {result.estimation['reason']}",
+        f"             reprojection {result.estimation['reprojection_rms_px']:.3f} px RMS, units: {unit}",
+    ]
+    lines += [f"assumption   {a}" for a in result.estimation.get("assumptions", [])]
+    lines.append(f"status       {result.status.upper()}: {result.reason}")
+    for key, label, u in (("min_image_margin_px", "image margin", "px"), ("min_depth", "depth", unit),
+                          ("min_workspace_slack", "workspace", unit),
+                          ("min_obstacle_clearance", "obstacle gap", unit)):
+        if key in m:
+            lines.append(f"  {label:<13}{m[key]:>10.4g} {u:<5} at a = {m[key + '_at']:.3f}  "
+                         f"({m[key + '_constraint']})")
+    failed = [c for c in result.checks if not c["passed"]]
+    if failed:
+        lines.append(f"  {len(failed)} check(s) fail, first: {failed[0]['name']} = {failed[0]['min']:.4g} "
+                     f"< {failed[0]['required']:g} at a = {failed[0]['at']:.3f}")
+    lines.append("timings ms   " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
+    lines.append(f"wrote        {output}" + (f", {figure}" if figure else ""))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
