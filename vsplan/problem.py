@@ -283,7 +283,7 @@ def _halfspace(value: Any, k: int) -> Halfspace:
         at = _number(at, f"{key}.at")
         if not 0 <= at <= 1:
             raise VsplanError(f"'{key}.at' must lie in [0, 1] (got {at:g})")
-    return Halfspace(tuple(d / np.linalg.norm(d)), tuple(_array(e["origin"], f"{key}.origin", (3,), "a 3-vector")),
+    return Halfspace(_floats(d / np.linalg.norm(d)), _floats(_array(e["origin"], f"{key}.origin", (3,), "a 3-vector")),
                      _number(e["distance"], f"{key}.distance"), at)
 
 
@@ -293,7 +293,11 @@ def _obstacle(value: Any, k: int) -> Obstacle:
     r = _number(e["radius"], f"{key}.radius")
     if r <= 0:
         raise VsplanError(f"'{key}.radius' must be positive")
-    return Obstacle(tuple(_array(e["center"], f"{key}.center", (3,), "a 3-vector")), r)
+    return Obstacle(_floats(_array(e["center"], f"{key}.center", (3,), "a 3-vector")), r)
+
+
+def _floats(a: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in a)
 
 
 def _planner(value: Any) -> PlannerOptions:

@@ -1,0 +1,69 @@
+"""`vsplan plan`: exit codes, one-line errors, nothing written on bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from vsplan.cli import example_path, main
+from vsplan.examples import fig1_scene, shipped_problems
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "vsplan.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_example_fig1_certifies_and_writes_plan_and_figure(tmp_path):
+    out, fig = tmp_path / "plan.json", tmp_path / "fig1.png"
+    r = run("plan", "--example", "fig1", "-o", str(out), "--figure", str(fig))
+    assert r.returncode == 0, r.stderr
+    assert "CERTIFIED" in r.stdout and "image margin" in r.stdout
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "certified" and len(plan["translation"]) == 3
+    assert fig.stat().st_size > 10_000
+
+
+def test_degree_one_exits_with_not_certified(tmp_path):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--example", "fig1", "--degree", "1", "-o", str(out), "-q"]) == 1
+    assert json.loads(out.read_text())["status"] == "infeasible"
+
+
+@pytest.mark.parametrize("content, message", [
+    ("intrinsics: [[1, 0, 0]]\n", "missing key 'image_size'"),
+    (":\n  - [", "not valid YAML"),
+])
+def test_bad_file_is_one_line_and_writes_nothing(tmp_path, content, message):
+    problem, out = tmp_path / "p.yaml", tmp_path / "plan.json"
+    problem.write_text(content)
+    r = run("plan", str(problem), "-o", str(out))
+    assert r.returncode == 2
+    assert message in r.stderr and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_missing_file_and_unknown_solver(tmp_path):
+    out = tmp_path / "plan.json"
+    r = run("plan", str(tmp_path / "nope.yaml"), "-o", str(out))
+    assert r.returncode == 2 and "cannot read" in r.stderr
+    r = run("plan", "--example", "fig1", "--solver", "gurobi", "-o", str(out))
+    assert r.returncode == 2 and "unknown solver 'gurobi'" in r.stderr
+    assert not out.exists()
+
+
+def test_degenerate_points_are_an_error(tmp_path):
+    d = fig1_scene().to_problem()
+    d["points_desired"] = [[100 + 20 * i, 100 + 10 * i] for i in range(9)]
+    problem, out = tmp_path / "p.yaml", tmp_path / "plan.json"
+    problem.write_text(yaml.safe_dump(d))
+    r = run("plan", str(problem), "-o", str(out))
+    assert r.returncode == 2 and "collinear" in r.stderr and not out.exists()
+
+
+def test_shipped_examples_match_their_generator():
+    for name, problem in shipped_problems().items():
+        problem.pop("description")
+        assert yaml.safe_load(example_path(name).read_text()) == yaml.safe_load(
+            yaml.safe_dump(problem, sort_keys=False, default_flow_style=None))

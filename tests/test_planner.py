@@ -1,0 +1,153 @@
+"""The planner on known-answer problems: statuses, margins, exact boundary conditions, checks."""
+
+import numpy as np
+import pytest
+
+from vsplan.examples import K_HAT_PAPER, fig1_scene
+from vsplan.plan import load_plan
+from vsplan.planner import plan
+from vsplan.problem import problem_from_dict, with_planner
+from vsplan.verification import centre_distance
+
+
+def test_fig1_straight_line_is_not_certified_and_names_the_obstacle(fig1_problem):
+    line = plan(with_planner(fig1_problem, translation_degree=1))
+    assert line.status == "infeasible"
+    assert "obstacle 0" in line.reason
+    assert line.margins["min_obstacle_clearance"] < 0
+
+
+def test_fig1_degree_two_is_certified_with_margins(fig1_problem, fig1_plan):
+    p, o = fig1_plan, fig1_problem.planner
+    assert p.status == "certified"
+    assert p.translation_degree == 2
+    assert p.margins["min_image_margin_px"] >= o.margin_px
+    assert p.margins["min_depth"] >= o.min_depth
+    assert p.margins["min_obstacle_clearance"] >= 0
+    assert all(c["passed"] for c in p.checks)
+
+
+def test_certified_plan_holds_on_dense_samples(fig1_problem, fig1_plan):
+    """Independent of the root-based check: sample the trajectory densely."""
+    a = np.linspace(0, 1, 5001)
+    ob = fig1_problem.obstacles[0]
+    assert centre_distance(fig1_plan.translation, ob.center, a).min() >= ob.radius
+    p = fig1_plan.image_points(a)
+    w, h = fig1_problem.image_size
+    margin = fig1_problem.planner.margin_px
+    assert p[..., 0].min() >= margin and p[..., 0].max() <= w - margin
+    assert p[..., 1].min() >= margin and p[..., 1].max() <= h - margin
+    assert fig1_plan.depths(a).min() >= fig1_problem.planner.min_depth
+
+
+def test_boundary_conditions_are_exact(fig1_problem, fig1_plan):
+    truth = fig1_scene()
+    X0, X1 = fig1_plan.camera_pose(0.0), fig1_plan.camera_pose(1.0)
+    np.testing.assert_allclose(X1.GetAsMatrix4(), np.eye(4), atol=1e-12)
+    np.testing.assert_allclose(X0.translation(), truth.X_DC_initial().translation(), atol=1e-6)
+    np.testing.assert_allclose(fig1_plan.image_points(0.0), fig1_problem.points_initial, atol=1e-9)
+    np.testing.assert_allclose(fig1_plan.image_points(1.0), fig1_problem.points_desired, atol=1e-9)
+
+
+def test_image_rate_matches_finite_differences(fig1_plan):
+    a, h = 0.37, 1e-6
+    fd = (fig1_plan.image_points(a + h) - fig1_plan.image_points(a - h)) / (2 * h)
+    np.testing.assert_allclose(fig1_plan.image_points_rate(a), fd, rtol=1e-5, atol=1e-4)
+    batch = fig1_plan.image_points_rate(np.array([0.1, a]))
+    np.testing.assert_allclose(batch[1], fig1_plan.image_points_rate(a))
+
+
+def test_shortest_objective_is_no_longer_than_feasibility(fig1_problem, fig1_plan):
+    from vsplan.trajectory import path_length
+    feasible = plan(with_planner(fig1_problem, objective="feasibility"))
+    assert feasible.status == "certified"
+    assert path_length(fig1_plan.translation) <= path_length(feasible.translation) + 1e-9
+
+
+def test_noise_and_coarse_calibration_still_certify():
+    problem = problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=1))
+    result = plan(problem)
+    assert result.status == "certified"
+    np.testing.assert_allclose(result.image_points(0.0), problem.points_initial, atol=1e-9)
+
+
+def test_endpoint_violation_is_infeasible_and_named():
+    d = fig1_scene().to_problem()
+    d["planner"] = {"margin_px": 250}
+    result = plan(problem_from_dict(d))
+    assert result.status == "infeasible"
+    assert "already fails at a = 0" in result.reason and "visibility of point" in result.reason
+
+
+def test_obstacle_at_the_start_is_infeasible():
+    d = fig1_scene().to_problem()
+    X = fig1_scene().X_DC_initial()
+    d["obstacles"] = [{"center": X.translation().tolist(), "radius": 0.01}]
+    result = plan(problem_from_dict(d))
+    assert result.status == "infeasible" and "obstacle 0" in result.reason
+
+
+def test_workspace_every_a_and_at_abscissa(fig1_problem, fig1_plan):
+    # A floor below the certified path that the straight line respects: still certified and kept.
+    path = fig1_plan.translation_at(np.linspace(0, 1, 101))
+    low = float(path[:, 1].max()) + 0.01  # camera y points down in F_des: y <= low
+    d = fig1_problem.to_dict()
+    d["workspace"] = [{"direction": [0, -1, 0], "origin": [0, 0, 0], "distance": -low},
+                      {"direction": [0, -1, 0], "origin": [0, 0, 0], "distance": -low, "at": 0.5}]
+    result = plan(problem_from_dict(d))
+    assert result.status == "certified"
+    assert result.margins["min_workspace_slack"] >= -low
+    assert result.translation_at(np.linspace(0, 1, 1001))[:, 1].max() <= low + 1e-9
+
+
+def test_impossible_workspace_is_infeasible(fig1_problem):
+    # Force the camera centre through the sphere at a = 0.5: no trajectory can do both.
+    ob = fig1_problem.obstacles[0]
+    d = fig1_problem.to_dict()
+    d["workspace"] = [{"direction": [0, 0, 1], "origin": list(ob.center), "distance": 0.0, "at": 0.5},
+                      {"direction": [0, 0, -1], "origin": list(ob.center), "distance": 0.0, "at": 0.5},
+                      {"direction": [1, 0, 0], "origin": list(ob.center), "distance": 0.0, "at": 0.5},
+                      {"direction": [-1, 0, 0], "origin": list(ob.center), "distance": 0.0, "at": 0.5},
+                      {"direction": [0, 1, 0], "origin": list(ob.center), "distance": 0.0, "at": 0.5},
+                      {"direction": [0, -1, 0], "origin": list(ob.center), "distance": 0.0, "at": 0.5}]
+    result = plan(problem_from_dict(d))
+    assert result.status == "infeasible"
+
+
+@pytest.mark.parametrize("solver", ["scs", "csdp"])
+def test_other_solvers_never_certify_wrongly(fig1_problem, solver):
+    result = plan(with_planner(fig1_problem, solver=solver))
+    assert result.status in ("certified", "error", "infeasible")
+    if result.status == "certified":
+        assert all(c["passed"] for c in result.checks)
+        assert result.margins["min_obstacle_clearance"] >= 0
+
+
+def test_unlicensed_mosek_is_a_clear_error(fig1_problem):
+    from pydrake.solvers import MosekSolver
+    from vsplan.errors import VsplanError
+    if MosekSolver().enabled():
+        pytest.skip("MOSEK is licensed here")
+    with pytest.raises(VsplanError, match="mosek"):
+        plan(with_planner(fig1_problem, solver="mosek"))
+
+
+def test_inaccurate_solution_is_never_certified(fig1_problem, monkeypatch):
+    """A solver that reports an inaccurate solution yields an error status, not a certificate."""
+    from vsplan import planner as planner_module
+
+    monkeypatch.setattr(planner_module, "_solution_status", lambda result: ("error", "SCS: status 2"))
+    result = plan(fig1_problem)
+    assert result.status == "error" and "SCS" in result.reason
+
+
+def test_plan_file_round_trip(tmp_path, fig1_plan):
+    path = tmp_path / "plan.json"
+    fig1_plan.save(path)
+    back = load_plan(path)
+    assert back.status == fig1_plan.status
+    np.testing.assert_array_equal(back.translation, fig1_plan.translation)
+    np.testing.assert_array_equal(back.rotation, fig1_plan.rotation)
+    np.testing.assert_allclose(back.image_points(0.4), fig1_plan.image_points(0.4))
+    assert set(back.timings_ms) == {"estimate", "build", "solve", "verify", "total"}
+    assert back.estimation["method"] == "essential"

@@ -1,0 +1,89 @@
+"""The problem file: round trip, defaults, and one-line errors for bad input."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from vsplan.errors import VsplanError
+from vsplan.examples import fig1_scene
+from vsplan.problem import PlannerOptions, load_problem, problem_from_dict, save_problem
+
+
+@pytest.fixture
+def good():
+    return fig1_scene().to_problem()
+
+
+def test_round_trip_yaml_and_json(tmp_path, good):
+    p = problem_from_dict(good)
+    for name in ("p.yaml", "p.json"):
+        save_problem(p, tmp_path / name)
+        back = load_problem(tmp_path / name)
+        np.testing.assert_array_equal(back.points_initial, p.points_initial)
+        np.testing.assert_array_equal(back.intrinsics, p.intrinsics)
+        assert back.obstacles == p.obstacles and back.planner == p.planner and back.scale == p.scale
+
+
+def test_defaults(good):
+    p = problem_from_dict(good)
+    assert p.planner == PlannerOptions(translation_degree=2)
+    np.testing.assert_array_equal(p.screen, [[0, 640], [0, 480]])
+    assert p.workspace == ()
+
+
+def edit(d, path, value):
+    d = json.loads(json.dumps(d))
+    *head, last = path
+    target = d
+    for k in head:
+        target = target[k]
+    if value is KeyError:
+        del target[last]
+    else:
+        target[last] = value
+    return d
+
+
+@pytest.mark.parametrize("path, value, message", [
+    (("intrinsics",), KeyError, "missing key 'intrinsics'"),
+    (("colour",), 1, "unknown key 'colour'"),
+    (("intrinsics",), [[1, 0], [0, 1]], "'intrinsics' must be a 3x3 matrix"),
+    (("intrinsics",), [[400, 0, 320], [0, 0, 240], [0, 0, 1]], "positive focal"),
+    (("intrinsics",), [[400, 0, 320], [0, 300, 240], [1, 0, 1]], "upper triangular"),
+    (("points_initial", 0, 0), float("nan"), "NaN or infinite"),
+    (("points_initial", 0), [1, 2, 3], "n x 2"),
+    (("points_desired",), [[1, 2]] * 8, "9 points but 'points_desired' has 8"),
+    (("points_initial", 0), [700, 100], "outside the 640x480 image"),
+    (("image_size",), [640], "'image_size' must be"),
+    (("planner",), {"translation_degree": 0}, "at least 1"),
+    (("planner",), {"rotation_degree": 2}, "not supported yet"),
+    (("planner",), {"solver": "gurobi"}, "unknown solver 'gurobi'"),
+    (("planner",), {"speed": 3}, "unknown key 'speed'"),
+    (("planner",), {"margin_px": "big"}, "'planner.margin_px' must be a finite number"),
+    (("obstacles", 0, "radius"), -1, "radius' must be positive"),
+    (("obstacles", 0), {"center": [0, 0]}, "missing key 'radius'"),
+    (("scale",), {"points": [0, 0], "distance": 1}, "two different point indices"),
+    (("workspace",), [{"direction": [0, 0, 0], "origin": [0, 0, 0], "distance": 0}], "non-zero"),
+    (("workspace",), [{"direction": [0, 0, 1], "origin": [0, 0, 0], "distance": 0, "at": 2}], "in [0, 1]"),
+])
+def test_bad_input_names_the_key(good, path, value, message):
+    with pytest.raises(VsplanError, match=None) as info:
+        problem_from_dict(edit(good, path, value))
+    text = str(info.value)
+    assert message in text, text
+    assert "\n" not in text
+
+
+def test_unreadable_and_malformed_files(tmp_path):
+    with pytest.raises(VsplanError, match="cannot read"):
+        load_problem(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("intrinsics: [1, 2\n")
+    with pytest.raises(VsplanError, match="not valid YAML"):
+        load_problem(bad)
+    listing = tmp_path / "list.yaml"
+    listing.write_text(yaml.safe_dump([1, 2]))
+    with pytest.raises(VsplanError, match="mapping"):
+        load_problem(listing)
