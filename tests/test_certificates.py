@@ -77,3 +77,18 @@ def test_reparametrise_maps_sub_interval():
 def test_polynomial_product_matches_numpy():
     a, b = np.array([1.0, 2.0, 3.0]), np.array([-1.0, 0.5])
     np.testing.assert_allclose(polynomial_product(a, b), P.polymul(a, b))
+
+
+@settings(max_examples=30)
+@given(st.lists(st.lists(st.floats(-5, 5, allow_nan=False), min_size=4, max_size=4), min_size=1, max_size=6),
+       st.lists(st.floats(0.1, 3, allow_nan=False), min_size=3, max_size=3))
+def test_batched_minima_match_scalar(rows, positive):
+    from vsplan.certificates import polynomial_minima, rational_minima
+    c = np.array(rows)
+    values, _ = polynomial_minima(c)
+    for i, row in enumerate(c):
+        assert np.isclose(values[i], polynomial_minimum(row).value, atol=1e-9 * (1 + np.abs(row).sum()))
+    d = np.array(positive)  # positive coefficients: d > 0 on [0, 1]
+    values, _ = rational_minima(c, d[None])
+    for i, row in enumerate(c):
+        assert np.isclose(values[i], rational_minimum(row, d).value, atol=1e-9 * (1 + np.abs(row).sum()))

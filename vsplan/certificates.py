@@ -182,3 +182,84 @@ def _real_roots_in_unit_interval(coefficients: np.ndarray) -> list[float]:
         return []
     real = P.polyroots(c).real
     return [float(r) for r in real if 0.0 <= r <= 1.0]
+
+
+def polynomial_minima(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact minima on [0, 1] of many polynomials at once (rows, lowest degree first).
+
+    Returns:
+        values (N,) and abscissae (N,) of the minima.
+    """
+    c = np.atleast_2d(np.asarray(coefficients, float))
+    candidates = _candidate_abscissae(_batch_derivative(c))
+    values = _batch_polyval(c, candidates)
+    return _pick_minimum(values, candidates)
+
+
+def rational_minima(numerators: np.ndarray, denominators: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact minima on [0, 1] of n_i(a) / d_i(a) (d_i > 0 there), rows of coefficients.
+
+    Candidates are the end points and the real roots of n' d - n d' in [0, 1].
+    """
+    n = np.atleast_2d(np.asarray(numerators, float))
+    d = np.broadcast_to(np.atleast_2d(np.asarray(denominators, float)), (n.shape[0], np.shape(denominators)[-1]))
+    stationary = _batch_product(_batch_derivative(n), d)
+    other = _batch_product(n, _batch_derivative(d))
+    width = max(stationary.shape[1], other.shape[1])
+    stationary = np.pad(stationary, ((0, 0), (0, width - stationary.shape[1])))
+    stationary -= np.pad(other, ((0, 0), (0, width - other.shape[1])))
+    candidates = _candidate_abscissae(stationary)
+    values = _batch_polyval(n, candidates) / _batch_polyval(d, candidates)
+    return _pick_minimum(values, candidates)
+
+
+def _pick_minimum(values: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    values = np.where(np.isnan(values), np.inf, values)
+    k = np.argmin(values, axis=1)
+    rows = np.arange(values.shape[0])
+    return values[rows, k], candidates[rows, k]
+
+
+def _batch_derivative(c: np.ndarray) -> np.ndarray:
+    if c.shape[1] <= 1:
+        return np.zeros((c.shape[0], 1))
+    return c[:, 1:] * np.arange(1, c.shape[1])
+
+
+def _batch_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
+    for j in range(b.shape[1]):
+        out[:, j:j + a.shape[1]] += a * b[:, j:j + 1]
+    return out
+
+
+def _batch_polyval(c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Evaluate row i of c at every entry of row i of x (Horner)."""
+    v = np.repeat(c[:, -1:], x.shape[1], axis=1)
+    for j in range(c.shape[1] - 2, -1, -1):
+        v = v * x + c[:, j:j + 1]
+    return v
+
+
+def _candidate_abscissae(c: np.ndarray) -> np.ndarray:
+    """(N, 2 + deg) candidates per row: 0, 1 and the real parts in [0, 1] of the roots of row i
+    (NaN elsewhere). Batched companion matrices; rows whose leading coefficient is negligible
+    go through the trimmed scalar path."""
+    N, k = c.shape[0], c.shape[1] - 1
+    out = np.full((N, 2 + max(k, 0)), np.nan)
+    out[:, 0], out[:, 1] = 0.0, 1.0
+    if k < 1:
+        return out
+    lead = c[:, -1]
+    regular = np.abs(lead) > 1e-13 * np.abs(c).max(axis=1)
+    if regular.any():
+        companion = np.zeros((int(regular.sum()), k, k))
+        companion[:, np.arange(1, k), np.arange(k - 1)] = 1.0
+        companion[:, :, -1] = -c[regular, :-1] / lead[regular, None]
+        roots = np.linalg.eigvals(companion).real
+        roots[(roots < 0) | (roots > 1)] = np.nan
+        out[regular, 2:] = roots
+    for i in np.flatnonzero(~regular):
+        roots = _real_roots_in_unit_interval(c[i])
+        out[i, 2:2 + len(roots)] = roots
+    return out

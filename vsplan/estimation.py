@@ -24,6 +24,8 @@ from vsplan.geometry import project, skew
 from vsplan.problem import Problem
 
 MIN_POINTS = {"homography": 4, "essential": 5}
+#: Mean squared reprojection error (px^2 per point) below which a fit counts as exact.
+EXACT_FIT_PX2 = 1e-8
 
 
 @dataclass(frozen=True)
@@ -171,28 +173,38 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     x_des = np.ascontiguousarray(m_des[:, :2] / m_des[:, 2:3])
     x_ini = np.ascontiguousarray(m_ini[:, :2] / m_ini[:, 2:3])
     best = None
-    for E in _essential_hypotheses(x_des, x_ini, K):
-        _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
-        refined = _bundle_adjust(R, t.ravel(), x_des, x_ini, K)
-        if refined is not None and (best is None or refined[2] < best[2]):
-            best = refined
+    for hypotheses in (_linear_hypotheses, _sampled_hypotheses):
+        for E in hypotheses(x_des, x_ini, K):
+            _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
+            refined = _bundle_adjust(R, t.ravel(), x_des, x_ini, K)
+            if refined is not None and (best is None or refined[2] < best[2]):
+                best = refined
+        if best is not None and best[2] < EXACT_FIT_PX2 * len(x_des):
+            break  # the data fit exactly: no other hypothesis can do better
     if best is None:
         raise VsplanError("degenerate configuration: no essential-matrix pose puts every point in "
                           "front of both cameras (too little parallax or a critical configuration)")
     return best[0], best[1]
 
 
-def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
-    hypotheses = []
-    if len(x_des) >= 8:
-        F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
-        if F is not None and F.shape == (3, 3):
-            U, _, Vt = np.linalg.svd(F)
-            hypotheses.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
+def _linear_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
+    """The normalised eight-point estimate projected onto essential matrices (n >= 8)."""
+    if len(x_des) < 8:
+        return []
+    F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
+    if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
+        return []
+    U, _, Vt = np.linalg.svd(F)
+    return [U @ np.diag([1.0, 1.0, 0.0]) @ Vt]
+
+
+def _sampled_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
+    """Five-point RANSAC (1 px and 4 px thresholds) and LMedS estimates (OpenCV)."""
     pixel = 1.0 / np.mean(np.diag(K)[:2])
+    hypotheses = []
     for method, threshold in ((cv2.RANSAC, 1.0), (cv2.RANSAC, 4.0), (cv2.LMEDS, 1.0)):
-        E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
-                                    threshold=threshold * pixel)
+        E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.99,
+                                    threshold=threshold * pixel, maxIters=300)
         if E is not None:
             hypotheses += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3)]
     return [E for E in hypotheses if E.shape == (3, 3) and np.all(np.isfinite(E))]
@@ -226,12 +238,16 @@ def _bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.nd
         return np.concatenate([((proj_ini - x_ini) * f).ravel(), ((X[:, :2] / dk[:, None] - x_des) * f).ravel()])
 
     x0 = np.concatenate([np.zeros(6), np.log(depths)])
-    fit = least_squares(residuals, x0, method="lm", xtol=1e-10, ftol=1e-10, max_nfev=200 * x0.size)
-    Rk, tk, dk = unpack(fit.x)
+    if np.sum(residuals(x0) ** 2) < EXACT_FIT_PX2 * len(x_des):
+        params = x0
+    else:
+        params = least_squares(residuals, x0, method="lm", xtol=1e-10, ftol=1e-10,
+                               max_nfev=200 * x0.size).x
+    Rk, tk, dk = unpack(params)
     depth_ini = ((h_des * dk[:, None]) @ Rk.T + tk)[:, 2]
-    if np.any(depth_ini <= 0) or not np.all(np.isfinite(fit.x)):
+    if np.any(depth_ini <= 0) or not np.all(np.isfinite(params)):
         return None
-    return Rk, tk, float(2 * fit.cost)
+    return Rk, tk, float(np.sum(residuals(params) ** 2))
 
 
 def _pose_from_homography(K: np.ndarray, H: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray

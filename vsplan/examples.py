@@ -65,8 +65,8 @@ def paper_dice() -> list[Die]:
     """The three dice of paper Fig. 1: faces 2 and 3 on vertical sides toward -x, face 4 on top."""
     h = DIE_SIDE_M / 2
     return [
-        Die((-0.05, -0.10, h), 0.5, 2, (-1.0, 0.0, 0.0)),
-        Die((0.05, 0.0, h), 0.0, 3, (-1.0, 0.0, 0.0)),
+        Die((-0.05, -0.10, h), -0.1, 2, (-1.0, 0.0, 0.0)),
+        Die((0.05, 0.0, h), 0.17, 3, (-1.0, 0.0, 0.0)),
         Die((-0.03, 0.10, h), -0.5, 4, (0.0, 0.0, 1.0)),
     ]
 

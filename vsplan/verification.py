@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from vsplan.certificates import Minimum, polynomial_minimum, rational_minimum
+from vsplan.certificates import Minimum, polynomial_minima, polynomial_minimum, rational_minima
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
                                 polynomial_product)
 from vsplan.problem import Problem
@@ -90,31 +90,30 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
 
 
 def _depth_checks(traj, problem, points) -> list[Check]:
+    """Depth f_i3 / ||r||^2 of every point along the optical axis, problem units."""
     f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
     r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
-    out = []
-    for i in range(len(points)):
-        m = rational_minimum(f[i, :, 2], r_norm2)
-        out.append(Check(f"depth of point {i}", "depth", m.value, m.at, problem.planner.min_depth))
-    return out
+    values, at = rational_minima(f[:, :, 2], r_norm2[None])
+    return [Check(f"depth of point {i}", "depth", float(values[i]), float(at[i]), problem.planner.min_depth)
+            for i in range(len(points))]
 
 
 def _visibility_checks(traj, problem, points) -> list[Check]:
     """Distance of each corrected image point (eq. 28) to each screen border, pixels."""
     f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
     w = image_corrections(f, problem.points_initial, problem.points_desired)
-    out = []
+    f3 = np.pad(f[:, :, 2], ((0, 0), (0, 1)))
+    numerators, denominators, names = [], [], []
     for i in range(len(points)):
-        f3 = f[i, :, 2]
         for j, axis in enumerate("uv"):
-            g = P.polyadd(f[i, :, j], polynomial_product(w[i, :, j], f3))
+            g = np.pad(f[i, :, j], (0, 1)) + polynomial_product(w[i, :, j], f[i, :, 2])
             lo, hi = problem.screen[j]
-            for name, numerator in ((f"{axis} - {lo:g}", P.polysub(g, lo * f3)),
-                                    (f"{hi:g} - {axis}", P.polysub(hi * f3, g))):
-                m = rational_minimum(numerator, f3)
-                out.append(Check(f"visibility of point {i} ({name})", "visibility", m.value, m.at,
-                                 problem.planner.margin_px))
-    return out
+            numerators += [g - lo * f3[i], hi * f3[i] - g]
+            denominators += [f3[i], f3[i]]
+            names += [f"visibility of point {i} ({axis} - {lo:g})", f"visibility of point {i} ({hi:g} - {axis})"]
+    values, at = rational_minima(np.array(numerators), np.array(denominators))
+    return [Check(name, "visibility", float(v), float(a), problem.planner.margin_px)
+            for name, v, a in zip(names, values, at)]
 
 
 def _workspace_checks(traj, problem) -> list[Check]:
