@@ -18,6 +18,7 @@ from pydrake.geometry import (
     Cylinder,
     DepthRange,
     DepthRenderCamera,
+    LightParameter,
     MakeRenderEngineVtk,
     RenderCameraCore,
     RenderEngineVtkParams,
@@ -92,12 +93,20 @@ def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeFromOneVector(z, 2), np.asarray(origin, float))
 
 
-def add_disc(plant: MultibodyPlant, name: str, centre_W, normal_W, radius: float) -> None:
-    """Registers a dark disc whose visible face is centred at `centre_W` (W), facing `normal_W`."""
+def add_disc(plant: MultibodyPlant, name: str, centre_W, normal_W, radius: float,
+             backing: bool = False) -> None:
+    """Registers a dark disc whose visible face is centred at `centre_W` (W), facing `normal_W`.
+
+    With `backing`, a white disc of 2.5 times the radius lies just under it (a printed marker),
+    so that the dot stands out whatever it is drawn on.
+    """
     n = np.asarray(normal_W, float) / np.linalg.norm(normal_W)
     centre = np.asarray(centre_W, float) + (DOT_RAISE_M - DOT_THICKNESS_M / 2) * n
     plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(centre, n),
                                  Cylinder(radius, DOT_THICKNESS_M), name, DOT_COLOUR)
+    if backing:
+        plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(centre - DOT_RAISE_M * n, n),
+                                     Cylinder(2.5 * radius, DOT_THICKNESS_M), f"{name}_backing", WHITE)
 
 
 def add_die(plant: MultibodyPlant, die: Die, index: int) -> None:
@@ -117,10 +126,24 @@ def add_scenery(plant: MultibodyPlant, config: StationConfig) -> None:
     for i, die in enumerate(config.dice):
         add_die(plant, die, i)
     for i, disc in enumerate(config.discs):
-        add_disc(plant, f"disc{i}", disc.centre_W, disc.normal_W, disc.radius)
+        add_disc(plant, f"disc{i}", disc.centre_W, disc.normal_W, disc.radius, backing=True)
     for i, sphere in enumerate(config.obstacles_W):
         plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(np.asarray(sphere.centre)),
                                      Sphere(sphere.radius), f"obstacle{i}", OBSTACLE_COLOUR)
+
+
+def make_render_params() -> RenderEngineVtkParams:
+    """RenderEngineVtk with a camera headlight and a light from above the table.
+
+    The headlight alone leaves faces seen at grazing angles dark, and dark faces hide dark dots;
+    the overhead light keeps every die face bright enough for the dot contrast.
+    """
+    return RenderEngineVtkParams(lights=[
+        LightParameter(type="directional", frame="camera", direction=[0.0, 0.0, 1.0],
+                       intensity=0.7),
+        LightParameter(type="directional", frame="world", direction=[0.6, 0.3, -1.0],
+                       intensity=0.6),
+    ])
 
 
 def make_camera_sensor(plant: MultibodyPlant, K: np.ndarray, image_size: tuple[int, int],
@@ -168,7 +191,7 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
     arm = add_arm(plant, config.arm.X_WBase())
     add_scenery(plant, config)
     plant.Finalize()
-    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(make_render_params()))
 
     controller = builder.AddNamedSystem("arm_controller", _make_controller(config.arm))
     builder.Connect(plant.get_state_output_port(arm), controller.get_input_port_estimated_state())

@@ -126,6 +126,30 @@ class StraightLineTrajectory:
         return self._raw(a)[1] / self._K[2, 2]
 
 
+class EndpointCorrectedTrajectory:
+    """An image trajectory moved to start and end on given images (the idea of paper eq. 28).
+
+    p(a) = p_traj(a) + (1 - a) (p0 - p_traj(0)) + a (p1 - p_traj(1)). The planner is given noisy
+    points; the controller should start from the image it sees and end on the image it was
+    taught, so the simulator wraps the plan with the measured taught images.
+    """
+
+    def __init__(self, trajectory: ImageTrajectory, p0_px: np.ndarray, p1_px: np.ndarray):
+        """Args: trajectory: the wrapped trajectory; p0_px, p1_px: (n, 2) images at a = 0 and 1."""
+        self._trajectory = trajectory
+        self._c0 = np.asarray(p0_px, float) - np.asarray(trajectory.image_points(0.0), float)
+        self._c1 = np.asarray(p1_px, float) - np.asarray(trajectory.image_points(1.0), float)
+
+    def image_points(self, a: float) -> np.ndarray:
+        return np.asarray(self._trajectory.image_points(a), float) + (1.0 - a) * self._c0 + a * self._c1
+
+    def image_points_rate(self, a: float) -> np.ndarray:
+        return np.asarray(self._trajectory.image_points_rate(a), float) + self._c1 - self._c0
+
+    def depths(self, a: float) -> np.ndarray:
+        return np.asarray(self._trajectory.depths(a), float)
+
+
 class PlannedReference(LeafSystem):
     """Reference source: s*(t) = p(a(t)), ds*/dt = dp/da(a(t)) da/dt, Z*(t) = depths(a(t)).
 

@@ -13,7 +13,7 @@ cameras:
   initial: {position: [-0.22, -0.25, 0.25], target: [0.0, 0.0, 0.03], roll_deg: 28.6}
   desired: {position: [-0.40, -0.02, 0.32], target: [0.0, 0.0, 0.03]}
 obstacles:
-  - {center: [-0.31, -0.135, 0.285], radius: 0.04}
+  - {center: [-0.31, -0.135, 0.315], radius: 0.04}
 camera:
   K_hat: [[430, 0, 338], [0, 275, 250], [0, 0, 1]]
   noise_px: 1.0

@@ -1,0 +1,262 @@
+"""Scenario -> teach -> plan -> closed-loop run -> summary and log (what `vsplan simulate` calls).
+
+simulate() validates everything that can be checked before simulating (scenario keys, reachable
+poses, complete taught views, plan certification) and raises VsplanError with one line for bad
+input. Output files in out_dir:
+
+* summary.json: success, final_translation_error_m, final_rotation_error_deg,
+  min_image_margin_px, min_obstacle_clearance_m, features_lost, sim_time_s, wall_time_s,
+  plan_status and more (docs/simulation.md).
+* log.npz: t (N), X_DC (N, 4, 4) true camera pose in F_des, points_px (N, n, 2) true projections,
+  features_px (N, n, 2) measured, points_D (n, 3) true points in F_des, K_true (3, 3),
+  obstacles (m, 4) centre and radius in F_des; plus valid (N, n), reference_px (N, n, 2),
+  V_WC_C (N, 6), K_hat (3, 3), points_D_estimated (n, 3).
+* problem.yaml (what the planner was given) and plan.json (what it returned).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from vsplan.errors import VsplanError
+from vsplan.geometry import project
+from vsplan.planner import plan as plan_trajectory
+from vsplan.problem import problem_from_dict
+from vsplan.scenes.arm import ArmConfig
+from vsplan.scenes.scenario import ResolvedScenario, Scenario, load_scenario, resolve, scenario_from_dict
+from vsplan.scenes.servo import (
+    LoopTiming,
+    MakeArmServoLoop,
+    MakeFreeCameraServoLoop,
+    run_servo_loop,
+)
+from vsplan.scenes.station import Disc, StationConfig
+from vsplan.scenes.teach import ArmTeacher, TaughtView, teach_free
+from vsplan.systems.controller import ControllerGains
+from vsplan.systems.reference import (
+    EndpointCorrectedTrajectory,
+    FixedImageGoal,
+    StraightLineTrajectory,
+    quintic_timing,
+)
+
+
+def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
+             run_uncertified: bool = False) -> dict:
+    """Runs one scenario end to end and writes summary.json, log.npz, problem.yaml, plan.json.
+
+    Args:
+        scenario: a scenario file path, the name of a shipped scenario, a dict or a Scenario.
+        out_dir: output folder (created).
+        run_uncertified: track the plan even when it is not certified.
+
+    Returns:
+        The summary dictionary (also written to out_dir/summary.json).
+
+    Raises:
+        VsplanError: one-line message for malformed scenarios, unreachable poses, taught views
+            with missing features, and plans that are not certified (unless run_uncertified).
+    """
+    start = time.perf_counter()
+    resolved = _resolve(scenario)
+    spec = resolved.spec
+    station = _station_config(resolved) if spec.robot.mode == "arm" else None
+    desired, initial = _teach(resolved, station)
+    problem = make_problem(resolved, desired.features_px, initial.features_px)
+    t_plan = time.perf_counter()
+    plan = plan_trajectory(problem_from_dict(problem, name=spec.name))
+    planning_time = time.perf_counter() - t_plan
+    _check_plan(plan, spec.controller.reference, run_uncertified)
+    trajectory = make_reference_trajectory(plan, spec.controller.reference, initial.features_px,
+                                           desired.features_px)
+    raw, wall = _run(resolved, station, initial, trajectory, plan)
+    log = make_log(resolved, raw, trajectory, plan)
+    summary = make_summary(resolved, log, plan, wall)
+    summary["planning_time_s"] = planning_time
+    summary["total_wall_time_s"] = time.perf_counter() - start
+    _write(Path(out_dir), summary, log, problem, plan)
+    return summary
+
+
+def _resolve(scenario: str | Path | Scenario | dict) -> ResolvedScenario:
+    if isinstance(scenario, Scenario):
+        return resolve(scenario)
+    if isinstance(scenario, dict):
+        return resolve(scenario_from_dict(scenario))
+    return resolve(load_scenario(scenario))
+
+
+def _station_config(r: ResolvedScenario) -> StationConfig:
+    robot = r.spec.robot
+    arm = ArmConfig(list(robot.base_position), robot.base_yaw_deg, robot.time_step, robot.kp,
+                    robot.kd, list(robot.q_seed) or None)
+    target = r.spec.target
+    discs = [Disc(tuple(c), tuple(target.normal), target.disc_radius) for c in r.discs_W]
+    return StationConfig(K=r.K, image_size=r.image_size, arm=arm, dice=r.dice, discs=discs,
+                         obstacles_W=r.obstacles_W)
+
+
+def _teach(r: ResolvedScenario, station: StationConfig | None) -> tuple[TaughtView, TaughtView]:
+    """The desired view first, then the initial view (paper §1)."""
+    if station is None:
+        return (teach_free(r.points_W, r.K, r.image_size, r.X_WC_desired, "desired"),
+                teach_free(r.points_W, r.K, r.image_size, r.X_WC_initial, "initial"))
+    seed = np.array(r.spec.robot.q_seed, float) if r.spec.robot.q_seed else None
+    teacher = ArmTeacher(station, r.points_W, seed)
+    return teacher.view(r.X_WC_desired, "desired"), teacher.view(r.X_WC_initial, "initial")
+
+
+def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarray) -> dict:
+    """The problem dictionary given to the planner: measured points plus the configured noise.
+
+    Obstacles are expressed in F_des (the user knows the scene relative to the desired view, as in
+    the paper); the scale is the true distance of two points (the paper's CAD case).
+    """
+    rng = np.random.default_rng(r.spec.camera.seed)
+    noise = r.spec.camera.noise_px
+    p_des = p_desired + rng.uniform(-noise, noise, p_desired.shape) if noise > 0 else p_desired
+    p_ini = p_initial + rng.uniform(-noise, noise, p_initial.shape) if noise > 0 else p_initial
+    X_DW = r.X_WC_desired.inverse()
+    problem: dict[str, Any] = {
+        "format": 1,
+        "name": r.spec.name,
+        "intrinsics": r.K_hat.tolist(),
+        "image_size": list(r.image_size),
+        "points_initial": np.round(p_ini, 6).tolist(),
+        "points_desired": np.round(p_des, 6).tolist(),
+        "obstacles": [{"center": X_DW.multiply(np.array(s.centre)).tolist(), "radius": s.radius}
+                      for s in r.obstacles_W],
+    }
+    if r.spec.workspace:
+        problem["workspace"] = r.spec.workspace
+    if r.scale_points is not None:
+        i, j = r.scale_points
+        problem["scale"] = {"points": [i, j],
+                            "distance": float(np.linalg.norm(r.points_W[i] - r.points_W[j]))}
+    if r.planner:
+        problem["planner"] = dict(r.planner)
+    return problem
+
+
+def _check_plan(plan, reference: str, run_uncertified: bool) -> None:
+    if plan.status == "error":
+        raise VsplanError(f"planning failed: {_one_line(plan.reason)}")
+    if reference == "plan" and not plan.certified and not run_uncertified:
+        raise VsplanError(f"the plan is not certified ({plan.status}: {_one_line(plan.reason)}); "
+                          "run it anyway with --run-uncertified")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def make_reference_trajectory(plan, reference: str, p_initial_px: np.ndarray,
+                              p_desired_px: np.ndarray):
+    """The image trajectory to track: the plan, the straight line, or the fixed goal.
+
+    The noise of the scenario perturbs only what the planner is given; the reference starts on
+    the measured initial image and ends on the measured (taught) desired image
+    (EndpointCorrectedTrajectory), and classic IBVS servoes to the taught desired image.
+    """
+    if reference == "goal":
+        return FixedImageGoal(p_desired_px, plan.depths(1.0))
+    base = plan if reference == "plan" else StraightLineTrajectory.from_plan(plan)
+    return EndpointCorrectedTrajectory(base, p_initial_px, p_desired_px)
+
+
+def _gains(r: ResolvedScenario) -> ControllerGains:
+    c = r.spec.controller
+    interaction = c.interaction or ("current" if c.reference == "goal" else "reference")
+    return ControllerGains(c.gain, c.max_linear_speed, c.max_angular_speed, interaction)
+
+
+def _run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView, trajectory,
+         plan) -> tuple[dict, float]:
+    spec = r.spec
+    timing = LoopTiming(spec.camera.frame_rate_hz, spec.controller.tracking_time_s,
+                        spec.robot.diff_ik_period_s)
+    if station is None:
+        loop = MakeFreeCameraServoLoop(r.points_W, r.K, r.image_size, initial.X_WC, trajectory,
+                                       plan.K_hat, _gains(r), timing,
+                                       spec.camera.measurement_noise_px, spec.camera.seed)
+        return run_servo_loop(loop, spec.duration_s, initial.features_px)
+    loop = MakeArmServoLoop(station, initial.q, initial.features_px, trajectory, plan.K_hat,
+                            _gains(r), timing, spec.controller.gate_px)
+    return run_servo_loop(loop, spec.duration_s, initial.features_px, initial.q)
+
+
+def make_log(r: ResolvedScenario, raw: dict, trajectory, plan) -> dict[str, np.ndarray]:
+    """The log arrays (module docstring) from the recorder's samples."""
+    X_DW = r.X_WC_desired.inverse().GetAsMatrix4()
+    X_DC = np.einsum("ij,njk->nik", X_DW, raw["X_WC"])
+    points_D = (X_DW[:3, :3] @ r.points_W.T).T + X_DW[:3, 3]
+    points_px = np.array([project(r.K, X[:3, :3], X[:3, 3], points_D)[0] for X in X_DC])
+    a = [quintic_timing(t, r.spec.controller.tracking_time_s)[0] for t in raw["t"]]
+    reference = np.array([trajectory.image_points(ai) for ai in a])
+    obstacles = np.array([list(X_DW[:3, :3] @ np.array(s.centre) + X_DW[:3, 3]) + [s.radius]
+                          for s in r.obstacles_W]).reshape(-1, 4)
+    return {"t": raw["t"], "X_DC": X_DC, "points_px": points_px, "features_px": raw["features_px"],
+            "points_D": points_D, "K_true": r.K, "obstacles": obstacles, "valid": raw["valid"],
+            "reference_px": reference, "V_WC_C": raw["V_WC_C"], "K_hat": np.asarray(plan.K_hat),
+            "points_D_estimated": np.asarray(plan.points_D, float)}
+
+
+def rotation_angle_deg(R: np.ndarray) -> float:
+    """Angle of a rotation matrix, degrees."""
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> dict:
+    """The summary of a run (see docs/simulation.md for every key)."""
+    X_DC, t_D = log["X_DC"], log["X_DC"][:, :3, 3]
+    w, h = r.image_size
+    depth = np.einsum("nji,nkj->nki", X_DC[:, :3, :3], log["points_D"][None] - t_D[:, None])[..., 2]
+    p = log["points_px"]
+    margins = np.minimum.reduce([p[..., 0], w - p[..., 0], p[..., 1], h - p[..., 1]])
+    margins = np.where(depth > 0, margins, -np.inf)
+    obstacles = log["obstacles"]
+    clearance = (np.linalg.norm(t_D[:, None] - obstacles[None, :, :3], axis=2) - obstacles[None, :, 3]
+                 if len(obstacles) else None)
+    lost = (log["valid"] < 0.5).any(axis=0)
+    trans_err = float(np.linalg.norm(t_D[-1]))
+    rot_err = rotation_angle_deg(X_DC[-1, :3, :3])
+    summary = {
+        "scenario": r.spec.name,
+        "mode": r.spec.robot.mode,
+        "reference": r.spec.controller.reference,
+        "final_translation_error_m": trans_err,
+        "final_rotation_error_deg": rot_err,
+        "min_image_margin_px": float(np.min(margins)) if np.isfinite(np.min(margins)) else None,
+        "points_behind_camera": bool(np.any(depth <= 0)),
+        "min_depth_m": float(np.min(depth)),
+        "min_obstacle_clearance_m": float(np.min(clearance)) if clearance is not None else None,
+        "features_lost": int(lost.sum()),
+        "frames_with_lost_features": int((log["valid"] < 0.5).any(axis=1).sum()),
+        "max_retreat_m": float(max(0.0, -np.min(t_D[:, 2]))),
+        "path_length_m": float(np.sum(np.linalg.norm(np.diff(t_D, axis=0), axis=1))),
+        "sim_time_s": float(log["t"][-1]),
+        "frames": int(len(log["t"])),
+        "wall_time_s": float(wall_time_s),
+        "plan_status": plan.status,
+        "plan_reason": _one_line(plan.reason),
+        "plan_units": plan.units,
+    }
+    tol = r.spec.success
+    summary["success"] = bool(trans_err <= tol.translation_m and rot_err <= tol.rotation_deg
+                              and summary["features_lost"] == 0
+                              and (clearance is None or summary["min_obstacle_clearance_m"] >= 0.0))
+    return summary
+
+
+def _write(out: Path, summary: dict, log: dict, problem: dict, plan) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    np.savez_compressed(out / "log.npz", **log)
+    (out / "problem.yaml").write_text(yaml.safe_dump(problem, sort_keys=False))
+    plan.save(out / "plan.json")
