@@ -44,14 +44,19 @@ class PoseSpec:
     up: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
     roll_deg: float = 0.0
 
-    def X_WC(self) -> RigidTransform:
-        """The pose as a RigidTransform (camera axes x right, y down, z forward)."""
+    def X_WC(self, where: str = "camera pose") -> RigidTransform:
+        """The pose as a RigidTransform (camera axes x right, y down, z forward).
+
+        Raises:
+            VsplanError: naming `where` for wrong shapes or a degenerate look-at.
+        """
+        position, target, up = (_matrix(getattr(self, k), (3,), f"{where}.{k}")
+                                for k in ("position", "target", "up"))
         try:
-            R = look_at(np.array(self.position, float), np.array(self.target, float),
-                        np.array(self.up, float), np.deg2rad(self.roll_deg))
+            R = look_at(position, target, up, np.deg2rad(self.roll_deg))
         except ValueError as error:
-            raise VsplanError(f"camera pose: {error}") from None
-        return RigidTransform(RotationMatrix(R), np.array(self.position, float))
+            raise VsplanError(f"'{where}': {error}") from None
+        return RigidTransform(RotationMatrix(R), position)
 
 
 @dataclass
@@ -347,8 +352,10 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
         raise VsplanError(f"unknown scene '{s.scene}' in 'scene' (expected one of {', '.join(SCENES)})")
     base = SCENES[s.scene]() if s.scene else None
     dice, discs, points = _target(s, base)
-    X_ini = s.cameras.initial.X_WC() if s.cameras.initial else (base.X_WC_initial if base else None)
-    X_des = s.cameras.desired.X_WC() if s.cameras.desired else (base.X_WC_desired if base else None)
+    X_ini = (s.cameras.initial.X_WC("cameras.initial") if s.cameras.initial
+             else (base.X_WC_initial if base else None))
+    X_des = (s.cameras.desired.X_WC("cameras.desired") if s.cameras.desired
+             else (base.X_WC_desired if base else None))
     if X_ini is None or X_des is None:
         raise VsplanError("'cameras.initial' and 'cameras.desired' are required without 'scene'")
     if s.obstacles is None:

@@ -1,0 +1,117 @@
+"""simulate(): end-to-end runs of the shipped scenarios, the baselines, the files, bad input."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from vsplan.errors import VsplanError
+from vsplan.scenes.scenario import shipped_scenarios
+from vsplan.simulate import simulate
+
+SUMMARY_KEYS = {"success", "final_translation_error_m", "final_rotation_error_deg",
+                "min_image_margin_px", "min_obstacle_clearance_m", "features_lost", "sim_time_s",
+                "wall_time_s", "plan_status"}
+
+
+def _scenario(name: str, **changes) -> dict:
+    data = copy.deepcopy(yaml.safe_load(open(shipped_scenarios()[name])))
+    for path, value in changes.items():
+        *parents, key = path.split("__")
+        target = data
+        for p in parents:
+            target = target.setdefault(p, {})
+        target[key] = value
+    return data
+
+
+@pytest.fixture(scope="module")
+def fig2_free(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig2_free")
+    return simulate("fig2_free", out), out
+
+
+def test_fig2_free_camera_reaches_the_goal_around_the_obstacle(fig2_free):
+    summary, out = fig2_free
+    assert SUMMARY_KEYS <= set(summary)
+    assert summary["plan_status"] == "certified" and summary["success"]
+    assert summary["final_translation_error_m"] < 0.005
+    assert summary["final_rotation_error_deg"] < 0.5
+    assert summary["features_lost"] == 0
+    assert summary["min_obstacle_clearance_m"] > 0.0
+    assert summary["min_image_margin_px"] > 5.0
+    assert json.loads((out / "summary.json").read_text()) == summary
+
+
+def test_log_has_the_documented_arrays(fig2_free):
+    summary, out = fig2_free
+    log = np.load(out / "log.npz")
+    N, n = len(log["t"]), len(log["points_D"])
+    assert log["X_DC"].shape == (N, 4, 4) and n == 9
+    assert log["points_px"].shape == log["features_px"].shape == (N, n, 2)
+    assert log["K_true"].shape == (3, 3) and log["obstacles"].shape == (1, 4)
+    np.testing.assert_allclose(log["X_DC"][-1], np.eye(4), atol=0.01)
+    # The free camera measures exact projections: the logged features are the true points
+    # of the previous frame (one frame of latency).
+    np.testing.assert_allclose(log["features_px"][1:], log["points_px"][:-1], atol=1e-6)
+    assert abs(summary["sim_time_s"] - log["t"][-1]) < 1e-9
+    assert (out / "problem.yaml").exists() and (out / "plan.json").exists()
+
+
+def test_straight_line_baseline_hits_the_obstacle(tmp_path, fig2_free):
+    summary = simulate("fig2_straight_line", tmp_path)
+    assert summary["min_obstacle_clearance_m"] < 0.0
+    assert not summary["success"]
+    assert fig2_free[0]["min_obstacle_clearance_m"] > summary["min_obstacle_clearance_m"] + 0.02
+
+
+def test_rotation_plan_turns_in_place_and_classic_ibvs_retreats(tmp_path):
+    planned = simulate("rotation_09pi", tmp_path / "plan")
+    classic = simulate("rotation_09pi_ibvs", tmp_path / "ibvs")
+    assert planned["success"] and classic["final_translation_error_m"] < 0.005
+    assert planned["max_retreat_m"] < 0.02 and planned["path_length_m"] < 0.1
+    assert classic["max_retreat_m"] > 1.0
+    assert classic["path_length_m"] > 20 * planned["path_length_m"]
+
+
+def test_rendered_arm_follows_the_fig2_plan(tmp_path):
+    """The paper's Fig. 2 with the arm and rendered images, sped up (4 s tracking, 6 s total)."""
+    summary = simulate(_scenario("fig2", controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
+    assert summary["plan_status"] == "certified"
+    assert summary["final_translation_error_m"] < 0.005
+    assert summary["final_rotation_error_deg"] < 0.5
+    assert summary["features_lost"] == 0
+    assert summary["min_obstacle_clearance_m"] > 0.0
+    # Every frame's dot centroids match the true projections (one frame of latency) within 1 px.
+    log = np.load(tmp_path / "log.npz")
+    error = np.linalg.norm(log["features_px"][1:] - log["points_px"][:-1], axis=2)
+    assert np.max(error) < 1.0
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"cameras__initial": {"position": [1.6, 0.0, 0.3], "target": [0.0, 0.0, 0.03]}},
+     "cannot reach the initial pose"),
+    ({"cameras__desired": {"position": [-0.4, 0.0, 0.3], "target": [-0.8, 0.0, 0.3]}},
+     "taught desired view misses"),
+])
+def test_bad_arm_setups_fail_before_simulating(tmp_path, changes, match):
+    with pytest.raises(VsplanError, match=match) as info:
+        simulate(_scenario("fig2", **changes), tmp_path)
+    assert "\n" not in str(info.value)
+    assert not (tmp_path / "summary.json").exists()
+
+
+def test_uncertified_plan_is_refused_unless_asked(tmp_path):
+    data = _scenario("fig2_free", planner={"translation_degree": 1, "obstacle_clearance": 0.02})
+    with pytest.raises(VsplanError, match="not certified") as info:
+        simulate(data, tmp_path)
+    assert "\n" not in str(info.value)
+    summary = simulate(data, tmp_path, run_uncertified=True)
+    assert summary["plan_status"] == "infeasible"
+
+
+def test_malformed_scenario_is_refused(tmp_path):
+    with pytest.raises(VsplanError, match="unknown key 'controller.gian'"):
+        simulate(_scenario("fig2_free", controller__gian=1.0), tmp_path)
