@@ -8,17 +8,28 @@ from hypothesis import given, settings, strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from vsplan.errors import VsplanError
-from vsplan.examples import K_PAPER, fig1_scene, paper_dice
-from vsplan.scenes.arm import ArmConfig, camera_pose_W, make_arm_plant, solve_camera_ik
-from vsplan.scenes.station import MakeServoingStation, StationConfig
+from vsplan.geometry import project
+from vsplan.scenes.arm import camera_pose_W, make_arm_plant, solve_camera_ik
+from vsplan.scenes.scenario import load_scenario, make_station_config, resolve
+from vsplan.scenes.station import MakeServoingStation
 from vsplan.systems.features import dark_blob_centroids, label_blobs
+
+
+class _Scene:
+    """The Fig. 2 scenario's dice, cameras and obstacle (the rendered known answer)."""
+
+    def __init__(self):
+        self.r = resolve(load_scenario("fig2"))
+        self.X_WC_desired, self.X_WC_initial = self.r.X_WC_desired, self.r.X_WC_initial
+
+    def image_points(self, X_WC):
+        return project(self.r.K, X_WC.rotation().matrix(), X_WC.translation(), self.r.points_W)[0]
 
 
 @lru_cache(maxsize=1)
 def _station():
-    scene = fig1_scene()
-    config = StationConfig(K=K_PAPER, arm=ArmConfig(), dice=paper_dice(),
-                           obstacles_W=scene.obstacles_W)
+    scene = _Scene()
+    config = make_station_config(scene.r)
     station = MakeServoingStation(config)
     context = station.CreateDefaultContext()
     return scene, config, station, context, make_arm_plant(config.arm.X_WBase())

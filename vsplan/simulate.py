@@ -28,15 +28,21 @@ from vsplan.errors import VsplanError
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
-from vsplan.scenes.arm import ArmConfig
-from vsplan.scenes.scenario import ResolvedScenario, Scenario, load_scenario, resolve, scenario_from_dict
+from vsplan.scenes.scenario import (
+    ResolvedScenario,
+    Scenario,
+    load_scenario,
+    make_station_config,
+    resolve,
+    scenario_from_dict,
+)
 from vsplan.scenes.servo import (
     LoopTiming,
     MakeArmServoLoop,
     MakeFreeCameraServoLoop,
     run_servo_loop,
 )
-from vsplan.scenes.station import Disc, StationConfig
+from vsplan.scenes.station import StationConfig
 from vsplan.scenes.teach import ArmTeacher, TaughtView, teach_free
 from vsplan.systems.controller import ControllerGains
 from vsplan.systems.reference import (
@@ -66,7 +72,7 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     start = time.perf_counter()
     resolved = _resolve(scenario)
     spec = resolved.spec
-    station = _station_config(resolved) if spec.robot.mode == "arm" else None
+    station = make_station_config(resolved) if spec.robot.mode == "arm" else None
     desired, initial = _teach(resolved, station)
     problem = make_problem(resolved, desired.features_px, initial.features_px)
     t_plan = time.perf_counter()
@@ -90,16 +96,6 @@ def _resolve(scenario: str | Path | Scenario | dict) -> ResolvedScenario:
     if isinstance(scenario, dict):
         return resolve(scenario_from_dict(scenario))
     return resolve(load_scenario(scenario))
-
-
-def _station_config(r: ResolvedScenario) -> StationConfig:
-    robot = r.spec.robot
-    arm = ArmConfig(list(robot.base_position), robot.base_yaw_deg, robot.time_step, robot.kp,
-                    robot.kd, list(robot.q_seed) or None)
-    target = r.spec.target
-    discs = [Disc(tuple(c), tuple(target.normal), target.disc_radius) for c in r.discs_W]
-    return StationConfig(K=r.K, image_size=r.image_size, arm=arm, dice=r.dice, discs=discs,
-                         obstacles_W=r.obstacles_W)
 
 
 def _teach(r: ResolvedScenario, station: StationConfig | None) -> tuple[TaughtView, TaughtView]:

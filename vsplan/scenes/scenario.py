@@ -21,6 +21,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from vsplan.errors import VsplanError
 from vsplan.examples import K_HAT_PAPER, K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
 from vsplan.geometry import look_at
+from vsplan.scenes.arm import ArmConfig
+from vsplan.scenes.station import Disc, StationConfig
 
 FORMAT = 1
 SCENES = {"fig1": fig1_scene, "fig3": fig3_scene}
@@ -431,3 +433,16 @@ def _check_values(s: Scenario) -> None:
     for ok, message in checks:
         if not ok:
             raise VsplanError(message)
+
+
+def make_station_config(r: ResolvedScenario) -> StationConfig:
+    """The StationConfig (arm, dice, discs, obstacles, true K) of a resolved scenario."""
+    robot = r.spec.robot
+    arm = ArmConfig(list(robot.base_position), robot.base_yaw_deg, robot.time_step, robot.kp,
+                    robot.kd, list(robot.q_seed) or None)
+    target = r.spec.target
+    normal = tuple(target.normal) if target else (0.0, 0.0, 1.0)
+    radius = target.disc_radius if target else 0.0065
+    discs = [Disc(tuple(c), normal, radius) for c in r.discs_W]
+    return StationConfig(K=r.K, image_size=r.image_size, arm=arm, dice=r.dice, discs=discs,
+                         obstacles_W=r.obstacles_W)

@@ -50,7 +50,8 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams()) -> n
     Returns:
         (m, 2) blob centroids (u, v) in pixels, Drake's pixel convention, weighted by darkness.
     """
-    grey = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2GRAY)
+    code = cv2.COLOR_RGBA2GRAY if rgb.shape[2] == 4 else cv2.COLOR_RGB2GRAY
+    grey = cv2.cvtColor(rgb, code)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (params.kernel_px, params.kernel_px))
     darkness = cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
     mask = (darkness > params.contrast).astype(np.uint8)
