@@ -14,15 +14,17 @@ a bound for 1 x 1). Every member is divided by its largest coefficient first (DE
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.polynomial import polynomial as P
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram, PositiveSemidefiniteConstraint
 
 from vsplan.constraints import PolynomialFamily
 
 
+@lru_cache(maxsize=None)
 def _triangle(size: int) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of the upper triangle of a size x size matrix, row-major."""
     return np.triu_indices(size)
@@ -100,34 +102,59 @@ def add_nonnegative_on_unit_interval(prog: MathematicalProgram, x: np.ndarray,
     if N == 0:
         return 0
     A, sizes = certificate_layout(family.degree)
-    n_coef, n_gram = A.shape
+    n_gram = A.shape[1]
     gram = prog.NewContinuousVariables(N * n_gram, "gram")
-    block = sp.kron(sp.identity(N, format="csr"), sp.csr_matrix(A), format="csr")
-    lhs = sp.hstack([sp.csr_matrix(-family.gain.reshape(N * n_coef, x.size)), block], format="csc")
-    prog.AddLinearEqualityConstraint(lhs, family.offset.reshape(-1), np.concatenate([x, gram]))
+    prog.AddLinearEqualityConstraint(_matching_matrix(A, family.gain), family.offset.reshape(-1),
+                                     np.concatenate([x, gram]))
     gram = gram.reshape(N, n_gram)
-    for i in range(N):
-        start = 0
-        for size in sizes:
-            count = size * (size + 1) // 2
-            _add_psd(prog, gram[i, start:start + count], size)
-            start += count
+    start = 0
+    for size in sizes:
+        count = size * (size + 1) // 2
+        _add_psd(prog, gram[:, start:start + count], size)
+        start += count
     return N * len(sizes)
 
 
+def _matching_matrix(A: np.ndarray, gain: np.ndarray) -> sp.csc_matrix:
+    """[-gain | blockdiag(A, ..., A)]: one row per coefficient of every member; columns are x,
+    then each member's Gram entries."""
+    N, n_coef, n_x = gain.shape
+    n_gram = A.shape[1]
+    a_rows, a_cols = np.nonzero(A)
+    member = np.repeat(np.arange(N), a_rows.size)
+    rows = np.concatenate([np.repeat(np.arange(N * n_coef), n_x), member * n_coef + np.tile(a_rows, N)])
+    cols = np.concatenate([np.tile(np.arange(n_x), N * n_coef),
+                           n_x + member * n_gram + np.tile(a_cols, N)])
+    data = np.concatenate([-gain.reshape(-1), np.tile(A[a_rows, a_cols], N)])
+    return sp.csc_matrix((data, (rows, cols)), shape=(N * n_coef, n_x + N * n_gram))
+
+
+@lru_cache(maxsize=None)
+def _full_matrix_index(size: int) -> np.ndarray:
+    """For each entry of a size x size symmetric matrix (column-major), its position in the
+    row-major upper triangle."""
+    rows, cols = _triangle(size)
+    index = np.zeros((size, size), dtype=int)
+    index[rows, cols] = np.arange(rows.size)
+    index[cols, rows] = np.arange(rows.size)
+    return index.T.reshape(-1)
+
+
 def _add_psd(prog: MathematicalProgram, upper: np.ndarray, size: int) -> None:
-    """Constrain the symmetric matrix with the given upper triangle (row-major) to be PSD."""
+    """Constrain each row's symmetric matrix (its upper triangle, row-major) to be PSD.
+
+    Size 1 is a bound, size 2 a rotated Lorentz cone (a c >= b^2, a, c >= 0); larger sizes share
+    one PositiveSemidefiniteConstraint bound to each member's variables.
+    """
     if size == 1:
-        prog.AddBoundingBoxConstraint(0.0, np.inf, upper[0])
+        prog.AddBoundingBoxConstraint(0.0, np.inf, upper[:, 0])
     elif size == 2:
-        # [[a, b], [b, c]] >= 0  <=>  a c >= b^2, a, c >= 0 (rotated Lorentz cone).
-        prog.AddRotatedLorentzConeConstraint(np.array([upper[0], upper[2], upper[1]]))
+        for row in upper:
+            prog.AddRotatedLorentzConeConstraint(row[[0, 2, 1]])
     else:
-        rows, cols = _triangle(size)
-        S = np.empty((size, size), dtype=object)
-        S[rows, cols] = upper
-        S[cols, rows] = upper
-        prog.AddPositiveSemidefiniteConstraint(S)
+        constraint = PositiveSemidefiniteConstraint(size)
+        for variables in upper[:, _full_matrix_index(size)]:
+            prog.AddConstraint(constraint, variables)
 
 
 @dataclass(frozen=True)

@@ -172,42 +172,51 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     """
     x_des = np.ascontiguousarray(m_des[:, :2] / m_des[:, 2:3])
     x_ini = np.ascontiguousarray(m_ini[:, :2] / m_ini[:, 2:3])
-    best = None
-    for hypotheses in (_linear_hypotheses, _sampled_hypotheses):
-        for E in hypotheses(x_des, x_ini, K):
-            _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
-            refined = _bundle_adjust(R, t.ravel(), x_des, x_ini, K)
-            if refined is not None and (best is None or refined[2] < best[2]):
-                best = refined
-        if best is not None and best[2] < EXACT_FIT_PX2 * len(x_des):
-            break  # the data fit exactly: no other hypothesis can do better
-    if best is None:
+    candidates = []
+    for E in _essential_hypotheses(x_des, x_ini, K):
+        _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
+        if _reprojection_cost(R, t.ravel(), x_des, x_ini, K) < EXACT_FIT_PX2 * len(x_des):
+            return R, t.ravel() / np.linalg.norm(t)  # exact data: nothing can do better
+        candidates.append((R, t.ravel()))
+    refined = [r for r in (_bundle_adjust(R, t, x_des, x_ini, K) for R, t in candidates) if r is not None]
+    if not refined:
         raise VsplanError("degenerate configuration: no essential-matrix pose puts every point in "
                           "front of both cameras (too little parallax or a critical configuration)")
-    return best[0], best[1]
+    R, t, _ = min(refined, key=lambda r: r[2])
+    return R, t
 
 
-def _linear_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
-    """The normalised eight-point estimate projected onto essential matrices (n >= 8)."""
-    if len(x_des) < 8:
-        return []
-    F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
-    if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
-        return []
-    U, _, Vt = np.linalg.svd(F)
-    return [U @ np.diag([1.0, 1.0, 0.0]) @ Vt]
-
-
-def _sampled_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
-    """Five-point RANSAC (1 px and 4 px thresholds) and LMedS estimates (OpenCV)."""
+def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray):
+    """Essential matrices, cheapest first: the normalised eight-point estimate (n >= 8), then
+    five-point RANSAC (1 px and 4 px thresholds) and LMedS (OpenCV). A generator, so that exact
+    data stop at the first hypothesis that fits."""
+    if len(x_des) >= 8:
+        F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
+        if F is not None and F.shape == (3, 3) and np.all(np.isfinite(F)):
+            U, _, Vt = np.linalg.svd(F)
+            yield U @ np.diag([1.0, 1.0, 0.0]) @ Vt
     pixel = 1.0 / np.mean(np.diag(K)[:2])
-    hypotheses = []
     for method, threshold in ((cv2.RANSAC, 1.0), (cv2.RANSAC, 4.0), (cv2.LMEDS, 1.0)):
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.99,
                                     threshold=threshold * pixel, maxIters=300)
-        if E is not None:
-            hypotheses += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3)]
-    return [E for E in hypotheses if E.shape == (3, 3) and np.all(np.isfinite(E))]
+        if E is None:
+            continue
+        for k in range(0, E.shape[0] - 2, 3):
+            if np.all(np.isfinite(E[k:k + 3])):
+                yield E[k:k + 3]
+
+
+def _reprojection_cost(R, t, x_des, x_ini, K) -> float:
+    """Sum of squared pixel reprojection errors after linear triangulation (inf if degenerate)."""
+    h = np.ones((len(x_des), 1))
+    points = _triangulate(R, t, np.hstack([x_des, h]), np.hstack([x_ini, h]), check=False)
+    X_ini = points @ R.T + t
+    if not np.all(np.isfinite(points)) or np.any(points[:, 2] <= 0) or np.any(X_ini[:, 2] <= 0):
+        return np.inf
+    f = np.diag(K)[:2]
+    e_des = (points[:, :2] / points[:, 2:3] - x_des) * f
+    e_ini = (X_ini[:, :2] / X_ini[:, 2:3] - x_ini) * f
+    return float(np.sum(e_des ** 2) + np.sum(e_ini ** 2))
 
 
 def _bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray,

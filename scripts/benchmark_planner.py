@@ -1,0 +1,149 @@
+"""Planner benchmark: estimate / build / solve / verify on the Fig. 1 problem and on a grid of
+n points x translation degree, against the straightforward Drake formulation.
+
+    python scripts/benchmark_planner.py [--quick] [--out docs/benchmark_planner.json]
+
+"vsplan" is `vsplan.plan` end to end (medians after one warm-up run). "straightforward" builds
+the same constraint polynomials as symbolic `Polynomial`s and adds one `NewSosPolynomial` (u)
+plus one `AddSosConstraint` (h - a(1 - a) u) per constraint, with the same objective, and is
+timed on the same single convex step; its ratio compares build + solve of that step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
+from pydrake.symbolic import Polynomial, Variables
+from tqdm import tqdm
+
+from vsplan import planner as planner_module
+from vsplan.examples import fig1_scene, random_scene
+from vsplan.planner import plan
+from vsplan.problem import problem_from_dict, with_planner
+
+
+def vsplan_timings(problem, reps: int) -> dict:
+    plan(problem)  # warm-up
+    runs = [plan(problem) for _ in range(reps)]
+    out = {k: statistics.median(r.timings_ms[k] for r in runs) for k in runs[0].timings_ms}
+    out["status"] = runs[-1].status
+    out["steps"] = runs[-1].solver["steps"]
+    return out
+
+
+def first_step(problem):
+    """The planner's first convex step: run state and its constraint families."""
+    est = planner_module.estimate(problem)
+    family, traj = planner_module._trajectory_family(problem, est)
+    run = planner_module._Planning(problem, est, family, traj, ClarabelSolver())
+    families = planner_module._fixed_families(run)
+    if problem.obstacles:
+        normals, breaks = planner_module._initial_separation(run, planner_module.OBSTACLE_PIECES[0], 0)
+        families += planner_module._obstacle_families(run, normals, breaks)
+    return run, families
+
+
+def vectorised_step_ms(problem, reps: int) -> tuple[float, float]:
+    run, families = first_step(problem)
+    build, solve = [], []
+    for _ in range(reps + 1):
+        t0 = time.perf_counter()
+        prog = MathematicalProgram()
+        x = prog.NewContinuousVariables(run.traj.n_free, "x")
+        for fam in families:
+            planner_module.add_nonnegative_on_unit_interval(prog, x, fam)
+        planner_module._add_objective(prog, x, run)
+        t1 = time.perf_counter()
+        result = run.solver.Solve(prog)
+        t2 = time.perf_counter()
+        assert result.is_success()
+        build.append(t1 - t0)
+        solve.append(t2 - t1)
+    return 1e3 * statistics.median(build[1:]), 1e3 * statistics.median(solve[1:])
+
+
+def straightforward_step_ms(problem, reps: int) -> tuple[float, float]:
+    run, families = first_step(problem)
+    build, solve = [], []
+    for _ in range(reps + 1):
+        t0 = time.perf_counter()
+        prog = MathematicalProgram()
+        x = prog.NewContinuousVariables(run.traj.n_free, "x")
+        a = prog.NewIndeterminates(1, "a")[0]
+        indeterminates = Variables([a])
+        weight = Polynomial(a * (1 - a), indeterminates)
+        for fam in families:
+            m = (fam.degree + 1) // 2
+            powers = np.array([a ** k for k in range(fam.degree + 1)])
+            for i in range(len(fam)):
+                coefficients = fam.offset[i] + fam.gain[i] @ x
+                h = Polynomial(powers @ coefficients, indeterminates)
+                if m >= 1:
+                    u, _ = prog.NewSosPolynomial(indeterminates, 2 * m - 2)
+                    h = h - weight * u
+                prog.AddSosConstraint(h)
+        planner_module._add_objective(prog, x, run)
+        t1 = time.perf_counter()
+        result = run.solver.Solve(prog)
+        t2 = time.perf_counter()
+        assert result.is_success(), result.get_solution_result()
+        build.append(t1 - t0)
+        solve.append(t2 - t1)
+    return 1e3 * statistics.median(build[1:]), 1e3 * statistics.median(solve[1:])
+
+
+def grid_problem(n: int, degree: int):
+    scene = random_scene(n, seed=n)
+    scene.scale_points = None
+    return with_planner(problem_from_dict(scene.to_problem(), name=f"random-{n}"), translation_degree=degree)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions, no 144-point straightforward run")
+    parser.add_argument("--out", type=Path, help="write the results as JSON")
+    args = parser.parse_args()
+    reps = 5 if args.quick else 21
+    cases = [("fig1 (9 points, degree 2, 1 sphere)", problem_from_dict(fig1_scene().to_problem()))]
+    d = fig1_scene().to_problem()
+    d["obstacles"] = []
+    cases.append(("fig1 without the sphere (9 points, degree 2)", problem_from_dict(d)))
+    cases += [(f"random {n} points, degree {deg}", grid_problem(n, deg)) for n in (9, 36, 144) for deg in (2, 4, 6)]
+    rows = []
+    for name, problem in tqdm(cases, desc="benchmark", unit="case"):
+        large = problem.n_points >= 144
+        r = max(3, reps // (7 if large else 1))
+        row = {"case": name, **vsplan_timings(problem, r)}
+        row["step_build_ms"], row["step_solve_ms"] = vectorised_step_ms(problem, r)
+        if not (args.quick and large):
+            b, s = straightforward_step_ms(problem, max(2, r // 3))
+            row["straightforward_build_ms"], row["straightforward_solve_ms"] = b, s
+            row["ratio"] = (b + s) / (row["step_build_ms"] + row["step_solve_ms"])
+        rows.append(row)
+    print_table(rows)
+    if args.out:
+        args.out.write_text(json.dumps(rows, indent=2) + "\n")
+
+
+def print_table(rows: list[dict]) -> None:
+    head = (f"{'case':<46}{'status':>11}{'steps':>6}{'estim':>8}{'build':>8}{'solve':>8}{'verify':>8}"
+            f"{'total':>8} | {'step b+s':>9}{'plain b+s':>10}{'ratio':>7}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        plain = (f"{r['straightforward_build_ms'] + r['straightforward_solve_ms']:>10.1f}{r['ratio']:>7.1f}"
+                 if "ratio" in r else f"{'-':>10}{'-':>7}")
+        print(f"{r['case']:<46}{r['status']:>11}{r['steps']:>6}{r['estimate']:>8.1f}{r['build']:>8.1f}"
+              f"{r['solve']:>8.1f}{r['verify']:>8.1f}{r['total']:>8.1f} | "
+              f"{r['step_build_ms'] + r['step_solve_ms']:>9.1f}{plain}")
+    print("times in ms (medians); 'step b+s' = build + solve of one convex step; ratio = plain / vsplan")
+
+
+if __name__ == "__main__":
+    main()
