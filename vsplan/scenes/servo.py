@@ -58,9 +58,12 @@ class ServoLoop:
 
 
 def _connect_control(builder: DiagramBuilder, features, trajectory: ImageTrajectory,
-                     K_hat: np.ndarray, gains: ControllerGains, timing: LoopTiming):
+                     K_hat: np.ndarray, gains: ControllerGains, timing: LoopTiming,
+                     control_period_s: float):
     n = len(np.asarray(trajectory.depths(0.0)))
-    reference = builder.AddNamedSystem("reference", PlannedReference(trajectory, timing.tracking_time_s))
+    period = control_period_s
+    reference = builder.AddNamedSystem("reference", PlannedReference(
+        trajectory, timing.tracking_time_s, sample_period_s=period))
     controller = builder.AddNamedSystem("controller", ImageTrackingController(n, K_hat, gains))
     for name in ("features", "valid"):
         builder.Connect(features.GetOutputPort(name), controller.GetInputPort(name))
@@ -97,7 +100,8 @@ def MakeFreeCameraServoLoop(points_W: np.ndarray, K: np.ndarray, image_size: tup
     sensor = builder.AddNamedSystem("features", PinholeFeatureSensor(points_W, K, image_size, period,
                                                                     noise_px, seed))
     builder.Connect(camera.GetOutputPort("X_WC"), sensor.GetInputPort("X_WC"))
-    controller, recorder = _connect_control(builder, sensor, trajectory, K_hat, gains, timing)
+    controller, recorder = _connect_control(builder, sensor, trajectory, K_hat, gains, timing,
+                                            period)
     builder.Connect(controller.GetOutputPort("V_WC_C"), camera.GetInputPort("V_WC_C"))
     builder.Connect(camera.GetOutputPort("X_WC"), recorder.GetInputPort("X_WC"))
     diagram = builder.Build()
@@ -125,7 +129,8 @@ def MakeArmServoLoop(config: StationConfig, q0: np.ndarray, initial_features_px:
     tracker = builder.AddNamedSystem("features", DotFeatureTracker(
         initial_features_px, config.image_size, 1.0 / timing.frame_rate_hz, gate_px))
     builder.Connect(station.GetOutputPort("camera.color_image"), tracker.GetInputPort("color_image"))
-    controller, recorder = _connect_control(builder, tracker, trajectory, K_hat, gains, timing)
+    controller, recorder = _connect_control(builder, tracker, trajectory, K_hat, gains, timing,
+                                            timing.diff_ik_period_s)
     command = builder.AddNamedSystem("joint_command", CameraVelocityToJointCommand(
         make_arm_plant(config.arm.X_WBase()), CAMERA_FRAME, q0, timing.diff_ik_period_s))
     builder.Connect(controller.GetOutputPort("V_WC_C"), command.GetInputPort("V_WC_C"))

@@ -41,16 +41,25 @@ class ControllerGains:
 
 
 def normalised_points(K_hat: np.ndarray, p_px: np.ndarray) -> np.ndarray:
-    """x = K_hat^-1 (u, v, 1): (n, 2) normalised image coordinates of (n, 2) pixel points."""
-    p = np.asarray(p_px, float).reshape(-1, 2)
-    h = np.column_stack([p, np.ones(len(p))]) @ np.linalg.inv(K_hat).T
-    return h[:, :2] / h[:, 2:3]
+    """x = K_hat^-1 (u, v, 1): (n, 2) normalised image coordinates of (n, 2) pixel points.
+
+    K_hat is upper triangular with last row (0, 0, 1) (eq. 37), so the map is affine.
+    """
+    K_inv = _inverse_intrinsics(K_hat)
+    return np.asarray(p_px, float).reshape(-1, 2) @ K_inv[:2, :2].T + K_inv[:2, 2]
 
 
 def normalised_rates(K_hat: np.ndarray, dp_px: np.ndarray) -> np.ndarray:
     """(n, 2) rates of normalised coordinates from (n, 2) pixel rates (K_hat affine, eq. 37)."""
-    K_inv = np.linalg.inv(K_hat)
-    return np.asarray(dp_px, float).reshape(-1, 2) @ K_inv[:2, :2].T
+    return np.asarray(dp_px, float).reshape(-1, 2) @ _inverse_intrinsics(K_hat)[:2, :2].T
+
+
+def _inverse_intrinsics(K: np.ndarray) -> np.ndarray:
+    """K^-1 in closed form for K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]."""
+    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+    return np.array([[1.0 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy)],
+                     [0.0, 1.0 / fy, -cy / fy],
+                     [0.0, 0.0, 1.0]])
 
 
 def interaction_matrix(x: np.ndarray, depth: np.ndarray) -> np.ndarray:

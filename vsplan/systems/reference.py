@@ -140,10 +140,12 @@ class EndpointCorrectedTrajectory:
         self._c0 = np.asarray(p0_px, float) - np.asarray(trajectory.image_points(0.0), float)
         self._c1 = np.asarray(p1_px, float) - np.asarray(trajectory.image_points(1.0), float)
 
-    def image_points(self, a: float) -> np.ndarray:
-        return np.asarray(self._trajectory.image_points(a), float) + (1.0 - a) * self._c0 + a * self._c1
+    def image_points(self, a: float | np.ndarray) -> np.ndarray:
+        """(n, 2), or (N, n, 2) for an array a when the wrapped trajectory is vectorised."""
+        w = np.asarray(a, float)[..., None, None]
+        return np.asarray(self._trajectory.image_points(a), float) + (1.0 - w) * self._c0 + w * self._c1
 
-    def image_points_rate(self, a: float) -> np.ndarray:
+    def image_points_rate(self, a: float | np.ndarray) -> np.ndarray:
         return np.asarray(self._trajectory.image_points_rate(a), float) + self._c1 - self._c0
 
     def depths(self, a: float) -> np.ndarray:
@@ -154,7 +156,9 @@ class PlannedReference(LeafSystem):
     """Reference source: s*(t) = p(a(t)), ds*/dt = dp/da(a(t)) da/dt, Z*(t) = depths(a(t)).
 
     a(t) is the quintic timing law (quintic_timing) reaching 1 at `duration_s` and staying there.
-    Outputs depend on time only.
+    Outputs depend on time only. With `sample_period_s` the reference is tabulated once at
+    t = k * sample_period_s (vectorised when the trajectory accepts arrays of a, as a Plan does);
+    those times are then looked up exactly and other times are evaluated directly.
 
     .. pydrake_system::
 
@@ -172,12 +176,21 @@ class PlannedReference(LeafSystem):
         abscissa: (2,) [a(t), da/dt (1/s)].
     """
 
-    def __init__(self, trajectory: ImageTrajectory, duration_s: float):
-        """Args: trajectory: a Plan or any ImageTrajectory; duration_s: time to reach a = 1, s."""
+    def __init__(self, trajectory: ImageTrajectory, duration_s: float,
+                 sample_period_s: float | None = None):
+        """Args:
+            trajectory: a Plan or any ImageTrajectory.
+            duration_s: time at which a reaches 1, seconds.
+            sample_period_s: period of the exact lookup table (e.g. the control period), or None.
+        """
         super().__init__()
         self._trajectory = trajectory
         self._duration = float(duration_s)
+        self._memo: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
         n = len(np.asarray(trajectory.depths(0.0)))
+        self._period = sample_period_s
+        self._table = self._tabulate(sample_period_s) if sample_period_s else None
+        self._final = self._evaluate(np.array([1.0]), np.array([0.0]))
         time_only = {self.time_ticket()}
         self.DeclareVectorOutputPort("reference_features", 2 * n, self._calc_features,
                                      prerequisites_of_calc=time_only)
@@ -192,17 +205,50 @@ class PlannedReference(LeafSystem):
         """(a(t), da/dt) of the timing law."""
         return quintic_timing(t, self._duration)
 
+    def _evaluate(self, a: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(N, 2n) features, (N, 2n) rates, (N, n) depths at abscissae a with da/dt = rate."""
+        traj = self._trajectory
+        try:
+            p, dp, z = traj.image_points(a), traj.image_points_rate(a), traj.depths(a)
+            if np.ndim(p) != 3 or np.ndim(z) != 2:
+                raise ValueError("not vectorised")
+        except (TypeError, ValueError):
+            p = np.array([traj.image_points(x) for x in a])
+            dp = np.array([traj.image_points_rate(x) for x in a])
+            z = np.array([traj.depths(x) for x in a])
+        N = len(a)
+        p, dp = np.asarray(p, float).reshape(N, -1), np.asarray(dp, float).reshape(N, -1)
+        return p, rate[:, None] * dp, np.asarray(z, float).reshape(N, -1)
+
+    def _tabulate(self, period: float) -> tuple[np.ndarray, ...]:
+        times = np.arange(int(np.ceil(self._duration / period)) + 1) * period
+        a, rate = np.array([self.abscissa(t) for t in times]).T
+        return self._evaluate(a, rate)
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s*(t) (2n,), ds*/dt (2n,), Z*(t) (n,)), evaluated once per time (pure in t)."""
+        if self._memo is not None and self._memo[0] == t:
+            return self._memo[1]
+        if t >= self._duration:
+            values = tuple(v[0] for v in self._final)
+        else:
+            k = int(round(t / self._period)) if self._period else -1
+            if self._table is not None and abs(k * self._period - t) < 1e-9:
+                values = tuple(v[k] for v in self._table)
+            else:
+                a, rate = self.abscissa(t)
+                values = tuple(v[0] for v in self._evaluate(np.array([a]), np.array([rate])))
+        self._memo = (t, values)
+        return values
+
     def _calc_features(self, context: Context, output: BasicVector) -> None:
-        a, _ = self.abscissa(context.get_time())
-        output.SetFromVector(np.asarray(self._trajectory.image_points(a), float).ravel())
+        output.SetFromVector(self.reference(context.get_time())[0])
 
     def _calc_rate(self, context: Context, output: BasicVector) -> None:
-        a, rate = self.abscissa(context.get_time())
-        output.SetFromVector(rate * np.asarray(self._trajectory.image_points_rate(a), float).ravel())
+        output.SetFromVector(self.reference(context.get_time())[1])
 
     def _calc_depths(self, context: Context, output: BasicVector) -> None:
-        a, _ = self.abscissa(context.get_time())
-        output.SetFromVector(np.asarray(self._trajectory.depths(a), float).ravel())
+        output.SetFromVector(self.reference(context.get_time())[2])
 
     def _calc_abscissa(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(list(self.abscissa(context.get_time())))

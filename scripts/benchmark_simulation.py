@@ -1,0 +1,102 @@
+"""Benchmark of the closed-loop simulation: real-time factors and per-frame costs.
+
+Usage:
+    python scripts/benchmark_simulation.py [--repeat N] [--json PATH]
+
+Runs the shipped scenarios end to end (simulate()) and times the pieces of the rendered loop:
+one RenderEngineVtk frame (640x480), dot extraction, one differential-IK step. Prints a
+Markdown table; the numbers recorded in docs/simulation.md come from this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+
+import numpy as np
+
+from vsplan.scenes.arm import CAMERA_FRAME, make_arm_plant
+from vsplan.scenes.scenario import load_scenario, make_station_config, resolve
+from vsplan.scenes.teach import ArmTeacher
+from vsplan.simulate import simulate
+from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
+from vsplan.systems.features import dark_blob_centroids
+
+SCENARIOS = ("fig2", "rotation_09pi_arm", "fig2_free", "rotation_09pi", "rotation_09pi_ibvs")
+
+
+def time_scenarios(repeat: int) -> list[dict]:
+    """simulate() on each scenario; the loop's wall time excludes teaching and planning."""
+    rows = []
+    for name in SCENARIOS:
+        best = None
+        for _ in range(repeat):
+            with tempfile.TemporaryDirectory() as out:
+                summary = simulate(name, out)
+            if best is None or summary["wall_time_s"] < best["wall_time_s"]:
+                best = summary
+        rows.append({"scenario": name, "mode": best["mode"], "sim_time_s": best["sim_time_s"],
+                     "frames": best["frames"], "wall_time_s": best["wall_time_s"],
+                     "real_time_factor": best["sim_time_s"] / best["wall_time_s"],
+                     "total_wall_time_s": best["total_wall_time_s"],
+                     "success": best["success"]})
+    return rows
+
+
+def time_pieces(frames: int = 60) -> dict:
+    """Median per-frame costs of rendering, dot extraction and one differential-IK step (ms)."""
+    r = resolve(load_scenario("fig2"))
+    teacher = ArmTeacher(make_station_config(r), r.points_W)
+    view = teacher.view(r.X_WC_desired, "desired")           # includes the first render
+    station, context = teacher._station, teacher._context
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    port = station.GetOutputPort("camera.color_image")
+    render, extract = [], []
+    for k in range(frames):
+        plant.SetPositions(plant_context, view.q + 1e-4 * np.sin(k) * np.ones(6))
+        t0 = time.perf_counter()
+        rgb = port.Eval(context).data
+        t1 = time.perf_counter()
+        dark_blob_centroids(rgb)
+        t2 = time.perf_counter()
+        render.append(t1 - t0)
+        extract.append(t2 - t1)
+    arm_plant = make_arm_plant(teacher._config.arm.X_WBase())
+    command = CameraVelocityToJointCommand(arm_plant, CAMERA_FRAME, view.q)
+    diff_ik = []
+    for k in range(frames):
+        t0 = time.perf_counter()
+        command.joint_velocities(view.q, np.array([0.0, 0.1, 0.0, 0.05, 0.0, 0.02]))
+        diff_ik.append(time.perf_counter() - t0)
+    return {"render_ms": 1e3 * float(np.median(render)),
+            "extract_ms": 1e3 * float(np.median(extract)),
+            "diff_ik_ms": 1e3 * float(np.median(diff_ik))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=1, help="runs per scenario (best is kept)")
+    parser.add_argument("--json", help="also write the results to this JSON file")
+    args = parser.parse_args()
+    pieces = time_pieces()
+    rows = time_scenarios(args.repeat)
+    print("| scenario | mode | sim time (s) | frames | loop wall time (s) | real-time factor | "
+          "total wall (s) | success |")
+    print("|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        print(f"| {row['scenario']} | {row['mode']} | {row['sim_time_s']:.1f} | {row['frames']} | "
+              f"{row['wall_time_s']:.2f} | {row['real_time_factor']:.1f}x | "
+              f"{row['total_wall_time_s']:.2f} | {row['success']} |")
+    print()
+    print(f"per frame: render {pieces['render_ms']:.1f} ms, dot extraction "
+          f"{pieces['extract_ms']:.1f} ms; one differential-IK step {pieces['diff_ik_ms']:.2f} ms")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"scenarios": rows, "pieces": pieces}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
