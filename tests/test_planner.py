@@ -96,7 +96,7 @@ def test_workspace_every_a_and_at_abscissa(fig1_problem, fig1_plan):
                       {"direction": [0, -1, 0], "origin": [0, 0, 0], "distance": -low, "at": 0.5}]
     result = plan(problem_from_dict(d))
     assert result.status == "certified"
-    assert result.margins["min_workspace_slack"] >= -low
+    assert result.margins["min_workspace_slack"] >= 0
     assert result.translation_at(np.linspace(0, 1, 1001))[:, 1].max() <= low + 1e-9
 
 

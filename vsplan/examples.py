@@ -90,6 +90,7 @@ class Scene:
         K: true intrinsics, pixels.
         image_size: (width, height), pixels.
         obstacles_W: sphere obstacles in W.
+        workspace_W: half-spaces (direction, origin, distance) in W: d'(t - o) >= w for every a.
         scale_points: indices (i, j) of two object points whose distance is known (CAD), or None.
         planner: planner options for the problem file.
     """
@@ -100,6 +101,7 @@ class Scene:
     K: np.ndarray = field(default_factory=lambda: K_PAPER.copy())
     image_size: tuple[int, int] = IMAGE_SIZE
     obstacles_W: list[Sphere] = field(default_factory=list)
+    workspace_W: list[tuple] = field(default_factory=list)
     scale_points: tuple[int, int] | None = (0, 1)
     planner: dict = field(default_factory=dict)
 
@@ -150,6 +152,12 @@ class Scene:
             "obstacles": [{"center": np.round(s.centre, 9).tolist(), "radius": s.radius}
                           for s in self.obstacles_D()],
         }
+        if self.workspace_W:
+            X = self.X_DW()
+            problem["workspace"] = [
+                {"direction": np.round(X.rotation().multiply(np.asarray(d, float)), 12).tolist(),
+                 "origin": np.round(X.multiply(np.asarray(o, float)), 12).tolist(), "distance": float(w)}
+                for d, o, w in self.workspace_W]
         if self.scale_points is not None:
             i, j = self.scale_points
             problem["scale"] = {"points": [i, j],
@@ -176,19 +184,30 @@ def fig1_scene() -> Scene:
 
 
 def fig3_scene() -> Scene:
-    """Paper Fig. 3: the Fig. 1 cameras with three obstacles; degree 2 fails, degree 3 succeeds."""
+    """Paper Fig. 3: the Fig. 1 views with three obstacles; degree 2 fails, degree 3 succeeds.
+
+    Two spheres block the straight line at a = 1/3 and a = 2/3, pushed slightly to opposite
+    sides; a third sits just above the middle of the line; the workspace is a slab around the
+    line (3.5 cm sideways, 1.5 cm up or down). A parabola (degree 2) bends to one side only and
+    cannot pass both spheres inside the slab; a cubic can weave between them.
+    """
     scene = fig1_scene()
     p0, p1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
     d = p1 - p0
     side = np.cross(d, [0.0, 0.0, 1.0])
     side /= np.linalg.norm(side)
+    up = np.cross(side, d)
+    up /= np.linalg.norm(up)
     obstacles = [
-        Sphere(tuple(p0 + 0.5 * d), 0.07),
-        Sphere(tuple(p0 + 0.5 * d - 0.16 * side + np.array([0, 0, 0.02])), 0.06),
-        Sphere(tuple(p0 + 0.5 * d + 0.16 * side), 0.06),
+        Sphere(tuple(p0 + d / 3 - 0.02 * side), 0.03),
+        Sphere(tuple(p0 + 2 * d / 3 + 0.02 * side), 0.03),
+        Sphere(tuple(p0 + d / 2 + 0.022 * up), 0.012),
     ]
+    mid = tuple(p0 + d / 2)
+    workspace = [(tuple(side), mid, -0.035), (tuple(-side), mid, -0.035),
+                 (tuple(up), mid, -0.015), (tuple(-up), mid, -0.015)]
     return Scene(scene.points_W, scene.X_WC_initial, scene.X_WC_desired, obstacles_W=obstacles,
-                 planner={"translation_degree": 3})
+                 workspace_W=workspace, planner={"translation_degree": 3})
 
 
 def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:

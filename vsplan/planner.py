@@ -36,7 +36,7 @@ from vsplan.verification import Verification, verify
 BACKOFF_PX = 1e-3
 BACKOFF_UNITS = 1e-6
 #: Sub-interval counts tried for the separating half-spaces of each obstacle.
-OBSTACLE_PIECES = (4, 8, 16)
+OBSTACLE_PIECES = (16, 32)
 _SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver, "mosek": MosekSolver}
 _INFEASIBLE = {SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded,
                SolutionResult.kDualInfeasible}
@@ -363,8 +363,9 @@ def _side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np
 
 def _reaimed_normals(run: _Planning, x: np.ndarray, normals: list[np.ndarray],
                      breaks: list[np.ndarray]) -> list[np.ndarray]:
-    """Aim each normal at the current solution's midpoint on its sub-interval, when the current
-    solution satisfies the re-aimed half-space on the whole sub-interval (so it stays feasible)."""
+    """Aim each normal at the current solution on its sub-interval (the mean direction from the
+    centre to five points of the piece), when the current solution satisfies the re-aimed
+    half-space on the whole sub-interval (so it stays feasible and the cost cannot increase)."""
     C = run.coefficients(x)
     clearance = run.problem.planner.obstacle_clearance
     new = []
@@ -375,8 +376,9 @@ def _reaimed_normals(run: _Planning, x: np.ndarray, normals: list[np.ndarray],
         updated = normals[k].copy()
         for piece in range(len(normals[k])):
             lo, hi = breaks[k][piece], breaks[k][piece + 1]
-            w = evaluate(rel, 0.5 * (lo + hi))
-            candidate = w / np.linalg.norm(w)
+            w = evaluate(rel, np.linspace(lo, hi, 5))
+            candidate = (w / np.linalg.norm(w, axis=1, keepdims=True)).sum(axis=0)
+            candidate /= np.linalg.norm(candidate)
             slack = reparametrise(rel @ candidate, lo, hi)
             slack[0] -= rho
             if polynomial_minimum(slack).value >= BACKOFF_UNITS:

@@ -15,6 +15,13 @@ import numpy as np
 from vsplan.plan import Plan
 
 
+def display_coordinates(points_D: np.ndarray) -> np.ndarray:
+    """F_des coordinates (x right, y down, z forward) to plotting axes (x, z, -y), so that the
+    3D view has the desired camera's "up" pointing up."""
+    p = np.asarray(points_D, float)
+    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
+
+
 def camera_frustum(plan: Plan, a: float, depth: float) -> np.ndarray:
     """(5, 3) apex and four image-corner rays of the camera at abscissa a, cut at `depth`."""
     w, h = plan.image_size
@@ -25,16 +32,16 @@ def camera_frustum(plan: Plan, a: float, depth: float) -> np.ndarray:
 
 
 def _draw_camera(ax, plan: Plan, a: float, depth: float, color: str, label: str | None) -> None:
-    apex, *corners = camera_frustum(plan, a, depth)
+    apex, *corners = display_coordinates(camera_frustum(plan, a, depth))
     for c in corners:
         ax.plot(*np.c_[apex, c], color=color, lw=0.8)
-    ring = np.array(corners + [corners[0]])
+    ring = np.array([*corners, corners[0]])
     ax.plot(*ring.T, color=color, lw=1.2, label=label)
 
 
 def _sphere(ax, centre: Sequence[float], radius: float, label: str | None) -> None:
     u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
-    c = np.asarray(centre)
+    c = display_coordinates(np.asarray(centre))
     ax.plot_surface(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
                     c[2] + radius * np.cos(v), color="tab:red", alpha=0.25, linewidth=0)
     ax.plot([], [], color="tab:red", alpha=0.5, lw=6, label=label)
@@ -43,6 +50,8 @@ def _sphere(ax, centre: Sequence[float], radius: float, label: str | None) -> No
 def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
                compare: Sequence[tuple[Plan, str]] = ()):
     """3D view in F_des: cameras at a = 0 and 1 (frusta), intermediate frames, path, points, spheres.
+
+    Axes show F_des with the desired camera's up (-y) vertical (`display_coordinates`).
 
     Args:
         plan: the plan to draw.
@@ -54,13 +63,13 @@ def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
         fig = plt.figure(figsize=(6.4, 5.2))
         ax = fig.add_subplot(projection="3d")
     a = np.linspace(0, 1, 200)
-    path = plan.translation_at(a)
+    path = display_coordinates(plan.translation_at(a))
     scale = float(np.linalg.norm(path[0] - path[-1])) or 1.0
     depth = 0.15 * scale
-    ax.plot(*plan.points_D.T, "k.", ms=6, label="object points $\\hat q_i$")
+    ax.plot(*display_coordinates(plan.points_D).T, "k.", ms=6, label="object points $\\hat q_i$")
     ax.plot(*path.T, color="tab:blue", lw=2, label=f"planned path ({plan.status})")
     for other, label in compare:
-        ax.plot(*other.translation_at(a).T, "--", color="tab:gray", lw=1.5, label=label)
+        ax.plot(*display_coordinates(other.translation_at(a)).T, "--", color="tab:gray", lw=1.5, label=label)
     _draw_camera(ax, plan, 0.0, depth, "tab:green", "initial camera")
     _draw_camera(ax, plan, 1.0, depth, "tab:purple", "desired camera")
     for s in np.linspace(0, 1, frames + 2)[1:-1]:
@@ -68,10 +77,11 @@ def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
     for k, ob in enumerate(obstacles):
         _sphere(ax, ob.center, ob.radius, "obstacle" if k == 0 else None)
     unit = "m" if plan.units == "m" else "normalised units"
-    ax.set_xlabel(f"x [{unit}]")
-    ax.set_ylabel(f"y [{unit}]")
-    ax.set_zlabel(f"z [{unit}]")
-    _equal_aspect(ax, np.vstack([path, plan.points_D] + [np.array(o.center)[None] for o in obstacles]))
+    ax.set_xlabel(f"x, right [{unit}]")
+    ax.set_ylabel(f"z, forward [{unit}]")
+    ax.set_zlabel(f"-y, up [{unit}]")
+    _equal_aspect(ax, np.vstack([path, display_coordinates(plan.points_D)]
+                                + [display_coordinates(np.array(o.center))[None] for o in obstacles]))
     ax.set_title("camera path in $F_{des}$")
     ax.legend(loc="upper left", fontsize=7)
     return ax.figure
@@ -123,7 +133,7 @@ def plot_image(plan: Plan, screen: np.ndarray | None = None, ax=None,
 def plot_plan(plan: Plan, obstacles: Sequence = (), screen: np.ndarray | None = None,
               compare: Sequence[tuple[Plan, str]] = ()):
     """Both views side by side (paper Fig. 1a and 1b)."""
-    fig = plt.figure(figsize=(12.5, 5.2))
+    fig = plt.figure(figsize=(12.5, 5.6))
     plot_scene(plan, obstacles, ax=fig.add_subplot(1, 2, 1, projection="3d"), compare=compare)
     plot_image(plan, screen, ax=fig.add_subplot(1, 2, 2), compare=compare)
     fig.suptitle(f"{plan.status}: {plan.reason}", fontsize=9)

@@ -117,16 +117,18 @@ def _visibility_checks(traj, problem, points) -> list[Check]:
 
 
 def _workspace_checks(traj, problem) -> list[Check]:
+    """Slack d'(t(a) - o) - w of each workspace half-space (eq. 31), problem units."""
     out = []
     for k, h in enumerate(problem.workspace):
         d = np.asarray(h.direction)
         slack = traj.C0 @ d
-        slack[0] -= d @ np.asarray(h.origin)
+        slack[0] -= d @ np.asarray(h.origin) + h.distance
         if h.at is None:
             m = polynomial_minimum(slack)
         else:
             m = Minimum(float(P.polyval(h.at, slack)), h.at)
-        out.append(Check(f"workspace {k}", "workspace", m.value, m.at, h.distance))
+        out.append(Check(f"workspace {k}" + ("" if h.at is None else f" at a = {h.at:g}"),
+                         "workspace", m.value, m.at, 0.0))
     return out
 
 
