@@ -2,12 +2,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.errors import VsplanError
 from vsplan.estimation import estimate
-from vsplan.examples import K_HAT_PAPER, Scene, fig1_scene, random_scene
-from vsplan.geometry import look_at
+from vsplan.examples import K_HAT_PAPER, fig1_scene, planar_scene, random_scene
 from vsplan.problem import problem_from_dict
 
 
@@ -46,20 +44,6 @@ def test_noise_and_coarse_calibration_stay_close():
     X = scene.X_DC_initial()
     assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 10
     assert np.linalg.norm(est.t_ini - X.translation()) < 0.2 * np.linalg.norm(X.translation())
-
-
-def planar_scene(rotation_only: bool) -> Scene:
-    rng = np.random.default_rng(4)
-    points = np.column_stack([rng.uniform(-0.15, 0.15, (12, 2)), np.zeros(12)])
-    X_des = RigidTransform(RotationMatrix(look_at(np.array([0.05, -0.05, 0.5]), np.zeros(3), up=(0, 1, 0))),
-                           [0.05, -0.05, 0.5])
-    if rotation_only:
-        X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)),
-                               X_des.translation())
-    else:
-        p = np.array([-0.15, 0.1, 0.55])
-        X_ini = RigidTransform(RotationMatrix(look_at(p, np.zeros(3), up=(0, 1, 0))), p)
-    return Scene(points, X_ini, X_des, scale_points=None)
 
 
 def test_planar_scene_uses_homography():

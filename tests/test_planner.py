@@ -151,3 +151,31 @@ def test_plan_file_round_trip(tmp_path, fig1_plan):
     np.testing.assert_allclose(back.image_points(0.4), fig1_plan.image_points(0.4))
     assert set(back.timings_ms) == {"estimate", "build", "solve", "verify", "total"}
     assert back.estimation["method"] == "essential"
+
+
+def test_fig3_needs_degree_three():
+    from vsplan.examples import fig3_scene
+    problem = problem_from_dict(fig3_scene().to_problem())
+    parabola = plan(with_planner(problem, translation_degree=2))
+    cubic = plan(with_planner(problem, translation_degree=3))
+    assert parabola.status == "infeasible"
+    assert cubic.status == "certified"
+    assert cubic.margins["min_obstacle_clearance"] >= 0 and cubic.margins["min_workspace_slack"] >= 0
+
+
+def test_pure_rotation_turns_in_place():
+    from vsplan.examples import planar_scene
+    problem = problem_from_dict(planar_scene(rotation_only=True).to_problem(noise_px=0.5))
+    result = plan(problem)
+    assert result.estimation["method"] == "rotation"
+    assert result.status == "certified"
+    np.testing.assert_allclose(result.translation, 0.0)
+    assert any("zero parallax" in a for a in result.estimation["assumptions"])
+    np.testing.assert_allclose(result.image_points(1.0), problem.points_desired, atol=1e-9)
+
+
+def test_planar_target_plans_with_homography():
+    from vsplan.examples import planar_scene
+    result = plan(problem_from_dict(planar_scene(rotation_only=False).to_problem()))
+    assert result.estimation["method"] == "homography"
+    assert result.status == "certified"

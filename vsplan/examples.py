@@ -210,6 +210,20 @@ def fig3_scene() -> Scene:
                  workspace_W=workspace, planner={"translation_degree": 3})
 
 
+def planar_scene(rotation_only: bool) -> Scene:
+    """Twelve points on the plane z = 0 of W seen from 0.5 m; the initial camera is either a
+    0.9 pi turn of the desired one about its optical axis (zero parallax) or a translated view."""
+    rng = np.random.default_rng(4)
+    points = np.column_stack([rng.uniform(-0.15, 0.15, (12, 2)), np.zeros(12)])
+    X_des = _camera((0.05, -0.05, 0.5), target=(0.0, 0.0, 0.0))
+    if rotation_only:
+        X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)),
+                               X_des.translation())
+    else:
+        X_ini = _camera((-0.15, 0.1, 0.55), target=(0.0, 0.0, 0.0))
+    return Scene(points, X_ini, X_des, scale_points=None)
+
+
 def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
     """A random 3D point cloud seen from two random cameras, for property tests and benchmarks.
 
