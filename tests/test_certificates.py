@@ -6,7 +6,7 @@ from numpy.polynomial import polynomial as P
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from vsplan.certificates import (add_nonnegative_on_unit_interval, certificate_layout, normalise,
-                                 polynomial_minimum, rational_minimum)
+                                 polynomial_minimum, rational_minima)
 from vsplan.constraints import PolynomialFamily, polynomial_product, reparametrise
 
 
@@ -55,9 +55,9 @@ def test_polynomial_minimum_is_below_dense_samples(coefficients):
 
 def test_rational_minimum_known_answer():
     # (a^2 + 1) / (a + 1) has its minimum 2 (sqrt 2 - 1) at a = sqrt 2 - 1.
-    m = rational_minimum([1.0, 0.0, 1.0], [1.0, 1.0])
-    assert np.isclose(m.at, np.sqrt(2) - 1)
-    assert np.isclose(m.value, 2 * (np.sqrt(2) - 1))
+    values, at = rational_minima(np.array([[1.0, 0.0, 1.0]]), np.array([[1.0, 1.0]]))
+    assert np.isclose(at[0], np.sqrt(2) - 1)
+    assert np.isclose(values[0], 2 * (np.sqrt(2) - 1))
 
 
 @pytest.mark.parametrize("degree", range(0, 9))
@@ -82,13 +82,14 @@ def test_polynomial_product_matches_numpy():
 @settings(max_examples=30)
 @given(st.lists(st.lists(st.floats(-5, 5, allow_nan=False), min_size=4, max_size=4), min_size=1, max_size=6),
        st.lists(st.floats(0.1, 3, allow_nan=False), min_size=3, max_size=3))
-def test_batched_minima_match_scalar(rows, positive):
-    from vsplan.certificates import polynomial_minima, rational_minima
+def test_batched_rational_minima_match_dense_samples(rows, positive):
     c = np.array(rows)
-    values, _ = polynomial_minima(c)
-    for i, row in enumerate(c):
-        assert np.isclose(values[i], polynomial_minimum(row).value, atol=1e-9 * (1 + np.abs(row).sum()))
     d = np.array(positive)  # positive coefficients: d > 0 on [0, 1]
-    values, _ = rational_minima(c, d[None])
+    values, at = rational_minima(c, d[None])
+    a = np.linspace(0, 1, 4001)
     for i, row in enumerate(c):
-        assert np.isclose(values[i], rational_minimum(row, d).value, atol=1e-9 * (1 + np.abs(row).sum()))
+        samples = P.polyval(a, row) / P.polyval(a, d)
+        scale = 1 + np.abs(row).sum()
+        assert values[i] <= samples.min() + 1e-9 * scale
+        assert values[i] >= samples.min() - 1e-3 * scale
+        assert np.isclose(P.polyval(at[i], row) / P.polyval(at[i], d), values[i])

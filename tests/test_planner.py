@@ -7,7 +7,6 @@ from vsplan.examples import K_HAT_PAPER, fig1_scene
 from vsplan.plan import load_plan
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
-from vsplan.verification import centre_distance
 
 
 def test_fig1_straight_line_is_not_certified_and_names_the_obstacle(fig1_problem):
@@ -31,7 +30,7 @@ def test_certified_plan_holds_on_dense_samples(fig1_problem, fig1_plan):
     """Independent of the root-based check: sample the trajectory densely."""
     a = np.linspace(0, 1, 5001)
     ob = fig1_problem.obstacles[0]
-    assert centre_distance(fig1_plan.translation, ob.center, a).min() >= ob.radius
+    assert np.linalg.norm(fig1_plan.translation_at(a) - np.asarray(ob.center), axis=1).min() >= ob.radius
     p = fig1_plan.image_points(a)
     w, h = fig1_problem.image_size
     margin = fig1_problem.planner.margin_px

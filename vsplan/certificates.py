@@ -180,17 +180,6 @@ def polynomial_minimum(coefficients: np.ndarray) -> Minimum:
     return Minimum(float(values[k]), float(candidates[k]))
 
 
-def rational_minimum(numerator: np.ndarray, denominator: np.ndarray) -> Minimum:
-    """Exact minimum on [0, 1] of n(a) / d(a) for d > 0 on [0, 1]: roots of n' d - n d'."""
-    n = np.asarray(numerator, float)
-    d = np.asarray(denominator, float)
-    stationary = P.polysub(P.polymul(P.polyder(n), d), P.polymul(n, P.polyder(d)))
-    candidates = np.array([0.0, 1.0, *_real_roots_in_unit_interval(stationary)])
-    values = P.polyval(candidates, n) / P.polyval(candidates, d)
-    k = int(np.argmin(values))
-    return Minimum(float(values[k]), float(candidates[k]))
-
-
 def _trimmed(coefficients: np.ndarray, rtol: float = 1e-13) -> np.ndarray:
     """Drop leading coefficients below rtol times the largest: on [0, 1] they change the value
     by less than that, and left in they throw the companion-matrix roots far off."""
@@ -209,18 +198,6 @@ def _real_roots_in_unit_interval(coefficients: np.ndarray) -> list[float]:
         return []
     real = P.polyroots(c).real
     return [float(r) for r in real if 0.0 <= r <= 1.0]
-
-
-def polynomial_minima(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact minima on [0, 1] of many polynomials at once (rows, lowest degree first).
-
-    Returns:
-        values (N,) and abscissae (N,) of the minima.
-    """
-    c = np.atleast_2d(np.asarray(coefficients, float))
-    candidates = _candidate_abscissae(_batch_derivative(c))
-    values = _batch_polyval(c, candidates)
-    return _pick_minimum(values, candidates)
 
 
 def rational_minima(numerators: np.ndarray, denominators: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

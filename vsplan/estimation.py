@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from vsplan.errors import VsplanError
-from vsplan.geometry import project, skew
+from vsplan.geometry import project
 from vsplan.problem import Problem
 
 MIN_POINTS = {"homography": 4, "essential": 5}

@@ -2,7 +2,7 @@
 
 Every constraint of the problem is re-evaluated in floating point from the trajectory's
 coefficients and its exact minimum on [0, 1] is found from the roots of the derivative and the
-end points (`certificates.polynomial_minimum`, `certificates.rational_minimum`). A plan is
+end points (`certificates.polynomial_minimum`, `certificates.rational_minima`). A plan is
 "certified" only when every minimum meets its requirement.
 """
 
@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from vsplan.certificates import Minimum, polynomial_minima, polynomial_minimum, rational_minima
+from vsplan.certificates import Minimum, polynomial_minimum, rational_minima
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
                                 polynomial_product)
 from vsplan.problem import Problem
-from vsplan.trajectory import evaluate
 
 
 @dataclass
@@ -141,8 +140,3 @@ def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
         out.append(Check(f"obstacle {k}", "obstacle", float(np.sqrt(max(m.value, 0.0))) - ob.radius,
                          m.at, clearance))
     return out
-
-
-def centre_distance(translation: np.ndarray, centre: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """||t(a) - c|| for an array of abscissae (problem units)."""
-    return np.linalg.norm(evaluate(translation, a) - np.asarray(centre), axis=-1)
