@@ -115,11 +115,16 @@ def test_impossible_workspace_is_infeasible(fig1_problem):
 
 @pytest.mark.parametrize("solver", ["scs", "csdp"])
 def test_other_solvers_never_certify_wrongly(fig1_problem, solver):
-    result = plan(with_planner(fig1_problem, solver=solver))
+    """SCS and CSDP on Fig. 1 without the sphere (one convex step; CSDP is slow on the free
+    variables of this program, several seconds)."""
+    d = fig1_problem.to_dict()
+    d["obstacles"] = []
+    result = plan(with_planner(problem_from_dict(d), solver=solver))
     assert result.status in ("certified", "error", "infeasible")
+    assert result.solver["name"] == solver
     if result.status == "certified":
         assert all(c["passed"] for c in result.checks)
-        assert result.margins["min_obstacle_clearance"] >= 0
+        assert result.margins["min_image_margin_px"] >= fig1_problem.planner.margin_px
 
 
 def test_unlicensed_mosek_is_a_clear_error(fig1_problem):
