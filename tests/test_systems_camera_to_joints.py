@@ -32,7 +32,8 @@ def test_commanded_joints_move_the_camera_by_the_twist(V):
     assert system.GetOutputPort("diff_ik_status").Eval(context)[0] == 0
     expected = camera_pose_W(_PLANT, _Q0).multiply(se3_exp(V, dt))
     X1 = camera_pose_W(_PLANT, q1)
-    assert np.linalg.norm(X1.translation() - expected.translation()) < 6e-5  # second-order (Euler in joint space) error
+    # Euler integration in joint space: a second-order error in dt.
+    assert np.linalg.norm(X1.translation() - expected.translation()) < 6e-5
     assert np.linalg.norm(X1.rotation().matrix() - expected.rotation().matrix()) < 6e-4
 
 

@@ -1,0 +1,1 @@
+"""Package data: the arm URDF (ur5_camera.urdf)."""

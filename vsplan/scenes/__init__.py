@@ -1,0 +1,2 @@
+"""Diagrams and scenarios: the arm + camera station, servo loops, teaching by showing, scenario
+files."""

@@ -19,7 +19,7 @@ import yaml
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.errors import VsplanError
-from vsplan.examples import K_HAT_PAPER, K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
+from vsplan.examples import K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
 from vsplan.geometry import look_at
 from vsplan.scenes.arm import ArmConfig
 from vsplan.scenes.station import Disc, StationConfig
@@ -405,7 +405,8 @@ def _obstacle(o: ObstacleSpec, i: int) -> Sphere:
 def _scale(indices: list[int], n: int) -> tuple[int, int] | None:
     if not indices:
         return None
-    if len(indices) != 2 or not all(isinstance(i, int) and 0 <= i < n for i in indices) or indices[0] == indices[1]:
+    in_range = all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n for i in indices)
+    if len(indices) != 2 or not in_range or indices[0] == indices[1]:
         raise VsplanError(f"'target.scale_points' must be two distinct point indices in [0, {n})")
     return int(indices[0]), int(indices[1])
 
