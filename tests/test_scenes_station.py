@@ -85,3 +85,17 @@ def test_inverse_kinematics_round_trip():
     assert np.linalg.norm(X.translation() - scene.X_WC_initial.translation()) < 1e-4
     assert np.all(q >= arm_plant.GetPositionLowerLimits())
     assert np.all(q <= arm_plant.GetPositionUpperLimits())
+
+
+def test_arm_clearance_of_capsules():
+    from vsplan.scenes.arm import arm_obstacle_clearance
+
+    scene, _, _, _, arm_plant = _station()
+    q = solve_camera_ik(arm_plant, scene.X_WC_initial)
+    X = camera_pose_W(arm_plant, q)
+    # A sphere 0.1 m in front of the camera is clear of the arm (everything is behind the lens)...
+    ahead = X.multiply(np.array([0.0, 0.0, 0.1]))
+    assert arm_obstacle_clearance(arm_plant, q[None], ahead[None], [0.03])[0] > 0.03
+    # ...a sphere 0.1 m behind it touches the wrist.
+    behind = X.multiply(np.array([0.0, 0.0, -0.1]))
+    assert arm_obstacle_clearance(arm_plant, q[None], behind[None], [0.03])[0] < 0.0

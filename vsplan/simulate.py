@@ -28,6 +28,7 @@ from vsplan.errors import VsplanError
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
+from vsplan.scenes.arm import arm_obstacle_clearance, make_arm_plant
 from vsplan.scenes.scenario import (
     ResolvedScenario,
     Scenario,
@@ -200,7 +201,8 @@ def make_log(r: ResolvedScenario, raw: dict, trajectory, plan) -> dict[str, np.n
     return {"t": raw["t"], "X_DC": X_DC, "points_px": points_px, "features_px": raw["features_px"],
             "points_D": points_D, "K_true": r.K, "obstacles": obstacles, "valid": raw["valid"],
             "reference_px": reference, "V_WC_C": raw["V_WC_C"], "K_hat": np.asarray(plan.K_hat),
-            "points_D_estimated": np.asarray(plan.points_D, float)}
+            "points_D_estimated": np.asarray(plan.points_D, float),
+            **({"q": raw["q"]} if "q" in raw else {})}
 
 
 def rotation_angle_deg(R: np.ndarray) -> float:
@@ -243,11 +245,24 @@ def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> di
         "plan_reason": _one_line(plan.reason),
         "plan_units": plan.units,
     }
+    # The planner constrains the camera centre (paper eq. 31-33); the arm's links are reported
+    # for information and do not enter `success`.
+    summary["min_arm_obstacle_clearance_m"] = _arm_clearance(r, log)
     tol = r.spec.success
     summary["success"] = bool(trans_err <= tol.translation_m and rot_err <= tol.rotation_deg
                               and summary["features_lost"] == 0
                               and (clearance is None or summary["min_obstacle_clearance_m"] >= 0.0))
     return summary
+
+
+def _arm_clearance(r: ResolvedScenario, log: dict) -> float | None:
+    """Smallest distance of the arm's links (capsules) to the obstacles, metres (arm runs)."""
+    if "q" not in log or not r.obstacles_W:
+        return None
+    centres = np.array([s.centre for s in r.obstacles_W])
+    radii = np.array([s.radius for s in r.obstacles_W])
+    plant = make_arm_plant(make_station_config(r).arm.X_WBase())
+    return float(np.min(arm_obstacle_clearance(plant, log["q"], centres, radii)))
 
 
 def _write(out: Path, summary: dict, log: dict, problem: dict, plan) -> None:

@@ -24,6 +24,19 @@ from vsplan.errors import VsplanError
 CAMERA_FRAME = "camera_link"
 #: Name of the arm's base link in the shipped URDF.
 BASE_FRAME = "base_link"
+#: Capsules enclosing the URDF's link geometry, for clearance checks: (link, end A, end B, radius),
+#: ends in the link frame, metres.
+LINK_CAPSULES = (
+    ("shoulder_link", (0.0, 0.0, -0.06), (0.0, 0.0, 0.06), 0.06),
+    ("upper_arm_link", (0.0, -0.06, 0.0), (0.0, 0.06, 0.0), 0.06),
+    ("upper_arm_link", (0.0, 0.0, 0.0), (0.0, 0.0, 0.425), 0.05),
+    ("forearm_link", (0.0, -0.05, 0.0), (0.0, 0.05, 0.0), 0.05),
+    ("forearm_link", (0.0, 0.0, 0.0), (0.0, 0.0, 0.39225), 0.04),
+    ("wrist_1_link", (0.0, 0.0, 0.0), (0.0, 0.1, 0.0), 0.04),
+    ("wrist_2_link", (0.0, 0.0, 0.0), (0.0, 0.0, 0.1), 0.04),
+    ("wrist_3_link", (0.0, 0.04, 0.0), (0.0, 0.08, 0.0), 0.035),
+    ("camera_link", (0.0, 0.0, -0.05), (0.0, 0.0, -0.004), 0.04),
+)
 #: A comfortable elbow-up configuration (radians) used to seed inverse kinematics.
 Q_NOMINAL = np.array([0.0, -1.9, 1.9, -1.6, -1.5708, 0.0])
 
@@ -141,3 +154,35 @@ def _pose_error(plant: MultibodyPlant, q: np.ndarray, X_WC: RigidTransform) -> t
     if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
         return (np.inf, np.inf)
     return (dp, float(dR))
+
+
+def _segment_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Distances from points p (m, 3) to the segment [a, b]."""
+    d = b - a
+    s = np.clip((p - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(a + s[:, None] * d - p, axis=1)
+
+
+def arm_obstacle_clearance(plant: MultibodyPlant, q_samples: np.ndarray, centres_W: np.ndarray,
+                           radii: np.ndarray) -> np.ndarray:
+    """Smallest distance between the arm (LINK_CAPSULES) and sphere obstacles, per sample.
+
+    Args:
+        plant: the arm plant of make_arm_plant.
+        q_samples: (N, 6) joint positions, radians.
+        centres_W: (m, 3) sphere centres in W, metres.
+        radii: (m,) sphere radii, metres.
+
+    Returns:
+        (N,) clearances, metres (negative: the arm enters an obstacle).
+    """
+    context = plant.CreateDefaultContext()
+    centres_W, radii = np.asarray(centres_W, float).reshape(-1, 3), np.asarray(radii, float)
+    out = np.full(len(q_samples), np.inf)
+    for k, q in enumerate(q_samples):
+        plant.SetPositions(context, q)
+        for link, a, b, r in LINK_CAPSULES:
+            X = plant.GetFrameByName(link).CalcPoseInWorld(context)
+            d = _segment_distance(X.multiply(np.array(a)), X.multiply(np.array(b)), centres_W)
+            out[k] = min(out[k], float(np.min(d - radii - r)))
+    return out

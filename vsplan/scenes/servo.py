@@ -19,6 +19,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from vsplan.scenes.arm import CAMERA_FRAME, make_arm_plant
 from vsplan.scenes.station import MakeServoingStation, StationConfig
@@ -55,6 +56,7 @@ class ServoLoop:
     camera: FreeFlyingCamera | None = None
     joint_command: CameraVelocityToJointCommand | None = None
     station: Diagram | None = None
+    arm_logger: VectorLogSink | None = None
 
 
 def _connect_control(builder: DiagramBuilder, features, trajectory: ImageTrajectory,
@@ -136,9 +138,12 @@ def MakeArmServoLoop(config: StationConfig, q0: np.ndarray, initial_features_px:
     builder.Connect(controller.GetOutputPort("V_WC_C"), command.GetInputPort("V_WC_C"))
     builder.Connect(command.GetOutputPort("desired_state"), station.GetInputPort("arm.desired_state"))
     builder.Connect(station.GetOutputPort("camera.X_WC"), recorder.GetInputPort("X_WC"))
+    arm_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder,
+                                 1.0 / timing.frame_rate_hz)
     diagram = builder.Build()
     diagram.set_name("ArmServoLoop")
-    return ServoLoop(diagram, tracker, recorder, joint_command=command, station=station)
+    return ServoLoop(diagram, tracker, recorder, joint_command=command, station=station,
+                     arm_logger=arm_logger)
 
 
 def run_servo_loop(loop: ServoLoop, sim_time_s: float, initial_features_px: np.ndarray,
@@ -152,7 +157,8 @@ def run_servo_loop(loop: ServoLoop, sim_time_s: float, initial_features_px: np.n
         q0: (6,) initial joint positions of the arm, radians (arm loops only).
 
     Returns:
-        The recorder's arrays (ServoRecorder.arrays) and the wall-clock time, seconds.
+        The recorder's arrays (ServoRecorder.arrays, plus "q" (N, 6) measured joint positions for
+        arm loops) and the wall-clock time, seconds.
     """
     simulator = Simulator(loop.diagram)
     context = simulator.get_mutable_context()
@@ -167,4 +173,10 @@ def run_servo_loop(loop: ServoLoop, sim_time_s: float, initial_features_px: np.n
     start = time.perf_counter()
     simulator.Initialize()
     simulator.AdvanceTo(sim_time_s)
-    return loop.recorder.arrays(), time.perf_counter() - start
+    wall = time.perf_counter() - start
+    arrays = loop.recorder.arrays()
+    if loop.arm_logger is not None:
+        log = loop.arm_logger.FindLog(context)
+        q = log.data()[:6].T
+        arrays["q"] = q[np.searchsorted(log.sample_times(), arrays["t"] - 1e-9)]
+    return arrays, wall
