@@ -171,8 +171,8 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
         output_ports:
         - arm.state
         - camera.color_image
-        - camera.X_WC
         - query_object
+        - camera.X_WC
 
     Ports:
         arm.desired_state: (12,) desired joint positions (rad) and velocities (rad/s) of the
