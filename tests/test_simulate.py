@@ -115,3 +115,12 @@ def test_uncertified_plan_is_refused_unless_asked(tmp_path):
 def test_malformed_scenario_is_refused(tmp_path):
     with pytest.raises(VsplanError, match="unknown key 'controller.gian'"):
         simulate(_scenario("fig2_free", controller__gian=1.0), tmp_path)
+
+
+def test_format_summary_reports_the_result(fig2_free):
+    from vsplan.simulate import format_summary
+
+    summary, out = fig2_free
+    text = format_summary(summary, out)
+    assert "SUCCESS" in text and "plan certified" in text
+    assert f"{1e3 * summary['min_obstacle_clearance_m']:.1f} mm" in text

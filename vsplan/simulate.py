@@ -271,3 +271,24 @@ def _write(out: Path, summary: dict, log: dict, problem: dict, plan) -> None:
     np.savez_compressed(out / "log.npz", **log)
     (out / "problem.yaml").write_text(yaml.safe_dump(problem, sort_keys=False))
     plan.save(out / "plan.json")
+
+
+def format_summary(summary: dict, out_dir: str | Path) -> str:
+    """A few human-readable lines about a run, for the command line."""
+    def mm(value: float | None) -> str:
+        return "-" if value is None else f"{1e3 * value:.1f} mm"
+
+    margin = summary["min_image_margin_px"]
+    return "\n".join([
+        f"scenario     {summary['scenario']} ({summary['mode']}, reference {summary['reference']}), "
+        f"plan {summary['plan_status']}",
+        f"final error  {mm(summary['final_translation_error_m'])}, "
+        f"{summary['final_rotation_error_deg']:.3f} deg",
+        f"margins      image {'behind camera' if margin is None else f'{margin:.1f} px'}, "
+        f"obstacle {mm(summary['min_obstacle_clearance_m'])} (camera centre), "
+        f"{mm(summary['min_arm_obstacle_clearance_m'])} (arm)",
+        f"features     {summary['features_lost']} lost in {summary['frames_with_lost_features']} "
+        f"of {summary['frames']} frames",
+        f"time         {summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s",
+        f"result       {'SUCCESS' if summary['success'] else 'FAILED'}; wrote {Path(out_dir)}",
+    ])
