@@ -93,3 +93,27 @@ def test_batched_rational_minima_match_dense_samples(rows, positive):
         assert values[i] <= samples.min() + 1e-9 * scale
         assert values[i] >= samples.min() - 1e-3 * scale
         assert np.isclose(P.polyval(at[i], row) / P.polyval(at[i], d), values[i])
+
+
+@settings(max_examples=40)
+@given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=1, max_size=7), st.sampled_from([8, 12, 16]))
+def test_bernstein_certificate_is_a_valid_sos_decomposition(coefficients, degree):
+    from vsplan.certificates import bernstein_certified, bernstein_gram_matrices
+    c = np.array(coefficients)
+    if not bernstein_certified(c[None], degree)[0]:
+        return
+    assert polynomial_minimum(c).value >= -1e-12  # sufficient condition: h >= 0 on [0, 1]
+    S1, S2 = bernstein_gram_matrices(c, degree)
+    assert np.linalg.eigvalsh(S1).min() >= -1e-12 and np.linalg.eigvalsh(S2).min() >= -1e-12
+    z = lambda a, n: a ** np.arange(n)
+    for a in np.linspace(-0.5, 1.5, 9):  # the identity holds for every a, not only on [0, 1]
+        rebuilt = z(a, len(S1)) @ S1 @ z(a, len(S1)) + a * (1 - a) * (z(a, len(S2)) @ S2 @ z(a, len(S2)))
+        assert np.isclose(rebuilt, P.polyval(a, c), atol=1e-9 * (1 + abs(a)) ** degree)
+
+
+def test_bernstein_known_answers():
+    from vsplan.certificates import bernstein_certified
+    assert bernstein_certified(np.array([[1.0, -1.0, 0.5]]), 8)[0]        # min 0.5 at a = 1
+    assert not bernstein_certified(np.array([[0.1, -1.0, 1.0]]), 8)[0]    # negative at a = 1/2
+    assert not bernstein_certified(np.array([[0.26, -1.0, 1.0]]), 2)[0]   # positive, too coarse at degree 2
+    assert bernstein_certified(np.array([[0.26, -1.0, 1.0]]), 200)[0]     # ... and tight enough at 200

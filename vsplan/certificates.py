@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from math import comb
 
 import numpy as np
 import scipy.sparse as sp
@@ -247,12 +248,12 @@ def _batch_polyval(c: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def _candidate_abscissae(c: np.ndarray) -> np.ndarray:
     """(N, 2 + deg) candidates per row: 0, 1 and the real parts in [0, 1] of the roots of row i
-    (NaN elsewhere). Batched companion matrices; rows whose leading coefficient is negligible
-    go through the trimmed scalar path."""
+    (NaN elsewhere), from batched companion matrices. Rows whose leading coefficient is
+    negligible (below 1e-13 of their largest) are handled again, as a batch, one degree lower."""
     N, k = c.shape[0], c.shape[1] - 1
     out = np.full((N, 2 + max(k, 0)), np.nan)
     out[:, 0], out[:, 1] = 0.0, 1.0
-    if k < 1:
+    if k < 1 or N == 0:
         return out
     lead = c[:, -1]
     regular = np.abs(lead) > 1e-13 * np.abs(c).max(axis=1)
@@ -263,7 +264,74 @@ def _candidate_abscissae(c: np.ndarray) -> np.ndarray:
         roots = np.linalg.eigvals(companion).real
         roots[(roots < 0) | (roots > 1)] = np.nan
         out[regular, 2:] = roots
-    for i in np.flatnonzero(~regular):
-        roots = _real_roots_in_unit_interval(c[i])
-        out[i, 2:2 + len(roots)] = roots
+    if not regular.all():
+        out[~regular, :k + 1] = _candidate_abscissae(c[~regular, :-1])
     return out
+
+
+def polynomial_minima(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact minima on [0, 1] of many polynomials at once (rows, lowest degree first): values
+    (N,) and abscissae (N,)."""
+    c = np.atleast_2d(np.asarray(coefficients, float))
+    candidates = _candidate_abscissae(_batch_derivative(c))
+    return _pick_minimum(_batch_polyval(c, candidates), candidates)
+
+
+@lru_cache(maxsize=None)
+def bernstein_matrix(degree: int) -> np.ndarray:
+    """T with b = T c: Bernstein coefficients on [0, 1] of a degree-n polynomial from its
+    power-basis coefficients, b_k = sum_{j <= k} C(k, j) / C(n, j) c_j."""
+    n = degree
+    T = np.zeros((n + 1, n + 1))
+    for k in range(n + 1):
+        for j in range(k + 1):
+            T[k, j] = comb(k, j) / comb(n, j)
+    return T
+
+
+def bernstein_certified(coefficients: np.ndarray, degree: int) -> np.ndarray:
+    """Which rows have non-negative Bernstein coefficients once written in degree `degree`.
+
+    Non-negative Bernstein coefficients b_k give an explicit Lukacs certificate: with D' even,
+    h = sum_k b_k C(D', k) a^k (1 - a)^(D' - k), where each even-k term is the square
+    (a^(k/2) (1 - a)^((D'-k)/2))^2 (part of s1) and each odd-k term is a (1 - a) times a square
+    (part of s2), so s1 and s2 are sums of squares with rank-one Gram terms of weight
+    b_k C(D', k) >= 0 (`bernstein_gram_matrices` builds them). A sufficient condition; it
+    tightens as `degree` grows.
+
+    Args:
+        coefficients: (N, D + 1) power-basis coefficients, D <= degree.
+        degree: the Bernstein degree D' used for the test (even).
+    """
+    c = np.atleast_2d(coefficients)
+    padded = np.zeros((c.shape[0], degree + 1))
+    padded[:, :c.shape[1]] = c
+    return np.all(padded @ bernstein_matrix(degree).T >= 0.0, axis=1)
+
+
+def bernstein_gram_matrices(coefficients: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """The explicit certificate h = z'S1 z + a (1 - a) y'S2 y of a row that passes
+    `bernstein_certified` (z, y monomial bases of degrees D'/2 and D'/2 - 1).
+
+    Returns:
+        S1 ((D'/2 + 1) square) and S2 (D'/2 square), both PSD by construction.
+    """
+    if degree % 2:
+        raise ValueError("the Bernstein degree must be even")
+    c = np.zeros(degree + 1)
+    c[:len(coefficients)] = coefficients
+    b = bernstein_matrix(degree) @ c
+    half = degree // 2
+    S1 = np.zeros((half + 1, half + 1))
+    S2 = np.zeros((half, half))
+    for k in range(degree + 1):
+        weight = b[k] * comb(degree, k)
+        if k % 2 == 0:
+            v = P.polymul([0.0] * (k // 2) + [1.0], P.polypow([1.0, -1.0], (degree - k) // 2))
+            v = np.pad(v, (0, half + 1 - len(v)))
+            S1 += weight * np.outer(v, v)
+        else:
+            v = P.polymul([0.0] * ((k - 1) // 2) + [1.0], P.polypow([1.0, -1.0], (degree - k - 1) // 2))
+            v = np.pad(v, (0, half - len(v)))
+            S2 += weight * np.outer(v, v)
+    return S1, S2

@@ -41,6 +41,11 @@ class PolynomialFamily:
     def __len__(self) -> int:
         return self.offset.shape[0]
 
+    def subset(self, mask: np.ndarray) -> "PolynomialFamily":
+        """The members selected by a boolean mask."""
+        return PolynomialFamily(self.offset[mask], self.gain[mask],
+                                [label for label, keep in zip(self.labels, mask) if keep], self.kind, self.meta)
+
     def coefficients(self, x: np.ndarray) -> np.ndarray:
         """(N, deg + 1) coefficients of every member at the decision vector x."""
         if self.gain.shape[2] == 0:

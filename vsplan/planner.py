@@ -18,7 +18,8 @@ import numpy as np
 from pydrake.solvers import (ClarabelSolver, CsdpSolver, MathematicalProgram, MosekSolver,
                              ScsSolver, SolutionResult)
 
-from vsplan.certificates import add_nonnegative_on_unit_interval, normalise, polynomial_minimum
+from vsplan.certificates import (add_nonnegative_on_unit_interval, bernstein_certified,
+                                 bernstein_matrix, normalise, polynomial_minima)
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
                                 halfspace_polynomial, obstacle_halfspace_polynomials,
                                 reparametrise, visibility_polynomials, workspace_polynomials)
@@ -35,6 +36,11 @@ from vsplan.verification import Verification, verify
 #: extracted trajectory passes against the user's own numbers (pixels / problem units).
 BACKOFF_PX = 1e-3
 BACKOFF_UNITS = 1e-6
+#: Degree of the Bernstein test for constraints kept outside the SDP (even), and the fraction
+#: of its largest Bernstein coefficient that its smallest must exceed at the reference
+#: trajectory for a constraint to start outside.
+BERNSTEIN_DEGREE = 24
+COMFORT = 0.05
 #: Sub-interval counts tried for the separating half-spaces of each obstacle.
 OBSTACLE_PIECES = (16, 32)
 _SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver, "mosek": MosekSolver}
@@ -64,6 +70,7 @@ class _Step:
     x: np.ndarray | None = None
     cost: float = np.inf
     verification: Verification | None = None
+    certificates: dict = field(default_factory=dict)
 
     @property
     def certified(self) -> bool:
@@ -81,6 +88,7 @@ class _Planning:
     solver: object
     timer: _Timer = field(default_factory=_Timer)
     steps: int = 0
+    certificates: dict = field(default_factory=dict)
 
     def coefficients(self, x: np.ndarray) -> np.ndarray:
         return self.family.coefficients(x)
@@ -191,7 +199,7 @@ def _optimise(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
     """Solve the convex program; with obstacles, refine separating planes step by step."""
     fixed = _fixed_families(run)
     if not run.problem.obstacles:
-        return _conclude(run, _solve_step(run, fixed))
+        return _conclude(run, _solve_step(run, fixed, np.zeros(run.family.n_free)))
     best, last = None, None
     for pieces in OBSTACLE_PIECES:
         for bend in range(4):
@@ -210,8 +218,9 @@ def _refine(run: _Planning, fixed: list[PolynomialFamily], separation, last):
         return None, last
     normals, breaks = separation
     best = None
+    x_ref = np.zeros(run.family.n_free)
     for _ in range(run.problem.planner.max_iterations):
-        step = _solve_step(run, fixed + _obstacle_families(run, normals, breaks))
+        step = _solve_step(run, fixed + _obstacle_families(run, normals, breaks), x_ref)
         last = step
         if not step.certified:
             break
@@ -220,6 +229,7 @@ def _refine(run: _Planning, fixed: list[PolynomialFamily], separation, last):
             best = step
         if not improved or run.problem.planner.objective == "feasibility":
             break
+        x_ref = step.x
         normals = _reaimed_normals(run, step.x, normals, breaks)
     return best, last
 
@@ -227,9 +237,11 @@ def _refine(run: _Planning, fixed: list[PolynomialFamily], separation, last):
 def _conclude(run: _Planning, step: _Step) -> tuple[str, str, np.ndarray, Verification]:
     family = run.family
     if step.certified:
-        return ("certified", f"SOS certificates found and the independent check passed (translation "
-                f"degree {family.degree}, {run.steps} convex step{'s' * (run.steps > 1)})",
-                step.x, step.verification)
+        run.certificates = step.certificates
+        return ("certified", f"every constraint has a certificate ({step.certificates['sos']} SOS from "
+                f"the SDP, {step.certificates['bernstein']} Bernstein) and the independent check "
+                f"passed (translation degree {family.degree}, {run.steps} convex "
+                f"program{'s' * (run.steps > 1)})", step.x, step.verification)
     x0 = np.zeros(family.n_free)
     line = run.check(x0)
     hint = f"; the straight line violates {_first_failure(line)}" if not line.passed else ""
@@ -242,7 +254,41 @@ def _conclude(run: _Planning, step: _Step) -> tuple[str, str, np.ndarray, Verifi
     return "error", f"solver failed: {step.detail}", x0, line
 
 
-def _solve_step(run: _Planning, families: list[PolynomialFamily]) -> _Step:
+def _solve_step(run: _Planning, families: list[PolynomialFamily], x_ref: np.ndarray) -> _Step:
+    """One convex step, with an active set: every constraint gets a certificate.
+
+    Members whose Bernstein coefficients are comfortably positive at the reference x_ref start
+    outside the SDP; after each solve, any outside member without a Bernstein certificate at
+    the new solution joins the SDP and the program is solved again. At the end each member has
+    either an SOS certificate from the solver or an explicit Bernstein one
+    (`certificates.bernstein_certified`), and the SDP stays small where most constraints are
+    far from active.
+    """
+    active = [~_comfortable(fam, x_ref) for fam in families]
+    while True:
+        step, xs = _solve_program(run, [fam.subset(mask) for fam, mask in zip(families, active)])
+        if step.status != "solved":
+            return step
+        joined = [~mask & ~bernstein_certified(fam.coefficients(xs), BERNSTEIN_DEGREE)
+                  for fam, mask in zip(families, active)]
+        if not any(j.any() for j in joined):
+            break
+        active = [mask | j for mask, j in zip(active, joined)]
+    step.certificates = {"sos": int(sum(m.sum() for m in active)),
+                         "bernstein": int(sum((~m).sum() for m in active))}
+    step.verification = run.check(xs)
+    return step
+
+
+def _comfortable(family: PolynomialFamily, x: np.ndarray) -> np.ndarray:
+    """Members whose Bernstein coefficients at x all exceed a fraction of their largest one."""
+    c = np.zeros((len(family), BERNSTEIN_DEGREE + 1))
+    c[:, :family.degree + 1] = family.coefficients(x)
+    b = c @ bernstein_matrix(BERNSTEIN_DEGREE).T
+    return b.min(axis=1) >= COMFORT * np.abs(b).max(axis=1)
+
+
+def _solve_program(run: _Planning, families: list[PolynomialFamily]) -> tuple[_Step, np.ndarray]:
     t0 = time.perf_counter()
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(run.traj.n_free, "x")
@@ -257,10 +303,10 @@ def _solve_step(run: _Planning, families: list[PolynomialFamily]) -> _Step:
     run.steps += 1
     status, detail = _solution_status(result)
     if status != "solved":
-        return _Step(status, detail)
+        return _Step(status, detail), None
     xs = result.GetSolution(x)
     value = float(result.GetSolution(cost)) if cost is not None else 0.0
-    return _Step(status, detail, xs, value, run.check(xs))
+    return _Step(status, detail, xs, value), xs
 
 
 def _solution_status(result) -> tuple[str, str]:
@@ -370,20 +416,16 @@ def _reaimed_normals(run: _Planning, x: np.ndarray, normals: list[np.ndarray],
     clearance = run.problem.planner.obstacle_clearance
     new = []
     for k, ob in enumerate(run.problem.obstacles):
-        c, rho = np.asarray(ob.center), ob.radius + clearance
         rel = C.copy()
-        rel[0] -= c
-        updated = normals[k].copy()
-        for piece in range(len(normals[k])):
-            lo, hi = breaks[k][piece], breaks[k][piece + 1]
-            w = evaluate(rel, np.linspace(lo, hi, 5))
-            candidate = (w / np.linalg.norm(w, axis=1, keepdims=True)).sum(axis=0)
-            candidate /= np.linalg.norm(candidate)
-            slack = reparametrise(rel @ candidate, lo, hi)
-            slack[0] -= rho
-            if polynomial_minimum(slack).value >= BACKOFF_UNITS:
-                updated[piece] = candidate
-        new.append(updated)
+        rel[0] -= np.asarray(ob.center)
+        lo, hi = breaks[k][:-1], breaks[k][1:]
+        samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
+        candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
+        candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
+        slack = np.stack([reparametrise(rel @ n, a, b) for n, a, b in zip(candidates, lo, hi)])
+        slack[:, 0] -= ob.radius + clearance
+        keep = polynomial_minima(slack)[0] >= BACKOFF_UNITS
+        new.append(np.where(keep[:, None], candidates, normals[k]))
     return new
 
 
@@ -406,6 +448,6 @@ def _make_plan(run: _Planning, x: np.ndarray, status: str, reason: str,
         checks=[{"name": c.name, "kind": c.kind, "min": c.value, "at": c.at,
                  "required": c.required, "passed": c.passed} for c in verification.checks],
         timings_ms=run.timer.as_ms(total),
-        solver={"name": p.planner.solver, "steps": run.steps},
+        solver={"name": p.planner.solver, "steps": run.steps, "certificates": run.certificates},
         planner=asdict(p.planner) | {"translation_degree": run.family.degree},
     )
