@@ -5,8 +5,9 @@ n points x translation degree, against the straightforward Drake formulation.
 
 "vsplan" is `vsplan.plan` end to end (medians after one warm-up run). "straightforward" builds
 the same constraint polynomials as symbolic `Polynomial`s and adds one `NewSosPolynomial` (u)
-plus one `AddSosConstraint` (h - a(1 - a) u) per constraint, with the same objective, and is
-timed on the same single convex step; its ratio compares build + solve of that step.
+plus one `AddSosConstraint` (h - a(1 - a) u) per constraint, all in one SDP with the same
+objective; its end-to-end time is estimate + steps x (build + solve of that SDP) + verify, and
+the ratio compares the two end-to-end times.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def vsplan_timings(problem, reps: int) -> dict:
     out = {k: statistics.median(r.timings_ms[k] for r in runs) for k in runs[0].timings_ms}
     out["status"] = runs[-1].status
     out["steps"] = runs[-1].solver["steps"]
+    out["certificates"] = runs[-1].solver.get("certificates", {})
     return out
 
 
@@ -47,25 +49,6 @@ def first_step(problem):
         normals, breaks = planner_module._initial_separation(run, planner_module.OBSTACLE_PIECES[0], 0)
         families += planner_module._obstacle_families(run, normals, breaks)
     return run, families
-
-
-def vectorised_step_ms(problem, reps: int) -> tuple[float, float]:
-    run, families = first_step(problem)
-    build, solve = [], []
-    for _ in range(reps + 1):
-        t0 = time.perf_counter()
-        prog = MathematicalProgram()
-        x = prog.NewContinuousVariables(run.traj.n_free, "x")
-        for fam in families:
-            planner_module.add_nonnegative_on_unit_interval(prog, x, fam)
-        planner_module._add_objective(prog, x, run)
-        t1 = time.perf_counter()
-        result = run.solver.Solve(prog)
-        t2 = time.perf_counter()
-        assert result.is_success()
-        build.append(t1 - t0)
-        solve.append(t2 - t1)
-    return 1e3 * statistics.median(build[1:]), 1e3 * statistics.median(solve[1:])
 
 
 def straightforward_step_ms(problem, reps: int) -> tuple[float, float]:
@@ -120,11 +103,11 @@ def main() -> None:
         large = problem.n_points >= 144
         r = max(3, reps // (7 if large else 1))
         row = {"case": name, **vsplan_timings(problem, r)}
-        row["step_build_ms"], row["step_solve_ms"] = vectorised_step_ms(problem, r)
         if not (args.quick and large):
             b, s = straightforward_step_ms(problem, max(2, r // 3))
             row["straightforward_build_ms"], row["straightforward_solve_ms"] = b, s
-            row["ratio"] = (b + s) / (row["step_build_ms"] + row["step_solve_ms"])
+            row["straightforward_total_ms"] = row["estimate"] + row["steps"] * (b + s) + row["verify"]
+            row["ratio"] = row["straightforward_total_ms"] / row["total"]
         rows.append(row)
     print_table(rows)
     if args.out:
@@ -133,16 +116,17 @@ def main() -> None:
 
 def print_table(rows: list[dict]) -> None:
     head = (f"{'case':<46}{'status':>11}{'steps':>6}{'estim':>8}{'build':>8}{'solve':>8}{'verify':>8}"
-            f"{'total':>8} | {'step b+s':>9}{'plain b+s':>10}{'ratio':>7}")
+            f"{'total':>8} | {'plain b':>9}{'plain s':>9}{'plain tot':>10}{'ratio':>7}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        plain = (f"{r['straightforward_build_ms'] + r['straightforward_solve_ms']:>10.1f}{r['ratio']:>7.1f}"
-                 if "ratio" in r else f"{'-':>10}{'-':>7}")
+        plain = (f"{r['straightforward_build_ms']:>9.1f}{r['straightforward_solve_ms']:>9.1f}"
+                 f"{r['straightforward_total_ms']:>10.1f}{r['ratio']:>7.1f}" if "ratio" in r
+                 else f"{'-':>9}{'-':>9}{'-':>10}{'-':>7}")
         print(f"{r['case']:<46}{r['status']:>11}{r['steps']:>6}{r['estimate']:>8.1f}{r['build']:>8.1f}"
-              f"{r['solve']:>8.1f}{r['verify']:>8.1f}{r['total']:>8.1f} | "
-              f"{r['step_build_ms'] + r['step_solve_ms']:>9.1f}{plain}")
-    print("times in ms (medians); 'step b+s' = build + solve of one convex step; ratio = plain / vsplan")
+              f"{r['solve']:>8.1f}{r['verify']:>8.1f}{r['total']:>8.1f} | {plain}")
+    print("times in ms (medians); plain b / s = build / solve of one straightforward SDP with every "
+          "constraint; plain tot = estimate + steps x (b + s) + verify; ratio = plain tot / total")
 
 
 if __name__ == "__main__":
