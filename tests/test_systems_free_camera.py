@@ -76,3 +76,13 @@ def test_classic_ibvs_retreats_for_a_large_rotation_about_the_optical_axis():
     assert retreat > 0.3
     dist, angle = _final_error(log)
     assert dist < 1e-3 and angle < 0.05
+
+
+def test_sensor_noise_is_bounded_and_repeatable():
+    q_W = np.array([[0.0, 0.0, 1.0], [0.1, 0.05, 1.2]])
+    sensor = PinholeFeatureSensor(q_W, K_PAPER, (640, 480), noise_px=1.0, seed=3)
+    exact, _ = PinholeFeatureSensor(q_W, K_PAPER, (640, 480)).measure(RigidTransform())
+    frames = [sensor.measure(RigidTransform(), t)[0] for t in (0.0, 1 / 30, 2 / 30)]
+    assert all(np.max(np.abs(f - exact)) <= 1.0 for f in frames)
+    assert np.max(np.abs(frames[0] - frames[1])) > 0      # fresh noise every frame
+    np.testing.assert_array_equal(sensor.measure(RigidTransform(), 1 / 30)[0], frames[1])

@@ -136,7 +136,7 @@ class PinholeFeatureSensor(LeafSystem):
         self._K = np.asarray(K, float)
         self._size = tuple(image_size)
         self._noise = float(noise_px)
-        self._rng = np.random.default_rng(seed)
+        self._seed = int(seed)
         n = len(self._points)
         self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         self._features = self.DeclareDiscreteState(2 * n)
@@ -156,15 +156,19 @@ class PinholeFeatureSensor(LeafSystem):
         context.SetDiscreteState(self._valid, np.ones(len(self._points)))
         context.SetDiscreteState(self._ever_lost, np.zeros(len(self._points)))
 
-    def measure(self, X_WC: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
-        """(n, 2) noisy projections (pixels) and (n,) visibility from camera pose X_WC."""
+    def measure(self, X_WC: RigidTransform, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 2) projections (pixels) and (n,) visibility from camera pose X_WC.
+
+        The noise of a frame is a function of (seed, t) only, so that runs repeat exactly.
+        """
         p, depth = project(self._K, X_WC.rotation().matrix(), X_WC.translation(), self._points)
         if self._noise > 0:
-            p = p + self._rng.uniform(-self._noise, self._noise, p.shape)
+            rng = np.random.default_rng([self._seed, int(round(t * 1e6))])
+            p = p + rng.uniform(-self._noise, self._noise, p.shape)
         return p, visible(p, depth, self._size)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        p, seen = self.measure(self.get_input_port().Eval(context))
+        p, seen = self.measure(self.get_input_port().Eval(context), context.get_time())
         held = context.get_discrete_state(self._features).value().reshape(-1, 2)
         p = np.where(seen[:, None], p, held)
         ever = np.maximum(context.get_discrete_state(self._ever_lost).value(), ~seen)
