@@ -124,3 +124,10 @@ def test_format_summary_reports_the_result(fig2_free):
     text = format_summary(summary, out)
     assert "SUCCESS" in text and "plan certified" in text
     assert f"{1e3 * summary['min_obstacle_clearance_m']:.1f} mm" in text
+
+
+def test_output_folder_that_cannot_be_created_is_refused(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(VsplanError, match="cannot create output folder"):
+        simulate("fig2_free", blocker / "out")

@@ -73,6 +73,7 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     start = time.perf_counter()
     resolved = _resolve(scenario)
     spec = resolved.spec
+    out = _output_folder(out_dir)
     station = make_station_config(resolved) if spec.robot.mode == "arm" else None
     desired, initial = _teach(resolved, station)
     problem = make_problem(resolved, desired.features_px, initial.features_px)
@@ -87,8 +88,17 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     summary = make_summary(resolved, log, plan, wall)
     summary["planning_time_s"] = planning_time
     summary["total_wall_time_s"] = time.perf_counter() - start
-    _write(Path(out_dir), summary, log, problem, plan)
+    _write(out, summary, log, problem, plan)
     return summary
+
+
+def _output_folder(out_dir: str | Path) -> Path:
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise VsplanError(f"cannot create output folder '{out}': {error.strerror}") from None
+    return out
 
 
 def _resolve(scenario: str | Path | Scenario | dict) -> ResolvedScenario:
@@ -266,7 +276,6 @@ def _arm_clearance(r: ResolvedScenario, log: dict) -> float | None:
 
 
 def _write(out: Path, summary: dict, log: dict, problem: dict, plan) -> None:
-    out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     np.savez_compressed(out / "log.npz", **log)
     (out / "problem.yaml").write_text(yaml.safe_dump(problem, sort_keys=False))
