@@ -70,6 +70,10 @@ def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
     ax.plot(*path.T, color="tab:blue", lw=2, label=f"planned path ({plan.status})")
     for other, label in compare:
         ax.plot(*display_coordinates(other.translation_at(a)).T, "--", color="tab:gray", lw=1.5, label=label)
+        failure = first_failure(other)
+        if failure is not None:
+            ax.plot(*display_coordinates(other.translation_at(failure["at"]))[:, None], "rX", ms=9,
+                    label=f"fails: {failure['name']}")
     _draw_camera(ax, plan, 0.0, depth, "tab:green", "initial camera")
     _draw_camera(ax, plan, 1.0, depth, "tab:purple", "desired camera")
     for s in np.linspace(0, 1, frames + 2)[1:-1]:
@@ -85,6 +89,12 @@ def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
     ax.set_title("camera path in $F_{des}$")
     ax.legend(loc="upper left", fontsize=7)
     return ax.figure
+
+
+def first_failure(plan: Plan, kind: str | None = None) -> dict | None:
+    """The failed check with the most negative slack (of one kind, if given), or None."""
+    failed = [c for c in plan.checks if not c["passed"] and (kind is None or c["kind"] == kind)]
+    return min(failed, key=lambda c: c["min"] - c["required"]) if failed else None
 
 
 def _equal_aspect(ax, points: np.ndarray) -> None:
@@ -117,6 +127,10 @@ def plot_image(plan: Plan, screen: np.ndarray | None = None, ax=None,
         t2 = other.image_points(a)
         for i in range(t2.shape[1]):
             ax.plot(t2[:, i, 0], t2[:, i, 1], "--", color="tab:gray", lw=1, label=label if i == 0 else None)
+        failure = first_failure(other, kind="visibility")
+        if failure is not None:
+            point = int(failure["name"].split()[3])
+            ax.plot(*other.image_points(failure["at"])[point], "rX", ms=9, label=f"fails: {failure['name']}")
     ax.plot(*plan.points_initial.T, "o", mfc="none", color="tab:green", label="initial view")
     ax.plot(*plan.points_desired.T, "x", color="tab:purple", label="desired view")
     margin = 0.05 * max(w, h)

@@ -1,0 +1,40 @@
+"""The paper's figures (§4), as functions that plan and return matplotlib figures.
+
+Shared by the notebooks and scripts/make_figures.py, so both show the same thing.
+"""
+
+from __future__ import annotations
+
+from vsplan.cli import example_path
+from vsplan.plan import Plan
+from vsplan.planner import plan
+from vsplan.plotting import plot_plan
+from vsplan.problem import Problem, load_problem, with_planner
+
+
+def plans_by_degree(problem: Problem, degrees: tuple[int, ...]) -> dict[int, Plan]:
+    """Plan the same problem with several translation degrees."""
+    return {d: plan(with_planner(problem, translation_degree=d)) for d in degrees}
+
+
+def degree_comparison(example: str, low: int, high: int):
+    """The shipped example planned at two degrees, drawn with the lower one for comparison.
+
+    Returns:
+        (figure, {degree: plan}, problem).
+    """
+    problem = load_problem(example_path(example))
+    plans = plans_by_degree(problem, (low, high))
+    compare = [(plans[low], f"degree {low} ({plans[low].status})")]
+    figure = plot_plan(plans[high], problem.obstacles, problem.screen, compare=compare)
+    return figure, plans, problem
+
+
+def fig1():
+    """Paper Fig. 1: the dice, one sphere; the straight line (degree 1) against degree 2."""
+    return degree_comparison("fig1", 1, 2)
+
+
+def fig3():
+    """Paper Fig. 3: three obstacles; degree 2 against degree 3."""
+    return degree_comparison("fig3", 2, 3)
