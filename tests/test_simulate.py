@@ -131,3 +131,11 @@ def test_output_folder_that_cannot_be_created_is_refused(tmp_path):
     blocker.write_text("not a folder")
     with pytest.raises(VsplanError, match="cannot create output folder"):
         simulate("fig2_free", blocker / "out")
+
+
+def test_workspace_reaches_the_problem(tmp_path):
+    halfspace = {"direction": [0.0, 0.0, 1.0], "origin": [0.0, 0.0, -1.0], "distance": 0.0}
+    summary = simulate(_scenario("fig2_free", workspace=[halfspace]), tmp_path)
+    problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
+    assert problem["workspace"] == [halfspace]
+    assert summary["plan_status"] == "certified"
