@@ -67,3 +67,17 @@ def test_shipped_examples_match_their_generator():
         problem.pop("description")
         assert yaml.safe_load(example_path(name).read_text()) == yaml.safe_load(
             yaml.safe_dump(problem, sort_keys=False, default_flow_style=None))
+
+
+def test_simulate_free_camera_succeeds_and_writes_outputs(tmp_path):
+    out = tmp_path / "run"
+    assert main(["simulate", "fig2_free", "-o", str(out), "-q"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["success"] and summary["plan_status"] == "certified"
+    assert summary["final_translation_error_m"] < 5e-3 and summary["features_lost"] == 0
+    assert (out / "log.npz").exists()
+
+
+def test_simulate_unknown_scenario_is_one_line(tmp_path):
+    r = run("simulate", "no-such-scenario", "-o", str(tmp_path / "run"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr

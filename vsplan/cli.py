@@ -1,6 +1,8 @@
-"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`).
+"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`) and
+`vsplan simulate SCENARIO -o DIR`.
 
-Exit codes: 0 certified, 1 not certified (infeasible), 2 error (bad input or solver failure).
+Exit codes: plan: 0 certified, 1 not certified (infeasible); simulate: 0 success, 1 the run did
+not meet its success criteria; both: 2 error (bad input or solver failure).
 Errors are one line on stderr; set VSPLAN_DEBUG=1 for a traceback of unexpected failures.
 """
 
@@ -36,6 +38,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", help="override planner.solver (clarabel, scs, csdp, mosek)")
     p.add_argument("--objective", help="override planner.objective (shortest, feasibility)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    s = sub.add_parser("simulate", help="teach, plan and servo in the Drake simulation (docs/simulation.md)")
+    s.add_argument("scenario", help="scenario file (YAML) or the name of a shipped scenario (e.g. fig2)")
+    s.add_argument("-o", "--output", required=True, help="output folder (summary.json, log.npz, ...)")
+    s.add_argument("--run-uncertified", action="store_true", help="track the plan even if it is not certified")
+    s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -49,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "plan":
             return _plan_command(args)
+        if args.command == "simulate":
+            return _simulate_command(args)
     except VsplanError as exc:
         print(f"vsplan: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
@@ -82,6 +91,15 @@ def _plan_command(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(summary(result, problem, output, args.figure))
     return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
+
+
+def _simulate_command(args: argparse.Namespace) -> int:
+    from vsplan.simulate import format_summary, simulate
+
+    summary = simulate(args.scenario, args.output, run_uncertified=args.run_uncertified)
+    if not args.quiet:
+        print(format_summary(summary, args.output))
+    return EXIT_CERTIFIED if summary["success"] else EXIT_NOT_CERTIFIED
 
 
 def _write_figure(result, problem, path: Path) -> None:
