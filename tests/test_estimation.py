@@ -79,3 +79,20 @@ def test_collinear_points_are_refused():
     d["points_initial"] = [[100 + 10 * i, 200 + 5 * i] for i in range(9)]
     with pytest.raises(VsplanError, match="collinear"):
         estimate(problem_from_dict(d))
+
+
+def test_ambiguous_poses_are_reported():
+    from vsplan.estimation import _ambiguity_warnings
+    R = np.eye(3)
+    t1, t2 = np.array([1.0, 0, 0]), np.array([0.0, 0, 1.0])
+    assert "ambiguous pose" in _ambiguity_warnings([(R, t1, 1.0), (R, t2, 1.2)], 9)[0]
+    assert _ambiguity_warnings([(R, t1, 1.0), (R, t2, 3.0)], 9) == []       # clearly worse
+    assert _ambiguity_warnings([(R, t1, 1.0), (R, t1 * 1.0, 1.0)], 9) == []  # the same pose
+
+
+def test_zero_parallax_says_scale_is_unused():
+    d = planar_scene(rotation_only=True).to_problem()
+    d["scale"] = {"points": [0, 1], "distance": 0.1}
+    est = estimate(problem_from_dict(d))
+    assert est.method == "rotation" and est.units == "normalized"
+    assert any("'scale' is not used" in a for a in est.assumptions)

@@ -126,7 +126,7 @@ def summary(result, problem, output: Path, figure: str | None) -> str:
         f"estimation   {result.estimation['method']}: {result.estimation['reason']}",
         f"             reprojection {result.estimation['reprojection_rms_px']:.3f} px RMS, units: {unit}",
     ]
-    lines += [f"assumption   {a}" for a in result.estimation.get("assumptions", [])]
+    lines += [f"note         {a}" for a in result.estimation.get("assumptions", [])]
     lines.append(f"status       {result.status.upper()}: {result.reason}")
     for key, label, u in (("min_image_margin_px", "image margin", "px"), ("min_depth", "depth", unit),
                           ("min_workspace_slack", "workspace", unit),

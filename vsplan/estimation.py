@@ -80,25 +80,30 @@ def estimate(problem: Problem) -> Estimate:
     threshold = problem.planner.homography_threshold_px
     R_rot, rot_rms = _pure_rotation(K, m_des, m_ini, p_ini)
     if choice != "essential" and _rotation_suffices(rot_rms, h_rms, n, threshold):
-        return _rotation_estimate(R_rot, m_des, rot_rms, h_rms, threshold)
+        est = _rotation_estimate(R_rot, m_des, rot_rms, h_rms, threshold)
+        if problem.scale is not None:
+            est.assumptions.append("'scale' is not used: with zero parallax one known distance "
+                                   "cannot fix the depths of the points")
+        return est
     if choice == "homography" or (choice == "auto" and (h_rms < threshold or n < MIN_POINTS["essential"])):
         why = (f"homography transfers the points to {h_rms:.2f} px RMS (< {threshold:g} px): planar "
                "scene or small parallax" if choice == "auto" and h_rms < threshold else
                "homography requested" if choice == "homography" else
                f"only {n} points: homography (the essential matrix needs 5)")
         R, t = _pose_from_homography(K, H, m_des, m_ini)
+        warnings = []
         method = "homography"
     else:
         why = ("essential matrix requested" if choice == "essential" else
                f"homography transfer error {h_rms:.2f} px RMS >= {threshold:g} px: general 3D scene, "
                "essential matrix")
-        R, t = _pose_from_essential(m_des, m_ini, K)
+        R, t, warnings = _pose_from_essential(m_des, m_ini, K)
         method = "essential"
     points = _triangulate(R, t, m_des, m_ini)
     R_ini, t_ini = R.T, -R.T @ t
     t_ini, points, units = _apply_scale(problem, t_ini, points)
     rms = _reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des)
-    return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms)
+    return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, warnings)
 
 
 def _check_not_collinear(p: np.ndarray, key: str, tol_px: float = 1.0) -> None:
@@ -158,7 +163,7 @@ def _rotation_estimate(R: np.ndarray, m_des: np.ndarray, rms: float, h_rms: floa
 
 
 def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray]:
+                         ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(R, t) with x_ini = R x_des + t, ||t|| = 1: essential-matrix hypotheses refined by
     bundle adjustment.
 
@@ -169,6 +174,11 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     K_hat), and the refined pose with the smallest error that keeps every point in front of both
     cameras wins. This matters with few points and a coarse K_hat, where a single linear
     estimate can be far off.
+
+    Returns:
+        R, t and warnings: with noise and a coarse K_hat, a second, different pose (translation
+        direction more than 5 degrees away) can explain the points almost as well (within 50 %
+        of the best squared error); then the data cannot tell them apart and a warning says so.
     """
     x_des = np.ascontiguousarray(m_des[:, :2] / m_des[:, 2:3])
     x_ini = np.ascontiguousarray(m_ini[:, :2] / m_ini[:, 2:3])
@@ -176,14 +186,27 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     for E in _essential_hypotheses(x_des, x_ini, K):
         _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
         if _reprojection_cost(R, t.ravel(), x_des, x_ini, K) < EXACT_FIT_PX2 * len(x_des):
-            return R, t.ravel() / np.linalg.norm(t)  # exact data: nothing can do better
+            return R, t.ravel() / np.linalg.norm(t), []  # exact data: nothing can do better
         candidates.append((R, t.ravel()))
     refined = [r for r in (_bundle_adjust(R, t, x_des, x_ini, K) for R, t in candidates) if r is not None]
     if not refined:
         raise VsplanError("degenerate configuration: no essential-matrix pose puts every point in "
                           "front of both cameras (too little parallax or a critical configuration)")
-    R, t, _ = min(refined, key=lambda r: r[2])
-    return R, t
+    refined.sort(key=lambda r: r[2])
+    R, t, cost = refined[0]
+    return R, t, _ambiguity_warnings(refined, len(x_des))
+
+
+def _ambiguity_warnings(refined: list, n: int) -> list[str]:
+    """A warning when a distinct pose fits within 50 % of the best squared reprojection error."""
+    R, t, cost = refined[0]
+    for R2, t2, cost2 in refined[1:]:
+        angle = np.degrees(np.arccos(np.clip(t @ t2, -1.0, 1.0)))
+        if angle > 5.0 and cost2 <= 1.5 * cost:
+            return [f"ambiguous pose: a translation direction {angle:.0f} deg away fits almost as "
+                    f"well ({np.sqrt(cost2 / (2 * n)):.2f} vs {np.sqrt(cost / (2 * n)):.2f} px RMS); "
+                    "more points, a wider view or a better K_hat would decide"]
+    return []
 
 
 def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray):
