@@ -38,3 +38,34 @@ def fig1():
 def fig3():
     """Paper Fig. 3: three obstacles; degree 2 against degree 3."""
     return degree_comparison("fig3", 2, 3)
+
+
+def simulated_fig2(out_dir, fast: bool = False) -> dict:
+    """Paper Fig. 2 in simulation: the certified plan tracked from rendered images by the arm,
+    and classic IBVS to the taught image (no plan) on the same scene and arm. With `fast`, both
+    use the free-flying camera with analytic projection instead (for quick runs under test).
+
+    Returns:
+        {"plan": Run, "ibvs": Run}, read back from out_dir/plan and out_dir/ibvs.
+    """
+    import copy
+    from pathlib import Path
+
+    import yaml
+
+    from vsplan.run_plots import load_run
+    from vsplan.scenes.scenario import shipped_scenarios
+    from vsplan.simulate import simulate
+
+    base = yaml.safe_load(Path(shipped_scenarios()["fig2"]).read_text())
+    if fast:
+        base["robot"]["mode"] = "free"
+    ibvs = copy.deepcopy(base)
+    ibvs["controller"]["reference"] = "goal"
+    ibvs["controller"].pop("tracking_time_s", None)
+    runs = {}
+    for key, scenario, label in (("plan", base, "plan + tracking"), ("ibvs", ibvs, "classic IBVS")):
+        folder = Path(out_dir) / key
+        simulate(scenario, folder)
+        runs[key] = load_run(folder, label)
+    return runs
