@@ -1,8 +1,9 @@
-"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`) and
-`vsplan simulate SCENARIO -o DIR`.
+"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`),
+`vsplan simulate SCENARIO -o DIR` and `vsplan batch [CONFIG] -o DIR`.
 
 Exit codes: plan: 0 certified, 1 not certified (infeasible); simulate: 0 success, 1 the run did
-not meet its success criteria; both: 2 error (bad input or solver failure).
+not meet its success criteria; batch: 0 every run recorded (failed runs are results); all: 2 error
+(bad input or solver failure).
 Errors are one line on stderr; set VSPLAN_DEBUG=1 for a traceback of unexpected failures.
 """
 
@@ -43,6 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output", required=True, help="output folder (summary.json, log.npz, ...)")
     s.add_argument("--run-uncertified", action="store_true", help="track the plan even if it is not certified")
     s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    b = sub.add_parser("batch", help="Monte-Carlo runs of plan + closed loop on Dask (docs/batch.md)")
+    b.add_argument("config", nargs="?", default="tiny",
+                   help="batch config (YAML) or the name of a shipped one (default: tiny)")
+    b.add_argument("-o", "--output", required=True, help="output folder; an interrupted batch resumes there")
+    b.add_argument("--runs", type=int, help="override the config's number of runs")
+    b.add_argument("--workers", type=int, help="LocalCluster workers (default: one per core; 0: no Dask)")
+    b.add_argument("--scheduler", help="address of an existing Dask scheduler instead of a LocalCluster")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar, print nothing but errors")
     return parser
 
 
@@ -58,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
             return _plan_command(args)
         if args.command == "simulate":
             return _simulate_command(args)
+        if args.command == "batch":
+            return _batch_command(args)
     except VsplanError as exc:
         print(f"vsplan: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
@@ -100,6 +111,22 @@ def _simulate_command(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(format_summary(summary, args.output))
     return EXIT_CERTIFIED if summary["success"] else EXIT_NOT_CERTIFIED
+
+
+def _batch_command(args: argparse.Namespace) -> int:
+    from vsplan.batch import load_config, run_batch, with_runs
+    from vsplan.batch_report import format_summary
+
+    config = load_config(args.config)
+    if args.runs is not None:
+        config = with_runs(config, args.runs)
+    if args.workers is not None and args.workers < 0:
+        raise VsplanError(f"--workers must be >= 0 (got {args.workers})")
+    result = run_batch(config, args.output, scheduler=args.scheduler, workers=args.workers,
+                       progress=not args.quiet)
+    if not args.quiet:
+        print(format_summary(result.summary, result.out_dir, result.ran, result.wall_s, result.workers))
+    return EXIT_CERTIFIED
 
 
 def _write_figure(result, problem, path: Path) -> None:

@@ -1,0 +1,234 @@
+"""Batch studies: Monte-Carlo runs of plan + closed loop as Dask tasks (what `vsplan batch` calls).
+
+```
+config (batch_config) --make_run(config, i), pure (batch_sampling)--> scenario of run i
+  --execute / run_one on a Dask worker (batch_run)--> one result row
+  --as_completed on the client--> DIR/results.csv, one flushed row per finished run (batch_table)
+  --> DIR/summary.md, summary.csv, summary.json, rates.png, distributions.png (batch_report)
+```
+
+Runs go to a dask.distributed LocalCluster (one single-threaded worker process per core) unless a
+scheduler address or a Client is given. A folder remembers its config's hash (DIR/batch.json):
+running again resumes, doing only the runs missing from results.csv; another config is refused.
+Python API::
+
+    from vsplan.batch import load_config, run_batch
+    result = run_batch(load_config("fig2_montecarlo"), "out/mc")   # BatchResult
+    result.summary["success"]["rate"], result.rows[0]["outcome"]
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable, Iterator
+
+from vsplan.batch_config import BatchConfig, config_from_dict, load_config, shipped_configs
+from vsplan.batch_run import COLUMNS, RunFunction, complete_row, error_row, execute
+from vsplan.batch_table import ResultTable
+from vsplan.errors import VsplanError
+
+__all__ = ["BatchConfig", "BatchResult", "config_from_dict", "dask_client", "load_config",
+           "prepare_folder", "run_batch", "shipped_configs"]
+
+STATE_FILE = "batch.json"
+RESULTS_FILE = "results.csv"
+
+
+@dataclass
+class BatchResult:
+    """What run_batch returns.
+
+    Attributes:
+        out_dir: the output folder.
+        rows: every row of the table (this session's and earlier ones), sorted by run_id.
+        summary: the summary dictionary (batch_report.summarize), also in DIR/summary.json.
+        ran: number of runs executed in this call (0 when everything was already done).
+        wall_s: wall time of this call's runs (from submission to the last row), seconds.
+        workers: number of workers used (0: in-process, no Dask).
+    """
+
+    out_dir: Path
+    rows: list[dict]
+    summary: dict
+    ran: int
+    wall_s: float
+    workers: int
+
+
+def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None = None,
+              workers: int | None = None, client=None, progress: bool = True,
+              run_fn: RunFunction | None = None, on_row: Callable[[dict], None] | None = None,
+              report: bool = True) -> BatchResult:
+    """Runs (or resumes) a batch and writes its table, summary and plots into out_dir.
+
+    Args:
+        config: the batch config (load_config / config_from_dict).
+        out_dir: output folder (created); see docs/batch.md for its files.
+        scheduler: address of an existing Dask scheduler (e.g. "tcp://10.0.0.5:8786"); its
+            workers need vsplan installed (and out_dir on a shared disk when keep_runs is set).
+        workers: LocalCluster workers (default: the number of cores); 0 runs in this process
+            without Dask (debugging, baselines).
+        client: an existing dask.distributed Client (takes precedence over scheduler/workers).
+        progress: show a tqdm progress bar on stderr.
+        run_fn: the function run on the workers, run_fn(config, index, runs_dir) -> row
+            (default batch_run.run_one); for tests and custom studies.
+        on_row: called on the client with each finished row, after it is written.
+        report: write the summary and plots at the end.
+
+    Raises:
+        VsplanError: the folder holds another config's results, or the scheduler is unreachable.
+        KeyboardInterrupt: after cancelling the runs in flight; finished rows stay in the table.
+    """
+    out = prepare_folder(config, out_dir)
+    table = ResultTable(out / RESULTS_FILE, COLUMNS)
+    done = {row["run_id"] for row in table.read()}
+    pending = [i for i in range(config.runs) if i not in done]
+    runs_dir = str(out / "runs") if config.keep_runs else None
+    start = time.perf_counter()
+    used = 0
+    if pending:
+        with table, _progress_bar(config, len(done), progress) as bar:
+            def record(row: dict) -> None:
+                table.append(row)
+                bar.update(row)
+                if on_row is not None:
+                    on_row(row)
+            if workers == 0 and client is None and scheduler is None:
+                for index in pending:
+                    record(execute(config, index, run_fn, runs_dir))
+            else:
+                with dask_client(scheduler, workers, client) as dask:
+                    used = len(dask.nthreads())
+                    _run_on_dask(dask, config, pending, run_fn, runs_dir, record)
+    wall = time.perf_counter() - start
+    rows = [row for row in table.read() if row["run_id"] < config.runs]
+    summary = {}
+    if report:
+        from vsplan.batch_report import write_report
+
+        summary = write_report(config, rows, out)
+    return BatchResult(out, rows, summary, len(pending), wall, used)
+
+
+def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:
+    """Creates out_dir and records the config and its hash, or checks that they match.
+
+    Raises:
+        VsplanError: the folder holds results of a different config.
+    """
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise VsplanError(f"cannot create output folder '{out}': {error.strerror}") from None
+    state = out / STATE_FILE
+    digest = config.config_hash()
+    if state.exists():
+        try:
+            previous = json.loads(state.read_text()).get("config_hash")
+        except (OSError, ValueError, AttributeError):
+            previous = None
+        if previous != digest:
+            raise VsplanError(f"'{out}' holds results of another batch config (hash {previous}, this "
+                              f"config {digest}): use a new output folder, or delete it to start over")
+    elif (out / RESULTS_FILE).exists():
+        raise VsplanError(f"'{out}' has a {RESULTS_FILE} but no {STATE_FILE}: use a new output folder")
+    from vsplan import __version__
+
+    state.write_text(json.dumps({"format": 1, "config_hash": digest, "vsplan_version": __version__,
+                                 "config": config.to_dict()}, indent=2) + "\n")
+    return out
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None, client=None) -> Iterator:
+    """A dask.distributed Client: the given one, one connected to `scheduler`, or one on a new
+    LocalCluster of `workers` single-threaded worker processes (default: one per core) without
+    a dashboard. Closes what it opened."""
+    if client is not None:
+        yield client
+        return
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            opened = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise VsplanError(f"cannot connect to the Dask scheduler at '{scheduler}': {error}") from None
+        try:
+            yield opened
+        finally:
+            opened.close()
+        return
+    n = workers if workers else (os.cpu_count() or 1)
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.WARNING) as cluster, Client(cluster) as opened:
+        yield opened
+
+
+def _run_on_dask(client, config: BatchConfig, pending: list[int], run_fn, runs_dir,
+                 record: Callable[[dict], None]) -> None:
+    """Submits one task per pending run and records rows as they finish (as_completed)."""
+    from dask.distributed import as_completed
+
+    shared = client.scatter(config, broadcast=True, hash=False)
+    digest = config.config_hash()
+    futures = {client.submit(execute, shared, i, run_fn, runs_dir, key=f"vsplan-run-{digest}-{i}"): i
+               for i in pending}
+    try:
+        for future in as_completed(list(futures)):
+            index = futures.pop(future)
+            try:
+                row = future.result()
+            except Exception as error:  # the worker died (KilledWorker) or the task did not run
+                row = complete_row(error_row(index, error))
+            record(row)
+            future.release()
+    finally:
+        if futures:
+            client.cancel(list(futures))
+
+
+class _Bar:
+    """tqdm bar with the running certified and success counts."""
+
+    def __init__(self, config: BatchConfig, initial: int, enabled: bool):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=config.runs, initial=initial, desc=config.name, unit="run",
+                         disable=not enabled, file=sys.stderr, dynamic_ncols=True)
+        self._counts = {"certified": 0, "success": 0, "error": 0}
+
+    def update(self, row: dict) -> None:
+        self._counts["certified"] += bool(row.get("certified"))
+        self._counts["success"] += bool(row.get("success"))
+        self._counts["error"] += row.get("outcome") == "error"
+        self._bar.set_postfix(self._counts, refresh=False)
+        self._bar.update(1)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+@contextmanager
+def _progress_bar(config: BatchConfig, initial: int, enabled: bool) -> Iterator[_Bar]:
+    bar = _Bar(config, initial, enabled)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+def with_runs(config: BatchConfig, runs: int) -> BatchConfig:
+    """The same config with another number of runs (same hash: results of the first
+    min(N, runs) runs are shared)."""
+    if runs < 1:
+        raise VsplanError(f"'runs' must be an integer >= 1 (got {runs})")
+    return replace(config, runs=runs)

@@ -1,0 +1,268 @@
+"""Batch configuration files (format 1): schema, validation with one-line errors, hash.
+
+A batch config says which scenario every run starts from (`base`, a scenario of
+docs/simulation.md), how many runs to make from which seed, what to sample per run (`sample`:
+noise level, calibration error of K_hat, initial pose, object points, obstacles) and whether to
+close the loop. The full schema is in docs/batch.md. Loading resolves `base` into an inline
+mapping, so a normalised config is self-contained: it can be sent to remote workers and hashed.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from vsplan.errors import VsplanError
+
+FORMAT = 1
+#: Bumped whenever the sampling of runs changes, so old result folders are not resumed.
+GENERATOR_VERSION = 1
+MODES = ("free", "arm")
+#: Sampled parameters, in a fixed order: parameter j draws from the stream spawn_key=(index, j).
+#: Append only (reordering would change every run).
+PARAMETERS = ("noise_px", "calibration_error", "focal_error", "principal_error_px",
+              "initial_position_m", "initial_rotation_deg", "points_m", "obstacle_position_m",
+              "obstacle_radius_m")
+#: Parameters left unset (None) keep the base scenario's value.
+_KEEP_BASE = ("noise_px", "calibration_error", "obstacle_radius_m")
+_NON_NEGATIVE = ("noise_px", "focal_error", "principal_error_px", "initial_position_m",
+                 "initial_rotation_deg", "points_m", "obstacle_position_m")
+_DISTRIBUTIONS = ("uniform", "choice", "levels")
+_TOP_KEYS = {"format", "name", "description", "base", "overrides", "runs", "seed", "closed_loop",
+             "mode", "keep_runs", "sample"}
+#: Keys that do not change any run's result: left out of the hash (a batch can be extended).
+_NOT_HASHED = ("name", "description", "runs", "keep_runs")
+
+
+@dataclass(frozen=True)
+class BatchConfig:
+    """A validated batch configuration (see docs/batch.md).
+
+    Attributes:
+        name: used in summaries and plot titles.
+        description: free text.
+        base: the scenario every run starts from, as an inline scenario mapping (format 1).
+        base_name: where `base` came from (shipped name or path), for information.
+        overrides: mapping deep-merged into `base` before sampling.
+        runs: number of runs N; run i uses index i in [0, N).
+        seed: root seed; run i draws from numpy SeedSequence(seed, spawn_key=(i, j)).
+        closed_loop: also run the closed loop (vsplan.simulate) for certified plans.
+        mode: "free" (analytic camera, default) or "arm" (rendered images); replaces robot.mode.
+        keep_runs: keep each closed-loop run's folder (summary.json, log.npz, ...) in DIR/runs.
+        sample: parameter name -> distribution (a number, {uniform: [lo, hi]}, {choice: [...]},
+            {levels: [...]}) or None for the base's value.
+    """
+
+    name: str
+    description: str
+    base: dict
+    base_name: str
+    overrides: dict
+    runs: int
+    seed: int
+    closed_loop: bool
+    mode: str
+    keep_runs: bool
+    sample: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The normalised config as plain data (JSON/YAML-safe)."""
+        return copy.deepcopy(asdict(self))
+
+    def config_hash(self) -> str:
+        """SHA-256 (hex, 16 digits) of everything that determines the runs' results."""
+        data = {k: v for k, v in self.to_dict().items() if k not in _NOT_HASHED}
+        data["generator_version"] = GENERATOR_VERSION
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def merged_base(self) -> dict:
+        """`base` with `overrides` deep-merged in and robot.mode set to `mode`."""
+        scenario = deep_merge(self.base, self.overrides)
+        scenario.setdefault("robot", {})
+        scenario["robot"] = {**(scenario["robot"] or {}), "mode": self.mode}
+        return scenario
+
+
+def deep_merge(base: dict, overrides: dict) -> dict:
+    """A copy of `base` with `overrides` merged in (mappings recursively, other values replaced)."""
+    out = copy.deepcopy(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def shipped_configs() -> dict[str, str]:
+    """Name -> path of the batch configs shipped in vsplan/data/batch."""
+    folder = Path(__file__).resolve().parent / "data" / "batch"
+    return {p.stem: str(p) for p in sorted(folder.glob("*.yaml"))}
+
+
+def load_config(path: str | Path) -> BatchConfig:
+    """Reads and validates a batch config file; a bare name loads a shipped config.
+
+    Raises:
+        VsplanError: one line naming the offending key.
+    """
+    path = Path(path)
+    if not path.exists() and path.suffix == "" and path.name in shipped_configs():
+        path = Path(shipped_configs()[path.name])
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as error:
+        if not path.exists():
+            raise VsplanError(f"no batch config file or shipped config named '{path}' (shipped: "
+                              f"{', '.join(shipped_configs())})") from None
+        raise VsplanError(f"cannot read batch config '{path}': {error.strerror}") from None
+    except yaml.YAMLError as error:
+        raise VsplanError(f"batch config '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
+    return config_from_dict(data, name=path.stem, base_dir=path.parent)
+
+
+def config_from_dict(data: Any, name: str = "batch", base_dir: str | Path = ".") -> BatchConfig:
+    """Validates a batch config mapping (as read from YAML).
+
+    Args:
+        data: the mapping.
+        name: default name.
+        base_dir: folder that a relative `base` path is taken from.
+
+    Raises:
+        VsplanError: one line naming the offending key (unknown, missing or wrong shape).
+    """
+    if not isinstance(data, dict):
+        raise VsplanError("a batch config must be a mapping of keys (format, base, runs, sample, ...)")
+    unknown = sorted(set(map(str, data)) - _TOP_KEYS)
+    if unknown:
+        raise VsplanError(f"unknown key '{unknown[0]}' in the batch config "
+                          f"(expected some of: {', '.join(sorted(_TOP_KEYS))})")
+    if data.get("format") != FORMAT:
+        raise VsplanError(f"batch config key 'format' must be {FORMAT} (got {data.get('format')!r})")
+    base, base_name = _base(data.get("base", "fig2_free"), Path(base_dir))
+    config = BatchConfig(
+        name=_string(data.get("name", name), "name"),
+        description=_string(data.get("description", ""), "description"),
+        base=base, base_name=base_name,
+        overrides=_mapping(data.get("overrides", {}), "overrides"),
+        runs=_integer(data.get("runs", 20), "runs", minimum=1),
+        seed=_integer(data.get("seed", 0), "seed", minimum=0),
+        closed_loop=_boolean(data.get("closed_loop", True), "closed_loop"),
+        mode=_choice(data.get("mode", "free"), "mode", MODES),
+        keep_runs=_boolean(data.get("keep_runs", False), "keep_runs"),
+        sample=_sample(data.get("sample", {})),
+    )
+    _check_scenario(config)
+    return config
+
+
+def _base(value: Any, base_dir: Path) -> tuple[dict, str]:
+    if isinstance(value, dict):
+        return copy.deepcopy(value), "inline"
+    if not isinstance(value, str) or not value:
+        raise VsplanError("'base' must be a scenario name, a scenario file path or a scenario mapping")
+    from vsplan.scenes.scenario import shipped_scenarios
+
+    path = Path(value) if Path(value).is_absolute() else base_dir / value
+    if not path.exists() and Path(value).suffix == "" and value in shipped_scenarios():
+        path = Path(shipped_scenarios()[value])
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError:
+        raise VsplanError(f"'base': no scenario file or shipped scenario named '{value}'") from None
+    except yaml.YAMLError as error:
+        raise VsplanError(f"'base': scenario '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise VsplanError(f"'base': scenario '{path}' must be a mapping")
+    data.setdefault("name", path.stem)
+    return data, value
+
+
+def _check_scenario(config: BatchConfig) -> None:
+    """The merged base scenario must itself be valid (named errors come from the scenario schema)."""
+    from vsplan.scenes.scenario import scenario_from_dict
+
+    try:
+        scenario_from_dict(config.merged_base(), name=config.base.get("name", "scenario"))
+    except VsplanError as error:
+        raise VsplanError(f"base scenario: {error}") from None
+    if config.mode == "arm" and config.sample.get("points_m"):
+        raise VsplanError("'sample.points_m' needs mode free (arm runs render the base's dice and discs)")
+
+
+def _sample(value: Any) -> dict:
+    value = _mapping(value, "sample")
+    unknown = sorted(set(value) - set(PARAMETERS))
+    if unknown:
+        raise VsplanError(f"unknown key 'sample.{unknown[0]}' (expected some of: {', '.join(PARAMETERS)})")
+    out = {}
+    for key in PARAMETERS:
+        default = None if key in _KEEP_BASE else 0.0
+        spec = value.get(key, default)
+        out[key] = None if spec is None else _distribution(spec, f"sample.{key}", key in _NON_NEGATIVE)
+    return out
+
+
+def _distribution(spec: Any, key: str, non_negative: bool) -> float | dict:
+    """A number, or {uniform: [lo, hi]}, {choice: [v, ...]} or {levels: [v, ...]}."""
+    if isinstance(spec, dict):
+        if len(spec) != 1 or next(iter(spec)) not in _DISTRIBUTIONS:
+            raise VsplanError(f"'{key}' must be a number or one of {{uniform: [lo, hi]}}, "
+                              "{choice: [values]}, {levels: [values]}")
+        kind, values = next(iter(spec.items()))
+        if not isinstance(values, list) or not values:
+            raise VsplanError(f"'{key}.{kind}' must be a non-empty list of numbers")
+        numbers = [_number(v, f"{key}.{kind}", non_negative) for v in values]
+        if kind == "uniform" and (len(numbers) != 2 or numbers[0] > numbers[1]):
+            raise VsplanError(f"'{key}.uniform' must be [lo, hi] with lo <= hi")
+        return {kind: numbers}
+    return _number(spec, key, non_negative)
+
+
+def _number(value: Any, key: str, non_negative: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise VsplanError(f"'{key}' must be a finite number (got {value!r})")
+    if non_negative and value < 0:
+        raise VsplanError(f"'{key}' must be non-negative (got {value!r})")
+    return float(value)
+
+
+def _mapping(value: Any, key: str) -> dict:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise VsplanError(f"'{key}' must be a mapping (got {value!r})")
+    return copy.deepcopy(value)
+
+
+def _string(value: Any, key: str) -> str:
+    if not isinstance(value, str):
+        raise VsplanError(f"'{key}' must be a string (got {value!r})")
+    return value
+
+
+def _integer(value: Any, key: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise VsplanError(f"'{key}' must be an integer >= {minimum} (got {value!r})")
+    return value
+
+
+def _boolean(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise VsplanError(f"'{key}' must be true or false (got {value!r})")
+    return value
+
+
+def _choice(value: Any, key: str, options: tuple[str, ...]) -> str:
+    if value not in options:
+        raise VsplanError(f"unknown {key} {value!r} in '{key}' (expected one of {', '.join(options)})")
+    return value

@@ -1,0 +1,216 @@
+"""One batch run, as a worker executes it: scenario -> plan -> (closed loop) -> one result row.
+
+`run_one(config, index)` never raises for a failing run: `execute` wraps any run function and
+turns an exception into a row with outcome `error` and its one-line reason. The row schema
+(`COLUMNS`) is the result table's; `TIMING_COLUMNS` are the ones that depend on the machine and
+its load (everything else is a deterministic function of the config and the run index).
+
+Outcomes:
+    success        closed loop ran and met the scenario's success criteria
+    failed         closed loop ran and missed them (the reason says which)
+    certified      planning only, the plan is certified
+    not_certified  the plan is infeasible (the reason names the constraint); no closed loop
+    error          the run raised (bad scenario, a taught point off the image, solver error, a bug)
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from vsplan.batch_config import PARAMETERS, BatchConfig
+from vsplan.errors import VsplanError
+
+OUTCOMES = ("success", "failed", "certified", "not_certified", "error")
+
+#: (name, type) of every result column, in table order. Types: int, float, bool, str.
+COLUMNS: list[tuple[str, type]] = [
+    ("run_id", int), ("outcome", str), ("reason", str), ("noise_seed", int),
+    *[(p, float) for p in PARAMETERS],
+    ("noise_px_used", float), ("K_hat_fx", float), ("K_hat_fy", float), ("K_hat_cx", float),
+    ("K_hat_cy", float),
+    ("certified", bool), ("plan_status", str), ("plan_reason", str), ("estimation_method", str),
+    ("ambiguous_pose", bool), ("reprojection_rms_px", float), ("depth_ratio", float),
+    ("plan_units", str), ("plan_min_image_margin_px", float), ("plan_min_depth", float),
+    ("plan_min_obstacle_clearance", float), ("plan_min_workspace_slack", float),
+    ("plan_steps", int),
+    ("closed_loop", bool), ("success", bool), ("final_translation_error_m", float),
+    ("final_rotation_error_deg", float), ("min_image_margin_px", float),
+    ("min_obstacle_clearance_m", float), ("features_lost", int), ("max_retreat_m", float),
+    ("path_length_m", float),
+    ("plan_total_ms", float), ("plan_estimate_ms", float), ("plan_build_ms", float),
+    ("plan_solve_ms", float), ("plan_verify_ms", float), ("sim_wall_s", float),
+    ("task_wall_s", float), ("worker", str),
+]
+COLUMN_NAMES = [name for name, _ in COLUMNS]
+TIMING_COLUMNS = ("plan_total_ms", "plan_estimate_ms", "plan_build_ms", "plan_solve_ms",
+                  "plan_verify_ms", "sim_wall_s", "task_wall_s", "worker")
+
+#: run_fn(config, index, runs_dir) -> row (a mapping of some COLUMNS); run_one is the default.
+RunFunction = Callable[[BatchConfig, int, "str | None"], dict]
+
+
+def execute(config: BatchConfig, index: int, run_fn: RunFunction | None = None,
+            runs_dir: str | None = None) -> dict:
+    """Runs `run_fn` (default `run_one`) for one index and returns a complete row; never raises
+    for a failing run (the row's outcome is `error` and `reason` the exception in one line)."""
+    start = time.perf_counter()
+    try:
+        row = (run_fn or run_one)(config, index, runs_dir)
+    except Exception as error:  # a failing run is recorded, never fatal
+        row = error_row(index, error)
+        if os.environ.get("VSPLAN_DEBUG"):
+            row["reason"] += " | " + " ".join(traceback.format_exc().split())[-800:]
+    row = complete_row(row)
+    row["run_id"] = index
+    row["task_wall_s"] = time.perf_counter() - start
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    return row
+
+
+def error_row(index: int, error: BaseException) -> dict:
+    """The row of a run that raised: outcome `error`, reason `Type: message` in one line."""
+    message = one_line(str(error)) or "(no message)"
+    reason = message if isinstance(error, VsplanError) else f"{type(error).__name__}: {message}"
+    return {"run_id": index, "outcome": "error", "reason": reason}
+
+
+def complete_row(row: dict) -> dict:
+    """`row` with every column present (None where unknown) and no other key."""
+    return {name: row.get(name) for name in COLUMN_NAMES}
+
+
+def one_line(text: str) -> str:
+    """Whitespace (newlines included) collapsed to single spaces."""
+    return " ".join(str(text).split())
+
+
+def run_one(config: BatchConfig, index: int, runs_dir: str | None = None) -> dict:
+    """Generates run `index`, plans it and, if configured and certified, closes the loop.
+
+    The closed loop is `vsplan.simulate.simulate` on the run's scenario (so any row can be
+    re-run alone with `vsplan simulate`), in a temporary folder, or in runs_dir/run_<id> when
+    given (keep_runs). When simulate refuses the run (it refuses uncertified plans), the run is
+    planned again here to record why; any other refusal is re-raised.
+
+    Raises:
+        VsplanError, or anything the planner or simulator raises (recorded by `execute`).
+    """
+    from vsplan.batch_sampling import make_run
+    from vsplan.scenes.scenario import resolve, scenario_from_dict
+
+    run = make_run(config, index)
+    resolved = resolve(scenario_from_dict(run.scenario, name=run.scenario["name"]))
+    row = {"run_id": index, **run.parameters}
+    refusal = None
+    if config.closed_loop:
+        try:
+            summary, plan = closed_loop(run.scenario, index, runs_dir)
+            return {**row, **plan_columns(plan, resolved), **loop_columns(summary)}
+        except VsplanError as error:
+            refusal = error
+    plan = plan_scenario(resolved)
+    if plan.certified and refusal is not None:
+        raise refusal
+    row.update(plan_columns(plan, resolved))
+    row["closed_loop"] = False
+    row["outcome"] = "certified" if plan.certified else "not_certified"
+    row["reason"] = "" if plan.certified else one_line(plan.reason)
+    return row
+
+
+def closed_loop(scenario: dict, index: int, runs_dir: str | None = None):
+    """(summary, Plan) of `vsplan.simulate.simulate` on the scenario.
+
+    Raises:
+        VsplanError: when simulate refuses the run (e.g. the plan is not certified).
+    """
+    from vsplan.plan import load_plan
+    from vsplan.simulate import simulate
+
+    with tempfile.TemporaryDirectory(prefix="vsplan-run-") as tmp:
+        out = Path(runs_dir) / f"run_{index:05d}" if runs_dir else Path(tmp)
+        summary = simulate(scenario, out)
+        return summary, load_plan(out / "plan.json")
+
+
+def plan_scenario(resolved):
+    """Teaches both views (analytic, or rendered with the arm), builds the problem like
+    `vsplan simulate` does and plans it. Returns the Plan."""
+    from vsplan.planner import plan as plan_trajectory
+    from vsplan.problem import problem_from_dict
+    from vsplan.scenes.scenario import make_station_config
+    from vsplan.scenes.teach import ArmTeacher, teach_free
+    from vsplan.simulate import make_problem
+
+    r = resolved
+    if r.spec.robot.mode == "arm":
+        seed = np.array(r.spec.robot.q_seed, float) if r.spec.robot.q_seed else None
+        teacher = ArmTeacher(make_station_config(r), r.points_W, seed)
+        desired, initial = teacher.view(r.X_WC_desired, "desired"), teacher.view(r.X_WC_initial, "initial")
+    else:
+        desired = teach_free(r.points_W, r.K, r.image_size, r.X_WC_desired, "desired")
+        initial = teach_free(r.points_W, r.K, r.image_size, r.X_WC_initial, "initial")
+    problem = make_problem(r, desired.features_px, initial.features_px)
+    plan = plan_trajectory(problem_from_dict(problem, name=r.spec.name))
+    if plan.status == "error":
+        raise VsplanError(f"planning failed: {one_line(plan.reason)}")
+    return plan
+
+
+def plan_columns(plan, resolved) -> dict:
+    """The plan's part of a row: status, estimation, verified margins, timings."""
+    m, t, est = plan.margins, plan.timings_ms, plan.estimation
+    assumptions = est.get("assumptions", []) or []
+    return {
+        "certified": bool(plan.certified), "plan_status": plan.status,
+        "plan_reason": one_line(plan.reason), "estimation_method": est.get("method"),
+        "ambiguous_pose": any(str(a).startswith("ambiguous pose") for a in assumptions),
+        "reprojection_rms_px": est.get("reprojection_rms_px"),
+        "depth_ratio": depth_ratio(plan, resolved), "plan_units": plan.units,
+        "plan_min_image_margin_px": m.get("min_image_margin_px"), "plan_min_depth": m.get("min_depth"),
+        "plan_min_obstacle_clearance": m.get("min_obstacle_clearance"),
+        "plan_min_workspace_slack": m.get("min_workspace_slack"),
+        "plan_steps": plan.solver.get("steps"),
+        **{f"plan_{k}_ms": t.get(k) for k in ("total", "estimate", "build", "solve", "verify")},
+    }
+
+
+def depth_ratio(plan, resolved) -> float | None:
+    """Median ratio of estimated to true depths of the object points in the desired view
+    (metric plans only): 1 for a good estimate; the ambiguous Fig. 2 seeds give about 0.44."""
+    if plan.units != "m":
+        return None
+    X_DW = resolved.X_WC_desired.inverse()
+    true_z = X_DW.multiply(resolved.points_W.T)[2]
+    return float(np.median(np.asarray(plan.points_D, float)[:, 2] / true_z))
+
+
+def loop_columns(summary: dict) -> dict:
+    """The closed loop's part of a row, and the outcome and reason it implies."""
+    keys = ("final_translation_error_m", "final_rotation_error_deg", "min_image_margin_px",
+            "min_obstacle_clearance_m", "features_lost", "max_retreat_m", "path_length_m")
+    row = {k: summary.get(k) for k in keys}
+    row.update(closed_loop=True, success=bool(summary["success"]), sim_wall_s=summary.get("wall_time_s"))
+    row["outcome"] = "success" if row["success"] else "failed"
+    row["reason"] = "" if row["success"] else failure_reason(summary)
+    return row
+
+
+def failure_reason(summary: dict) -> str:
+    """Why a closed-loop run missed its success criteria, in one line."""
+    parts = [f"final error {1e3 * summary['final_translation_error_m']:.1f} mm, "
+             f"{summary['final_rotation_error_deg']:.2f} deg"]
+    if summary.get("features_lost"):
+        parts.append(f"{summary['features_lost']} feature(s) lost")
+    clearance = summary.get("min_obstacle_clearance_m")
+    if clearance is not None and clearance < 0:
+        parts.append(f"obstacle touched ({1e3 * clearance:.1f} mm)")
+    return "; ".join(parts)
