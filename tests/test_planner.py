@@ -183,3 +183,28 @@ def test_planar_target_plans_with_homography():
     result = plan(problem_from_dict(planar_scene(rotation_only=False).to_problem()))
     assert result.estimation["method"] == "homography"
     assert result.status == "certified"
+
+
+def test_camera_points_keep_the_housing_out_of_the_obstacle(fig1_problem, fig1_plan):
+    """Points rigidly attached to the camera (a 6 cm housing around the lens) are kept out too."""
+    housing = [(0.03, 0, 0), (-0.03, 0, 0), (0, 0.03, 0), (0, -0.03, 0), (0, 0, 0.03), (0, 0, -0.03)]
+    result = plan(with_planner(fig1_problem, camera_points=housing))
+    assert result.status == "certified"
+    ob = fig1_problem.obstacles[0]
+    a = np.linspace(0, 1, 2001)
+    for o in housing:
+        P = np.array([result.camera_pose(s).multiply(np.array(o)) for s in a])
+        assert np.linalg.norm(P - np.asarray(ob.center), axis=1).min() >= ob.radius
+    names = [c["name"] for c in result.checks if c["kind"] == "obstacle"]
+    assert "obstacle 0 (camera point 5)" in names
+    # Without the housing constraint, the certified path lets some housing point into the sphere.
+    P = np.array([fig1_plan.camera_pose(s).multiply(np.array(o)) for s in a for o in housing])
+    assert np.linalg.norm(P - np.asarray(ob.center), axis=1).min() < ob.radius
+
+
+def test_camera_point_inside_at_the_start_is_infeasible(fig1_problem):
+    ob = fig1_problem.obstacles[0]
+    X0 = plan(with_planner(fig1_problem, translation_degree=1)).camera_pose(0.0)
+    offset = X0.inverse().multiply(np.asarray(ob.center))  # the sphere centre, in the camera frame
+    result = plan(with_planner(fig1_problem, camera_points=[tuple(offset)]))
+    assert result.status == "infeasible" and "camera point 0" in result.reason

@@ -206,20 +206,47 @@ def workspace_polynomials(traj: TrajectoryData, workspace: list, backoff: float)
     return _stack(rows, traj, "workspace")
 
 
-def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, centre: np.ndarray,
-                                   radius: float, normals: np.ndarray, breaks: np.ndarray
-                                   ) -> PolynomialFamily:
-    """Separating half-spaces n_k'(t(a) - c) >= rho on each sub-interval [breaks[k], breaks[k+1]].
+def body_halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, body_point_C: np.ndarray,
+                              centre: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """n'(P(a) - c) - rho, times ||r(a)||^2 > 0, for a point P(a) = t(a) + R(a) o rigidly attached
+    to the camera (o in the camera frame): offset (delta + 3,) and gain (delta + 3, n_x).
 
-    Each member is reparametrised to s in [0, 1]; a trajectory satisfying every member keeps its
-    centre outside the sphere (centre c, radius rho) for every a, since each half-space excludes it.
+    With R(a) = E(r(a)) / ||r(a)||^2 (eq. 17) the product is the polynomial
+    n'(t(a) - c) ||r||^2 + n'E(r(a)) o - rho ||r||^2, affine in x.
+    """
+    n = np.asarray(direction, float)
+    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    base_offset, base_gain = halfspace_polynomial(traj, n, centre, 0.0)
+    offset = polynomial_product(base_offset, r_norm2)
+    offset[:3] += np.einsum("kmn,m,n->k", rotation_polynomial(traj.rotation), n, np.asarray(body_point_C, float))
+    offset[:3] -= radius * r_norm2
+    gain = polynomial_product(base_gain, r_norm2[:, None])
+    return offset, gain
+
+
+def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, centre: np.ndarray,
+                                   radius: float, normals: np.ndarray, breaks: np.ndarray,
+                                   body_points_C: np.ndarray | None = None) -> PolynomialFamily:
+    """Separating half-spaces n_k'(P(a) - c) >= rho on each sub-interval [breaks[k], breaks[k+1]].
+
+    P is the camera centre t(a) and, when given, every point rigidly attached to the camera
+    (`body_points_C`, camera frame). Each member is reparametrised to s in [0, 1]; a trajectory
+    satisfying every member keeps those points outside the sphere (centre c, radius rho) for
+    every a, since each half-space excludes it. Members are ordered piece by piece.
     """
     rows = []
+    points = None if body_points_C is None or len(body_points_C) == 0 else \
+        np.vstack([np.zeros(3), np.asarray(body_points_C, float)])
     for k, n in enumerate(normals):
-        offset, gain = halfspace_polynomial(traj, n, centre, radius)
-        rows.append(((reparametrise(offset, breaks[k], breaks[k + 1]),
-                      reparametrise(gain, breaks[k], breaks[k + 1])),
-                     f"obstacle {obstacle_index} on a in [{breaks[k]:.3g}, {breaks[k + 1]:.3g}]"))
+        if points is None:
+            members = [(halfspace_polynomial(traj, n, centre, radius), "camera centre")]
+        else:
+            members = [(body_halfspace_polynomial(traj, n, o, centre, radius),
+                        "camera centre" if j == 0 else f"camera point {j - 1}") for j, o in enumerate(points)]
+        for (offset, gain), what in members:
+            rows.append(((reparametrise(offset, breaks[k], breaks[k + 1]),
+                          reparametrise(gain, breaks[k], breaks[k + 1])),
+                         f"obstacle {obstacle_index} ({what}) on a in [{breaks[k]:.3g}, {breaks[k + 1]:.3g}]"))
     return _stack(rows, traj, "obstacle")
 
 

@@ -22,7 +22,7 @@ from vsplan.certificates import (add_nonnegative_on_unit_interval, bernstein_cer
                                  bernstein_matrix, normalise, polynomial_minima)
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
                                 halfspace_polynomial, obstacle_halfspace_polynomials,
-                                reparametrise, visibility_polynomials, workspace_polynomials)
+                                visibility_polynomials, workspace_polynomials)
 from vsplan.errors import VsplanError
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
@@ -176,10 +176,13 @@ def _failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float)
             slack = float(np.dot(h.direction, t - np.asarray(h.origin)))
             if slack < h.distance:
                 return f"workspace {k} ({slack:.4g} < {h.distance:g})"
+    points = t + np.vstack([np.zeros(3), np.reshape(o.camera_points, (-1, 3))]) @ R.T
     for k, ob in enumerate(problem.obstacles):
-        clearance = np.linalg.norm(t - np.asarray(ob.center)) - ob.radius
-        if clearance < o.obstacle_clearance:
-            return f"obstacle {k} (clearance {clearance:.4g} < {o.obstacle_clearance:g})"
+        clearance = np.linalg.norm(points - np.asarray(ob.center), axis=1) - ob.radius
+        if clearance.min() < o.obstacle_clearance:
+            j = int(np.argmin(clearance))
+            what = "" if j == 0 else f", camera point {j - 1}"
+            return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
     return None
 
 
@@ -358,9 +361,14 @@ def _add_objective(prog: MathematicalProgram, x: np.ndarray, run: _Planning):
 def _obstacle_families(run: _Planning, normals: list[np.ndarray], breaks: list[np.ndarray]
                        ) -> list[PolynomialFamily]:
     clearance = run.problem.planner.obstacle_clearance + BACKOFF_UNITS
-    return [normalise(obstacle_halfspace_polynomials(run.traj, k, np.asarray(ob.center),
-                                                     ob.radius + clearance, normals[k], breaks[k]))
+    return [normalise(_obstacle_family(run, k, ob.radius + clearance, normals[k], breaks[k]))
             for k, ob in enumerate(run.problem.obstacles)]
+
+
+def _obstacle_family(run: _Planning, k: int, radius: float, normals, breaks) -> PolynomialFamily:
+    """Half-spaces of obstacle k for the camera centre and the planner's camera points."""
+    return obstacle_halfspace_polynomials(run.traj, k, np.asarray(run.problem.obstacles[k].center), radius,
+                                          normals, breaks, np.reshape(run.problem.planner.camera_points, (-1, 3)))
 
 
 def _initial_separation(run: _Planning, pieces: int, bend: int):
@@ -410,10 +418,11 @@ def _side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np
 def _reaimed_normals(run: _Planning, x: np.ndarray, normals: list[np.ndarray],
                      breaks: list[np.ndarray]) -> list[np.ndarray]:
     """Aim each normal at the current solution on its sub-interval (the mean direction from the
-    centre to five points of the piece), when the current solution satisfies the re-aimed
-    half-space on the whole sub-interval (so it stays feasible and the cost cannot increase)."""
+    centre to five points of the piece), when the current solution (camera centre and camera
+    points) satisfies the re-aimed half-space on the whole sub-interval, so that it stays
+    feasible and the cost cannot increase."""
     C = run.coefficients(x)
-    clearance = run.problem.planner.obstacle_clearance
+    radius_extra = run.problem.planner.obstacle_clearance
     new = []
     for k, ob in enumerate(run.problem.obstacles):
         rel = C.copy()
@@ -422,9 +431,9 @@ def _reaimed_normals(run: _Planning, x: np.ndarray, normals: list[np.ndarray],
         samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
         candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
         candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
-        slack = np.stack([reparametrise(rel @ n, a, b) for n, a, b in zip(candidates, lo, hi)])
-        slack[:, 0] -= ob.radius + clearance
-        keep = polynomial_minima(slack)[0] >= BACKOFF_UNITS
+        family = _obstacle_family(run, k, ob.radius + radius_extra, candidates, breaks[k])
+        slack = polynomial_minima(family.coefficients(x))[0].reshape(len(lo), -1)
+        keep = slack.min(axis=1) >= BACKOFF_UNITS  # ||r(a)||^2 <= 1, so this covers the backoff
         new.append(np.where(keep[:, None], candidates, normals[k]))
     return new
 

@@ -60,6 +60,8 @@ class PlannerOptions:
             or "homography".
         homography_threshold_px: auto chooses the homography when it explains every point to
             within this RMS transfer error, pixels.
+        camera_points: points rigidly attached to the camera (camera frame C, problem units),
+            e.g. the corners of its housing, that must stay out of the obstacles too.
     """
 
     translation_degree: int = 2
@@ -72,6 +74,7 @@ class PlannerOptions:
     max_iterations: int = 8
     estimator: str = "auto"
     homography_threshold_px: float = 2.0
+    camera_points: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -106,7 +109,8 @@ class Problem:
             "workspace": [{k: (list(v) if isinstance(v, tuple) else v)
                            for k, v in asdict(w).items() if v is not None} for w in self.workspace],
             "obstacles": [{"center": list(o.center), "radius": o.radius} for o in self.obstacles],
-            "planner": asdict(self.planner),
+            "planner": {k: ([list(q) for q in v] if k == "camera_points" else v)
+                        for k, v in asdict(self.planner).items()},
         }
         if self.scale is not None:
             d["scale"] = dict(self.scale)
@@ -308,7 +312,10 @@ def _planner(value: Any) -> PlannerOptions:
     kwargs = {}
     for key, v in e.items():
         default = getattr(PlannerOptions(), key)
-        if isinstance(default, str):
+        if key == "camera_points":
+            points = _array(v, "planner.camera_points", (None, 3), "a list of 3-vectors") if v else np.zeros((0, 3))
+            kwargs[key] = tuple(_floats(q) for q in points)
+        elif isinstance(default, str):
             if not isinstance(v, str):
                 raise VsplanError(f"'planner.{key}' must be a string")
             kwargs[key] = v.lower()

@@ -15,7 +15,7 @@ from numpy.polynomial import polynomial as P
 
 from vsplan.certificates import Minimum, polynomial_minimum, rational_minima
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
-                                polynomial_product)
+                                polynomial_product, rotation_polynomial)
 from vsplan.problem import Problem
 
 
@@ -132,11 +132,31 @@ def _workspace_checks(traj, problem) -> list[Check]:
 
 
 def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
+    """Clearance ||P(a) - c|| - rho of the camera centre and of every camera point (problem units).
+
+    For a camera point P = t + E(r) o / ||r||^2 the squared distance is the rational function
+    ||t ||r||^2 + E(r) o - c ||r||^2||^2 / ||r||^4, minimised exactly like the image margins.
+    """
     out = []
+    points = np.reshape(problem.planner.camera_points, (-1, 3))
+    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    E = rotation_polynomial(traj.rotation)
     for k, ob in enumerate(problem.obstacles):
         rel = traj.C0.copy()
         rel[0] -= np.asarray(ob.center)
         m = polynomial_minimum(polynomial_product(rel, rel).sum(axis=1))
         out.append(Check(f"obstacle {k}", "obstacle", float(np.sqrt(max(m.value, 0.0))) - ob.radius,
                          m.at, clearance))
+        if len(points) == 0:
+            continue
+        scaled = polynomial_product(rel, r_norm2[:, None])  # (t - c) ||r||^2
+        numerators = []
+        for o in points:
+            P = scaled.copy()
+            P[:3] += np.einsum("kmn,n->km", E, o)
+            numerators.append(polynomial_product(P, P).sum(axis=1))
+        values, at = rational_minima(np.array(numerators), polynomial_product(r_norm2, r_norm2)[None])
+        out += [Check(f"obstacle {k} (camera point {j})", "obstacle",
+                      float(np.sqrt(max(v, 0.0))) - ob.radius, float(a), clearance)
+                for j, (v, a) in enumerate(zip(values, at))]
     return out
