@@ -96,3 +96,15 @@ def test_zero_parallax_says_scale_is_unused():
     est = estimate(problem_from_dict(d))
     assert est.method == "rotation" and est.units == "normalized"
     assert any("'scale' is not used" in a for a in est.assumptions)
+
+
+def test_estimation_is_deterministic():
+    """RANSAC hypotheses come from a seeded generator: the same data, the same estimate."""
+    import cv2
+    problem = problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=4))
+    first = estimate(problem)
+    cv2.setRNGSeed(12345)
+    cv2.randu(np.zeros((10, 10)), 0, 1)  # disturb OpenCV's global generator
+    second = estimate(problem)
+    np.testing.assert_array_equal(first.R_ini, second.R_ini)
+    np.testing.assert_array_equal(first.points_D, second.points_D)

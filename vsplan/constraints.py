@@ -250,6 +250,40 @@ def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, ce
     return _stack(rows, traj, "obstacle")
 
 
+def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance: float,
+                               body_points_C: np.ndarray) -> PolynomialFamily:
+    """||P(a) - c||^2 - rho^2 (times ||r(a)||^4 for camera points) of a trajectory without free
+    coefficients: exact, so no separating planes are needed when nothing can move.
+
+    Args:
+        obstacles: objects with `center` and `radius`; rho = radius + clearance.
+        body_points_C: (m, 3) points rigidly attached to the camera, camera frame.
+    """
+    if traj.n_free:
+        raise ValueError("fixed_obstacle_polynomials needs a trajectory without free coefficients")
+    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm4 = polynomial_product(r_norm2, r_norm2)
+    E = rotation_polynomial(traj.rotation)
+    rows = []
+    for k, ob in enumerate(obstacles):
+        rho = ob.radius + clearance
+        rel = traj.C0.copy()
+        rel[0] -= np.asarray(ob.center)
+        centre = polynomial_product(rel, rel).sum(axis=1)
+        centre[0] -= rho ** 2
+        rows.append(((centre, np.zeros((centre.size, 0))), f"obstacle {k} (camera centre)"))
+        scaled = polynomial_product(rel, r_norm2[:, None])
+        for j, o in enumerate(np.reshape(body_points_C, (-1, 3))):
+            P = scaled.copy()
+            P[:3] += np.einsum("kmn,n->km", E, o)
+            h = polynomial_product(P, P).sum(axis=1)
+            h[:r_norm4.size] -= rho ** 2 * r_norm4
+            rows.append(((h, np.zeros((h.size, 0))), f"obstacle {k} (camera point {j})"))
+    width = max((r[0][0].size for r in rows), default=1)
+    rows = [((np.pad(o, (0, width - o.size)), np.zeros((width, 0))), name) for (o, _), name in rows]
+    return _stack(rows, traj, "obstacle")
+
+
 def _stack(rows: list, traj: TrajectoryData, kind: str) -> PolynomialFamily:
     if not rows:
         deg = traj.C0.shape[0] - 1

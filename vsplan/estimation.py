@@ -24,6 +24,8 @@ from vsplan.geometry import project
 from vsplan.problem import Problem
 
 MIN_POINTS = {"homography": 4, "essential": 5}
+#: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
+RANSAC_SEED = 0
 #: Mean squared reprojection error (px^2 per point) below which a fit counts as exact.
 EXACT_FIT_PX2 = 1e-8
 
@@ -220,6 +222,7 @@ def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray):
             yield U @ np.diag([1.0, 1.0, 0.0]) @ Vt
     pixel = 1.0 / np.mean(np.diag(K)[:2])
     for method, threshold in ((cv2.RANSAC, 1.0), (cv2.RANSAC, 4.0), (cv2.LMEDS, 1.0)):
+        cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.99,
                                     threshold=threshold * pixel, maxIters=300)
         if E is None:

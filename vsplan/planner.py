@@ -21,7 +21,8 @@ from pydrake.solvers import (ClarabelSolver, CsdpSolver, MathematicalProgram, Mo
 from vsplan.certificates import (add_nonnegative_on_unit_interval, bernstein_certified,
                                  bernstein_matrix, normalise, polynomial_minima)
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
-                                halfspace_polynomial, obstacle_halfspace_polynomials,
+                                fixed_obstacle_polynomials, halfspace_polynomial,
+                                obstacle_halfspace_polynomials,
                                 visibility_polynomials, workspace_polynomials)
 from vsplan.errors import VsplanError
 from vsplan.estimation import Estimate, estimate
@@ -121,10 +122,7 @@ def plan(problem: Problem) -> Plan:
     if failure is not None:
         status, reason, x, verification = "infeasible", failure, x0, run.check(x0)
     elif run.family.n_free == 0:
-        x, verification = x0, run.check(x0)
-        status = "certified" if verification.passed else "infeasible"
-        reason = ("the fixed trajectory (no free coefficients) meets every constraint" if verification.passed
-                  else "the fixed trajectory (no free coefficients) violates " + _first_failure(verification))
+        status, reason, x, verification = _certify_fixed(run)
     else:
         status, reason, x, verification = _optimise(run)
     return _make_plan(run, x, status, reason, verification, time.perf_counter() - start)
@@ -196,6 +194,24 @@ def _fixed_families(run: _Planning) -> list[PolynomialFamily]:
         workspace_polynomials(run.traj, list(p.workspace), BACKOFF_UNITS),
     ]
     return [normalise(f) for f in families if len(f)]
+
+
+def _certify_fixed(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
+    """A trajectory without free coefficients (degree 1, or a pure rotation): certify each
+    constraint polynomial as it is, obstacles included (their exact distance polynomials)."""
+    o = run.problem.planner
+    obstacles = fixed_obstacle_polynomials(run.traj, list(run.problem.obstacles),
+                                           o.obstacle_clearance + BACKOFF_UNITS,
+                                           np.reshape(o.camera_points, (-1, 3)))
+    families = _fixed_families(run) + ([normalise(obstacles)] if len(obstacles) else [])
+    step = _solve_step(run, families, np.zeros(0))
+    if step.certified:
+        return _conclude(run, step)
+    verification = run.check(np.zeros(0))
+    if step.status == "error":
+        return "error", f"solver failed: {step.detail}", np.zeros(0), verification
+    return ("infeasible", "the fixed trajectory (no free coefficients) violates "
+            + _first_failure(verification), np.zeros(0), verification)
 
 
 def _optimise(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
@@ -300,8 +316,10 @@ def _solve_program(run: _Planning, families: list[PolynomialFamily]) -> tuple[_S
     _add_pointwise_workspace(prog, x, run)
     cost = _add_objective(prog, x, run)
     t1 = time.perf_counter()
-    result = run.solver.Solve(prog)
     run.timer.build += t1 - t0
+    if prog.num_vars() == 0:  # nothing to decide or certify by SDP (solvers may crash on it)
+        return _Step("solved", "no SDP needed", x, 0.0), np.zeros(0)
+    result = run.solver.Solve(prog)
     run.timer.solve += time.perf_counter() - t1
     run.steps += 1
     status, detail = _solution_status(result)
@@ -329,7 +347,10 @@ def _solution_status(result) -> tuple[str, str]:
 
 
 def _add_pointwise_workspace(prog: MathematicalProgram, x: np.ndarray, run: _Planning) -> None:
-    """Workspace half-spaces at a given abscissa a_i (eq. 31): linear inequalities in x."""
+    """Workspace half-spaces at a given abscissa a_i (eq. 31): linear inequalities in x. Without
+    free coefficients they are plain numbers, checked by the verification."""
+    if x.size == 0:
+        return
     for h in run.problem.workspace:
         if h.at is None:
             continue
@@ -342,7 +363,7 @@ def _add_pointwise_workspace(prog: MathematicalProgram, x: np.ndarray, run: _Pla
 
 def _add_objective(prog: MathematicalProgram, x: np.ndarray, run: _Planning):
     """Shortest smooth path: minimise s >= sqrt(int_0^1 ||t'(a)||^2 da) (a Lorentz cone)."""
-    if run.problem.planner.objective == "feasibility":
+    if run.problem.planner.objective == "feasibility" or x.size == 0:
         return None
     G = np.kron(path_energy_matrix(run.family.degree), np.eye(3))
     w, V = np.linalg.eigh(G)
