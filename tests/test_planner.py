@@ -208,3 +208,14 @@ def test_camera_point_inside_at_the_start_is_infeasible(fig1_problem):
     offset = X0.inverse().multiply(np.asarray(ob.center))  # the sphere centre, in the camera frame
     result = plan(with_planner(fig1_problem, camera_points=[tuple(offset)]))
     assert result.status == "infeasible" and "camera point 0" in result.reason
+
+
+def test_fixed_straight_line_is_certified_when_it_is_clear():
+    """Degree 1 has no free coefficient: its constraints are certified as they are."""
+    d = fig1_scene().to_problem()
+    d["obstacles"] = [{"center": [0.5, 0.5, 0.0], "radius": 0.05}]
+    result = plan(with_planner(problem_from_dict(d), translation_degree=1))
+    assert result.status == "certified"
+    counts = result.solver["certificates"]
+    assert counts["sos"] + counts["bernstein"] == 9 * 5 + 1  # visibility, depth, obstacle
+    assert result.margins["min_obstacle_clearance"] > 0

@@ -260,7 +260,7 @@ def _conclude(run: _Planning, step: _Step) -> tuple[str, str, np.ndarray, Verifi
         return ("certified", f"every constraint has a certificate ({step.certificates['sos']} SOS from "
                 f"the SDP, {step.certificates['bernstein']} Bernstein) and the independent check "
                 f"passed (translation degree {family.degree}, {run.steps} convex "
-                f"program{'s' * (run.steps > 1)})", step.x, step.verification)
+                f"program{'s' * (run.steps != 1)})", step.x, step.verification)
     x0 = np.zeros(family.n_free)
     line = run.check(x0)
     hint = f"; the straight line violates {_first_failure(line)}" if not line.passed else ""
