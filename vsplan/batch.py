@@ -24,6 +24,7 @@ import logging
 import os
 import sys
 import time
+import uuid
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -175,22 +176,38 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, client
 
 def _run_on_dask(client, config: BatchConfig, pending: list[int], run_fn, runs_dir,
                  record: Callable[[dict], None]) -> None:
-    """Submits one task per pending run and records rows as they finish (as_completed)."""
-    from dask.distributed import as_completed
+    """Submits one task per pending run and records rows as they finish (as_completed).
 
-    shared = client.scatter(config, broadcast=True, hash=False)
-    digest = config.config_hash()
-    futures = {client.submit(execute, shared, i, run_fn, runs_dir, key=f"vsplan-run-{digest}-{i}"): i
+    A run whose worker died (KilledWorker: Dask gave up after its allowed retries) may only have
+    shared the worker with the run that killed it, so each such run gets one more try alone,
+    after the others; only then is its row recorded.
+    """
+    from dask.distributed import KilledWorker, as_completed
+
+    # The config goes with every task (a few kB), not scattered: scattered data die with a worker.
+    session = uuid.uuid4().hex[:8]  # fresh keys: a cancelled earlier session cannot collide
+    futures = {client.submit(execute, config, i, run_fn, runs_dir, key=f"vsplan-run-{i}-{session}"): i
                for i in pending}
+    killed = []
     try:
         for future in as_completed(list(futures)):
             index = futures.pop(future)
             try:
-                row = future.result()
-            except Exception as error:  # the worker died (KilledWorker) or the task did not run
-                row = complete_row(error_row(index, error))
-            record(row)
+                record(future.result())
+            except KilledWorker:
+                killed.append(index)
+            except Exception as error:  # the task could not run (e.g. its arguments did not arrive)
+                record(complete_row(error_row(index, error)))
             future.release()
+        for index in killed:
+            future = client.submit(execute, config, index, run_fn, runs_dir,
+                                   key=f"vsplan-run-{index}-{session}-alone")
+            futures[future] = index
+            try:
+                record(future.result())
+            except Exception as error:
+                record(complete_row(error_row(index, error)))
+            futures.pop(future)
     finally:
         if futures:
             client.cancel(list(futures))

@@ -83,8 +83,9 @@ def error_row(index: int, error: BaseException) -> dict:
 
 
 def complete_row(row: dict) -> dict:
-    """`row` with every column present (None where unknown) and no other key."""
-    return {name: row.get(name) for name in COLUMN_NAMES}
+    """`row` with every column present (None where unknown, also for empty strings: the table
+    cannot tell them apart) and no other key."""
+    return {name: (None if row.get(name) == "" else row.get(name)) for name in COLUMN_NAMES}
 
 
 def one_line(text: str) -> str:

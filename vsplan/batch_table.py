@@ -34,7 +34,7 @@ def format_value(value, kind: type) -> str:
 def parse_value(text: str, kind: type):
     """Inverse of format_value."""
     if text == "":
-        return None if kind is not str else ""
+        return None
     if kind is bool:
         return text == "true"
     return kind(text)
