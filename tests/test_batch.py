@@ -39,9 +39,11 @@ def deterministic(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
-def assert_same_table(a: list[dict], b: list[dict], rel: float = 1e-6) -> None:
-    """Equal rows except timings; floats to `rel`: the estimation's bundle adjustment can differ
-    in the 9th digit between processes for bit-identical input (measured; below vsplan)."""
+def assert_same_table(a: list[dict], b: list[dict], rel: float = 1e-4) -> None:
+    """Equal rows except timings; floats to `rel`. The estimate of a problem depends in the 9th
+    digit on what the process computed before (measured: bit-identical inputs, and the pose
+    refinement's result moves by ~1e-9, the plan's margins by up to 2.5e-6 relative), so a
+    resumed table cannot be bit-identical to an uninterrupted one; every discrete column is."""
     assert len(a) == len(b)
     for ra, rb in zip(deterministic(a), deterministic(b)):
         assert ra.keys() == rb.keys()

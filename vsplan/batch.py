@@ -169,7 +169,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, client
             opened.close()
         return
     n = workers if workers else (os.cpu_count() or 1)
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.WARNING) as cluster, Client(cluster) as opened:
         yield opened
 
