@@ -28,7 +28,7 @@ from vsplan.errors import VsplanError
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
-from vsplan.scenes.arm import arm_obstacle_clearance, make_arm_plant
+from vsplan.scenes.arm import arm_obstacle_clearance, camera_link_points, make_arm_plant
 from vsplan.scenes.scenario import (
     ResolvedScenario,
     Scenario,
@@ -123,7 +123,11 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
     """The problem dictionary given to the planner: measured points plus the configured noise.
 
     Obstacles are expressed in F_des (the user knows the scene relative to the desired view, as in
-    the paper); the scale is the true distance of two points (the paper's CAD case).
+    the paper); the scale is the true distance of two points (the paper's CAD case). In arm mode
+    with a scale (metres) and `robot.camera_link_points`, the vertices of a polytope enclosing the
+    links rigid with the camera (arm.camera_link_points, camera frame) are appended to
+    `planner.camera_points`, so the plan keeps the camera housing and the last wrist link out of
+    the obstacles too, not only the camera centre.
     """
     rng = np.random.default_rng(r.spec.camera.seed)
     noise = r.spec.camera.noise_px
@@ -146,9 +150,19 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
         i, j = r.scale_points
         problem["scale"] = {"points": [i, j],
                             "distance": float(np.linalg.norm(r.points_W[i] - r.points_W[j]))}
-    if r.planner:
-        problem["planner"] = dict(r.planner)
+    planner = dict(r.planner)
+    if _guards_camera_links(r):
+        planner["camera_points"] = [list(map(float, p)) for p in planner.get("camera_points", [])] \
+            + np.round(camera_link_points(), 9).tolist()
+    if planner:
+        problem["planner"] = planner
     return problem
+
+
+def _guards_camera_links(r: ResolvedScenario) -> bool:
+    """Whether make_problem adds the arm's camera-rigid links to the planner's camera points."""
+    return (r.spec.robot.mode == "arm" and r.spec.robot.camera_link_points
+            and r.scale_points is not None and bool(r.obstacles_W))
 
 
 def _check_plan(plan, reference: str, run_uncertified: bool) -> None:

@@ -17,6 +17,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.solvers import Solve
+from scipy.spatial import ConvexHull
 
 from vsplan.errors import VsplanError
 
@@ -154,6 +155,72 @@ def _pose_error(plant: MultibodyPlant, q: np.ndarray, X_WC: RigidTransform) -> t
     if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
         return (np.inf, np.inf)
     return (dp, float(dR))
+
+
+def camera_rigid_capsules(plant: MultibodyPlant | None = None
+                           ) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
+    """The LINK_CAPSULES of the links welded to the camera, with their ends in the camera frame C.
+
+    These links (camera housing, wrist 3 and the flange) move rigidly with C, so every point of
+    them follows t(a) + R(a) o like the camera centre (docs/method.md, camera points). The
+    links behind the last joint (wrist 2 and the rest) are not included.
+
+    Args:
+        plant: the arm plant of make_arm_plant (default: one at the identity base pose).
+
+    Returns:
+        (link name, end A in C, end B in C, radius) per capsule, metres.
+    """
+    plant = plant if plant is not None else make_arm_plant(RigidTransform())
+    context = plant.CreateDefaultContext()
+    frame_C = plant.GetFrameByName(CAMERA_FRAME)
+    welded = {body.name() for body in plant.GetBodiesWeldedTo(frame_C.body())}
+    out = []
+    for link, a, b, r in LINK_CAPSULES:
+        if link in welded:
+            X_CL = plant.GetFrameByName(link).CalcPose(context, frame_C)
+            out.append((link, X_CL.multiply(np.array(a, float)), X_CL.multiply(np.array(b, float)), r))
+    return out
+
+
+def ball_polytope(radius: float, directions: int = 20) -> np.ndarray:
+    """Vertices of a convex polytope that contains the ball of `radius` about the origin.
+
+    `directions` points of a Fibonacci lattice on the unit sphere, scaled so that the smallest
+    distance from the origin to a face of their convex hull is `radius` (20 points: 1.22 times
+    the radius at the vertices).
+    """
+    k = np.arange(directions) + 0.5
+    z = 1.0 - 2.0 * k / directions
+    phi = np.pi * (1.0 + np.sqrt(5.0)) * k
+    unit = np.c_[np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z]
+    inradius = float(np.min(-ConvexHull(unit).equations[:, 3]))
+    return unit * (radius / inradius)
+
+
+def camera_link_points(plant: MultibodyPlant | None = None, directions: int = 20) -> np.ndarray:
+    """Points in the camera frame C whose convex hull contains every capsule rigid with the camera.
+
+    For the planner's `camera_points` (docs/formats.md). A capsule (segment AB, radius r) lies
+    in the convex hull of A + V and B + V, V the vertices of ball_polytope(r); only the vertices
+    of the hull of all capsules are kept. Vertices suffice: on each sub-interval the planner
+    certifies one half-space per obstacle that the camera centre and every camera point satisfy
+    (docs/method.md), and a half-space that holds at the vertices holds on their hull, so the
+    certificate covers the whole capsules, not only the points.
+
+    Args:
+        plant: the arm plant of make_arm_plant (default: one at the identity base pose).
+        directions: vertices of each ball's polytope (more: tighter, more constraints).
+
+    Returns:
+        (m, 3) points in C, metres (40 points for the shipped arm with the default).
+    """
+    capsules = camera_rigid_capsules(plant)
+    if not capsules:
+        return np.zeros((0, 3))
+    points = np.vstack([end + ball_polytope(r, directions)
+                        for _, a, b, r in capsules for end in (a, b)])
+    return points[np.sort(ConvexHull(points).vertices)]
 
 
 def _segment_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:

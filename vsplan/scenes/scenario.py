@@ -131,6 +131,10 @@ class RobotSpec:
         kp, kd: joint-level controller gains.
         q_seed: (6,) inverse-kinematics seed, radians, or [] for the default.
         diff_ik_period_s: period of the differential-IK commands, seconds.
+        camera_link_points: arm runs with a known scale give the planner, as extra
+            `planner.camera_points`, the vertices of a polytope enclosing the links rigid with the
+            camera (housing, wrist 3: arm.camera_link_points), so that they are certified to keep
+            `planner.obstacle_clearance` from every obstacle like the camera centre.
     """
 
     mode: str = "free"
@@ -141,6 +145,7 @@ class RobotSpec:
     kd: float = 40.0
     q_seed: list[float] = field(default_factory=list)
     diff_ik_period_s: float = 0.01
+    camera_link_points: bool = True
 
 
 @dataclass

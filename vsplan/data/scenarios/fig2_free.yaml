@@ -3,7 +3,10 @@
 # the coarse K_hat of eq. 38; the arm tracks the certified plan from rendered images with the
 # image-based controller of Mezouar & Chaumette (2002).
 # The desired view is chosen so that every dot faces the camera at less than 60 degrees (dots
-# seen edge-on cannot be measured); the obstacle sits at the midpoint of the two camera centres.
+# seen edge-on cannot be measured). The obstacle sits between the two cameras, 60 % of the way
+# from the initial one, a little above the line between them (the straight line goes 11 mm into
+# it); far enough along that the planner's certified detour keeps the arm's camera housing and
+# wrist out of it too (arm runs) and passes on the side that keeps every dot in view.
 format: 1
 description: "Paper Fig. 2: arm, rendered images, noise 1 px, K_hat of eq. 38, track the plan, free camera"
 target:
@@ -13,7 +16,7 @@ cameras:
   initial: {position: [-0.22, -0.25, 0.25], target: [0.0, 0.0, 0.03], roll_deg: 28.6}
   desired: {position: [-0.40, -0.02, 0.32], target: [0.0, 0.0, 0.03]}
 obstacles:
-  - {center: [-0.31, -0.135, 0.315], radius: 0.04}
+  - {center: [-0.326, -0.112, 0.319], radius: 0.04}
 camera:
   K_hat: [[430, 0, 338], [0, 275, 250], [0, 0, 1]]
   noise_px: 1.0
