@@ -99,3 +99,44 @@ def test_arm_clearance_of_capsules():
     # ...a sphere 0.1 m behind it touches the wrist.
     behind = X.multiply(np.array([0.0, 0.0, -0.1]))
     assert arm_obstacle_clearance(arm_plant, q[None], behind[None], [0.03])[0] < 0.0
+
+
+def test_camera_rigid_capsules_are_the_housing_and_wrist_3():
+    from vsplan.scenes.arm import LINK_CAPSULES, camera_rigid_capsules
+
+    scene, _, _, _, arm_plant = _station()
+    capsules = camera_rigid_capsules(arm_plant)
+    assert sorted(link for link, *_ in capsules) == ["camera_link", "wrist_3_link"]
+    # Their ends are fixed in C: at two configurations, X_WC * end equals the link's own end in W.
+    context = arm_plant.CreateDefaultContext()
+    model = {(link, r): (a, b) for link, a, b, r in LINK_CAPSULES}
+    for q in (solve_camera_ik(arm_plant, scene.X_WC_initial), solve_camera_ik(arm_plant, scene.X_WC_desired)):
+        arm_plant.SetPositions(context, q)
+        X_WC = camera_pose_W(arm_plant, q)
+        for link, a_C, b_C, r in capsules:
+            X_WL = arm_plant.GetFrameByName(link).CalcPoseInWorld(context)
+            a_L, b_L = model[(link, r)]
+            np.testing.assert_allclose(X_WC.multiply(a_C), X_WL.multiply(np.array(a_L)), atol=1e-12)
+            np.testing.assert_allclose(X_WC.multiply(b_C), X_WL.multiply(np.array(b_L)), atol=1e-12)
+
+
+def test_camera_link_points_enclose_the_camera_rigid_capsules():
+    from scipy.spatial import ConvexHull
+
+    from vsplan.scenes.arm import ball_polytope, camera_link_points, camera_rigid_capsules
+
+    # The ball polytope's faces are at the radius or beyond: it contains the ball.
+    hull = ConvexHull(ball_polytope(0.04))
+    assert np.min(-hull.equations[:, 3]) == pytest.approx(0.04, rel=1e-12)
+    points = camera_link_points()
+    assert points.shape == (40, 3)
+    hull = ConvexHull(points)
+    # Every point of every capsule surface is inside the hull of the camera points.
+    rng = np.random.default_rng(0)
+    for _, a, b, r in camera_rigid_capsules():
+        u = rng.normal(size=(2000, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        surface = a + rng.uniform(0, 1, (2000, 1)) * (b - a) + r * u
+        assert np.max(surface @ hull.equations[:, :3].T + hull.equations[:, 3]) <= 1e-12
+    # ... and the hull is not much larger: its vertices are within 1.25 radii of the capsules' axes.
+    assert np.max(np.linalg.norm(points[:, :2], axis=1)) < 1.25 * 0.04

@@ -79,15 +79,50 @@ def test_rotation_plan_turns_in_place_and_classic_ibvs_retreats(tmp_path):
 def test_rendered_arm_follows_the_fig2_plan(tmp_path):
     """The paper's Fig. 2 with the arm and rendered images, sped up (4 s tracking, 6 s total)."""
     summary = simulate(_scenario("fig2", controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
-    assert summary["plan_status"] == "certified"
+    assert summary["plan_status"] == "certified" and summary["success"]
     assert summary["final_translation_error_m"] < 0.005
     assert summary["final_rotation_error_deg"] < 0.5
     assert summary["features_lost"] == 0
     assert summary["min_obstacle_clearance_m"] > 0.0
+    # The whole arm stays out of the obstacle: the housing and wrist 3 were planned around.
+    assert summary["min_arm_obstacle_clearance_m"] > 0.0
+    problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
+    assert len(problem["planner"]["camera_points"]) == 40
     # Every frame's dot centroids match the true projections (one frame of latency) within 1 px.
     log = np.load(tmp_path / "log.npz")
     error = np.linalg.norm(log["features_px"][1:] - log["points_px"][:-1], axis=2)
     assert np.max(error) < 1.0
+
+
+def test_arm_without_camera_link_points_touches_the_obstacle_and_fails(tmp_path):
+    """Planning for the camera centre alone: the housing passes through the sphere (not a success)."""
+    summary = simulate(_scenario("fig2", robot__camera_link_points=False,
+                                 controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
+    problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
+    assert "camera_points" not in problem["planner"]
+    assert summary["min_obstacle_clearance_m"] > 0.0 and summary["features_lost"] == 0
+    assert summary["min_arm_obstacle_clearance_m"] < 0.0
+    assert not summary["success"]
+
+
+def test_camera_link_points_only_reach_arm_problems_with_scale_and_obstacles():
+    from vsplan.scenes.arm import camera_link_points
+    from vsplan.scenes.scenario import resolve, scenario_from_dict
+    from vsplan.scenes.teach import teach_free
+    from vsplan.simulate import make_problem
+
+    def problem(name, **changes):
+        r = resolve(scenario_from_dict(_scenario(name, **changes)))
+        views = [teach_free(r.points_W, r.K, r.image_size, X, w).features_px
+                 for X, w in ((r.X_WC_desired, "desired"), (r.X_WC_initial, "initial"))]
+        return make_problem(r, *views).get("planner", {})
+
+    mine = [[0.0, 0.0, -0.2]]
+    arm = problem("fig2", planner={"translation_degree": 2, "camera_points": mine})
+    np.testing.assert_allclose(arm["camera_points"], mine + camera_link_points().tolist(), atol=1e-9)
+    assert "camera_points" not in problem("fig2_free")
+    assert "camera_points" not in problem("fig2", obstacles=[])
+    assert "camera_points" not in problem("fig2", target__scale_points=[])
 
 
 @pytest.mark.parametrize("changes, match", [

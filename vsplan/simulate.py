@@ -5,8 +5,8 @@ poses, complete taught views, plan certification) and raises VsplanError with on
 input. Output files in out_dir:
 
 * summary.json: success, final_translation_error_m, final_rotation_error_deg,
-  min_image_margin_px, min_obstacle_clearance_m, features_lost, sim_time_s, wall_time_s,
-  plan_status and more (docs/simulation.md).
+  min_image_margin_px, min_obstacle_clearance_m, min_arm_obstacle_clearance_m (arm runs),
+  features_lost, sim_time_s, wall_time_s, plan_status and more (docs/simulation.md).
 * log.npz: t (N), X_DC (N, 4, 4) true camera pose in F_des, points_px (N, n, 2) true projections,
   features_px (N, n, 2) measured, points_D (n, 3) true points in F_des, K_true (3, 3),
   obstacles (m, 4) centre and radius in F_des; plus valid (N, n), reference_px (N, n, 2),
@@ -269,13 +269,15 @@ def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> di
         "plan_reason": _one_line(plan.reason),
         "plan_units": plan.units,
     }
-    # The planner constrains the camera centre (paper eq. 31-33); the arm's links are reported
-    # for information and do not enter `success`.
-    summary["min_arm_obstacle_clearance_m"] = _arm_clearance(r, log)
+    # "No obstacle touched": the camera centre (what the paper constrains, eq. 31-33) and, in arm
+    # runs, every link of the arm (capsules; the links rigid with the camera are planned around,
+    # see make_problem).
+    summary["min_arm_obstacle_clearance_m"] = arm = _arm_clearance(r, log)
     tol = r.spec.success
     summary["success"] = bool(trans_err <= tol.translation_m and rot_err <= tol.rotation_deg
                               and summary["features_lost"] == 0
-                              and (clearance is None or summary["min_obstacle_clearance_m"] >= 0.0))
+                              and (clearance is None or summary["min_obstacle_clearance_m"] >= 0.0)
+                              and (arm is None or arm >= 0.0))
     return summary
 
 
