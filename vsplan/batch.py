@@ -151,8 +151,8 @@ def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:
 @contextmanager
 def dask_client(scheduler: str | None = None, workers: int | None = None, client=None) -> Iterator:
     """A dask.distributed Client: the given one, one connected to `scheduler`, or one on a new
-    LocalCluster of `workers` single-threaded worker processes (default: one per core) without
-    a dashboard. Closes what it opened."""
+    LocalCluster of `workers` single-threaded worker processes (default: one per core), its
+    HTTP server (dashboard) on a free port. Closes what it opened."""
     if client is not None:
         yield client
         return
