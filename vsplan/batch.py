@@ -152,7 +152,7 @@ def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:
 def dask_client(scheduler: str | None = None, workers: int | None = None, client=None) -> Iterator:
     """A dask.distributed Client: the given one, one connected to `scheduler`, or one on a new
     LocalCluster of `workers` single-threaded worker processes (default: one per core), its
-    HTTP server (dashboard) on a free port. Closes what it opened."""
+    HTTP server (dashboard) on a free port and the workers' profiler off. Closes what it opened."""
     if client is not None:
         yield client
         return
@@ -168,9 +168,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, client
         finally:
             opened.close()
         return
+    import dask
+
     n = workers if workers else (os.cpu_count() or 1)
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.WARNING) as cluster, Client(cluster) as opened:
+    # The workers' statistical profiler (for the dashboard) costs about 5-10 % of a planning task.
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                         silence_logs=logging.WARNING) as cluster, Client(cluster) as opened:
         yield opened
 
 
