@@ -205,6 +205,15 @@ def test_interrupted_and_resumed_batch_gives_the_same_table(tmp_path, client):
     assert_same_table(more.rows[:12], whole.rows)
 
 
+def test_a_batch_on_an_existing_scheduler(tmp_path, client):
+    address = client.scheduler.address
+    result = run_batch(config_from_dict({**PLANNING, "runs": 4}), tmp_path / "b", scheduler=address,
+                       progress=False, run_fn=_cheap_row, report=False)
+    assert result.ran == 4 and result.workers == 2
+    assert [r["outcome"] for r in result.rows] == ["certified"] * 4
+    # (an unreachable address is a one-line VsplanError after the 10 s connect timeout: not tested)
+
+
 def _cheap_row(config, index, runs_dir=None):
     """A run function that does not plan: the sampled parameters and a fake outcome."""
     run = make_run(config, index)

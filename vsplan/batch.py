@@ -174,7 +174,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, client
     # The workers' statistical profiler (for the dashboard) costs about 5-10 % of a planning task.
     with dask.config.set({"distributed.worker.profile.enabled": False}), \
             LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                         silence_logs=logging.WARNING) as cluster, Client(cluster) as opened:
+                         silence_logs=logging.ERROR) as cluster, Client(cluster) as opened:
         yield opened
 
 
