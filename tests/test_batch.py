@@ -232,6 +232,7 @@ def test_a_run_that_raises_is_recorded_not_fatal(tmp_path, client):
     outcomes = [r["outcome"] for r in result.rows]
     assert outcomes == ["certified"] * 3 + ["error"] + ["certified"] * 2
     assert result.rows[3]["reason"] == "RuntimeError: boom at 3 second line"
+    assert result.rows[3]["noise_seed"] == make_run(config, 3).parameters["noise_seed"]  # what it drew
     assert result.summary["outcomes"]["error"] == 1
 
 
@@ -283,6 +284,7 @@ def test_a_run_that_kills_its_worker_is_recorded(tmp_path):
                            progress=False, run_fn=_dies_on_two, report=False)
     assert [r["outcome"] for r in result.rows] == ["certified"] * 2 + ["error"] + ["certified"] * 2
     assert result.rows[2]["reason"].startswith("KilledWorker")
+    assert result.rows[2]["noise_px_used"] == 1.0
 
 
 # ---------------------------------------------------------------- command line

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from vsplan.batch_config import BatchConfig, config_from_dict, load_config, shipped_configs
-from vsplan.batch_run import COLUMNS, RunFunction, complete_row, error_row, execute
+from vsplan.batch_run import COLUMNS, RunFunction, complete_row, error_row, execute, sampled_parameters
 from vsplan.batch_table import ResultTable
 from vsplan.errors import VsplanError
 
@@ -201,7 +201,7 @@ def _run_on_dask(client, config: BatchConfig, pending: list[int], run_fn, runs_d
             except KilledWorker:
                 killed.append(index)
             except Exception as error:  # the task could not run (e.g. its arguments did not arrive)
-                record(complete_row(error_row(index, error)))
+                record(complete_row({**sampled_parameters(config, index), **error_row(index, error)}))
             future.release()
         for index in killed:
             future = client.submit(execute, config, index, run_fn, runs_dir,
@@ -210,7 +210,7 @@ def _run_on_dask(client, config: BatchConfig, pending: list[int], run_fn, runs_d
             try:
                 record(future.result())
             except Exception as error:
-                record(complete_row(error_row(index, error)))
+                record(complete_row({**sampled_parameters(config, index), **error_row(index, error)}))
             futures.pop(future)
     finally:
         if futures:

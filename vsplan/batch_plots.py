@@ -44,8 +44,8 @@ def plot_rates(config: BatchConfig, summary: dict, rows: list[dict]):
         return fig
     x_param, line_param = varied[0], (varied[1] if len(varied) > 1 else None)
     fig, axes = _figure(1, len(keys), (5.2 * len(keys), 3.8))
-    lines = sorted({group_value(config, line_param, r.get(line_param)) for r in rows} if line_param else {None},
-                   key=lambda v: -np.inf if v is None else v)
+    lines = (sorted({group_value(config, line_param, r.get(line_param)) for r in rows} - {None})
+             if line_param else [None])
     for ax, key in zip(axes[0], keys):
         for line in lines:
             subset = [r for r in rows if line_param is None or group_value(config, line_param, r.get(line_param)) == line]

@@ -65,7 +65,7 @@ def execute(config: BatchConfig, index: int, run_fn: RunFunction | None = None,
     try:
         row = (run_fn or run_one)(config, index, runs_dir)
     except Exception as error:  # a failing run is recorded, never fatal
-        row = error_row(index, error)
+        row = {**sampled_parameters(config, index), **error_row(index, error)}
         if os.environ.get("VSPLAN_DEBUG"):
             row["reason"] += " | " + " ".join(traceback.format_exc().split())[-800:]
     row = complete_row(row)
@@ -73,6 +73,16 @@ def execute(config: BatchConfig, index: int, run_fn: RunFunction | None = None,
     row["task_wall_s"] = time.perf_counter() - start
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
+
+
+def sampled_parameters(config: BatchConfig, index: int) -> dict:
+    """What run `index` drew (batch_sampling.make_run), or {} if even that fails."""
+    from vsplan.batch_sampling import make_run
+
+    try:
+        return dict(make_run(config, index).parameters)
+    except Exception:
+        return {}
 
 
 def error_row(index: int, error: BaseException) -> dict:
