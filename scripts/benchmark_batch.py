@@ -105,8 +105,9 @@ def warm_up(client) -> None:
 
 
 def main() -> None:
-    import cloudpickle
     import sys
+
+    import cloudpickle
 
     from vsplan.batch import dask_client, load_config, with_runs
 

@@ -11,7 +11,14 @@ import cloudpickle
 import numpy as np
 import pytest
 
-from vsplan.batch import config_from_dict, dask_client, load_config, run_batch, with_runs
+from vsplan.batch import (
+    config_from_dict,
+    dask_client,
+    load_config,
+    load_results,
+    run_batch,
+    with_runs,
+)
 from vsplan.batch_config import shipped_configs
 from vsplan.batch_report import summarize, wilson
 from vsplan.batch_run import COLUMNS, OUTCOMES, TIMING_COLUMNS, execute
@@ -175,6 +182,7 @@ def test_a_20_run_batch_on_two_workers(tmp_path, client):
         assert (tmp_path / "tiny" / name).stat().st_size > 0
     # a run on a worker gives the same row as the run in this process
     assert_same_table([execute(config, 3)], [rows[3]])
+    assert load_results(tmp_path / "tiny") == rows
     # done: running again does nothing and gives the same table
     again = run_batch(config, tmp_path / "tiny", client=client, progress=False)
     assert again.ran == 0 and again.rows == rows
@@ -184,7 +192,9 @@ def test_interrupted_and_resumed_batch_gives_the_same_table(tmp_path, client):
     config = config_from_dict(PLANNING)
     whole = run_batch(config, tmp_path / "whole", client=client, progress=False, report=False)
 
-    def interrupt_after_five(row, seen=[]):
+    seen = []
+
+    def interrupt_after_five(row):
         seen.append(row)
         if len(seen) == 5:
             raise KeyboardInterrupt

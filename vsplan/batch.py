@@ -15,6 +15,7 @@ Python API::
     from vsplan.batch import load_config, run_batch
     result = run_batch(load_config("fig2_montecarlo"), "out/mc")   # BatchResult
     result.summary["success"]["rate"], result.rows[0]["outcome"]
+    rows = load_results("out/mc")                                  # the table, sorted by run_id
 """
 
 from __future__ import annotations
@@ -25,18 +26,30 @@ import os
 import sys
 import time
 import uuid
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Iterator
 
-from vsplan.batch_config import BatchConfig, config_from_dict, load_config, shipped_configs
-from vsplan.batch_run import COLUMNS, RunFunction, complete_row, error_row, execute, sampled_parameters
+from vsplan.batch_config import (
+    BatchConfig,
+    config_from_dict,
+    load_config,
+    shipped_configs,
+)
+from vsplan.batch_run import (
+    COLUMNS,
+    RunFunction,
+    complete_row,
+    error_row,
+    execute,
+    sampled_parameters,
+)
 from vsplan.batch_table import ResultTable
 from vsplan.errors import VsplanError
 
 __all__ = ["BatchConfig", "BatchResult", "config_from_dict", "dask_client", "load_config",
-           "prepare_folder", "run_batch", "shipped_configs"]
+           "load_results", "prepare_folder", "run_batch", "shipped_configs", "with_runs"]
 
 STATE_FILE = "batch.json"
 RESULTS_FILE = "results.csv"
@@ -116,6 +129,18 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
 
         summary = write_report(config, rows, out)
     return BatchResult(out, rows, summary, len(pending), wall, used)
+
+
+def load_results(out_dir: str | Path) -> list[dict]:
+    """The rows of a batch folder's results.csv, typed and sorted by run_id (complete rows only).
+
+    Raises:
+        VsplanError: the folder has no results.csv.
+    """
+    path = Path(out_dir) / RESULTS_FILE
+    if not path.exists():
+        raise VsplanError(f"'{out_dir}' has no {RESULTS_FILE}")
+    return ResultTable(path, COLUMNS).read()
 
 
 def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:

@@ -74,9 +74,9 @@ def _values(rows: list[dict], column: str, where=lambda r: True) -> np.ndarray:
 def plot_distributions(config: BatchConfig, rows: list[dict]):
     """Histograms of margins, final errors and timings; depth ratio against final error."""
     fig, axes = _figure(2, 3, (14.0, 7.0))
-    ok = lambda r: bool(r.get("success"))  # noqa: E731
+    ok = lambda r: bool(r.get("success"))
     ax = axes[0, 0]
-    certified = lambda r: bool(r.get("certified"))  # noqa: E731
+    certified = lambda r: bool(r.get("certified"))
     ax.hist(_values(rows, "plan_min_image_margin_px", certified), bins=30, color="tab:blue", alpha=0.7,
             label="planned (certified)")
     ax.hist(_values(rows, "min_image_margin_px"), bins=30, color="tab:orange", alpha=0.6, label="closed loop")

@@ -62,7 +62,7 @@ def quantiles(values) -> dict | None:
     if not len(v):
         return None
     q = np.percentile(v, [5, 50, 95])
-    return {"n": int(len(v)), "min": float(v.min()), "p05": float(q[0]), "median": float(q[1]),
+    return {"n": len(v), "min": float(v.min()), "p05": float(q[0]), "median": float(q[1]),
             "p95": float(q[2]), "max": float(v.max())}
 
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from vsplan.errors import VsplanError
 
@@ -85,7 +85,7 @@ class ResultTable:
             text = text[: text.rfind("\n") + 1]
         return text
 
-    def open(self) -> "ResultTable":
+    def open(self) -> ResultTable:
         """Opens for appending: writes the header to a new file, and cuts a partial last line."""
         complete = self._complete_text() if self.path.exists() else ""
         if self.path.exists() and complete != self.path.read_text():
@@ -111,7 +111,7 @@ class ResultTable:
             self._file.close()
             self._file = self._writer = None
 
-    def __enter__(self) -> "ResultTable":
+    def __enter__(self) -> ResultTable:
         return self.open()
 
     def __exit__(self, *exc) -> None:
