@@ -85,7 +85,7 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
     Args:
         config: the batch config (load_config / config_from_dict).
         out_dir: output folder (created); see docs/batch.md for its files.
-        scheduler: address of an existing Dask scheduler (e.g. "tcp://10.0.0.5:8786"); its
+        scheduler: address of an existing Dask scheduler (e.g. "tcp://scheduler-host:8786"); its
             workers need vsplan installed (and out_dir on a shared disk when keep_runs is set).
         workers: LocalCluster workers (default: the number of cores); 0 runs in this process
             without Dask (debugging, baselines).
