@@ -81,3 +81,24 @@ def test_simulate_free_camera_succeeds_and_writes_outputs(tmp_path):
 def test_simulate_unknown_scenario_is_one_line(tmp_path):
     r = run("simulate", "no-such-scenario", "-o", str(tmp_path / "run"))
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("make_output, message", [
+    (lambda tmp: tmp, "is a folder"),
+    (lambda tmp: tmp / "missing" / "plan.json", "does not exist"),
+])
+def test_bad_output_path_is_refused_before_planning(tmp_path, make_output, message):
+    r = run("plan", "--example", "fig1", "-o", str(make_output(tmp_path)))
+    assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_binary_problem_file_is_one_line(tmp_path):
+    problem = tmp_path / "p.yaml"
+    problem.write_bytes(b"\xff\xfe\x00")
+    r = run("plan", str(problem), "-o", str(tmp_path / "plan.json"))
+    assert r.returncode == 2 and "not a text file" in r.stderr
+
+
+def test_degree_above_the_cap_is_refused(tmp_path):
+    r = run("plan", "--example", "fig1", "--degree", "22", "-o", str(tmp_path / "plan.json"))
+    assert r.returncode == 2 and "between 1 and 12" in r.stderr

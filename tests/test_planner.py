@@ -219,3 +219,34 @@ def test_fixed_straight_line_is_certified_when_it_is_clear():
     counts = result.solver["certificates"]
     assert counts["sos"] + counts["bernstein"] == 9 * 5 + 1  # visibility, depth, obstacle
     assert result.margins["min_obstacle_clearance"] > 0
+
+
+def test_margin_met_only_within_the_backoff_is_infeasible_not_an_error(fig1_problem):
+    w, h = fig1_problem.image_size
+    p = np.vstack([fig1_problem.points_initial, fig1_problem.points_desired])
+    closest = min(p[:, 0].min(), w - p[:, 0].max(), p[:, 1].min(), h - p[:, 1].max())
+    result = plan(with_planner(fig1_problem, margin_px=float(closest) - 5e-4))
+    assert result.status == "infeasible" and "already fails" in result.reason
+
+
+def test_plan_file_rejects_degenerate_rotation_and_image_size(fig1_plan):
+    from vsplan.errors import VsplanError
+    from vsplan.plan import plan_from_dict
+    d = fig1_plan.to_dict()
+    with pytest.raises(VsplanError, match="'rotation'"):
+        plan_from_dict({**d, "rotation": [[0, 0, 0, 0], [0, 0, 0, 0]]})
+    with pytest.raises(VsplanError, match="'image_size'"):
+        plan_from_dict({**d, "image_size": "ab"})
+
+
+def test_mismatched_views_get_a_poor_fit_warning():
+    d = fig1_scene().to_problem()
+    rng = np.random.default_rng(0)
+    d["points_desired"] = rng.permutation(np.array(d["points_desired"])).tolist()  # wrong order
+    try:
+        result = plan(problem_from_dict(d))
+    except Exception as exc:  # a degenerate estimate is a fine answer too
+        from vsplan.errors import VsplanError
+        assert isinstance(exc, VsplanError)
+        return
+    assert any("poor fit" in a for a in result.estimation["assumptions"])

@@ -92,9 +92,7 @@ def _plan_command(args: argparse.Namespace) -> int:
                                    ("objective", args.objective and args.objective.lower())) if v is not None}
     if overrides:
         problem = with_planner(problem, **overrides)
-    output = Path(args.output)
-    if not output.parent.exists():
-        raise VsplanError(f"output folder '{output.parent}' does not exist")
+    output = _output_file(Path(args.output))
     result = plan(problem)
     result.save(output)
     if args.figure:
@@ -102,6 +100,18 @@ def _plan_command(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(summary(result, problem, output, args.figure))
     return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
+
+
+def _output_file(output: Path) -> Path:
+    """The plan file to write, checked before any work: a file in an existing, writable folder."""
+    folder = output.parent if str(output.parent) else Path(".")
+    if output.is_dir():
+        raise VsplanError(f"output '{output}' is a folder; give a file name such as {output / 'plan.json'}")
+    if not folder.is_dir():
+        raise VsplanError(f"output folder '{folder}' does not exist")
+    if not os.access(folder, os.W_OK):
+        raise VsplanError(f"output folder '{folder}' is not writable")
+    return output
 
 
 def _simulate_command(args: argparse.Namespace) -> int:

@@ -24,6 +24,8 @@ from vsplan.geometry import project
 from vsplan.problem import Problem
 
 MIN_POINTS = {"homography": 4, "essential": 5}
+#: Reprojection error (RMS, pixels) above which the estimate is flagged as a poor fit.
+POOR_FIT_PX = 5.0
 #: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
 RANSAC_SEED = 0
 #: Mean squared reprojection error (px^2 per point) below which a fit counts as exact.
@@ -81,7 +83,7 @@ def estimate(problem: Problem) -> Estimate:
     H, h_rms = _homography(p_des, p_ini)
     threshold = problem.planner.homography_threshold_px
     R_rot, rot_rms = _pure_rotation(K, m_des, m_ini, p_ini)
-    if choice != "essential" and _rotation_suffices(rot_rms, h_rms, n, threshold):
+    if choice == "auto" and _rotation_suffices(rot_rms, h_rms, n, threshold):
         est = _rotation_estimate(R_rot, m_des, rot_rms, h_rms, threshold)
         if problem.scale is not None:
             est.assumptions.append("'scale' is not used: with zero parallax one known distance "
@@ -105,6 +107,10 @@ def estimate(problem: Problem) -> Estimate:
     R_ini, t_ini = R.T, -R.T @ t
     t_ini, points, units = _apply_scale(problem, t_ini, points)
     rms = _reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des)
+    if rms > POOR_FIT_PX:
+        warnings.append(f"poor fit: the estimate reprojects the points at {rms:.1f} px RMS "
+                        f"(> {POOR_FIT_PX:g} px): the views may not show the same points in the same "
+                        "order, the model may not suit the scene, or K_hat may be far off")
     return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, warnings)
 
 

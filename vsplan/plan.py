@@ -148,11 +148,17 @@ class Plan:
         """Write the plan file atomically (a temporary file renamed into place)."""
         path = Path(path)
         text = json.dumps(self.to_dict(), indent=2, default=_json_default)
-        fd, tmp = tempfile.mkstemp(dir=path.parent or Path("."), prefix=path.name, suffix=".tmp")
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent or Path("."), prefix=path.name, suffix=".tmp")
+        except OSError as exc:
+            raise VsplanError(f"cannot write plan file '{path}': {exc.strerror or exc}") from None
         try:
             with os.fdopen(fd, "w") as fh:
                 fh.write(text + "\n")
             os.replace(tmp, path)
+        except OSError as exc:
+            Path(tmp).unlink(missing_ok=True)
+            raise VsplanError(f"cannot write plan file '{path}': {exc.strerror or exc}") from None
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
@@ -184,6 +190,14 @@ def plan_from_dict(d: Any) -> Plan:
     K = _matrix(d["intrinsics"], "intrinsics", 3)
     if K.shape != (3, 3):
         raise VsplanError("plan key 'intrinsics' must be 3x3")
+    size = d["image_size"]
+    if (not isinstance(size, list) or len(size) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+        raise VsplanError("plan key 'image_size' must be two positive integers [width, height]")
+    if R.shape[0] != 2 or np.linalg.norm(R[0]) == 0 or np.linalg.norm(R.sum(axis=0)) == 0 \
+            or R[0] @ R.sum(axis=0) < 0:
+        raise VsplanError("plan key 'rotation' must be two 4-vectors with non-zero Euler parameters "
+                          "at a = 0 and a = 1 and a non-negative dot product between them")
     return Plan(status=d["status"], reason=str(d["reason"]), translation=T, rotation=R, points_D=q,
                 K_hat=K, image_size=tuple(int(v) for v in d["image_size"]), points_initial=p_ini,
                 points_desired=p_des, units=str(d["units"]), estimation=d.get("estimation", {}),

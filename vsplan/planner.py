@@ -155,29 +155,31 @@ def _endpoint_failure(problem: Problem, est: Estimate, traj: TrajectoryData) -> 
 
 
 def _failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) -> str | None:
+    """Compared with the margins the SDP asks for (the user's plus the tiny backoff): at a = 0
+    and 1 nothing can move, so a margin met only within the backoff is reported here."""
     o = problem.planner
     p = problem.points_initial if a == 0 else problem.points_desired
     for i, point in enumerate(p):
         for j, axis in enumerate("uv"):
             lo, hi = problem.screen[j]
-            if min(point[j] - lo, hi - point[j]) < o.margin_px:
+            if min(point[j] - lo, hi - point[j]) < o.margin_px + BACKOFF_PX:
                 return (f"visibility of point {i} ({axis} = {point[j]:.1f} px is within the "
                         f"{o.margin_px:g} px margin of the screen [{lo:g}, {hi:g}])")
     t = evaluate(traj.C0, a)
     R = est.R_ini if a == 0 else np.eye(3)
     depth = (est.points_D - t) @ R[:, 2]
-    if depth.min() < o.min_depth:
+    if depth.min() < o.min_depth + BACKOFF_UNITS:
         i = int(np.argmin(depth))
         return f"depth of point {i} ({depth[i]:.4g} < min_depth {o.min_depth:g})"
     for k, h in enumerate(problem.workspace):
         if h.at is None or h.at == a:
             slack = float(np.dot(h.direction, t - np.asarray(h.origin)))
-            if slack < h.distance:
+            if slack < h.distance + BACKOFF_UNITS:
                 return f"workspace {k} ({slack:.4g} < {h.distance:g})"
     points = t + np.vstack([np.zeros(3), np.reshape(o.camera_points, (-1, 3))]) @ R.T
     for k, ob in enumerate(problem.obstacles):
         clearance = np.linalg.norm(points - np.asarray(ob.center), axis=1) - ob.radius
-        if clearance.min() < o.obstacle_clearance:
+        if clearance.min() < o.obstacle_clearance + BACKOFF_UNITS:
             j = int(np.argmin(clearance))
             what = "" if j == 0 else f", camera point {j - 1}"
             return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
@@ -288,7 +290,7 @@ def _solve_step(run: _Planning, families: list[PolynomialFamily], x_ref: np.ndar
         step, xs = _solve_program(run, [fam.subset(mask) for fam, mask in zip(families, active)])
         if step.status != "solved":
             return step
-        joined = [~mask & ~bernstein_certified(fam.coefficients(xs), BERNSTEIN_DEGREE)
+        joined = [~mask & ~bernstein_certified(fam.coefficients(xs), _bernstein_degree(fam))
                   for fam, mask in zip(families, active)]
         if not any(j.any() for j in joined):
             break
@@ -301,10 +303,16 @@ def _solve_step(run: _Planning, families: list[PolynomialFamily], x_ref: np.ndar
 
 def _comfortable(family: PolynomialFamily, x: np.ndarray) -> np.ndarray:
     """Members whose Bernstein coefficients at x all exceed a fraction of their largest one."""
-    c = np.zeros((len(family), BERNSTEIN_DEGREE + 1))
+    degree = _bernstein_degree(family)
+    c = np.zeros((len(family), degree + 1))
     c[:, :family.degree + 1] = family.coefficients(x)
-    b = c @ bernstein_matrix(BERNSTEIN_DEGREE).T
+    b = c @ bernstein_matrix(degree).T
     return b.min(axis=1) >= COMFORT * np.abs(b).max(axis=1)
+
+
+def _bernstein_degree(family: PolynomialFamily) -> int:
+    """BERNSTEIN_DEGREE, or the family's own degree rounded up to even when that is higher."""
+    return max(BERNSTEIN_DEGREE, family.degree + family.degree % 2)
 
 
 def _solve_program(run: _Planning, families: list[PolynomialFamily]) -> tuple[_Step, np.ndarray]:
@@ -343,6 +351,8 @@ def _solution_status(result) -> tuple[str, str]:
         return "error", f"Clarabel: {details.status} (inaccurate solutions are never certified)"
     if name == "SCS" and details.scs_status != 1:
         return "error", f"SCS: status {details.scs_status} (inaccurate solutions are never certified)"
+    if name == "CSDP" and details.return_code != 0:
+        return "error", f"CSDP: return code {details.return_code} (inaccurate solutions are never certified)"
     return "solved", f"{name}: {code.name}"
 
 

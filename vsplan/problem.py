@@ -23,6 +23,8 @@ FORMAT = 1
 SOLVERS = ("clarabel", "scs", "csdp", "mosek")
 OBJECTIVES = ("shortest", "feasibility")
 ESTIMATORS = ("auto", "essential", "homography")
+#: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
+MAX_TRANSLATION_DEGREE = 12
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,8 @@ def load_problem(path: str | Path) -> Problem:
         text = path.read_text()
     except OSError as exc:
         raise VsplanError(f"{path}: cannot read problem file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise VsplanError(f"{path}: not a text file (not UTF-8)") from None
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
@@ -214,6 +218,8 @@ def _intrinsics(value: Any) -> np.ndarray:
 
 
 def _image_size(value: Any) -> tuple[int, int]:
+    if not isinstance(value, list) or any(isinstance(v, bool) for v in value):
+        raise VsplanError("'image_size' must be two positive integers [width, height] in pixels")
     a = _array(value, "image_size", (2,), "[width, height]")
     if np.any(a <= 0) or np.any(a != np.round(a)):
         raise VsplanError("'image_size' must be two positive integers [width, height] in pixels")
@@ -331,8 +337,9 @@ def _planner(value: Any) -> PlannerOptions:
 
 
 def _check_planner(o: PlannerOptions) -> None:
-    if o.translation_degree < 1:
-        raise VsplanError(f"'planner.translation_degree' must be at least 1 (got {o.translation_degree})")
+    if not 1 <= o.translation_degree <= MAX_TRANSLATION_DEGREE:
+        raise VsplanError(f"'planner.translation_degree' must be between 1 and {MAX_TRANSLATION_DEGREE} "
+                          f"(got {o.translation_degree})")
     if o.rotation_degree < 1:
         raise VsplanError(f"'planner.rotation_degree' must be at least 1 (got {o.rotation_degree})")
     if o.rotation_degree > 1:
