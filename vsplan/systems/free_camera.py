@@ -33,7 +33,10 @@ def se3_exp(V_C: np.ndarray, dt: float) -> RigidTransform:
     else:
         A = (1.0 - np.cos(theta)) / theta ** 2
         B = (theta - np.sin(theta)) / theta ** 3
-    rotation = RotationMatrix(AngleAxis(theta, w / theta)) if theta > 0 else RotationMatrix()
+    if theta > 1e-12:
+        rotation = RotationMatrix(AngleAxis(theta, w / theta))
+    else:  # I + [w]x is a rotation to 1e-24; an axis w / theta would be inexact (underflow)
+        rotation = RotationMatrix.ProjectToRotationMatrix(np.eye(3) + W)
     return RigidTransform(rotation, (np.eye(3) + A * W + B * W @ W) @ v)
 
 
