@@ -10,6 +10,7 @@ polynomial so that failures can name the constraint.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -83,13 +84,18 @@ def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
 def reparametrise(coefficients: np.ndarray, start: float, stop: float) -> np.ndarray:
     """Coefficients in s of p(start + (stop - start) s), along axis 0 (sub-interval to [0, 1])."""
     c = np.asarray(coefficients, float)
-    deg = c.shape[0] - 1
+    return np.tensordot(reparametrisation_matrix(c.shape[0] - 1, float(start), float(stop)), c, axes=(1, 0))
+
+
+@lru_cache(maxsize=4096)
+def reparametrisation_matrix(degree: int, start: float, stop: float) -> np.ndarray:
+    """T with T @ c the power-basis coefficients in s of p(start + (stop - start) s)."""
     span = stop - start
-    T = np.zeros((deg + 1, deg + 1))
-    for k in range(deg + 1):
+    T = np.zeros((degree + 1, degree + 1))
+    for k in range(degree + 1):
         for m in range(k + 1):
             T[m, k] = comb(k, m) * start ** (k - m) * span ** m
-    return np.tensordot(T, c, axes=(1, 0))
+    return T
 
 
 @dataclass(frozen=True)
@@ -234,20 +240,23 @@ def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, ce
     satisfying every member keeps those points outside the sphere (centre c, radius rho) for
     every a, since each half-space excludes it. Members are ordered piece by piece.
     """
-    rows = []
     points = None if body_points_C is None or len(body_points_C) == 0 else \
         np.vstack([np.zeros(3), np.asarray(body_points_C, float)])
+    offsets, gains, labels = [], [], []
     for k, n in enumerate(normals):
         if points is None:
             members = [(halfspace_polynomial(traj, n, centre, radius), "camera centre")]
         else:
             members = [(body_halfspace_polynomial(traj, n, o, centre, radius),
                         "camera centre" if j == 0 else f"camera point {j - 1}") for j, o in enumerate(points)]
+        T = reparametrisation_matrix(members[0][0][0].size - 1, float(breaks[k]), float(breaks[k + 1]))
         for (offset, gain), what in members:
-            rows.append(((reparametrise(offset, breaks[k], breaks[k + 1]),
-                          reparametrise(gain, breaks[k], breaks[k + 1])),
-                         f"obstacle {obstacle_index} ({what}) on a in [{breaks[k]:.3g}, {breaks[k + 1]:.3g}]"))
-    return _stack(rows, traj, "obstacle")
+            offsets.append(T @ offset)
+            gains.append(T @ gain)
+            labels.append(f"obstacle {obstacle_index} ({what}) on a in [{breaks[k]:.3g}, {breaks[k + 1]:.3g}]")
+    if not offsets:
+        return _stack([], traj, "obstacle")
+    return PolynomialFamily(np.array(offsets), np.array(gains), labels, "obstacle")
 
 
 def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance: float,
