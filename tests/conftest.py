@@ -1,6 +1,14 @@
 """Shared fixtures: the known-answer problems of vsplan.examples."""
 
+import os
+
 import pytest
+from hypothesis import settings
+
+# CI runs the same examples every time; locally hypothesis explores new ones.
+settings.register_profile("ci", derandomize=True, deadline=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from vsplan.examples import fig1_scene
 from vsplan.problem import problem_from_dict

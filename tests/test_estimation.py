@@ -19,7 +19,8 @@ def test_random_scenes_recover_pose_and_points(n, seed):
     scene = random_scene(n, seed)
     scene.scale_points = None
     d = scene.to_problem()
-    est = estimate(problem_from_dict(d))
+    d["planner"] = {"estimator": "essential"}  # some random scenes are nearly planar: auto may
+    est = estimate(problem_from_dict(d))       # rightly take the homography (tested elsewhere)
     X = scene.X_DC_initial()
     truth_t = X.translation() / np.linalg.norm(X.translation())
     assert est.method == "essential"
