@@ -61,7 +61,7 @@ def normalise(family: PolynomialFamily) -> PolynomialFamily:
                        np.abs(family.gain).max(axis=(1, 2), initial=0.0))
     scale = np.where(scale > 0, scale, 1.0)
     return PolynomialFamily(family.offset / scale[:, None], family.gain / scale[:, None, None],
-                            family.labels, family.kind, family.meta)
+                            family.labels, family.kind)
 
 
 def certificate_layout(degree: int) -> tuple[np.ndarray, list[int]]:

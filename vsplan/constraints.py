@@ -9,7 +9,7 @@ polynomial so that failures can name the constraint.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from math import comb
 
@@ -33,7 +33,6 @@ class PolynomialFamily:
     gain: np.ndarray
     labels: list[str]
     kind: str
-    meta: dict = field(default_factory=dict)
 
     @property
     def degree(self) -> int:
@@ -45,7 +44,7 @@ class PolynomialFamily:
     def subset(self, mask: np.ndarray) -> "PolynomialFamily":
         """The members selected by a boolean mask."""
         return PolynomialFamily(self.offset[mask], self.gain[mask],
-                                [label for label, keep in zip(self.labels, mask) if keep], self.kind, self.meta)
+                                [label for label, keep in zip(self.labels, mask) if keep], self.kind)
 
     def coefficients(self, x: np.ndarray) -> np.ndarray:
         """(N, deg + 1) coefficients of every member at the decision vector x."""

@@ -23,7 +23,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections
 from vsplan.errors import VsplanError
 from vsplan.geometry import rotation_from_euler_parameters
-from vsplan.trajectory import derivative, evaluate
+from vsplan.trajectory import evaluate
 
 FORMAT = 1
 STATUSES = ("certified", "infeasible", "error")
@@ -115,10 +115,6 @@ class Plan:
         f, _ = self._frame_polynomials
         r = evaluate(self.rotation, a)
         return _polyval_last(f, a)[..., 2] / np.sum(r * r, axis=-1)[..., None]
-
-    def path_velocity(self, a: float | np.ndarray) -> np.ndarray:
-        """dt/da, `units` per unit abscissa."""
-        return evaluate(derivative(self.translation), a)
 
     # --- file ---------------------------------------------------------------------------------
 

@@ -58,10 +58,6 @@ class TranslationFamily:
             return C0
         return C0 + (M @ np.asarray(x, float)).reshape(C0.shape)
 
-    def free_from_coefficients(self, C: np.ndarray) -> np.ndarray:
-        """The decision vector x whose coefficients are C (inverse of `coefficients`)."""
-        return np.asarray(C, float)[1:self.degree].reshape(-1)
-
 
 def linear_rotation_coefficients(xi_ini: np.ndarray, xi_des: np.ndarray) -> np.ndarray:
     """(2, 4) coefficients of r(a) = xi_ini + a (xi_des - xi_ini) (eq. 25 with gamma = 1)."""
