@@ -7,8 +7,8 @@ import sys
 import pytest
 import yaml
 
-from vsplan.cli import example_path, main
-from vsplan.examples import fig1_scene, shipped_problems
+from vsplan.cli import main
+from vsplan.examples import example_path, fig1_scene, shipped_problems
 
 
 def run(*args):

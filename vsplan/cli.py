@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from importlib import resources
 from pathlib import Path
 
 from vsplan.errors import VsplanError
+from vsplan.examples import SHIPPED_EXAMPLES, example_path
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
-EXAMPLES = ("fig1", "fig3")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -32,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan a certified camera trajectory from a problem file")
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("problem", nargs="?", help="problem file (YAML or JSON)")
-    source.add_argument("--example", choices=EXAMPLES, help="use a built-in problem (paper §4)")
+    source.add_argument("--example", choices=SHIPPED_EXAMPLES, help="use a built-in problem (paper §4)")
     p.add_argument("-o", "--output", required=True, help="plan file to write (JSON)")
     p.add_argument("--figure", help="also write the 3D and image-plane figure (PNG, PDF, SVG)")
     p.add_argument("--degree", type=int, help="override planner.translation_degree")
@@ -53,11 +52,6 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--scheduler", help="address of an existing Dask scheduler instead of a LocalCluster")
     b.add_argument("-q", "--quiet", action="store_true", help="no progress bar, print nothing but errors")
     return parser
-
-
-def example_path(name: str) -> Path:
-    """Path of a shipped example problem file."""
-    return Path(str(resources.files("vsplan") / "data" / f"{name}.yaml"))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,6 +9,8 @@ F_des (the frame of the desired camera), which is all the planner ever sees.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -159,9 +161,7 @@ class Scene:
                  "origin": np.round(X.multiply(np.asarray(o, float)), 12).tolist(), "distance": float(w)}
                 for d, o, w in self.workspace_W]
         if self.scale_points is not None:
-            i, j = self.scale_points
-            problem["scale"] = {"points": [i, j],
-                                "distance": float(np.linalg.norm(self.points_W[i] - self.points_W[j]))}
+            problem["scale"] = scale_entry(self.points_W, self.scale_points)
         if self.planner:
             problem["planner"] = dict(self.planner)
         return problem
@@ -240,6 +240,21 @@ def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
         return _camera(0.8 * direction, target=rng.uniform(-0.03, 0.03, 3), roll=roll)
 
     return Scene(points, random_camera(), random_camera(), obstacles_W=[])
+
+
+#: Names of the example problems shipped in vsplan/data.
+SHIPPED_EXAMPLES = ("fig1", "fig3")
+
+
+def example_path(name: str) -> Path:
+    """Path of a shipped example problem file (vsplan/data/NAME.yaml)."""
+    return Path(str(resources.files("vsplan") / "data" / f"{name}.yaml"))
+
+
+def scale_entry(points_W: np.ndarray, pair: tuple[int, int]) -> dict:
+    """The problem file's `scale`: the true distance between two object points (the CAD case)."""
+    i, j = pair
+    return {"points": [int(i), int(j)], "distance": float(np.linalg.norm(points_W[i] - points_W[j]))}
 
 
 def shipped_problems() -> dict[str, dict]:

@@ -5,7 +5,7 @@ Shared by the notebooks and scripts/make_figures.py, so both show the same thing
 
 from __future__ import annotations
 
-from vsplan.cli import example_path
+from vsplan.examples import example_path
 from vsplan.plan import Plan
 from vsplan.planner import plan
 from vsplan.plotting import plot_plan

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from vsplan.errors import VsplanError
+from vsplan.examples import scale_entry
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
@@ -147,9 +148,7 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
     if r.spec.workspace:
         problem["workspace"] = r.spec.workspace
     if r.scale_points is not None:
-        i, j = r.scale_points
-        problem["scale"] = {"points": [i, j],
-                            "distance": float(np.linalg.norm(r.points_W[i] - r.points_W[j]))}
+        problem["scale"] = scale_entry(r.points_W, r.scale_points)
     planner = dict(r.planner)
     if _guards_camera_links(r):
         planner["camera_points"] = [list(map(float, p)) for p in planner.get("camera_points", [])] \
