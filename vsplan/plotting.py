@@ -31,7 +31,8 @@ def camera_frustum(plan: Plan, a: float, depth: float) -> np.ndarray:
     return np.vstack([X.translation(), X.multiply(rays.T).T])
 
 
-def _draw_camera(ax, plan: Plan, a: float, depth: float, color: str, label: str | None) -> None:
+def draw_camera(ax, plan: Plan, a: float, depth: float, color: str, label: str | None) -> None:
+    """Draw the planned camera at abscissa a as a frustum cut at `depth` (plan units)."""
     apex, *corners = display_coordinates(camera_frustum(plan, a, depth))
     for c in corners:
         ax.plot(*np.c_[apex, c], color=color, lw=0.8)
@@ -39,7 +40,8 @@ def _draw_camera(ax, plan: Plan, a: float, depth: float, color: str, label: str 
     ax.plot(*ring.T, color=color, lw=1.2, label=label)
 
 
-def _sphere(ax, centre: Sequence[float], radius: float, label: str | None) -> None:
+def draw_sphere(ax, centre: Sequence[float], radius: float, label: str | None) -> None:
+    """Draw a sphere given in F_des (display coordinates are applied here)."""
     u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
     c = display_coordinates(np.asarray(centre))
     ax.plot_surface(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
@@ -74,17 +76,17 @@ def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
         if failure is not None:
             ax.plot(*display_coordinates(other.translation_at(failure["at"]))[:, None], "rX", ms=9,
                     label=f"fails: {failure['name']}")
-    _draw_camera(ax, plan, 0.0, depth, "tab:green", "initial camera")
-    _draw_camera(ax, plan, 1.0, depth, "tab:purple", "desired camera")
+    draw_camera(ax, plan, 0.0, depth, "tab:green", "initial camera")
+    draw_camera(ax, plan, 1.0, depth, "tab:purple", "desired camera")
     for s in np.linspace(0, 1, frames + 2)[1:-1]:
-        _draw_camera(ax, plan, s, 0.6 * depth, "tab:blue", None)
+        draw_camera(ax, plan, s, 0.6 * depth, "tab:blue", None)
     for k, ob in enumerate(obstacles):
-        _sphere(ax, ob.center, ob.radius, "obstacle" if k == 0 else None)
+        draw_sphere(ax, ob.center, ob.radius, "obstacle" if k == 0 else None)
     unit = "m" if plan.units == "m" else "normalised units"
     ax.set_xlabel(f"x, right [{unit}]")
     ax.set_ylabel(f"z, forward [{unit}]")
     ax.set_zlabel(f"-y, up [{unit}]")
-    _equal_aspect(ax, np.vstack([path, display_coordinates(plan.points_D)]
+    set_equal_aspect(ax, np.vstack([path, display_coordinates(plan.points_D)]
                                 + [display_coordinates(np.array(o.center))[None] for o in obstacles]))
     ax.set_title("camera path in $F_{des}$")
     ax.legend(loc="upper left", fontsize=7)
@@ -97,7 +99,8 @@ def first_failure(plan: Plan, kind: str | None = None) -> dict | None:
     return min(failed, key=lambda c: c["min"] - c["required"]) if failed else None
 
 
-def _equal_aspect(ax, points: np.ndarray) -> None:
+def set_equal_aspect(ax, points: np.ndarray) -> None:
+    """Equal scale on the three axes of a 3D plot, around the given (display) points."""
     lo, hi = points.min(axis=0), points.max(axis=0)
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo).max() * 1.1
     for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):

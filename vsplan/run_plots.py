@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from vsplan.plan import Plan, load_plan
-from vsplan.plotting import _draw_camera, _equal_aspect, _sphere, display_coordinates
+from vsplan.plotting import display_coordinates, draw_camera, draw_sphere, set_equal_aspect
 
 
 @dataclass
@@ -66,15 +66,15 @@ def plot_runs_scene(runs: list[Run], ax=None):
         planned = display_coordinates(first.plan.translation_at(a))
         ax.plot(*planned.T, "--", color="k", lw=1.2, label=f"{first.name}: planned")
         depth = 0.15 * float(np.linalg.norm(planned[0] - planned[-1]) or 1.0)
-        _draw_camera(ax, first.plan, 0.0, depth, "tab:green", "initial camera")
-        _draw_camera(ax, first.plan, 1.0, depth, "tab:purple", "desired camera")
+        draw_camera(ax, first.plan, 0.0, depth, "tab:green", "initial camera")
+        draw_camera(ax, first.plan, 1.0, depth, "tab:purple", "desired camera")
     for k, (cx, cy, cz, r) in enumerate(first.log["obstacles"]):
-        _sphere(ax, (cx, cy, cz), r, "obstacle" if k == 0 else None)
+        draw_sphere(ax, (cx, cy, cz), r, "obstacle" if k == 0 else None)
         everything.append(display_coordinates(np.array([[cx, cy, cz]])))
     ax.set_xlabel("x, right [m]")
     ax.set_ylabel("z, forward [m]")
     ax.set_zlabel("-y, up [m]")
-    _equal_aspect(ax, np.vstack(everything))
+    set_equal_aspect(ax, np.vstack(everything))
     ax.set_title("camera path in $F_{des}$")
     ax.legend(loc="upper left", fontsize=7)
     return ax.figure
