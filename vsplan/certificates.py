@@ -1,14 +1,16 @@
-"""Positivity of univariate polynomials on [0, 1]: SOS certificates and independent verification.
+"""Positivity of univariate polynomials on [0, 1]: certificates and exact minima.
 
-Certificate (paper eq. 34-36): h(a) = v(a) + a (1 - a) u(a) with v, u sums of squares, written
-with Gram matrices v = z' V z, u = y' U y and V, U positive semidefinite. With D = deg h we take
-deg v = 2 ceil(D / 2) and deg u = deg v - 2. By the Markov-Lukacs theorem this is exact on [0, 1]
-for univariate polynomials (for odd D because a s1 + (1 - a) s2 = a^2 s1 + (1 - a)^2 s2 +
-a (1 - a)(s1 + s2)), so for a fixed trajectory the certificate is necessary and sufficient.
+Certificate (paper eq. 34-36, Markov-Lukacs, exact on [0, 1]): for even D = deg h,
+h = s1 + a (1 - a) s2 with Gram sizes D/2 + 1 and D/2; for odd D the smaller equivalent form
+h = a s1 + (1 - a) s2 (eq. 34 with v = a^2 s1 + (1 - a)^2 s2, u = s1 + s2), both Gram sizes
+(D + 1)/2. So for a fixed trajectory the certificate is necessary and sufficient.
 
 The program is assembled in bulk: one sparse equality block matching all coefficients of all
 members of a family, then one PSD constraint per Gram matrix (a rotated Lorentz cone for 2 x 2,
 a bound for 1 x 1). Every member is divided by its largest coefficient first (DESIGN.md: scaling).
+Constraints far from active can instead carry an explicit Bernstein certificate of the same form
+(`bernstein_certified`, `bernstein_gram_matrices`). The exact minima (`polynomial_minimum`,
+`rational_minima`) serve the independent verification.
 """
 
 from __future__ import annotations
