@@ -98,7 +98,7 @@ def timed_batch(config, client, run_fn=None) -> tuple[float, list[dict]]:
 def warm_up(client) -> None:
     """Import vsplan on every worker and plan once (Drake, OpenCV, Clarabel loaded)."""
     from vsplan.batch import load_config
-    from vsplan.batch_run import execute
+    from vsplan.batch.run import execute
 
     config = load_config("fig2_planning")
     client.run(lambda: execute(config, 10_000))

@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from vsplan.scenes.arm import CAMERA_FRAME, make_arm_plant
-from vsplan.scenes.scenario import load_scenario, make_station_config, resolve
-from vsplan.scenes.teach import ArmTeacher
-from vsplan.simulate import simulate
+from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant
+from vsplan.sim.scenario import load_scenario, make_station_config, resolve
+from vsplan.sim.teach import ArmTeacher
+from vsplan.sim.simulation import simulate
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.features import dark_blob_centroids
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 from tqdm import tqdm
 
-from vsplan.figures import fig1, fig3, simulated_fig2
-from vsplan.run_plots import plot_runs, plot_runs_time_series
+from vsplan.plots.paper import fig1, fig3, simulated_fig2
+from vsplan.plots.runs import plot_runs, plot_runs_time_series
 
 
 def save(figure, out: Path, name: str) -> list[Path]:
@@ -44,8 +44,8 @@ def main() -> None:
     written += save(plot_runs_time_series([runs["plan"], runs["ibvs"]]), out, "fig2_time_series")
     steps.update()
     if not args.fast:
-        from vsplan.scenes.replay import record_arm_run_html
-        from vsplan.scenes.scenario import load_scenario, resolve, shipped_scenarios
+        from vsplan.sim.replay import record_arm_run_html
+        from vsplan.sim.scenario import load_scenario, resolve, shipped_scenarios
 
         scenario = resolve(load_scenario(shipped_scenarios()["fig2"]))
         written.append(record_arm_run_html(scenario, runs["plan"].log, out / "fig2_animation.html"))

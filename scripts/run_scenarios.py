@@ -9,8 +9,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from vsplan.scenes.scenario import shipped_scenarios
-from vsplan.simulate import simulate
+from vsplan.sim.scenario import shipped_scenarios
+from vsplan.sim.simulation import simulate
 
 
 def main() -> None:

@@ -19,14 +19,14 @@ from vsplan.batch import (
     run_batch,
     with_runs,
 )
-from vsplan.batch_config import shipped_configs
-from vsplan.batch_report import summarize, wilson
-from vsplan.batch_run import COLUMNS, OUTCOMES, TIMING_COLUMNS, execute
-from vsplan.batch_sampling import make_run
-from vsplan.batch_table import ResultTable
+from vsplan.batch.config import shipped_configs
+from vsplan.batch.report import summarize, wilson
+from vsplan.batch.run import COLUMNS, OUTCOMES, TIMING_COLUMNS, execute
+from vsplan.batch.sampling import make_run
+from vsplan.batch.table import ResultTable
 from vsplan.errors import VsplanError
 from vsplan.geometry import project
-from vsplan.scenes.scenario import load_scenario, resolve, scenario_from_dict
+from vsplan.sim.scenario import load_scenario, resolve, scenario_from_dict
 
 # Test run functions below are sent to the workers by value (they are not importable there).
 cloudpickle.register_pickle_by_value(sys.modules[__name__])

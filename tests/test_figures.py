@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vsplan.scenes.scenario import load_scenario, resolve, shipped_scenarios
+from vsplan.sim.scenario import load_scenario, resolve, shipped_scenarios
 
 
 def test_replay_writes_a_standalone_animation(tmp_path):
-    from vsplan.scenes.replay import record_arm_run_html
+    from vsplan.sim.replay import record_arm_run_html
     scenario = resolve(load_scenario(shipped_scenarios()["fig2"]))
     t = np.linspace(0, 1, 4)
     X = np.repeat(np.eye(4)[None], 4, axis=0)
@@ -21,7 +21,7 @@ def test_replay_writes_a_standalone_animation(tmp_path):
 
 def test_replay_refuses_free_camera_logs(tmp_path):
     from vsplan.errors import VsplanError
-    from vsplan.scenes.replay import record_arm_run_html
+    from vsplan.sim.replay import record_arm_run_html
     scenario = resolve(load_scenario(shipped_scenarios()["fig2"]))
     with pytest.raises(VsplanError, match="only arm runs"):
         record_arm_run_html(scenario, {"t": np.zeros(1), "X_DC": np.eye(4)[None]}, tmp_path / "x.html")
@@ -29,9 +29,9 @@ def test_replay_refuses_free_camera_logs(tmp_path):
 
 def test_diagram_drawing_lists_every_connection(fig1_plan):
     from vsplan.examples import fig1_scene
-    from vsplan.scenes.servo import LoopTiming, MakeFreeCameraServoLoop
+    from vsplan.sim.servo import LoopTiming, MakeFreeCameraServoLoop
     from vsplan.systems.controller import ControllerGains
-    from vsplan.systems.drawing import _columns, diagram_edges, draw_diagram
+    from vsplan.plots.diagram import _columns, diagram_edges, draw_diagram
     scene = fig1_scene()
     loop = MakeFreeCameraServoLoop(scene.points_W, scene.K, scene.image_size, scene.X_WC_initial,
                                    fig1_plan, fig1_plan.K_hat, ControllerGains(), LoopTiming())

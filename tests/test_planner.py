@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vsplan.examples import K_HAT_PAPER, fig1_scene
-from vsplan.plan import load_plan
+from vsplan.plans import load_plan
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 
@@ -231,7 +231,7 @@ def test_margin_met_only_within_the_backoff_is_infeasible_not_an_error(fig1_prob
 
 def test_plan_file_rejects_degenerate_rotation_and_image_size(fig1_plan):
     from vsplan.errors import VsplanError
-    from vsplan.plan import plan_from_dict
+    from vsplan.plans import plan_from_dict
     d = fig1_plan.to_dict()
     with pytest.raises(VsplanError, match="'rotation'"):
         plan_from_dict({**d, "rotation": [[0, 0, 0, 0], [0, 0, 0, 0]]})

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from vsplan.examples import fig1_scene
-from vsplan.scenes.arm import CAMERA_FRAME, ArmConfig, camera_pose_W, make_arm_plant, solve_camera_ik
+from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, camera_pose_W, make_arm_plant, solve_camera_ik
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.free_camera import se3_exp
 

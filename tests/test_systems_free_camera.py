@@ -6,7 +6,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from vsplan.examples import K_HAT_PAPER, K_PAPER, fig1_scene
 from vsplan.geometry import project
-from vsplan.scenes.servo import LoopTiming, MakeFreeCameraServoLoop, run_servo_loop
+from vsplan.sim.servo import LoopTiming, MakeFreeCameraServoLoop, run_servo_loop
 from vsplan.systems.controller import ControllerGains
 from vsplan.systems.free_camera import PinholeFeatureSensor, se3_exp
 from vsplan.systems.reference import FixedImageGoal, StraightLineTrajectory

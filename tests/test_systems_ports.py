@@ -7,9 +7,9 @@ import pytest
 from pydrake.math import RigidTransform
 
 from vsplan.examples import K_PAPER
-from vsplan.scenes.arm import CAMERA_FRAME, ArmConfig, make_arm_plant
-from vsplan.scenes.scenario import load_scenario, make_station_config, resolve
-from vsplan.scenes.station import MakeServoingStation
+from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, make_arm_plant
+from vsplan.sim.scenario import load_scenario, make_station_config, resolve
+from vsplan.sim.station import MakeServoingStation
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.controller import ImageTrackingController
 from vsplan.systems.features import DotFeatureTracker

@@ -8,7 +8,7 @@ Public API:
 """
 
 from vsplan.errors import VsplanError
-from vsplan.plan import Plan, load_plan, plan_from_dict
+from vsplan.plans import Plan, load_plan, plan_from_dict
 from vsplan.planner import plan
 from vsplan.problem import PlannerOptions, Problem, load_problem, problem_from_dict, save_problem
 

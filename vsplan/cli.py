@@ -109,7 +109,7 @@ def _output_file(output: Path) -> Path:
 
 
 def _simulate_command(args: argparse.Namespace) -> int:
-    from vsplan.simulate import format_summary, simulate
+    from vsplan.sim.simulation import format_summary, simulate
 
     summary = simulate(args.scenario, args.output, run_uncertified=args.run_uncertified)
     if not args.quiet:
@@ -119,7 +119,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
 
 def _batch_command(args: argparse.Namespace) -> int:
     from vsplan.batch import load_config, run_batch, with_runs
-    from vsplan.batch_report import format_summary
+    from vsplan.batch.report import format_summary
 
     config = load_config(args.config)
     if args.runs is not None:
@@ -136,7 +136,7 @@ def _batch_command(args: argparse.Namespace) -> int:
 def _write_figure(result, problem, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    from vsplan.plotting import plot_plan
+    from vsplan.plots.plan import plot_plan
 
     fig = plot_plan(result, problem.obstacles, problem.screen)
     try:

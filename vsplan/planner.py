@@ -27,7 +27,7 @@ from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomi
 from vsplan.errors import VsplanError
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
-from vsplan.plan import Plan
+from vsplan.plans import Plan
 from vsplan.problem import Problem
 from vsplan.trajectory import (TranslationFamily, evaluate, linear_rotation_coefficients,
                                path_energy_matrix)

@@ -16,8 +16,8 @@ from pydrake.math import RigidTransform
 
 from vsplan.errors import VsplanError
 from vsplan.geometry import project
-from vsplan.scenes.arm import make_arm_plant, solve_camera_ik
-from vsplan.scenes.station import MakeServoingStation, StationConfig
+from vsplan.sim.arm import make_arm_plant, solve_camera_ik
+from vsplan.sim.station import MakeServoingStation, StationConfig
 from vsplan.systems.features import dark_blob_centroids, label_blobs
 from vsplan.systems.free_camera import visible
 

@@ -29,8 +29,8 @@ from vsplan.examples import scale_entry
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
-from vsplan.scenes.arm import arm_obstacle_clearance, camera_link_points, make_arm_plant
-from vsplan.scenes.scenario import (
+from vsplan.sim.arm import arm_obstacle_clearance, camera_link_points, make_arm_plant
+from vsplan.sim.scenario import (
     ResolvedScenario,
     Scenario,
     load_scenario,
@@ -38,14 +38,14 @@ from vsplan.scenes.scenario import (
     resolve,
     scenario_from_dict,
 )
-from vsplan.scenes.servo import (
+from vsplan.sim.servo import (
     LoopTiming,
     MakeArmServoLoop,
     MakeFreeCameraServoLoop,
     run_servo_loop,
 )
-from vsplan.scenes.station import StationConfig
-from vsplan.scenes.teach import ArmTeacher, TaughtView, teach_free
+from vsplan.sim.station import StationConfig
+from vsplan.sim.teach import ArmTeacher, TaughtView, teach_free
 from vsplan.systems.controller import ControllerGains
 from vsplan.systems.reference import (
     EndpointCorrectedTrajectory,

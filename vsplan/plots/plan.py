@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
-from vsplan.plan import Plan
+from vsplan.plans import Plan
 
 
 def display_coordinates(points_D: np.ndarray) -> np.ndarray:

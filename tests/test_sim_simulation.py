@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from vsplan.errors import VsplanError
-from vsplan.scenes.scenario import shipped_scenarios
-from vsplan.simulate import simulate
+from vsplan.sim.scenario import shipped_scenarios
+from vsplan.sim.simulation import simulate
 
 SUMMARY_KEYS = {"success", "final_translation_error_m", "final_rotation_error_deg",
                 "min_image_margin_px", "min_obstacle_clearance_m", "features_lost", "sim_time_s",
@@ -106,10 +106,10 @@ def test_arm_without_camera_link_points_touches_the_obstacle_and_fails(tmp_path)
 
 
 def test_camera_link_points_only_reach_arm_problems_with_scale_and_obstacles():
-    from vsplan.scenes.arm import camera_link_points
-    from vsplan.scenes.scenario import resolve, scenario_from_dict
-    from vsplan.scenes.teach import teach_free
-    from vsplan.simulate import make_problem
+    from vsplan.sim.arm import camera_link_points
+    from vsplan.sim.scenario import resolve, scenario_from_dict
+    from vsplan.sim.teach import teach_free
+    from vsplan.sim.simulation import make_problem
 
     def problem(name, **changes):
         r = resolve(scenario_from_dict(_scenario(name, **changes)))
@@ -153,7 +153,7 @@ def test_malformed_scenario_is_refused(tmp_path):
 
 
 def test_format_summary_reports_the_result(fig2_free):
-    from vsplan.simulate import format_summary
+    from vsplan.sim.simulation import format_summary
 
     summary, out = fig2_free
     text = format_summary(summary, out)

@@ -53,7 +53,7 @@ class BatchConfig:
         overrides: mapping deep-merged into `base` before sampling.
         runs: number of runs N; run i uses index i in [0, N).
         seed: root seed; run i draws from numpy SeedSequence(seed, spawn_key=(i, j)).
-        closed_loop: also run the closed loop (vsplan.simulate) for certified plans.
+        closed_loop: also run the closed loop (vsplan.sim.simulation) for certified plans.
         mode: "free" (analytic camera, default) or "arm" (rendered images); replaces robot.mode.
         keep_runs: keep each closed-loop run's folder (summary.json, log.npz, ...) in DIR/runs.
         sample: parameter name -> distribution (a number, {uniform: [lo, hi]}, {choice: [...]},
@@ -104,7 +104,7 @@ def deep_merge(base: dict, overrides: dict) -> dict:
 
 def shipped_configs() -> dict[str, str]:
     """Name -> path of the batch configs shipped in vsplan/data/batch."""
-    folder = Path(__file__).resolve().parent / "data" / "batch"
+    folder = Path(__file__).resolve().parent.parent / "data" / "batch"
     return {p.stem: str(p) for p in sorted(folder.glob("*.yaml"))}
 
 
@@ -170,7 +170,7 @@ def _base(value: Any, base_dir: Path) -> tuple[dict, str]:
         return copy.deepcopy(value), "inline"
     if not isinstance(value, str) or not value:
         raise VsplanError("'base' must be a scenario name, a scenario file path or a scenario mapping")
-    from vsplan.scenes.scenario import shipped_scenarios
+    from vsplan.sim.scenario import shipped_scenarios
 
     path = Path(value) if Path(value).is_absolute() else base_dir / value
     if not path.exists() and Path(value).suffix == "" and value in shipped_scenarios():
@@ -189,7 +189,7 @@ def _base(value: Any, base_dir: Path) -> tuple[dict, str]:
 
 def _check_scenario(config: BatchConfig) -> None:
     """The merged base scenario must itself be valid (named errors come from the scenario schema)."""
-    from vsplan.scenes.scenario import scenario_from_dict
+    from vsplan.sim.scenario import scenario_from_dict
 
     try:
         scenario_from_dict(config.merged_base(), name=config.base.get("name", "scenario"))

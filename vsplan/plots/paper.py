@@ -6,9 +6,9 @@ Shared by the notebooks and scripts/make_figures.py, so both show the same thing
 from __future__ import annotations
 
 from vsplan.examples import example_path
-from vsplan.plan import Plan
+from vsplan.plans import Plan
 from vsplan.planner import plan
-from vsplan.plotting import plot_plan
+from vsplan.plots.plan import plot_plan
 from vsplan.problem import Problem, load_problem, with_planner
 
 
@@ -53,9 +53,9 @@ def simulated_fig2(out_dir, fast: bool = False) -> dict:
 
     import yaml
 
-    from vsplan.run_plots import load_run
-    from vsplan.scenes.scenario import shipped_scenarios
-    from vsplan.simulate import simulate
+    from vsplan.plots.runs import load_run
+    from vsplan.sim.scenario import shipped_scenarios
+    from vsplan.sim.simulation import simulate
 
     base = yaml.safe_load(Path(shipped_scenarios()["fig2"]).read_text())
     if fast:

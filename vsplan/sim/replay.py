@@ -16,9 +16,9 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from vsplan.errors import VsplanError
-from vsplan.scenes.arm import add_arm
-from vsplan.scenes.scenario import ResolvedScenario, make_station_config
-from vsplan.scenes.station import add_scenery
+from vsplan.sim.arm import add_arm
+from vsplan.sim.scenario import ResolvedScenario, make_station_config
+from vsplan.sim.station import add_scenery
 
 
 def record_arm_run_html(resolved: ResolvedScenario, log: dict, out_html: str | Path,

@@ -21,8 +21,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from vsplan.errors import VsplanError
 from vsplan.examples import K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
 from vsplan.geometry import look_at
-from vsplan.scenes.arm import ArmConfig
-from vsplan.scenes.station import Disc, StationConfig
+from vsplan.sim.arm import ArmConfig
+from vsplan.sim.station import Disc, StationConfig
 
 FORMAT = 1
 SCENES = {"fig1": fig1_scene, "fig3": fig3_scene}

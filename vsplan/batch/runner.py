@@ -1,10 +1,10 @@
 """Batch studies: Monte-Carlo runs of plan + closed loop as Dask tasks (what `vsplan batch` calls).
 
 ```
-config (batch_config) --make_run(config, i), pure (batch_sampling)--> scenario of run i
-  --execute / run_one on a Dask worker (batch_run)--> one result row
-  --as_completed on the client--> DIR/results.csv, one flushed row per finished run (batch_table)
-  --> DIR/summary.md, summary.csv, summary.json, rates.png, distributions.png (batch_report)
+config (config) --make_run(config, i), pure (sampling)--> scenario of run i
+  --execute / run_one on a Dask worker (run)--> one result row
+  --as_completed on the client--> DIR/results.csv, one flushed row per finished run (table)
+  --> DIR/summary.md, summary.csv, summary.json, rates.png, distributions.png (report)
 ```
 
 Runs go to a dask.distributed LocalCluster (one single-threaded worker process per core) unless a
@@ -31,13 +31,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from vsplan.batch_config import (
-    BatchConfig,
-    config_from_dict,
-    load_config,
-    shipped_configs,
-)
-from vsplan.batch_run import (
+from vsplan.batch.config import BatchConfig
+from vsplan.batch.run import (
     COLUMNS,
     RunFunction,
     complete_row,
@@ -45,11 +40,10 @@ from vsplan.batch_run import (
     execute,
     sampled_parameters,
 )
-from vsplan.batch_table import ResultTable
+from vsplan.batch.table import ResultTable
 from vsplan.errors import VsplanError
 
-__all__ = ["BatchConfig", "BatchResult", "config_from_dict", "dask_client", "load_config",
-           "load_results", "prepare_folder", "run_batch", "shipped_configs", "with_runs"]
+__all__ = ["BatchResult", "dask_client", "load_results", "prepare_folder", "run_batch", "with_runs"]
 
 STATE_FILE = "batch.json"
 RESULTS_FILE = "results.csv"
@@ -62,7 +56,7 @@ class BatchResult:
     Attributes:
         out_dir: the output folder.
         rows: every row of the table (this session's and earlier ones), sorted by run_id.
-        summary: the summary dictionary (batch_report.summarize), also in DIR/summary.json.
+        summary: the summary dictionary (report.summarize), also in DIR/summary.json.
         ran: number of runs executed in this call (0 when everything was already done).
         wall_s: wall time of this call's runs (from submission to the last row), seconds.
         workers: number of workers used (0: in-process, no Dask).
@@ -92,7 +86,7 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
         client: an existing dask.distributed Client (takes precedence over scheduler/workers).
         progress: show a tqdm progress bar on stderr.
         run_fn: the function run on the workers, run_fn(config, index, runs_dir) -> row
-            (default batch_run.run_one); for tests and custom studies.
+            (default run.run_one); for tests and custom studies.
         on_row: called on the client with each finished row, after it is written.
         report: write the summary and plots at the end.
 
@@ -125,7 +119,7 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
     rows = [row for row in table.read() if row["run_id"] < config.runs]
     summary = {}
     if report:
-        from vsplan.batch_report import write_report
+        from vsplan.batch.report import write_report
 
         summary = write_report(config, rows, out)
     return BatchResult(out, rows, summary, len(pending), wall, used)

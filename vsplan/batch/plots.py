@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vsplan.batch_config import BatchConfig
-from vsplan.batch_report import group_value, rate, varied_parameters
+from vsplan.batch.config import BatchConfig
+from vsplan.batch.report import group_value, rate, varied_parameters
 
 _PREFERRED_X = ("noise_px", "calibration_error")
 _LABELS = {"noise_px": "noise half-width (px)", "calibration_error": "calibration error (x eq. 38 - eq. 37)",

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vsplan.batch_config import PARAMETERS, BatchConfig
-from vsplan.batch_run import OUTCOMES
-from vsplan.batch_table import write_table
+from vsplan.batch.config import PARAMETERS, BatchConfig
+from vsplan.batch.run import OUTCOMES
+from vsplan.batch.table import write_table
 
 #: Columns summarised by quantiles: (column, label, unit).
 MARGIN_COLUMNS = [
@@ -201,7 +201,7 @@ def write_report(config: BatchConfig, rows: list[dict], out: Path) -> dict:
              **({"success_rate": summary["success"]["rate"]} if config.closed_loop else {})}
     write_table(out / "summary.csv", columns, summary["groups"] + [total])
     if rows:
-        from vsplan.batch_plots import plot_distributions, plot_rates
+        from vsplan.batch.plots import plot_distributions, plot_rates
 
         plot_rates(config, summary, rows).savefig(out / "rates.png", dpi=110)
         plot_distributions(config, rows).savefig(out / "distributions.png", dpi=110)

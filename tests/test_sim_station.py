@@ -9,9 +9,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from vsplan.errors import VsplanError
 from vsplan.geometry import project
-from vsplan.scenes.arm import camera_pose_W, make_arm_plant, solve_camera_ik
-from vsplan.scenes.scenario import load_scenario, make_station_config, resolve
-from vsplan.scenes.station import MakeServoingStation
+from vsplan.sim.arm import camera_pose_W, make_arm_plant, solve_camera_ik
+from vsplan.sim.scenario import load_scenario, make_station_config, resolve
+from vsplan.sim.station import MakeServoingStation
 from vsplan.systems.features import dark_blob_centroids, label_blobs
 
 
@@ -88,7 +88,7 @@ def test_inverse_kinematics_round_trip():
 
 
 def test_arm_clearance_of_capsules():
-    from vsplan.scenes.arm import arm_obstacle_clearance
+    from vsplan.sim.arm import arm_obstacle_clearance
 
     scene, _, _, _, arm_plant = _station()
     q = solve_camera_ik(arm_plant, scene.X_WC_initial)
@@ -102,7 +102,7 @@ def test_arm_clearance_of_capsules():
 
 
 def test_camera_rigid_capsules_are_the_housing_and_wrist_3():
-    from vsplan.scenes.arm import LINK_CAPSULES, camera_rigid_capsules
+    from vsplan.sim.arm import LINK_CAPSULES, camera_rigid_capsules
 
     scene, _, _, _, arm_plant = _station()
     capsules = camera_rigid_capsules(arm_plant)
@@ -123,7 +123,7 @@ def test_camera_rigid_capsules_are_the_housing_and_wrist_3():
 def test_camera_link_points_enclose_the_camera_rigid_capsules():
     from scipy.spatial import ConvexHull
 
-    from vsplan.scenes.arm import ball_polytope, camera_link_points, camera_rigid_capsules
+    from vsplan.sim.arm import ball_polytope, camera_link_points, camera_rigid_capsules
 
     # The ball polytope's faces are at the radius or beyond: it contains the ball.
     hull = ConvexHull(ball_polytope(0.04))

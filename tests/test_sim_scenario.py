@@ -8,7 +8,7 @@ import yaml
 
 from vsplan.errors import VsplanError
 from vsplan.examples import K_HAT_PAPER
-from vsplan.scenes.scenario import load_scenario, resolve, scenario_from_dict, shipped_scenarios
+from vsplan.sim.scenario import load_scenario, resolve, scenario_from_dict, shipped_scenarios
 
 EXPECTED = {"fig2", "fig2_free", "fig2_ibvs", "fig2_straight_line", "rotation_09pi",
             "rotation_09pi_ibvs", "rotation_09pi_arm"}

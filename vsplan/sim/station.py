@@ -31,7 +31,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, Die, Sphere as SphereObstacle
-from vsplan.scenes.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
+from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
 from vsplan.systems.poses import BodyPoseSelector
 
 #: Name of the RenderEngineVtk instance registered with SceneGraph.

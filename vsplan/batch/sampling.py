@@ -1,6 +1,6 @@
 """Scenario generation for batch runs: a pure function of (config, run index).
 
-Run i draws parameter j (batch_config.PARAMETERS[j]) from
+Run i draws parameter j (config.PARAMETERS[j]) from
 `numpy.random.default_rng(SeedSequence(config.seed, spawn_key=(i, j)))` and its noise seed from
 the stream (i, NOISE_SEED_STREAM). So a run does not depend on the order in which runs are
 scheduled, on which runs were done before, on the number of runs N, or on the other parameters.
@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
-from vsplan.batch_config import PARAMETERS, BatchConfig
+from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.examples import K_HAT_PAPER, K_PAPER
 
 #: Stream of the scenario's noise seed (camera.seed); after the parameter streams.
@@ -34,7 +34,7 @@ class Run:
         parameters: sampled values by parameter name (None: the base's value was kept), plus
             `noise_seed` and the resulting K_hat entries `K_hat_fx`, `K_hat_fy`, `K_hat_cx`,
             `K_hat_cy` (pixels) and `noise_px_used` (the noise half-width of the scenario).
-        scenario: the scenario mapping for vsplan.simulate (docs/simulation.md).
+        scenario: the scenario mapping for vsplan.sim.simulation (docs/simulation.md).
     """
 
     index: int
@@ -58,7 +58,7 @@ def level_cell(config: BatchConfig, index: int) -> dict[str, float]:
 
 
 def sample_value(spec, rng: np.random.Generator, level: float | None) -> float | None:
-    """One draw of a distribution spec (see batch_config._distribution)."""
+    """One draw of a distribution spec (see config._distribution)."""
     if spec is None or isinstance(spec, float):
         return spec
     kind, values = next(iter(spec.items()))
@@ -75,7 +75,7 @@ def make_run(config: BatchConfig, index: int) -> Run:
     Raises:
         VsplanError: only for a base scenario that cannot be resolved (validated on load).
     """
-    from vsplan.scenes.scenario import resolve, scenario_from_dict
+    from vsplan.sim.scenario import resolve, scenario_from_dict
 
     scenario = config.merged_base()
     levels = level_cell(config, index)

@@ -15,8 +15,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from vsplan.plan import Plan, load_plan
-from vsplan.plotting import display_coordinates, draw_camera, draw_sphere, set_equal_aspect
+from vsplan.plans import Plan, load_plan
+from vsplan.plots.plan import display_coordinates, draw_camera, draw_sphere, set_equal_aspect
 
 
 @dataclass

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vsplan.batch_config import PARAMETERS, BatchConfig
+from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.errors import VsplanError
 
 OUTCOMES = ("success", "failed", "certified", "not_certified", "error")
@@ -76,8 +76,8 @@ def execute(config: BatchConfig, index: int, run_fn: RunFunction | None = None,
 
 
 def sampled_parameters(config: BatchConfig, index: int) -> dict:
-    """What run `index` drew (batch_sampling.make_run), or {} if even that fails."""
-    from vsplan.batch_sampling import make_run
+    """What run `index` drew (sampling.make_run), or {} if even that fails."""
+    from vsplan.batch.sampling import make_run
 
     try:
         return dict(make_run(config, index).parameters)
@@ -106,7 +106,7 @@ def one_line(text: str) -> str:
 def run_one(config: BatchConfig, index: int, runs_dir: str | None = None) -> dict:
     """Generates run `index`, plans it and, if configured and certified, closes the loop.
 
-    The closed loop is `vsplan.simulate.simulate` on the run's scenario (so any row can be
+    The closed loop is `vsplan.sim.simulation.simulate` on the run's scenario (so any row can be
     re-run alone with `vsplan simulate`), in a temporary folder, or in runs_dir/run_<id> when
     given (keep_runs). When simulate refuses the run (it refuses uncertified plans), the run is
     planned again here to record why; any other refusal is re-raised.
@@ -114,8 +114,8 @@ def run_one(config: BatchConfig, index: int, runs_dir: str | None = None) -> dic
     Raises:
         VsplanError, or anything the planner or simulator raises (recorded by `execute`).
     """
-    from vsplan.batch_sampling import make_run
-    from vsplan.scenes.scenario import resolve, scenario_from_dict
+    from vsplan.batch.sampling import make_run
+    from vsplan.sim.scenario import resolve, scenario_from_dict
 
     run = make_run(config, index)
     resolved = resolve(scenario_from_dict(run.scenario, name=run.scenario["name"]))
@@ -138,13 +138,13 @@ def run_one(config: BatchConfig, index: int, runs_dir: str | None = None) -> dic
 
 
 def closed_loop(scenario: dict, index: int, runs_dir: str | None = None):
-    """(summary, Plan) of `vsplan.simulate.simulate` on the scenario.
+    """(summary, Plan) of `vsplan.sim.simulation.simulate` on the scenario.
 
     Raises:
         VsplanError: when simulate refuses the run (e.g. the plan is not certified).
     """
-    from vsplan.plan import load_plan
-    from vsplan.simulate import simulate
+    from vsplan.plans import load_plan
+    from vsplan.sim.simulation import simulate
 
     with tempfile.TemporaryDirectory(prefix="vsplan-run-") as tmp:
         out = Path(runs_dir) / f"run_{index:05d}" if runs_dir else Path(tmp)
@@ -157,9 +157,9 @@ def plan_scenario(resolved):
     `vsplan simulate` does and plans it. Returns the Plan."""
     from vsplan.planner import plan as plan_trajectory
     from vsplan.problem import problem_from_dict
-    from vsplan.scenes.scenario import make_station_config
-    from vsplan.scenes.teach import ArmTeacher, teach_free
-    from vsplan.simulate import make_problem
+    from vsplan.sim.scenario import make_station_config
+    from vsplan.sim.teach import ArmTeacher, teach_free
+    from vsplan.sim.simulation import make_problem
 
     r = resolved
     if r.spec.robot.mode == "arm":

@@ -21,8 +21,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from vsplan.scenes.arm import CAMERA_FRAME, make_arm_plant
-from vsplan.scenes.station import MakeServoingStation, StationConfig
+from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant
+from vsplan.sim.station import MakeServoingStation, StationConfig
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.controller import ControllerGains, ImageTrackingController
 from vsplan.systems.features import DotFeatureTracker

@@ -1,2 +1,0 @@
-"""Diagrams and scenarios: the arm + camera station, servo loops, teaching by showing, scenario
-files."""
