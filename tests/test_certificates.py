@@ -5,9 +5,9 @@ from hypothesis import strategies as st
 from numpy.polynomial import polynomial as P
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
-from vsplan.certificates import (add_nonnegative_on_unit_interval, certificate_layout, normalise,
+from vsplan.certificates import (add_nonnegative_on_unit_interval, certificate_layout, normalize,
                                  polynomial_minimum, rational_minima)
-from vsplan.constraints import PolynomialFamily, polynomial_product, reparametrise
+from vsplan.constraints import PolynomialFamily, polynomial_product, reparametrize
 
 
 def certify(coefficients) -> bool:
@@ -15,7 +15,7 @@ def certify(coefficients) -> bool:
     c = np.asarray(coefficients, float)[None]
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(0)
-    add_nonnegative_on_unit_interval(prog, x, normalise(PolynomialFamily(c, np.zeros((1, c.shape[1], 0)), ["h"], "test")))
+    add_nonnegative_on_unit_interval(prog, x, normalize(PolynomialFamily(c, np.zeros((1, c.shape[1], 0)), ["h"], "test")))
     result = ClarabelSolver().Solve(prog)
     return result.is_success() and result.get_solver_details().status == "Solved"
 
@@ -68,10 +68,10 @@ def test_layout_sizes_follow_lukacs(degree):
     assert max(sizes) == degree // 2 + 1
 
 
-def test_reparametrise_maps_sub_interval():
+def test_reparametrize_maps_sub_interval():
     c = np.array([1.0, -2.0, 0.5, 3.0])
     s = np.linspace(0, 1, 7)
-    np.testing.assert_allclose(P.polyval(s, reparametrise(c, 0.25, 0.75)), P.polyval(0.25 + 0.5 * s, c))
+    np.testing.assert_allclose(P.polyval(s, reparametrize(c, 0.25, 0.75)), P.polyval(0.25 + 0.5 * s, c))
 
 
 def test_polynomial_product_matches_numpy():

@@ -100,7 +100,7 @@ def test_workspace_every_a_and_at_abscissa(fig1_problem, fig1_plan):
 
 
 def test_impossible_workspace_is_infeasible(fig1_problem):
-    # Force the camera centre through the sphere at a = 0.5: no trajectory can do both.
+    # Force the camera center through the sphere at a = 0.5: no trajectory can do both.
     ob = fig1_problem.obstacles[0]
     d = fig1_problem.to_dict()
     d["workspace"] = [{"direction": [0, 0, 1], "origin": list(ob.center), "distance": 0.0, "at": 0.5},
@@ -205,7 +205,7 @@ def test_camera_points_keep_the_housing_out_of_the_obstacle(fig1_problem, fig1_p
 def test_camera_point_inside_at_the_start_is_infeasible(fig1_problem):
     ob = fig1_problem.obstacles[0]
     X0 = plan(with_planner(fig1_problem, translation_degree=1)).camera_pose(0.0)
-    offset = X0.inverse().multiply(np.asarray(ob.center))  # the sphere centre, in the camera frame
+    offset = X0.inverse().multiply(np.asarray(ob.center))  # the sphere center, in the camera frame
     result = plan(with_planner(fig1_problem, camera_points=[tuple(offset)]))
     assert result.status == "infeasible" and "camera point 0" in result.reason
 

@@ -48,7 +48,7 @@ def edit(d, path, value):
 
 @pytest.mark.parametrize("path, value, message", [
     (("intrinsics",), KeyError, "missing key 'intrinsics'"),
-    (("colour",), 1, "unknown key 'colour'"),
+    (("color",), 1, "unknown key 'color'"),
     (("intrinsics",), [[1, 0], [0, 1]], "'intrinsics' must be a 3x3 matrix"),
     (("intrinsics",), [[400, 0, 320], [0, 0, 240], [0, 0, 1]], "positive focal"),
     (("intrinsics",), [[400, 0, 320], [0, 300, 240], [1, 0, 1]], "upper triangular"),

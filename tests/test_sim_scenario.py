@@ -41,7 +41,7 @@ def test_rotation_scenario_is_a_pure_rotation_about_the_optical_axis():
 
 
 @pytest.mark.parametrize("edit, key", [
-    (lambda d: d.update(colour="red"), "colour"),
+    (lambda d: d.update(color="red"), "color"),
     (lambda d: d["camera"].update(K_hatt=[[1]]), "camera.K_hatt"),
     (lambda d: d["camera"].update(K_hat=[[1, 2], [3, 4]]), "camera.K_hat"),
     (lambda d: d["robot"].update(mode="teleport"), "robot.mode"),

@@ -95,7 +95,7 @@ def test_rendered_arm_follows_the_fig2_plan(tmp_path):
 
 
 def test_arm_without_camera_link_points_touches_the_obstacle_and_fails(tmp_path):
-    """Planning for the camera centre alone: the housing passes through the sphere (not a success)."""
+    """Planning for the camera center alone: the housing passes through the sphere (not a success)."""
     summary = simulate(_scenario("fig2", robot__camera_link_points=False,
                                  controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
     problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())

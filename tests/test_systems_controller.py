@@ -10,7 +10,7 @@ from vsplan.systems.controller import (
     ControllerGains,
     ImageTrackingController,
     interaction_matrix,
-    normalised_points,
+    normalized_points,
     saturate_twist,
     tracking_twist,
 )
@@ -22,7 +22,7 @@ twists = st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6).map(np.array)
 @settings(max_examples=40, deadline=None)
 @given(twists)
 def test_interaction_matrix_predicts_the_image_motion(twist):
-    """d x / dt = L (v, omega) for the normalised projections of points in front of the camera."""
+    """d x / dt = L (v, omega) for the normalized projections of points in front of the camera."""
     rng = np.random.default_rng(0)
     q_C = np.column_stack([rng.uniform(-0.2, 0.2, (7, 2)), rng.uniform(0.4, 1.0, 7)])
     x0, z0 = project(np.eye(3), np.eye(3), np.zeros(3), q_C)
@@ -49,7 +49,7 @@ def test_law_is_zero_on_the_reference_and_feeds_forward_the_rate():
     assert np.allclose(tracking_twist(p, ones, p, 0 * p, z, K_PAPER, gains), 0.0)
     # Pure feed-forward: the reference moving as a known twist is reproduced exactly (true K, Z).
     twist = np.array([0.01, -0.02, 0.03, 0.1, -0.05, 0.2])
-    x = normalised_points(K_PAPER, p)
+    x = normalized_points(K_PAPER, p)
     rate = (interaction_matrix(x, z) @ twist).reshape(-1, 2) * [K_PAPER[0, 0], K_PAPER[1, 1]]
     np.testing.assert_allclose(tracking_twist(p, ones, p, rate, z, K_PAPER, gains), twist, atol=1e-9)
 

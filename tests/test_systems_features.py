@@ -11,12 +11,12 @@ from vsplan.systems.features import DotFeatureTracker, associate_nearest, dark_b
 SHIFT = 4  # cv2 sub-pixel drawing: coordinates in 1/16 px
 
 
-def _draw(centres_px, radius_px=6.0, size=(640, 480)):
-    """White image with dark anti-aliased discs centred at Drake-convention pixel coordinates."""
+def _draw(centers_px, radius_px=6.0, size=(640, 480)):
+    """White image with dark anti-aliased discs centered at Drake-convention pixel coordinates."""
     w, h = size
     img = np.full((h, w, 4), 245, np.uint8)
-    for u, v in centres_px:
-        # Drake's pixel (i, j) has its centre at (i + 0.5, j + 0.5); cv2's at (i, j).
+    for u, v in centers_px:
+        # Drake's pixel (i, j) has its center at (i + 0.5, j + 0.5); cv2's at (i, j).
         c = (int(round((u - 0.5) * 2 ** SHIFT)), int(round((v - 0.5) * 2 ** SHIFT)))
         cv2.circle(img, c, int(round(radius_px * 2 ** SHIFT)), (15, 15, 15, 255), -1,
                    cv2.LINE_AA, SHIFT)
@@ -26,16 +26,16 @@ def _draw(centres_px, radius_px=6.0, size=(640, 480)):
 @settings(max_examples=30, deadline=None)
 @given(st.lists(st.tuples(st.floats(30, 610), st.floats(30, 450)), min_size=1, max_size=6),
        st.floats(3.0, 12.0))
-def test_centroids_of_drawn_discs(centres, radius):
-    centres = np.array(centres)
-    spread = np.linalg.norm(centres[:, None] - centres[None], axis=2) + 1e3 * np.eye(len(centres))
+def test_centroids_of_drawn_discs(centers, radius):
+    centers = np.array(centers)
+    spread = np.linalg.norm(centers[:, None] - centers[None], axis=2) + 1e3 * np.eye(len(centers))
     if spread.min() < 4 * radius + 10:
         return  # overlapping discs are one blob by design
-    found = dark_blob_centroids(_draw(centres, radius))
-    assert len(found) == len(centres)
-    features, ok = associate_nearest(centres, found, gate_px=3.0)
+    found = dark_blob_centroids(_draw(centers, radius))
+    assert len(found) == len(centers)
+    features, ok = associate_nearest(centers, found, gate_px=3.0)
     assert ok.all()
-    assert np.max(np.linalg.norm(features - centres, axis=1)) < 0.15
+    assert np.max(np.linalg.norm(features - centers, axis=1)) < 0.15
 
 
 def test_large_dark_regions_and_slivers_are_not_dots():
@@ -59,8 +59,8 @@ def test_association_is_order_free_and_gated(perm, jitter):
 
 
 def test_tracker_follows_dots_and_signals_a_lost_one():
-    centres = np.array([[100.5, 100.5], [300.25, 200.75], [500.0, 400.0]])
-    tracker = DotFeatureTracker(centres, (640, 480), period_s=0.1, gate_px=15.0)
+    centers = np.array([[100.5, 100.5], [300.25, 200.75], [500.0, 400.0]])
+    tracker = DotFeatureTracker(centers, (640, 480), period_s=0.1, gate_px=15.0)
     context = tracker.CreateDefaultContext()
     values = context.get_mutable_discrete_state()
 
@@ -71,7 +71,7 @@ def test_tracker_follows_dots_and_signals_a_lost_one():
         tracker.CalcForcedDiscreteVariableUpdate(context, values)
         context.SetDiscreteState(values)
 
-    moved = centres + [[4.0, -3.0], [-5.0, 2.0], [3.0, 3.0]]
+    moved = centers + [[4.0, -3.0], [-5.0, 2.0], [3.0, 3.0]]
     frame(moved)
     got = tracker.GetOutputPort("features").Eval(context).reshape(-1, 2)
     assert np.max(np.abs(got - moved)) < 0.15

@@ -56,11 +56,11 @@ def test_free_camera_tracks_a_straight_line_with_coarse_calibration():
     dist, angle = _final_error(log)
     assert dist < 1e-3 and angle < 0.05
     assert (log["valid"] > 0.5).all()
-    # The camera followed the line: its centre stays near the segment from t0 to 0.
+    # The camera followed the line: its center stays near the segment from t0 to 0.
     t0 = X0.translation()
-    centres = log["X_WC"][:, :3, 3]
-    along = np.clip(centres @ t0 / (t0 @ t0), 0, 1)
-    assert np.max(np.linalg.norm(centres - along[:, None] * t0, axis=1)) < 0.02
+    centers = log["X_WC"][:, :3, 3]
+    along = np.clip(centers @ t0 / (t0 @ t0), 0, 1)
+    assert np.max(np.linalg.norm(centers - along[:, None] * t0, axis=1)) < 0.02
 
 
 def test_classic_ibvs_retreats_for_a_large_rotation_about_the_optical_axis():

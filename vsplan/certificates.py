@@ -55,7 +55,7 @@ def gram_matching_matrix(size: int, n_coefficients: int,
     return A
 
 
-def normalise(family: PolynomialFamily) -> PolynomialFamily:
+def normalize(family: PolynomialFamily) -> PolynomialFamily:
     """Divide every member by the largest absolute coefficient of its offset and gain."""
     if len(family) == 0:
         return family
@@ -96,7 +96,7 @@ def add_nonnegative_on_unit_interval(prog: MathematicalProgram, x: np.ndarray,
     Args:
         prog: the program to extend.
         x: (n_x,) decision variables the family is affine in.
-        family: the polynomials (already normalised).
+        family: the polynomials (already normalized).
 
     Returns:
         Number of Gram matrices added.

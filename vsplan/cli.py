@@ -150,7 +150,7 @@ def _write_figure(result, problem, path: Path) -> None:
 def summary(result, problem, output: Path, figure: str | None) -> str:
     """The certificate summary printed by `vsplan plan`."""
     m, t = result.margins, result.timings_ms
-    unit = "m" if result.units == "m" else "normalised units"
+    unit = "m" if result.units == "m" else "normalized units"
     lines = [
         f"problem      {problem.name}: {problem.n_points} points, translation degree "
         f"{result.translation_degree}, solver {problem.planner.solver}",

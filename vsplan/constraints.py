@@ -80,14 +80,14 @@ def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
     return np.stack([E0, E1 - E0 - e2, e2])
 
 
-def reparametrise(coefficients: np.ndarray, start: float, stop: float) -> np.ndarray:
+def reparametrize(coefficients: np.ndarray, start: float, stop: float) -> np.ndarray:
     """Coefficients in s of p(start + (stop - start) s), along axis 0 (sub-interval to [0, 1])."""
     c = np.asarray(coefficients, float)
-    return np.tensordot(reparametrisation_matrix(c.shape[0] - 1, float(start), float(stop)), c, axes=(1, 0))
+    return np.tensordot(reparametrization_matrix(c.shape[0] - 1, float(start), float(stop)), c, axes=(1, 0))
 
 
 @lru_cache(maxsize=4096)
-def reparametrisation_matrix(degree: int, start: float, stop: float) -> np.ndarray:
+def reparametrization_matrix(degree: int, start: float, stop: float) -> np.ndarray:
     """T with T @ c the power-basis coefficients in s of p(start + (stop - start) s)."""
     span = stop - start
     T = np.zeros((degree + 1, degree + 1))
@@ -212,7 +212,7 @@ def workspace_polynomials(traj: TrajectoryData, workspace: list, backoff: float)
 
 
 def body_halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, body_point_C: np.ndarray,
-                              centre: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+                              center: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """n'(P(a) - c) - rho, times ||r(a)||^2 > 0, for a point P(a) = t(a) + R(a) o rigidly attached
     to the camera (o in the camera frame): offset (delta + 3,) and gain (delta + 3, n_x).
 
@@ -221,7 +221,7 @@ def body_halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, body_
     """
     n = np.asarray(direction, float)
     r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
-    base_offset, base_gain = halfspace_polynomial(traj, n, centre, 0.0)
+    base_offset, base_gain = halfspace_polynomial(traj, n, center, 0.0)
     offset = polynomial_product(base_offset, r_norm2)
     offset[:3] += np.einsum("kmn,m,n->k", rotation_polynomial(traj.rotation), n, np.asarray(body_point_C, float))
     offset[:3] -= radius * r_norm2
@@ -229,14 +229,14 @@ def body_halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, body_
     return offset, gain
 
 
-def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, centre: np.ndarray,
+def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, center: np.ndarray,
                                    radius: float, normals: np.ndarray, breaks: np.ndarray,
                                    body_points_C: np.ndarray | None = None) -> PolynomialFamily:
     """Separating half-spaces n_k'(P(a) - c) >= rho on each sub-interval [breaks[k], breaks[k+1]].
 
-    P is the camera centre t(a) and, when given, every point rigidly attached to the camera
-    (`body_points_C`, camera frame). Each member is reparametrised to s in [0, 1]; a trajectory
-    satisfying every member keeps those points outside the sphere (centre c, radius rho) for
+    P is the camera center t(a) and, when given, every point rigidly attached to the camera
+    (`body_points_C`, camera frame). Each member is reparametrized to s in [0, 1]; a trajectory
+    satisfying every member keeps those points outside the sphere (center c, radius rho) for
     every a, since each half-space excludes it. Members are ordered piece by piece.
     """
     points = None if body_points_C is None or len(body_points_C) == 0 else \
@@ -244,11 +244,11 @@ def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, ce
     offsets, gains, labels = [], [], []
     for k, n in enumerate(normals):
         if points is None:
-            members = [(halfspace_polynomial(traj, n, centre, radius), "camera centre")]
+            members = [(halfspace_polynomial(traj, n, center, radius), "camera center")]
         else:
-            members = [(body_halfspace_polynomial(traj, n, o, centre, radius),
-                        "camera centre" if j == 0 else f"camera point {j - 1}") for j, o in enumerate(points)]
-        T = reparametrisation_matrix(members[0][0][0].size - 1, float(breaks[k]), float(breaks[k + 1]))
+            members = [(body_halfspace_polynomial(traj, n, o, center, radius),
+                        "camera center" if j == 0 else f"camera point {j - 1}") for j, o in enumerate(points)]
+        T = reparametrization_matrix(members[0][0][0].size - 1, float(breaks[k]), float(breaks[k + 1]))
         for (offset, gain), what in members:
             offsets.append(T @ offset)
             gains.append(T @ gain)
@@ -277,9 +277,9 @@ def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance:
         rho = ob.radius + clearance
         rel = traj.C0.copy()
         rel[0] -= np.asarray(ob.center)
-        centre = polynomial_product(rel, rel).sum(axis=1)
-        centre[0] -= rho ** 2
-        rows.append(((centre, np.zeros((centre.size, 0))), f"obstacle {k} (camera centre)"))
+        center = polynomial_product(rel, rel).sum(axis=1)
+        center[0] -= rho ** 2
+        rows.append(((center, np.zeros((center.size, 0))), f"obstacle {k} (camera center)"))
         scaled = polynomial_product(rel, r_norm2[:, None])
         for j, o in enumerate(np.reshape(body_points_C, (-1, 3))):
             P = scaled.copy()

@@ -1,14 +1,14 @@
 """Relative pose and object points from two views and K_hat (paper §3.3).
 
 F_des is the absolute frame: R_des = I, t_des = 0. The estimate gives R_ini (initial camera axes in
-F_des), t_ini (its centre in F_des) and the object points q_i in F_des, with d p = K R'(q - t)
+F_des), t_ini (its center in F_des) and the object points q_i in F_des, with d p = K R'(q - t)
 (eq. 3). Up to scale unless two object points have a known distance (the paper's CAD case);
-normalised so that ||t_ini|| = 1 otherwise.
+normalized so that ||t_ini|| = 1 otherwise.
 
 Model choice (`auto`): a homography that transfers every point to within a threshold means a
 planar scene or (near) zero parallax; a rotation alone that does so means zero parallax, where
 depth cannot be triangulated. Otherwise the essential matrix (OpenCV, five-point RANSAC on
-normalised coordinates) with the cheirality test of `recoverPose`.
+normalized coordinates) with the cheirality test of `recoverPose`.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class Estimate:
 
     Attributes:
         R_ini: (3, 3) initial camera axes in F_des.
-        t_ini: (3,) initial camera centre in F_des (problem units).
+        t_ini: (3,) initial camera center in F_des (problem units).
         points_D: (n, 3) object points in F_des (problem units).
         method: "essential", "homography" or "rotation" (zero parallax).
         reason: why this method was chosen, one sentence.
@@ -59,8 +59,8 @@ class Estimate:
     assumptions: list[str] = field(default_factory=list)
 
 
-def normalised_coordinates(K: np.ndarray, p_px: np.ndarray) -> np.ndarray:
-    """(n, 3) homogeneous normalised image coordinates K^-1 (u, v, 1)."""
+def normalized_coordinates(K: np.ndarray, p_px: np.ndarray) -> np.ndarray:
+    """(n, 3) homogeneous normalized image coordinates K^-1 (u, v, 1)."""
     return np.column_stack([p_px, np.ones(len(p_px))]) @ np.linalg.inv(K).T
 
 
@@ -79,7 +79,7 @@ def estimate(problem: Problem) -> Estimate:
         raise VsplanError(f"the {choice} estimator needs at least {need} points (got {n})")
     for key, p in (("points_initial", p_ini), ("points_desired", p_des)):
         _check_not_collinear(p, key)
-    m_ini, m_des = normalised_coordinates(K, p_ini), normalised_coordinates(K, p_des)
+    m_ini, m_des = normalized_coordinates(K, p_ini), normalized_coordinates(K, p_des)
     H, h_rms = _homography(p_des, p_ini)
     threshold = problem.planner.homography_threshold_px
     R_rot, rot_rms = _pure_rotation(K, m_des, m_ini, p_ini)
@@ -115,8 +115,8 @@ def estimate(problem: Problem) -> Estimate:
 
 
 def _check_not_collinear(p: np.ndarray, key: str, tol_px: float = 1.0) -> None:
-    centred = p - p.mean(axis=0)
-    spread = np.linalg.svd(centred, compute_uv=False)
+    centered = p - p.mean(axis=0)
+    spread = np.linalg.svd(centered, compute_uv=False)
     if spread[-1] / np.sqrt(len(p)) < tol_px:
         raise VsplanError(f"'{key}' points are (nearly) collinear: no pose can be estimated from them")
 
@@ -176,9 +176,9 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     bundle adjustment.
 
     Every correspondence is a measured feature, not a putative match, so all points count.
-    Hypotheses come from the normalised eight-point algorithm and from five-point RANSAC and
+    Hypotheses come from the normalized eight-point algorithm and from five-point RANSAC and
     LMedS (OpenCV); `recoverPose` picks each one's decomposition with positive depths; each is
-    refined by minimising the reprojection error of all points in both views (pixels, with
+    refined by minimizing the reprojection error of all points in both views (pixels, with
     K_hat), and the refined pose with the smallest error that keeps every point in front of both
     cameras wins. This matters with few points and a coarse K_hat, where a single linear
     estimate can be far off.
@@ -218,7 +218,7 @@ def _ambiguity_warnings(refined: list, n: int) -> list[str]:
 
 
 def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray):
-    """Essential matrices, cheapest first: the normalised eight-point estimate (n >= 8), then
+    """Essential matrices, cheapest first: the normalized eight-point estimate (n >= 8), then
     five-point RANSAC (1 px and 4 px thresholds) and LMedS (OpenCV). A generator, so that exact
     data stop at the first hypothesis that fits."""
     if len(x_des) >= 8:
@@ -312,7 +312,7 @@ def _pose_from_homography(K: np.ndarray, H: np.ndarray, m_des: np.ndarray, m_ini
         depth_ini = (points @ R.T + t_unit)[:, 2]
         if np.any(points[:, 2] <= 0) or np.any(depth_ini <= 0):
             continue
-        err = _normalised_reprojection(R, t_unit, points, m_des, m_ini)
+        err = _normalized_reprojection(R, t_unit, points, m_des, m_ini)
         key = (round(err, 9), -abs(n[2]))
         if best is None or key < best[0]:
             best = (key, R, t_unit)
@@ -339,7 +339,7 @@ def _triangulate(R: np.ndarray, t: np.ndarray, m_des: np.ndarray, m_ini: np.ndar
     return points
 
 
-def _normalised_reprojection(R, t, points, m_des, m_ini) -> float:
+def _normalized_reprojection(R, t, points, m_des, m_ini) -> float:
     x_des = points[:, :2] / points[:, 2:3]
     X_ini = points @ R.T + t
     x_ini = X_ini[:, :2] / X_ini[:, 2:3]

@@ -1,7 +1,7 @@
 """Known-answer scenes: the paper's dice examples (§4, Figs. 1-3) and random synthetic scenes.
 
 One place for ground truth, reused by the tests, the benchmarks, the notebooks and the simulator.
-World frame W: the table top is the plane z = 0, z up, metres. Each scene knows the true camera
+World frame W: the table top is the plane z = 0, z up, meters. Each scene knows the true camera
 poses X_WC (camera axes x right, y down, z forward) and turns itself into a problem dictionary in
 F_des (the frame of the desired camera), which is all the planner ever sees.
 """
@@ -17,11 +17,11 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.geometry import look_at, project
 
-#: Side of each die, metres.
+#: Side of each die, meters.
 DIE_SIDE_M = 0.06
-#: Radius of each dot on a die face, metres.
+#: Radius of each dot on a die face, meters.
 DOT_RADIUS_M = 0.0065
-#: Offset of the corner dots from the face centre along each face axis, metres.
+#: Offset of the corner dots from the face center along each face axis, meters.
 DOT_OFFSET_M = 0.016
 
 #: Intrinsics of paper eq. 37 (pixels) and the coarse estimate of eq. 38.
@@ -39,28 +39,28 @@ _FACE_DOTS = {
 
 @dataclass(frozen=True)
 class Die:
-    """A die on the table: its centre (W, metres), yaw (radians) and the face shown toward -x."""
+    """A die on the table: its center (W, meters), yaw (radians) and the face shown toward -x."""
 
-    centre_W: tuple[float, float, float]
+    center_W: tuple[float, float, float]
     yaw: float
     face: int
     face_normal_D: tuple[float, float, float]
 
     def pose(self) -> RigidTransform:
         """X_WDie: the die's frame (axes of the cube) in W."""
-        return RigidTransform(RotationMatrix.MakeZRotation(self.yaw), np.array(self.centre_W))
+        return RigidTransform(RotationMatrix.MakeZRotation(self.yaw), np.array(self.center_W))
 
-    def dot_centres_die(self) -> np.ndarray:
-        """(k, 3) dot centres on the shown face, in the die frame, metres."""
+    def dot_centers_die(self) -> np.ndarray:
+        """(k, 3) dot centers on the shown face, in the die frame, meters."""
         n = np.array(self.face_normal_D, float)
         a = np.roll(n, 1) if abs(n[2]) < 0.5 else np.array([1.0, 0.0, 0.0])
         b = np.cross(n, a)
         return np.array([0.5 * DIE_SIDE_M * n + DOT_OFFSET_M * (u * a + v * b)
                          for u, v in _FACE_DOTS[self.face]])
 
-    def dot_centres_W(self) -> np.ndarray:
-        """(k, 3) dot centres in W, metres."""
-        return self.pose().multiply(self.dot_centres_die().T).T
+    def dot_centers_W(self) -> np.ndarray:
+        """(k, 3) dot centers in W, meters."""
+        return self.pose().multiply(self.dot_centers_die().T).T
 
 
 def paper_dice() -> list[Die]:
@@ -75,9 +75,9 @@ def paper_dice() -> list[Die]:
 
 @dataclass(frozen=True)
 class Sphere:
-    """A sphere obstacle: centre (metres, frame given by context) and radius (metres)."""
+    """A sphere obstacle: center (meters, frame given by context) and radius (meters)."""
 
-    centre: tuple[float, float, float]
+    center: tuple[float, float, float]
     radius: float
 
 
@@ -86,7 +86,7 @@ class Scene:
     """Ground truth of a teaching-by-showing experiment.
 
     Attributes:
-        points_W: (n, 3) object points in W, metres.
+        points_W: (n, 3) object points in W, meters.
         X_WC_initial: true initial camera pose.
         X_WC_desired: true desired camera pose.
         K: true intrinsics, pixels.
@@ -112,7 +112,7 @@ class Scene:
         return self.X_WC_desired.inverse()
 
     def points_D(self) -> np.ndarray:
-        """(n, 3) object points in F_des, metres."""
+        """(n, 3) object points in F_des, meters."""
         return self.X_DW().multiply(self.points_W.T).T
 
     def X_DC_initial(self) -> RigidTransform:
@@ -122,7 +122,7 @@ class Scene:
     def obstacles_D(self) -> list[Sphere]:
         """Obstacles expressed in F_des."""
         X = self.X_DW()
-        return [Sphere(tuple(X.multiply(np.array(s.centre))), s.radius) for s in self.obstacles_W]
+        return [Sphere(tuple(X.multiply(np.array(s.center))), s.radius) for s in self.obstacles_W]
 
     def image_points(self, X_WC: RigidTransform, K: np.ndarray | None = None) -> np.ndarray:
         """(n, 2) true projections (pixels) of the object points from camera pose X_WC."""
@@ -151,7 +151,7 @@ class Scene:
             "image_size": list(self.image_size),
             "points_initial": np.round(p_ini, 6).tolist(),
             "points_desired": np.round(p_des, 6).tolist(),
-            "obstacles": [{"center": np.round(s.centre, 9).tolist(), "radius": s.radius}
+            "obstacles": [{"center": np.round(s.center, 9).tolist(), "radius": s.radius}
                           for s in self.obstacles_D()],
         }
         if self.workspace_W:
@@ -175,7 +175,7 @@ def _camera(position, target=(0.0, 0.0, 0.03), roll=0.0) -> RigidTransform:
 def fig1_scene() -> Scene:
     """Paper Fig. 1: three dice, the camera moves from the left to the right, one sphere between."""
     dice = paper_dice()
-    points = np.vstack([d.dot_centres_W() for d in dice])
+    points = np.vstack([d.dot_centers_W() for d in dice])
     X_ini = _camera((-0.15, -0.18, 0.20), roll=0.5)
     X_des = _camera((-0.22, 0.10, 0.18))
     mid = 0.5 * (X_ini.translation() + X_des.translation())

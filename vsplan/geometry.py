@@ -1,7 +1,7 @@
 """Rotations as Euler parameters, the pinhole projection, and small frame helpers.
 
 Conventions (DESIGN.md): F_abs = F_des. A camera pose is (R, t) with R the camera axes expressed
-in F_des and t the camera centre in F_des, so a point q (F_des) projects as d p = K R'(q - t)
+in F_des and t the camera center in F_des, so a point q (F_des) projects as d p = K R'(q - t)
 (paper eq. 3). Camera axes: x right, y down, z forward. Euler parameters r = (r1, r2, r3, r4) with
 r4 the scalar part, i.e. Drake's quaternion (w, x, y, z) = (r4, r1, r2, r3).
 """
@@ -13,7 +13,7 @@ from pydrake.math import RotationMatrix
 
 
 def euler_matrix(r: np.ndarray) -> np.ndarray:
-    """E(r) of paper eq. 18: the unnormalised rotation matrix of Euler parameters r.
+    """E(r) of paper eq. 18: the unnormalized rotation matrix of Euler parameters r.
 
     Args:
         r: (4,) Euler parameters (r1, r2, r3, r4), r4 scalar; any non-zero norm.
@@ -66,7 +66,7 @@ def project(K: np.ndarray, R: np.ndarray, t: np.ndarray, q: np.ndarray) -> tuple
     Args:
         K: (3, 3) intrinsics, pixels.
         R: (3, 3) camera axes in F_des.
-        t: (3,) camera centre in F_des.
+        t: (3,) camera center in F_des.
         q: (n, 3) points in F_des.
 
     Returns:
@@ -83,7 +83,7 @@ def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0
     """Camera axes (columns x right, y down, z forward) of a camera at `position` looking at `target`.
 
     Args:
-        position: (3,) camera centre.
+        position: (3,) camera center.
         target: (3,) point on the optical axis.
         up: (3,) world direction that appears "up" in the image (before roll).
         roll: rotation about the optical axis, radians (positive turns the image content clockwise).

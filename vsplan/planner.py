@@ -19,7 +19,7 @@ from pydrake.solvers import (ClarabelSolver, CsdpSolver, MathematicalProgram, Mo
                              ScsSolver, SolutionResult)
 
 from vsplan.certificates import (add_nonnegative_on_unit_interval, bernstein_certified,
-                                 bernstein_matrix, normalise, polynomial_minima)
+                                 bernstein_matrix, normalize, polynomial_minima)
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
                                 fixed_obstacle_polynomials, halfspace_polynomial,
                                 obstacle_halfspace_polynomials,
@@ -124,7 +124,7 @@ def plan(problem: Problem) -> Plan:
     elif run.family.n_free == 0:
         status, reason, x, verification = _certify_fixed(run)
     else:
-        status, reason, x, verification = _optimise(run)
+        status, reason, x, verification = _optimize(run)
     return _make_plan(run, x, status, reason, verification, time.perf_counter() - start)
 
 
@@ -195,7 +195,7 @@ def _fixed_families(run: _Planning) -> list[PolynomialFamily]:
         depth_polynomials(run.traj, p.intrinsics, est.points_D, o.min_depth + BACKOFF_UNITS),
         workspace_polynomials(run.traj, list(p.workspace), BACKOFF_UNITS),
     ]
-    return [normalise(f) for f in families if len(f)]
+    return [normalize(f) for f in families if len(f)]
 
 
 def _certify_fixed(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
@@ -205,7 +205,7 @@ def _certify_fixed(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
     obstacles = fixed_obstacle_polynomials(run.traj, list(run.problem.obstacles),
                                            o.obstacle_clearance + BACKOFF_UNITS,
                                            np.reshape(o.camera_points, (-1, 3)))
-    families = _fixed_families(run) + ([normalise(obstacles)] if len(obstacles) else [])
+    families = _fixed_families(run) + ([normalize(obstacles)] if len(obstacles) else [])
     step = _solve_step(run, families, np.zeros(0))
     if step.certified:
         return _conclude(run, step)
@@ -216,7 +216,7 @@ def _certify_fixed(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
             + _first_failure(verification), np.zeros(0), verification)
 
 
-def _optimise(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
+def _optimize(run: _Planning) -> tuple[str, str, np.ndarray, Verification]:
     """Solve the convex program; with obstacles, refine separating planes step by step."""
     fixed = _fixed_families(run)
     if not run.problem.obstacles:
@@ -372,7 +372,7 @@ def _add_pointwise_workspace(prog: MathematicalProgram, x: np.ndarray, run: _Pla
 
 
 def _add_objective(prog: MathematicalProgram, x: np.ndarray, run: _Planning):
-    """Shortest smooth path: minimise s >= sqrt(int_0^1 ||t'(a)||^2 da) (a Lorentz cone)."""
+    """Shortest smooth path: minimize s >= sqrt(int_0^1 ||t'(a)||^2 da) (a Lorentz cone)."""
     if run.problem.planner.objective == "feasibility" or x.size == 0:
         return None
     G = np.kron(path_energy_matrix(run.family.degree), np.eye(3))
@@ -392,12 +392,12 @@ def _add_objective(prog: MathematicalProgram, x: np.ndarray, run: _Planning):
 def _obstacle_families(run: _Planning, normals: list[np.ndarray], breaks: list[np.ndarray]
                        ) -> list[PolynomialFamily]:
     clearance = run.problem.planner.obstacle_clearance + BACKOFF_UNITS
-    return [normalise(_obstacle_family(run, k, ob.radius + clearance, normals[k], breaks[k]))
+    return [normalize(_obstacle_family(run, k, ob.radius + clearance, normals[k], breaks[k]))
             for k, ob in enumerate(run.problem.obstacles)]
 
 
 def _obstacle_family(run: _Planning, k: int, radius: float, normals, breaks) -> PolynomialFamily:
-    """Half-spaces of obstacle k for the camera centre and the planner's camera points."""
+    """Half-spaces of obstacle k for the camera center and the planner's camera points."""
     return obstacle_halfspace_polynomials(run.traj, k, np.asarray(run.problem.obstacles[k].center), radius,
                                           normals, breaks, np.reshape(run.problem.planner.camera_points, (-1, 3)))
 
@@ -406,7 +406,7 @@ def _initial_separation(run: _Planning, pieces: int, bend: int):
     """Normals for every sub-interval, from the straight line bent around each sphere.
 
     For a point w = t(a) - c of the straight line, written w = alpha d + beta b with d along the
-    line and b the perpendicular from the centre to the line, the normal is turned from -d
+    line and b the perpendicular from the center to the line, the normal is turned from -d
     through b to +d: n = cos(phi) d + sin(phi) b with phi = atan2(beta + rho, alpha). `bend`
     selects b: 0 the natural side, 1 its opposite, 2 and 3 the two sides at right angles. Returns
     None for bends beyond the natural one when no sphere lies near the line (nothing to choose).
@@ -436,7 +436,7 @@ def _side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np
     """Unit vector perpendicular to d: the natural detour side, turned by bend * 90 degrees."""
     if np.linalg.norm(perpendicular) > 1e-3 * rho:
         b = perpendicular / np.linalg.norm(perpendicular)
-    else:  # the line goes through the centre: start from "up" in F_des (camera -y)
+    else:  # the line goes through the center: start from "up" in F_des (camera -y)
         up = np.array([0.0, -1.0, 0.0])
         b = up - np.dot(up, d) * d
         if np.linalg.norm(b) < 1e-6:
@@ -449,7 +449,7 @@ def _side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np
 def _reaimed_normals(run: _Planning, x: np.ndarray, normals: list[np.ndarray],
                      breaks: list[np.ndarray]) -> list[np.ndarray]:
     """Aim each normal at the current solution on its sub-interval (the mean direction from the
-    centre to five points of the piece), when the current solution (camera centre and camera
+    center to five points of the piece), when the current solution (camera center and camera
     points) satisfies the re-aimed half-space on the whole sub-interval, so that it stays
     feasible and the cost cannot increase."""
     C = run.coefficients(x)

@@ -78,7 +78,7 @@ class Plan:
     # --- evaluation -------------------------------------------------------------------------
 
     def translation_at(self, a: float | np.ndarray) -> np.ndarray:
-        """Camera centre t(a) in F_des, (3,) or (N, 3)."""
+        """Camera center t(a) in F_des, (3,) or (N, 3)."""
         return evaluate(self.translation, a)
 
     def rotation_at(self, a: float) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 A problem is what the planner may know: two views of n points (pixels, same order), an estimate
 K_hat of the intrinsics, the screen, optional metric scale, workspace and obstacles (in F_des, in
-metres when a scale is given, else in the normalised unit ||t_ini|| = 1), and planner options.
+meters when a scale is given, else in the normalized unit ||t_ini|| = 1), and planner options.
 The full schema is documented in docs/formats.md.
 """
 
@@ -39,7 +39,7 @@ class Halfspace:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """Sphere the camera centre must stay out of: centre in F_des and radius (problem units)."""
+    """Sphere the camera center must stay out of: center in F_des and radius (problem units)."""
 
     center: tuple[float, float, float]
     radius: float
@@ -54,7 +54,7 @@ class PlannerOptions:
         rotation_degree: gamma, degree of r(a) (eq. 23); only 1 is supported for now.
         margin_px: required distance of every image point to the screen border, pixels.
         min_depth: required depth of every point along the optical axis, problem units.
-        objective: "shortest" (minimise int ||t'(a)||^2 da) or "feasibility" (as in the paper).
+        objective: "shortest" (minimize int ||t'(a)||^2 da) or "feasibility" (as in the paper).
         solver: "clarabel", "scs", "csdp" or "mosek" (licensed only).
         obstacle_clearance: extra distance kept from every sphere surface, problem units.
         max_iterations: separating-plane refinements for obstacles (sequential convex steps).

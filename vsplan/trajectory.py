@@ -1,4 +1,4 @@
-"""Polynomial camera trajectories of paper §3.1 (eq. 16-25) and their affine parametrisation.
+"""Polynomial camera trajectories of paper §3.1 (eq. 16-25) and their affine parametrization.
 
 t(a) = sum_k c_k a^k (eq. 16) with c_0 = t_ini and sum_k c_k = t_des (eq. 24); the free vectors
 c_1..c_{delta-1} form the decision vector x (eq. 25). r(a) is the straight line gamma = 1 between
@@ -19,8 +19,8 @@ class TranslationFamily:
     """The affine family t(a; x) of degree delta with exact boundary values (eq. 25).
 
     Attributes:
-        t_ini: (3,) camera centre at a = 0, F_des.
-        t_des: (3,) camera centre at a = 1, F_des.
+        t_ini: (3,) camera center at a = 0, F_des.
+        t_des: (3,) camera center at a = 1, F_des.
         degree: delta >= 1.
     """
 

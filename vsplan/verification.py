@@ -132,10 +132,10 @@ def _workspace_checks(traj, problem) -> list[Check]:
 
 
 def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
-    """Clearance ||P(a) - c|| - rho of the camera centre and of every camera point (problem units).
+    """Clearance ||P(a) - c|| - rho of the camera center and of every camera point (problem units).
 
     For a camera point P = t + E(r) o / ||r||^2 the squared distance is the rational function
-    ||t ||r||^2 + E(r) o - c ||r||^2||^2 / ||r||^4, minimised exactly like the image margins.
+    ||t ||r||^2 + E(r) o - c ||r||^2||^2 / ||r||^4, minimized exactly like the image margins.
     """
     out = []
     points = np.reshape(problem.planner.camera_points, (-1, 3))

@@ -4,7 +4,7 @@ A batch config says which scenario every run starts from (`base`, a scenario of
 docs/simulation.md), how many runs to make from which seed, what to sample per run (`sample`:
 noise level, calibration error of K_hat, initial pose, object points, obstacles) and whether to
 close the loop. The full schema is in docs/batch.md. Loading resolves `base` into an inline
-mapping, so a normalised config is self-contained: it can be sent to remote workers and hashed.
+mapping, so a normalized config is self-contained: it can be sent to remote workers and hashed.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class BatchConfig:
     sample: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """The normalised config as plain data (JSON/YAML-safe)."""
+        """The normalized config as plain data (JSON/YAML-safe)."""
         return copy.deepcopy(asdict(self))
 
     def config_hash(self) -> str:

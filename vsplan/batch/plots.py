@@ -86,7 +86,7 @@ def plot_distributions(config: BatchConfig, rows: list[dict]):
     ax.hist(_values(rows, "plan_min_obstacle_clearance", certified), bins=30, color="tab:blue", alpha=0.7,
             label="planned (certified)")
     ax.hist(_values(rows, "min_obstacle_clearance_m"), bins=30, color="tab:orange", alpha=0.6,
-            label="closed loop (camera centre, m)")
+            label="closed loop (camera center, m)")
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set(xlabel="smallest obstacle clearance (plan units)", ylabel="runs")
     ax.legend(fontsize=8)

@@ -21,12 +21,12 @@ from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.batch.run import OUTCOMES
 from vsplan.batch.table import write_table
 
-#: Columns summarised by quantiles: (column, label, unit).
+#: Columns summarized by quantiles: (column, label, unit).
 MARGIN_COLUMNS = [
     ("plan_min_image_margin_px", "planned image margin (certified plans)", "px"),
     ("plan_min_obstacle_clearance", "planned obstacle clearance (certified plans)", "plan units"),
     ("min_image_margin_px", "closed-loop image margin", "px"),
-    ("min_obstacle_clearance_m", "closed-loop obstacle clearance (camera centre)", "m"),
+    ("min_obstacle_clearance_m", "closed-loop obstacle clearance (camera center)", "m"),
     ("final_translation_error_m", "final translation error", "m"),
     ("final_rotation_error_deg", "final rotation error", "deg"),
     ("depth_ratio", "estimated / true depth (median over points)", ""),
@@ -44,9 +44,9 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     if n == 0:
         return (float("nan"), float("nan"))
     p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    center = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    return (max(0.0, center - half), min(1.0, center + half))
 
 
 def rate(rows: list[dict], key: str) -> dict:
@@ -72,7 +72,7 @@ def varied_parameters(config: BatchConfig) -> list[str]:
 
 
 def group_value(config: BatchConfig, parameter: str, value: float | None) -> float | None:
-    """The group a run's value falls in: itself (levels, choice), or its bin centre (uniform)."""
+    """The group a run's value falls in: itself (levels, choice), or its bin center (uniform)."""
     spec = config.sample[parameter]
     if value is None or "uniform" not in spec:
         return value

@@ -133,14 +133,14 @@ def _perturb_pose(X: RigidTransform, position_m: float, rotation_deg: float,
 
 def look_at_spec(X_WC: RigidTransform) -> dict:
     """A scenario look-at pose {position, target, up, roll_deg} that reproduces X_WC exactly:
-    target one metre along the optical axis, up = the image's up direction (-y), no roll."""
+    target one meter along the optical axis, up = the image's up direction (-y), no roll."""
     R, t = X_WC.rotation().matrix(), X_WC.translation()
     return {"position": t.tolist(), "target": (t + R[:, 2]).tolist(), "up": (-R[:, 1]).tolist(),
             "roll_deg": 0.0}
 
 
 def _perturbed_target(scenario: dict, base, points_m: float, rng: np.random.Generator) -> dict:
-    """Explicit object points: the base's points moved by U(-d, d) per axis (W, metres)."""
+    """Explicit object points: the base's points moved by U(-d, d) per axis (W, meters)."""
     points = base.points_W + rng.uniform(-points_m, points_m, base.points_W.shape)
     target = dict(scenario.get("target") or {})
     target.update({"dice": "", "points": points.tolist()})
@@ -155,6 +155,6 @@ def _perturbed_obstacles(obstacles, position_m: float, radius_m: float | None,
                          rng: np.random.Generator) -> list[dict]:
     out = []
     for sphere in obstacles:
-        centre = np.array(sphere.centre) + rng.uniform(-position_m, position_m, 3)
-        out.append({"center": centre.tolist(), "radius": sphere.radius if radius_m is None else radius_m})
+        center = np.array(sphere.center) + rng.uniform(-position_m, position_m, 3)
+        out.append({"center": center.tolist(), "radius": sphere.radius if radius_m is None else radius_m})
     return out

@@ -40,10 +40,10 @@ def draw_camera(ax, plan: Plan, a: float, depth: float, color: str, label: str |
     ax.plot(*ring.T, color=color, lw=1.2, label=label)
 
 
-def draw_sphere(ax, centre: Sequence[float], radius: float, label: str | None) -> None:
+def draw_sphere(ax, center: Sequence[float], radius: float, label: str | None) -> None:
     """Draw a sphere given in F_des (display coordinates are applied here)."""
     u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
-    c = display_coordinates(np.asarray(centre))
+    c = display_coordinates(np.asarray(center))
     ax.plot_surface(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
                     c[2] + radius * np.cos(v), color="tab:red", alpha=0.25, linewidth=0)
     ax.plot([], [], color="tab:red", alpha=0.5, lw=6, label=label)
@@ -82,7 +82,7 @@ def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
         draw_camera(ax, plan, s, 0.6 * depth, "tab:blue", None)
     for k, ob in enumerate(obstacles):
         draw_sphere(ax, ob.center, ob.radius, "obstacle" if k == 0 else None)
-    unit = "m" if plan.units == "m" else "normalised units"
+    unit = "m" if plan.units == "m" else "normalized units"
     ax.set_xlabel(f"x, right [{unit}]")
     ax.set_ylabel(f"z, forward [{unit}]")
     ax.set_zlabel(f"-y, up [{unit}]")
@@ -102,8 +102,8 @@ def first_failure(plan: Plan, kind: str | None = None) -> dict | None:
 def set_equal_aspect(ax, points: np.ndarray) -> None:
     """Equal scale on the three axes of a 3D plot, around the given (display) points."""
     lo, hi = points.min(axis=0), points.max(axis=0)
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo).max() * 1.1
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+    center, half = 0.5 * (lo + hi), 0.5 * (hi - lo).max() * 1.1
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), center):
         setter(c - half, c + half)
     ax.set_box_aspect((1, 1, 1))
 

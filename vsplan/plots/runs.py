@@ -29,7 +29,7 @@ class Run:
     plan: Plan | None
 
     @property
-    def camera_centres_D(self) -> np.ndarray:
+    def camera_centers_D(self) -> np.ndarray:
         return self.log["X_DC"][:, :3, 3]
 
 
@@ -58,7 +58,7 @@ def plot_runs_scene(runs: list[Run], ax=None):
     everything = [display_coordinates(first.log["points_D"])]
     ax.plot(*everything[0].T, "k.", ms=6, label="object points (true)")
     for k, run in enumerate(runs):
-        path = display_coordinates(run.camera_centres_D)
+        path = display_coordinates(run.camera_centers_D)
         everything.append(path)
         ax.plot(*path.T, lw=2, color=f"C{k}", label=f"{run.name}: executed")
     if first.plan is not None:
@@ -116,7 +116,7 @@ def plot_runs_time_series(runs: list[Run]):
         V = log["V_WC_C"]
         axes[1].plot(t, np.linalg.norm(V[:, 3:], axis=1), color=c, label=f"{run.name}: |v| [m/s]")
         axes[1].plot(t, np.linalg.norm(V[:, :3], axis=1), ":", color=c, label=f"{run.name}: |ω| [rad/s]")
-        axes[2].plot(t, 1e3 * np.linalg.norm(run.camera_centres_D, axis=1), color=c,
+        axes[2].plot(t, 1e3 * np.linalg.norm(run.camera_centers_D, axis=1), color=c,
                      label=f"{run.name}: translation [mm]")
         axes[2].plot(t, rotation_error_deg(log["X_DC"]), ":", color=c, label=f"{run.name}: rotation [deg]")
     axes[0].set_ylabel("mean feature error to the goal image [px]")

@@ -1,6 +1,6 @@
 """The shipped 6-DOF arm (UR5 kinematics) with its eye-in-hand camera: loading and inverse kinematics.
 
-Frames: W is the world (table top z = 0, z up, metres); the arm's base_link is welded at X_WBase;
+Frames: W is the world (table top z = 0, z up, meters); the arm's base_link is welded at X_WBase;
 the camera optical frame C is the URDF link ``camera_link`` (x right, y down, z forward), rigidly
 mounted 0.05 m in front of the flange ``tool0``.
 """
@@ -26,7 +26,7 @@ CAMERA_FRAME = "camera_link"
 #: Name of the arm's base link in the shipped URDF.
 BASE_FRAME = "base_link"
 #: Capsules enclosing the URDF's link geometry, for clearance checks: (link, end A, end B, radius),
-#: ends in the link frame, metres.
+#: ends in the link frame, meters.
 LINK_CAPSULES = (
     ("shoulder_link", (0.0, 0.0, -0.06), (0.0, 0.0, 0.06), 0.06),
     ("upper_arm_link", (0.0, -0.06, 0.0), (0.0, 0.06, 0.0), 0.06),
@@ -52,7 +52,7 @@ class ArmConfig:
     """Placement and joint-level control of the arm.
 
     Attributes:
-        base_position: (3,) position of base_link in W, metres.
+        base_position: (3,) position of base_link in W, meters.
         base_yaw_deg: rotation of base_link about W's z axis, degrees.
         time_step: period of the discrete MultibodyPlant, seconds.
         kp: proportional gain of the joint-level inverse-dynamics controller, 1/s^2.
@@ -108,7 +108,7 @@ def solve_camera_ik(plant: MultibodyPlant, X_WC: RigidTransform,
         plant: the arm plant of make_arm_plant.
         X_WC: desired camera pose in W.
         q_seed: initial guess, radians (default Q_NOMINAL).
-        tol_m, tol_rad: accepted position and orientation errors, metres and radians.
+        tol_m, tol_rad: accepted position and orientation errors, meters and radians.
         what: name of the pose for the error message ("initial pose", ...).
 
     Returns:
@@ -162,14 +162,14 @@ def camera_rigid_capsules(plant: MultibodyPlant | None = None
     """The LINK_CAPSULES of the links welded to the camera, with their ends in the camera frame C.
 
     These links (camera housing, wrist 3 and the flange) move rigidly with C, so every point of
-    them follows t(a) + R(a) o like the camera centre (docs/method.md, camera points). The
+    them follows t(a) + R(a) o like the camera center (docs/method.md, camera points). The
     links behind the last joint (wrist 2 and the rest) are not included.
 
     Args:
         plant: the arm plant of make_arm_plant (default: one at the identity base pose).
 
     Returns:
-        (link name, end A in C, end B in C, radius) per capsule, metres.
+        (link name, end A in C, end B in C, radius) per capsule, meters.
     """
     plant = plant if plant is not None else make_arm_plant(RigidTransform())
     context = plant.CreateDefaultContext()
@@ -204,7 +204,7 @@ def camera_link_points(plant: MultibodyPlant | None = None, directions: int = 20
     For the planner's `camera_points` (docs/formats.md). A capsule (segment AB, radius r) lies
     in the convex hull of A + V and B + V, V the vertices of ball_polytope(r); only the vertices
     of the hull of all capsules are kept. Vertices suffice: on each sub-interval the planner
-    certifies one half-space per obstacle that the camera centre and every camera point satisfy
+    certifies one half-space per obstacle that the camera center and every camera point satisfy
     (docs/method.md), and a half-space that holds at the vertices holds on their hull, so the
     certificate covers the whole capsules, not only the points.
 
@@ -213,7 +213,7 @@ def camera_link_points(plant: MultibodyPlant | None = None, directions: int = 20
         directions: vertices of each ball's polytope (more: tighter, more constraints).
 
     Returns:
-        (m, 3) points in C, metres (40 points for the shipped arm with the default).
+        (m, 3) points in C, meters (40 points for the shipped arm with the default).
     """
     capsules = camera_rigid_capsules(plant)
     if not capsules:
@@ -230,26 +230,26 @@ def _segment_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray
     return np.linalg.norm(a + s[:, None] * d - p, axis=1)
 
 
-def arm_obstacle_clearance(plant: MultibodyPlant, q_samples: np.ndarray, centres_W: np.ndarray,
+def arm_obstacle_clearance(plant: MultibodyPlant, q_samples: np.ndarray, centers_W: np.ndarray,
                            radii: np.ndarray) -> np.ndarray:
     """Smallest distance between the arm (LINK_CAPSULES) and sphere obstacles, per sample.
 
     Args:
         plant: the arm plant of make_arm_plant.
         q_samples: (N, 6) joint positions, radians.
-        centres_W: (m, 3) sphere centres in W, metres.
-        radii: (m,) sphere radii, metres.
+        centers_W: (m, 3) sphere centers in W, meters.
+        radii: (m,) sphere radii, meters.
 
     Returns:
-        (N,) clearances, metres (negative: the arm enters an obstacle).
+        (N,) clearances, meters (negative: the arm enters an obstacle).
     """
     context = plant.CreateDefaultContext()
-    centres_W, radii = np.asarray(centres_W, float).reshape(-1, 3), np.asarray(radii, float)
+    centers_W, radii = np.asarray(centers_W, float).reshape(-1, 3), np.asarray(radii, float)
     out = np.full(len(q_samples), np.inf)
     for k, q in enumerate(q_samples):
         plant.SetPositions(context, q)
         for link, a, b, r in LINK_CAPSULES:
             X = plant.GetFrameByName(link).CalcPoseInWorld(context)
-            d = _segment_distance(X.multiply(np.array(a)), X.multiply(np.array(b)), centres_W)
+            d = _segment_distance(X.multiply(np.array(a)), X.multiply(np.array(b)), centers_W)
             out[k] = min(out[k], float(np.min(d - radii - r)))
     return out

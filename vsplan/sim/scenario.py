@@ -3,7 +3,7 @@
 A scenario names the target (the paper's dice or explicit points), the true initial and desired
 camera poses, obstacles, the true and estimated intrinsics, image noise, planner options, the
 robot (arm or free camera), the controller and the duration. All poses and points are in the world
-frame W (table top z = 0, z up, metres). The schema is documented in docs/simulation.md; every key
+frame W (table top z = 0, z up, meters). The schema is documented in docs/simulation.md; every key
 except `format` has a default, and `scene: fig1` (or `fig3`) starts from the known-answer scenes of
 vsplan.examples, whose values the other keys override.
 """
@@ -32,11 +32,11 @@ MODES = ("arm", "free")
 
 @dataclass
 class PoseSpec:
-    """A camera pose in W by look-at: centre `position`, optical axis through `target`.
+    """A camera pose in W by look-at: center `position`, optical axis through `target`.
 
     Attributes:
-        position: (3,) camera centre, metres.
-        target: (3,) a point on the optical axis, metres.
+        position: (3,) camera center, meters.
+        target: (3,) a point on the optical axis, meters.
         up: (3,) world direction shown "up" in the image before roll (not parallel to the axis).
         roll_deg: rotation about the optical axis, degrees (geometry.look_at's convention).
     """
@@ -67,9 +67,9 @@ class TargetSpec:
 
     Attributes:
         dice: "paper" for the three dice of paper Fig. 1 (faces 2, 3, 4), or "" for none.
-        points: (n, 3) explicit object points in W, metres, drawn as dark discs (arm mode).
+        points: (n, 3) explicit object points in W, meters, drawn as dark discs (arm mode).
         normal: (3,) normal of the explicit discs (toward the cameras).
-        disc_radius: radius of the explicit discs, metres.
+        disc_radius: radius of the explicit discs, meters.
         scale_points: indices of two points whose distance is known (CAD), or [] for no scale.
     """
 
@@ -90,7 +90,7 @@ class CamerasSpec:
 
 @dataclass
 class ObstacleSpec:
-    """A sphere obstacle in W: centre (metres) and radius (metres)."""
+    """A sphere obstacle in W: center (meters) and radius (meters)."""
 
     center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     radius: float = 0.05
@@ -125,7 +125,7 @@ class RobotSpec:
 
     Attributes:
         mode: "arm" (rendered images, arm under joint control) or "free" (analytic camera).
-        base_position: (3,) arm base in W, metres.
+        base_position: (3,) arm base in W, meters.
         base_yaw_deg: arm base rotation about z, degrees.
         time_step: MultibodyPlant period, seconds.
         kp, kd: joint-level controller gains.
@@ -134,7 +134,7 @@ class RobotSpec:
         camera_link_points: arm runs with a known scale give the planner, as extra
             `planner.camera_points`, the vertices of a polytope enclosing the links rigid with the
             camera (housing, wrist 3: arm.camera_link_points), so that they are certified to keep
-            `planner.obstacle_clearance` from every obstacle like the camera centre.
+            `planner.obstacle_clearance` from every obstacle like the camera center.
     """
 
     mode: str = "free"
@@ -304,7 +304,7 @@ class ResolvedScenario:
 
     Attributes:
         spec: the validated Scenario.
-        points_W: (n, 3) true object points, metres.
+        points_W: (n, 3) true object points, meters.
         dice: dice to draw (arm mode).
         discs_W: (n_discs, 3) explicit points drawn as discs, with `disc_normal` and radius.
         X_WC_initial, X_WC_desired: true camera poses.
@@ -394,17 +394,17 @@ def _target(s: Scenario, base) -> tuple[list[Die], np.ndarray, np.ndarray]:
     _matrix(t.normal, (3,), "target.normal")
     if t.disc_radius <= 0:
         raise VsplanError("'target.disc_radius' must be positive")
-    points = np.vstack([d.dot_centres_W() for d in dice] + [discs])
+    points = np.vstack([d.dot_centers_W() for d in dice] + [discs])
     if len(points) < 4:
         raise VsplanError(f"the target needs at least 4 points (got {len(points)})")
     return dice, discs, points
 
 
 def _obstacle(o: ObstacleSpec, i: int) -> Sphere:
-    centre = _matrix(o.center, (3,), f"obstacles[{i}].center")
+    center = _matrix(o.center, (3,), f"obstacles[{i}].center")
     if o.radius <= 0:
         raise VsplanError(f"'obstacles[{i}].radius' must be positive")
-    return Sphere(tuple(centre), float(o.radius))
+    return Sphere(tuple(center), float(o.radius))
 
 
 def _scale(indices: list[int], n: int) -> tuple[int, int] | None:

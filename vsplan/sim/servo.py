@@ -3,7 +3,7 @@
 Two diagram builders share the reference (PlannedReference) and controller
 (ImageTrackingController) systems:
 
-* MakeArmServoLoop: the rendered ServoingStation; DotFeatureTracker on the colour image;
+* MakeArmServoLoop: the rendered ServoingStation; DotFeatureTracker on the color image;
   CameraVelocityToJointCommand (differential IK) driving the arm's joint-level controller.
 * MakeFreeCameraServoLoop: FreeFlyingCamera and PinholeFeatureSensor (analytic projection).
 
@@ -48,7 +48,7 @@ class LoopTiming:
 
 @dataclass
 class ServoLoop:
-    """A built loop and handles to the systems whose state must be initialised or read."""
+    """A built loop and handles to the systems whose state must be initialized or read."""
 
     diagram: Diagram
     features: DotFeatureTracker | PinholeFeatureSensor

@@ -9,7 +9,7 @@ input. Output files in out_dir:
   features_lost, sim_time_s, wall_time_s, plan_status and more (docs/simulation.md).
 * log.npz: t (N), X_DC (N, 4, 4) true camera pose in F_des, points_px (N, n, 2) true projections,
   features_px (N, n, 2) measured, points_D (n, 3) true points in F_des, K_true (3, 3),
-  obstacles (m, 4) centre and radius in F_des; plus valid (N, n), reference_px (N, n, 2),
+  obstacles (m, 4) center and radius in F_des; plus valid (N, n), reference_px (N, n, 2),
   V_WC_C (N, 6), K_hat (3, 3), points_D_estimated (n, 3).
 * problem.yaml (what the planner was given) and plan.json (what it returned).
 """
@@ -125,10 +125,10 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
 
     Obstacles are expressed in F_des (the user knows the scene relative to the desired view, as in
     the paper); the scale is the true distance of two points (the paper's CAD case). In arm mode
-    with a scale (metres) and `robot.camera_link_points`, the vertices of a polytope enclosing the
+    with a scale (meters) and `robot.camera_link_points`, the vertices of a polytope enclosing the
     links rigid with the camera (arm.camera_link_points, camera frame) are appended to
     `planner.camera_points`, so the plan keeps the camera housing and the last wrist link out of
-    the obstacles too, not only the camera centre.
+    the obstacles too, not only the camera center.
     """
     rng = np.random.default_rng(r.spec.camera.seed)
     noise = r.spec.camera.noise_px
@@ -142,7 +142,7 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
         "image_size": list(r.image_size),
         "points_initial": np.round(p_ini, 6).tolist(),
         "points_desired": np.round(p_des, 6).tolist(),
-        "obstacles": [{"center": X_DW.multiply(np.array(s.centre)).tolist(), "radius": s.radius}
+        "obstacles": [{"center": X_DW.multiply(np.array(s.center)).tolist(), "radius": s.radius}
                       for s in r.obstacles_W],
     }
     if r.spec.workspace:
@@ -219,7 +219,7 @@ def make_log(r: ResolvedScenario, raw: dict, trajectory, plan) -> dict[str, np.n
     points_px = np.array([project(r.K, X[:3, :3], X[:3, 3], points_D)[0] for X in X_DC])
     a = [quintic_timing(t, r.spec.controller.tracking_time_s)[0] for t in raw["t"]]
     reference = np.array([trajectory.image_points(ai) for ai in a])
-    obstacles = np.array([list(X_DW[:3, :3] @ np.array(s.centre) + X_DW[:3, 3]) + [s.radius]
+    obstacles = np.array([list(X_DW[:3, :3] @ np.array(s.center) + X_DW[:3, 3]) + [s.radius]
                           for s in r.obstacles_W]).reshape(-1, 4)
     return {"t": raw["t"], "X_DC": X_DC, "points_px": points_px, "features_px": raw["features_px"],
             "points_D": points_D, "K_true": r.K, "obstacles": obstacles, "valid": raw["valid"],
@@ -268,7 +268,7 @@ def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> di
         "plan_reason": _one_line(plan.reason),
         "plan_units": plan.units,
     }
-    # "No obstacle touched": the camera centre (what the paper constrains, eq. 31-33) and, in arm
+    # "No obstacle touched": the camera center (what the paper constrains, eq. 31-33) and, in arm
     # runs, every link of the arm (capsules; the links rigid with the camera are planned around,
     # see make_problem).
     summary["min_arm_obstacle_clearance_m"] = arm = _arm_clearance(r, log)
@@ -281,13 +281,13 @@ def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> di
 
 
 def _arm_clearance(r: ResolvedScenario, log: dict) -> float | None:
-    """Smallest distance of the arm's links (capsules) to the obstacles, metres (arm runs)."""
+    """Smallest distance of the arm's links (capsules) to the obstacles, meters (arm runs)."""
     if "q" not in log or not r.obstacles_W:
         return None
-    centres = np.array([s.centre for s in r.obstacles_W])
+    centers = np.array([s.center for s in r.obstacles_W])
     radii = np.array([s.radius for s in r.obstacles_W])
     plant = make_arm_plant(make_station_config(r).arm.X_WBase())
-    return float(np.min(arm_obstacle_clearance(plant, log["q"], centres, radii)))
+    return float(np.min(arm_obstacle_clearance(plant, log["q"], centers, radii)))
 
 
 def _write(out: Path, summary: dict, log: dict, problem: dict, plan) -> None:
@@ -309,7 +309,7 @@ def format_summary(summary: dict, out_dir: str | Path) -> str:
         f"final error  {mm(summary['final_translation_error_m'])}, "
         f"{summary['final_rotation_error_deg']:.3f} deg",
         f"margins      image {'behind camera' if margin is None else f'{margin:.1f} px'}, "
-        f"obstacle {mm(summary['min_obstacle_clearance_m'])} (camera centre), "
+        f"obstacle {mm(summary['min_obstacle_clearance_m'])} (camera center), "
         f"{mm(summary['min_arm_obstacle_clearance_m'])} (arm)",
         f"features     {summary['features_lost']} lost in {summary['frames_with_lost_features']} "
         f"of {summary['frames']} frames",

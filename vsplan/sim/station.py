@@ -3,7 +3,7 @@
 ``MakeServoingStation`` follows the style of manipulation's ``MakeHardwareStation``: it builds a
 discrete MultibodyPlant with SceneGraph, the shipped arm under a joint-level inverse-dynamics
 controller, the target geometry and an RgbdSensor rendered by RenderEngineVtk, and exports the
-ports a servo loop needs. World frame W: table top z = 0, z up, metres.
+ports a servo loop needs. World frame W: table top z = 0, z up, meters.
 """
 
 from __future__ import annotations
@@ -36,14 +36,14 @@ from vsplan.systems.poses import BodyPoseSelector
 
 #: Name of the RenderEngineVtk instance registered with SceneGraph.
 RENDERER = "vsplan_vtk"
-#: Colours (RGBA, 0..1) of the rendered scene.
+#: Colors (RGBA, 0..1) of the rendered scene.
 WHITE = np.array([0.96, 0.96, 0.94, 1.0])
-DOT_COLOUR = np.array([0.05, 0.05, 0.07, 1.0])
-TABLE_COLOUR = np.array([0.78, 0.72, 0.62, 1.0])
-OBSTACLE_COLOUR = np.array([0.85, 0.55, 0.50, 1.0])
-#: Thickness of a rendered dot (a thin cylinder sunk into the face), metres.
+DOT_COLOR = np.array([0.05, 0.05, 0.07, 1.0])
+TABLE_COLOR = np.array([0.78, 0.72, 0.62, 1.0])
+OBSTACLE_COLOR = np.array([0.85, 0.55, 0.50, 1.0])
+#: Thickness of a rendered dot (a thin cylinder sunk into the face), meters.
 DOT_THICKNESS_M = 0.002
-#: Height of a dot's top surface above the face it sits on, metres.
+#: Height of a dot's top surface above the face it sits on, meters.
 DOT_RAISE_M = 1e-4
 
 
@@ -52,12 +52,12 @@ class Disc:
     """A dark disc marking one explicit object point (for targets given as points).
 
     Attributes:
-        centre_W: (3,) centre of the disc's visible surface in W, metres (the object point).
+        center_W: (3,) center of the disc's visible surface in W, meters (the object point).
         normal_W: (3,) unit normal of the disc, pointing toward the camera side.
-        radius: disc radius, metres.
+        radius: disc radius, meters.
     """
 
-    centre_W: tuple[float, float, float]
+    center_W: tuple[float, float, float]
     normal_W: tuple[float, float, float] = (0.0, 0.0, 1.0)
     radius: float = DOT_RADIUS_M
 
@@ -74,7 +74,7 @@ class StationConfig:
         discs: explicit object points drawn as dark discs.
         obstacles_W: sphere obstacles (rendered, light red).
         table: whether to draw the table (a box whose top is z = 0).
-        clipping_m: (near, far) clipping planes of the camera, metres.
+        clipping_m: (near, far) clipping planes of the camera, meters.
     """
 
     K: np.ndarray
@@ -93,19 +93,19 @@ def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeFromOneVector(z, 2), np.asarray(origin, float))
 
 
-def add_disc(plant: MultibodyPlant, name: str, centre_W, normal_W, radius: float,
+def add_disc(plant: MultibodyPlant, name: str, center_W, normal_W, radius: float,
              backing: bool = False) -> None:
-    """Registers a dark disc whose visible face is centred at `centre_W` (W), facing `normal_W`.
+    """Registers a dark disc whose visible face is centered at `center_W` (W), facing `normal_W`.
 
     With `backing`, a white disc of 2.5 times the radius lies just under it (a printed marker),
     so that the dot stands out whatever it is drawn on.
     """
     n = np.asarray(normal_W, float) / np.linalg.norm(normal_W)
-    centre = np.asarray(centre_W, float) + (DOT_RAISE_M - DOT_THICKNESS_M / 2) * n
-    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(centre, n),
-                                 Cylinder(radius, DOT_THICKNESS_M), name, DOT_COLOUR)
+    center = np.asarray(center_W, float) + (DOT_RAISE_M - DOT_THICKNESS_M / 2) * n
+    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center, n),
+                                 Cylinder(radius, DOT_THICKNESS_M), name, DOT_COLOR)
     if backing:
-        plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(centre - DOT_RAISE_M * n, n),
+        plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center - DOT_RAISE_M * n, n),
                                      Cylinder(2.5 * radius, DOT_THICKNESS_M), f"{name}_backing", WHITE)
 
 
@@ -114,22 +114,22 @@ def add_die(plant: MultibodyPlant, die: Die, index: int) -> None:
     plant.RegisterVisualGeometry(plant.world_body(), die.pose(),
                                  Box(DIE_SIDE_M, DIE_SIDE_M, DIE_SIDE_M), f"die{index}", WHITE)
     normal_W = die.pose().rotation().multiply(np.asarray(die.face_normal_D, float))
-    for k, centre in enumerate(die.dot_centres_W()):
-        add_disc(plant, f"die{index}_dot{k}", centre, normal_W, DOT_RADIUS_M)
+    for k, center in enumerate(die.dot_centers_W()):
+        add_disc(plant, f"die{index}_dot{k}", center, normal_W, DOT_RADIUS_M)
 
 
 def add_scenery(plant: MultibodyPlant, config: StationConfig) -> None:
     """Registers the table, the dice, the discs and the obstacles on the world body."""
     if config.table:
         plant.RegisterVisualGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.01]),
-                                     Box(3.0, 3.0, 0.02), "table", TABLE_COLOUR)
+                                     Box(3.0, 3.0, 0.02), "table", TABLE_COLOR)
     for i, die in enumerate(config.dice):
         add_die(plant, die, i)
     for i, disc in enumerate(config.discs):
-        add_disc(plant, f"disc{i}", disc.centre_W, disc.normal_W, disc.radius, backing=True)
+        add_disc(plant, f"disc{i}", disc.center_W, disc.normal_W, disc.radius, backing=True)
     for i, sphere in enumerate(config.obstacles_W):
-        plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(np.asarray(sphere.centre)),
-                                     Sphere(sphere.radius), f"obstacle{i}", OBSTACLE_COLOUR)
+        plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(np.asarray(sphere.center)),
+                                     Sphere(sphere.radius), f"obstacle{i}", OBSTACLE_COLOR)
 
 
 def make_render_params() -> RenderEngineVtkParams:

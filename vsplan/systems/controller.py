@@ -1,6 +1,6 @@
 """The image-based tracking controller of Mezouar & Chaumette (2002), and classic IBVS.
 
-Control law (pixels converted to normalised coordinates with K_hat, x = K_hat^-1 p):
+Control law (pixels converted to normalized coordinates with K_hat, x = K_hat^-1 p):
 
     v = -lambda L^+ (s - s*) + L^+ ds*/dt
 
@@ -27,7 +27,7 @@ class ControllerGains:
 
     Attributes:
         gain: lambda, 1/s.
-        max_linear_speed: saturation of ||v||, plan units (metres) per second.
+        max_linear_speed: saturation of ||v||, plan units (meters) per second.
         max_angular_speed: saturation of ||omega||, rad/s.
         interaction: where L is evaluated, one of INTERACTION_CHOICES.
         min_features: fewer valid features than this commands zero velocity.
@@ -40,8 +40,8 @@ class ControllerGains:
     min_features: int = 4
 
 
-def normalised_points(K_hat: np.ndarray, p_px: np.ndarray) -> np.ndarray:
-    """x = K_hat^-1 (u, v, 1): (n, 2) normalised image coordinates of (n, 2) pixel points.
+def normalized_points(K_hat: np.ndarray, p_px: np.ndarray) -> np.ndarray:
+    """x = K_hat^-1 (u, v, 1): (n, 2) normalized image coordinates of (n, 2) pixel points.
 
     K_hat is upper triangular with last row (0, 0, 1) (eq. 37), so the map is affine.
     """
@@ -49,8 +49,8 @@ def normalised_points(K_hat: np.ndarray, p_px: np.ndarray) -> np.ndarray:
     return np.asarray(p_px, float).reshape(-1, 2) @ K_inv[:2, :2].T + K_inv[:2, 2]
 
 
-def normalised_rates(K_hat: np.ndarray, dp_px: np.ndarray) -> np.ndarray:
-    """(n, 2) rates of normalised coordinates from (n, 2) pixel rates (K_hat affine, eq. 37)."""
+def normalized_rates(K_hat: np.ndarray, dp_px: np.ndarray) -> np.ndarray:
+    """(n, 2) rates of normalized coordinates from (n, 2) pixel rates (K_hat affine, eq. 37)."""
     return np.asarray(dp_px, float).reshape(-1, 2) @ _inverse_intrinsics(K_hat)[:2, :2].T
 
 
@@ -66,7 +66,7 @@ def interaction_matrix(x: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """Interaction matrix of n image points (Chaumette & Hutchinson 2006, eq. 11).
 
     Args:
-        x: (n, 2) normalised image coordinates.
+        x: (n, 2) normalized image coordinates.
         depth: (n,) depths Z > 0 (plan units).
 
     Returns:
@@ -107,9 +107,9 @@ def tracking_twist(features_px: np.ndarray, valid: np.ndarray, reference_px: np.
     valid = np.asarray(valid, bool)
     if valid.sum() < gains.min_features:
         return np.zeros(6)
-    s = normalised_points(K_hat, features_px)[valid]
-    s_ref = normalised_points(K_hat, reference_px)[valid]
-    ds_ref = normalised_rates(K_hat, reference_rate_px)[valid]
+    s = normalized_points(K_hat, features_px)[valid]
+    s_ref = normalized_points(K_hat, reference_px)[valid]
+    ds_ref = normalized_rates(K_hat, reference_rate_px)[valid]
     z = np.asarray(depths, float)[valid]
     if gains.interaction == "reference":
         L = interaction_matrix(s_ref, z)
@@ -146,7 +146,7 @@ class ImageTrackingController(LeafSystem):
         valid: (n,) 1.0 for measured features, 0.0 for lost ones.
         reference_features: (2n,) s*(t), pixels.
         reference_rate: (2n,) ds*/dt, pixels per second.
-        reference_depths: (n,) planned depths Z*(t), plan units (metres when scaled).
+        reference_depths: (n,) planned depths Z*(t), plan units (meters when scaled).
         V_WC_C: (6,) camera spatial velocity [omega; v] in the camera frame, rad/s and units/s.
     """
 

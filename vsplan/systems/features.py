@@ -1,8 +1,8 @@
-"""Point features from colour images: dark-dot centroids (OpenCV) and frame-to-frame association.
+"""Point features from color images: dark-dot centroids (OpenCV) and frame-to-frame association.
 
-Pixel convention: Drake's, the same as the planner's: (u, v) = (column, row) with the centre of
+Pixel convention: Drake's, the same as the planner's: (u, v) = (column, row) with the center of
 pixel (i, j) at (i + 0.5, j + 0.5), so that a point projected with d p = K X_C lands where the
-renderer draws it. OpenCV's centroids (pixel centres at integers) are shifted by +0.5.
+renderer draws it. OpenCV's centroids (pixel centers at integers) are shifted by +0.5.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 from pydrake.systems.sensors import ImageRgba8U
 
 #: Offset from OpenCV pixel indices to Drake/planner pixel coordinates, pixels.
-PIXEL_CENTRE_OFFSET = 0.5
+PIXEL_CENTER_OFFSET = 0.5
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams()) -> n
     """Centroids of small dark blobs on a brighter background (the dice's dots).
 
     Args:
-        rgb: (h, w, 3 or 4) uint8 colour image.
+        rgb: (h, w, 3 or 4) uint8 color image.
         params: detector parameters.
 
     Returns:
@@ -76,12 +76,12 @@ def _blob_centroid(darkness: np.ndarray, labels: np.ndarray, stat: np.ndarray, k
     eig = np.linalg.eigvalsh(cov)
     if eig[0] <= 0 or np.sqrt(eig[1] / eig[0]) > params.max_elongation:
         return None
-    return mu + PIXEL_CENTRE_OFFSET
+    return mu + PIXEL_CENTER_OFFSET
 
 
 def associate_nearest(predicted_px: np.ndarray, candidates_px: np.ndarray,
                       gate_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Greedy global-nearest-neighbour association of blobs to tracked features.
+    """Greedy global-nearest-neighbor association of blobs to tracked features.
 
     Pairs are taken in order of increasing distance; each candidate serves at most one feature;
     pairs farther than `gate_px` are refused.
@@ -123,11 +123,11 @@ def label_blobs(candidates_px: np.ndarray, expected_px: np.ndarray,
 
 
 class DotFeatureTracker(LeafSystem):
-    """Tracks n dark dots in a colour image at a fixed frame rate.
+    """Tracks n dark dots in a color image at a fixed frame rate.
 
-    Every `period` seconds the colour image is read (this is when a connected RgbdSensor
+    Every `period` seconds the color image is read (this is when a connected RgbdSensor
     renders), dark blobs are detected (dark_blob_centroids) and associated to the tracked features
-    by global nearest neighbour around a constant-velocity prediction (associate_nearest). A
+    by global nearest neighbor around a constant-velocity prediction (associate_nearest). A
     feature with no blob inside the gate is *lost*: its valid flag drops to 0 for that frame and
     its position holds the prediction; it is re-acquired when a blob comes back inside the gate.
     Outputs depend only on the state (no direct feedthrough), so the tracker closes loops. A

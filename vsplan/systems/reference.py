@@ -2,7 +2,7 @@
 
 An *image trajectory* is anything with the three methods of vsplan's Plan that the servo loop
 needs (duck typing, see ImageTrajectory): image_points(a), image_points_rate(a), depths(a) for the
-normalised abscissa a in [0, 1]. Besides a Plan this module offers FixedImageGoal (classic IBVS:
+normalized abscissa a in [0, 1]. Besides a Plan this module offers FixedImageGoal (classic IBVS:
 the reference is the desired image for all t) and StraightLineTrajectory (the delta = gamma = 1
 trajectory of paper eq. 26 between the plan's estimated endpoints).
 """

@@ -1,7 +1,7 @@
 # Monte-Carlo version of the paper's Fig. 2: the scenario fig2_free (three dice, one sphere, the
 # free-flying camera with analytic projection) with uniform noise of half-width 1 px on the taught
 # points and the coarse K_hat of eq. 38, varying only the noise seed. Plan, then close the loop;
-# success = final pose within 5 mm and 0.5 deg, no feature lost, the camera centre outside the
+# success = final pose within 5 mm and 0.5 deg, no feature lost, the camera center outside the
 # sphere. Results and the command that reproduces them: docs/batch.md.
 format: 1
 description: "Paper Fig. 2, Monte-Carlo over the noise seed: noise 1 px, K_hat of eq. 38, free camera"

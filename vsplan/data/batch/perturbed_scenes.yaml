@@ -13,7 +13,7 @@ sample:
   focal_error: 0.05                 # ... focal lengths times 1 + U(-5 %, 5 %)
   principal_error_px: 10.0          # principal point + U(-10, 10) px per axis
   points_m: 0.005                   # each object point moved by U(-5, 5) mm per axis
-  initial_position_m: 0.02          # initial camera centre moved by U(-2, 2) cm per axis
+  initial_position_m: 0.02          # initial camera center moved by U(-2, 2) cm per axis
   initial_rotation_deg: 5.0         # and turned by U(-5, 5) deg about a random axis
-  obstacle_position_m: 0.01         # sphere centre moved by U(-1, 1) cm per axis
+  obstacle_position_m: 0.01         # sphere center moved by U(-1, 1) cm per axis
   obstacle_radius_m: {choice: [0.03, 0.04, 0.05]}
