@@ -19,13 +19,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.solvers import ClarabelSolver, MathematicalProgram
+from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Polynomial, Variables
 from tqdm import tqdm
 
-from vsplan import planner as planner_module
 from vsplan.examples import fig1_scene, random_scene
 from vsplan.planner import plan
+from vsplan.planner.convex_step import add_objective
+from vsplan.planner.planning import fixed_families, start_planning
+from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, obstacle_families
 from vsplan.problem import problem_from_dict, with_planner
 
 
@@ -41,13 +43,11 @@ def vsplan_timings(problem, reps: int) -> dict:
 
 def first_step(problem):
     """The planner's first convex step: run state and its constraint families."""
-    est = planner_module.estimate(problem)
-    family, traj = planner_module._trajectory_family(problem, est)
-    run = planner_module._Planning(problem, est, family, traj, ClarabelSolver())
-    families = planner_module._fixed_families(run)
+    run = start_planning(problem)
+    families = fixed_families(run)
     if problem.obstacles:
-        normals, breaks = planner_module._initial_separation(run, planner_module.OBSTACLE_PIECES[0], 0)
-        families += planner_module._obstacle_families(run, normals, breaks)
+        normals, breaks = initial_separation(run, OBSTACLE_PIECES[0], 0)
+        families += obstacle_families(run, normals, breaks)
     return run, families
 
 
@@ -71,9 +71,9 @@ def straightforward_step_ms(problem, reps: int) -> tuple[float, float]:
                     u, _ = prog.NewSosPolynomial(indeterminates, 2 * m - 2)
                     h = h - weight * u
                 prog.AddSosConstraint(h)
-        planner_module._add_objective(prog, x, run)
+        add_objective(prog, x, run)
         t1 = time.perf_counter()
-        result = run.solver.Solve(prog)
+        result, _ = run.solver.solve(prog)
         t2 = time.perf_counter()
         assert result.is_success(), result.get_solution_result()
         build.append(t1 - t0)

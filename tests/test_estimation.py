@@ -62,7 +62,7 @@ def test_pure_rotation_is_detected_and_assumptions_stated():
     est = estimate(problem_from_dict(scene.to_problem(noise_px=0.5)))
     assert est.method == "rotation"
     np.testing.assert_allclose(est.t_ini, 0.0)
-    assert any("zero parallax" in a for a in est.assumptions)
+    assert est.warnings == ["zero_parallax"] and len(est.assumptions) == 2
     assert rotation_error_deg(est.R_ini, scene.X_DC_initial().rotation().matrix()) < 0.5
 
 
@@ -83,12 +83,33 @@ def test_collinear_points_are_refused():
 
 
 def test_ambiguous_poses_are_reported():
-    from vsplan.estimation import _ambiguity_warnings
+    from vsplan.estimation import pose_ambiguity
     R = np.eye(3)
     t1, t2 = np.array([1.0, 0, 0]), np.array([0.0, 0, 1.0])
-    assert "ambiguous pose" in _ambiguity_warnings([(R, t1, 1.0), (R, t2, 1.2)], 9)[0]
-    assert _ambiguity_warnings([(R, t1, 1.0), (R, t2, 3.0)], 9) == []       # clearly worse
-    assert _ambiguity_warnings([(R, t1, 1.0), (R, t1 * 1.0, 1.0)], 9) == []  # the same pose
+    assert "90 deg away" in pose_ambiguity([(R, t1, 1.0), (R, t2, 1.2)], 9)
+    assert pose_ambiguity([(R, t1, 1.0), (R, t2, 3.0)], 9) is None       # clearly worse
+    assert pose_ambiguity([(R, t1, 1.0), (R, t1 * 1.0, 1.0)], 9) is None  # the same pose
+
+
+def shuffled_fig1(seed: int):
+    d = fig1_scene().to_problem()
+    d["points_desired"] = np.random.default_rng(seed).permutation(np.array(d["points_desired"])).tolist()
+    return problem_from_dict(d)
+
+
+def test_wrong_correspondences_get_warning_codes():
+    """Desired points in the wrong order: the estimate exists but fits badly (seed 4), and with
+    seed 15 a second pose fits almost as badly as the best."""
+    from vsplan.estimation import POOR_FIT_PX
+    poor = estimate(shuffled_fig1(4))
+    assert poor.warnings == ["poor_fit"] and poor.reprojection_rms_px > POOR_FIT_PX
+    ambiguous = estimate(shuffled_fig1(15))
+    assert ambiguous.warnings == ["ambiguous_pose", "poor_fit"]
+    assert len(ambiguous.assumptions) == 2
+
+
+def test_exact_views_have_no_warnings():
+    assert estimate(problem_from_dict(fig1_scene().to_problem())).warnings == []
 
 
 def test_zero_parallax_says_scale_is_unused():
@@ -96,7 +117,7 @@ def test_zero_parallax_says_scale_is_unused():
     d["scale"] = {"points": [0, 1], "distance": 0.1}
     est = estimate(problem_from_dict(d))
     assert est.method == "rotation" and est.units == "normalized"
-    assert any("'scale' is not used" in a for a in est.assumptions)
+    assert est.warnings == ["zero_parallax", "scale_unused"]
 
 
 def test_estimation_is_deterministic():

@@ -22,7 +22,8 @@ def test_fig1_degree_two_is_certified_with_margins(fig1_problem, fig1_plan):
     assert p.translation_degree == 2
     assert p.margins["min_image_margin_px"] >= o.margin_px
     assert p.margins["min_depth"] >= o.min_depth
-    assert p.margins["min_obstacle_clearance"] >= 0
+    assert o.obstacle_clearance == 0.01  # 1 cm, the shipped example's and the default
+    assert p.margins["min_obstacle_clearance"] >= o.obstacle_clearance
     assert all(c["passed"] for c in p.checks)
 
 
@@ -30,7 +31,8 @@ def test_certified_plan_holds_on_dense_samples(fig1_problem, fig1_plan):
     """Independent of the root-based check: sample the trajectory densely."""
     a = np.linspace(0, 1, 5001)
     ob = fig1_problem.obstacles[0]
-    assert np.linalg.norm(fig1_plan.translation_at(a) - np.asarray(ob.center), axis=1).min() >= ob.radius
+    distance = np.linalg.norm(fig1_plan.translation_at(a) - np.asarray(ob.center), axis=1)
+    assert distance.min() >= ob.radius + fig1_problem.planner.obstacle_clearance
     p = fig1_plan.image_points(a)
     w, h = fig1_problem.image_size
     margin = fig1_problem.planner.margin_px
@@ -114,17 +116,17 @@ def test_impossible_workspace_is_infeasible(fig1_problem):
 
 
 @pytest.mark.parametrize("solver", ["scs", "csdp"])
-def test_other_solvers_never_certify_wrongly(fig1_problem, solver):
-    """SCS and CSDP on Fig. 1 without the sphere (one convex step; CSDP is slow on the free
-    variables of this program, several seconds)."""
+def test_other_solvers_find_the_same_shortest_path(fig1_problem, solver):
+    """SCS and CSDP on Fig. 1 without the sphere (one convex step, a strictly convex objective):
+    both certify the trajectory Clarabel finds, to the solvers' accuracy."""
     d = fig1_problem.to_dict()
     d["obstacles"] = []
+    reference = plan(problem_from_dict(d))
     result = plan(with_planner(problem_from_dict(d), solver=solver))
-    assert result.status in ("certified", "error", "infeasible")
-    assert result.solver["name"] == solver
-    if result.status == "certified":
-        assert all(c["passed"] for c in result.checks)
-        assert result.margins["min_image_margin_px"] >= fig1_problem.planner.margin_px
+    assert result.status == "certified" and result.solver["name"] == solver
+    assert all(c["passed"] for c in result.checks)
+    np.testing.assert_allclose(result.translation, reference.translation, atol=1e-3)
+    assert result.margins["min_image_margin_px"] == pytest.approx(42.76, abs=0.05)
 
 
 def test_unlicensed_mosek_is_a_clear_error(fig1_problem):
@@ -136,13 +138,14 @@ def test_unlicensed_mosek_is_a_clear_error(fig1_problem):
         plan(with_planner(fig1_problem, solver="mosek"))
 
 
-def test_inaccurate_solution_is_never_certified(fig1_problem, monkeypatch):
-    """A solver that reports an inaccurate solution yields an error status, not a certificate."""
-    from vsplan import planner as planner_module
-
-    monkeypatch.setattr(planner_module, "_solution_status", lambda result: ("error", "SCS: status 2"))
-    result = plan(fig1_problem)
-    assert result.status == "error" and "SCS" in result.reason
+@pytest.mark.parametrize("solver", ["clarabel", "scs"])
+def test_a_solve_stopped_by_the_time_limit_is_an_error(fig1_problem, solver):
+    result = plan(with_planner(fig1_problem, solver=solver, time_limit_s=1e-9))
+    assert result.status == "error"
+    assert "time limit of 1e-09 s" in result.reason and "planner.time_limit_s" in result.reason
+    assert result.solver["steps"] == 1  # the search stops at the first timed-out solve
+    t_ini = result.translation[0]  # the plan carries the straight line, as every failed plan
+    np.testing.assert_allclose(result.translation, [t_ini, -t_ini, np.zeros(3)], atol=1e-12)
 
 
 def test_plan_file_round_trip(tmp_path, fig1_plan):
@@ -164,7 +167,24 @@ def test_fig3_needs_degree_three():
     cubic = plan(with_planner(problem, translation_degree=3))
     assert parabola.status == "infeasible"
     assert cubic.status == "certified"
-    assert cubic.margins["min_obstacle_clearance"] >= 0 and cubic.margins["min_workspace_slack"] >= 0
+    assert cubic.margins["min_obstacle_clearance"] >= problem.planner.obstacle_clearance == 0.01
+    assert cubic.margins["min_workspace_slack"] >= 0
+
+
+def test_infeasible_plan_reports_the_real_straight_line():
+    """Fig. 3 at degree 2: the straight line keeps every point 42.8 px inside the image and
+    fails only the obstacles; the plan carries it (not the family's base t_ini (1 - a^2))."""
+    from vsplan.examples import fig3_scene
+    problem = problem_from_dict(fig3_scene().to_problem())
+    parabola = plan(with_planner(problem, translation_degree=2))
+    assert parabola.status == "infeasible"
+    assert "the straight line violates obstacle" in parabola.reason
+    assert "visibility" not in parabola.reason
+    t_ini = parabola.translation[0]
+    np.testing.assert_allclose(parabola.translation, [t_ini, -t_ini, np.zeros(3)], atol=1e-12)
+    assert parabola.margins["min_image_margin_px"] == pytest.approx(42.76, abs=0.01)
+    failed = {c["kind"] for c in parabola.checks if not c["passed"]}
+    assert failed == {"obstacle"}
 
 
 def test_pure_rotation_turns_in_place():
@@ -174,7 +194,7 @@ def test_pure_rotation_turns_in_place():
     assert result.estimation["method"] == "rotation"
     assert result.status == "certified"
     np.testing.assert_allclose(result.translation, 0.0)
-    assert any("zero parallax" in a for a in result.estimation["assumptions"])
+    assert result.estimation["warnings"] == ["zero_parallax"]
     np.testing.assert_allclose(result.image_points(1.0), problem.points_desired, atol=1e-9)
 
 
@@ -239,14 +259,12 @@ def test_plan_file_rejects_degenerate_rotation_and_image_size(fig1_plan):
         plan_from_dict({**d, "image_size": "ab"})
 
 
-def test_mismatched_views_get_a_poor_fit_warning():
+def test_mismatched_views_get_a_poor_fit_warning(tmp_path):
     d = fig1_scene().to_problem()
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(4)  # a permutation whose estimate exists but fits at 80 px RMS
     d["points_desired"] = rng.permutation(np.array(d["points_desired"])).tolist()  # wrong order
-    try:
-        result = plan(problem_from_dict(d))
-    except Exception as exc:  # a degenerate estimate is a fine answer too
-        from vsplan.errors import VsplanError
-        assert isinstance(exc, VsplanError)
-        return
-    assert any("poor fit" in a for a in result.estimation["assumptions"])
+    result = plan(problem_from_dict(d))
+    assert result.estimation["warnings"] == ["poor_fit"]
+    assert result.estimation["reprojection_rms_px"] > 50
+    result.save(tmp_path / "plan.json")
+    assert load_plan(tmp_path / "plan.json").estimation["warnings"] == ["poor_fit"]

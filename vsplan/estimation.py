@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
 
 from vsplan.errors import VsplanError
 from vsplan.geometry import project
@@ -30,6 +31,11 @@ POOR_FIT_PX = 5.0
 RANSAC_SEED = 0
 #: Mean squared reprojection error (px^2 per point) below which a fit counts as exact.
 EXACT_FIT_PX2 = 1e-8
+#: Warning codes of `Estimate.warnings` (each also explained in words in `assumptions`).
+AMBIGUOUS_POSE = "ambiguous_pose"
+POOR_FIT = "poor_fit"
+ZERO_PARALLAX = "zero_parallax"
+SCALE_UNUSED = "scale_unused"
 
 
 @dataclass(frozen=True)
@@ -45,7 +51,11 @@ class Estimate:
         units: "m" when a scale was given and used, else "normalized".
         reprojection_rms_px: RMS reprojection error of the estimate in both views, pixels.
         homography_rms_px: RMS symmetric transfer error of the best homography, pixels.
-        assumptions: what had to be assumed (zero parallax: unit depths, translation held).
+        assumptions: what had to be assumed and what to beware of, in words (zero parallax:
+            unit depths, translation held; an ambiguous pose; a poor fit).
+        warnings: codes for the same, for programs: AMBIGUOUS_POSE ("ambiguous_pose"),
+            POOR_FIT ("poor_fit"), ZERO_PARALLAX ("zero_parallax"), SCALE_UNUSED
+            ("scale_unused").
     """
 
     R_ini: np.ndarray
@@ -57,6 +67,7 @@ class Estimate:
     reprojection_rms_px: float
     homography_rms_px: float
     assumptions: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
 
 def normalized_coordinates(K: np.ndarray, p_px: np.ndarray) -> np.ndarray:
@@ -88,6 +99,7 @@ def estimate(problem: Problem) -> Estimate:
         if problem.scale is not None:
             est.assumptions.append("'scale' is not used: with zero parallax one known distance "
                                    "cannot fix the depths of the points")
+            est.warnings.append(SCALE_UNUSED)
         return est
     if choice == "homography" or (choice == "auto" and (h_rms < threshold or n < MIN_POINTS["essential"])):
         why = (f"homography transfers the points to {h_rms:.2f} px RMS (< {threshold:g} px): planar "
@@ -95,23 +107,25 @@ def estimate(problem: Problem) -> Estimate:
                "homography requested" if choice == "homography" else
                f"only {n} points: homography (the essential matrix needs 5)")
         R, t = _pose_from_homography(K, H, m_des, m_ini)
-        warnings = []
+        notes, codes = [], []
         method = "homography"
     else:
         why = ("essential matrix requested" if choice == "essential" else
                f"homography transfer error {h_rms:.2f} px RMS >= {threshold:g} px: general 3D scene, "
                "essential matrix")
-        R, t, warnings = _pose_from_essential(m_des, m_ini, K)
+        R, t, ambiguity = _pose_from_essential(m_des, m_ini, K)
+        notes, codes = ([ambiguity], [AMBIGUOUS_POSE]) if ambiguity else ([], [])
         method = "essential"
     points = _triangulate(R, t, m_des, m_ini)
     R_ini, t_ini = R.T, -R.T @ t
     t_ini, points, units = _apply_scale(problem, t_ini, points)
     rms = _reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des)
     if rms > POOR_FIT_PX:
-        warnings.append(f"poor fit: the estimate reprojects the points at {rms:.1f} px RMS "
+        codes.append(POOR_FIT)
+        notes.append(f"poor fit: the estimate reprojects the points at {rms:.1f} px RMS "
                         f"(> {POOR_FIT_PX:g} px): the views may not show the same points in the same "
                         "order, the model may not suit the scene, or K_hat may be far off")
-    return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, warnings)
+    return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, notes, codes)
 
 
 def _check_not_collinear(p: np.ndarray, key: str, tol_px: float = 1.0) -> None:
@@ -134,11 +148,11 @@ def _homography(p_des: np.ndarray, p_ini: np.ndarray) -> tuple[np.ndarray, float
 
 def _pure_rotation(K: np.ndarray, m_des: np.ndarray, m_ini: np.ndarray, p_ini: np.ndarray
                    ) -> tuple[np.ndarray, float]:
-    """Best rotation R with m_ini ~ R m_des (Kabsch on unit bearings) and its RMS error, pixels."""
+    """Best rotation R with m_ini ~ R m_des (Kabsch on unit bearings, scipy) and its RMS error,
+    pixels."""
     b_des = m_des / np.linalg.norm(m_des, axis=1, keepdims=True)
     b_ini = m_ini / np.linalg.norm(m_ini, axis=1, keepdims=True)
-    U, _, Vt = np.linalg.svd(b_ini.T @ b_des)
-    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    R = Rotation.align_vectors(b_ini, b_des)[0].as_matrix()
     mapped = (b_des @ R.T) @ K.T
     if np.any(mapped[:, 2] <= 0):
         return R, np.inf
@@ -167,11 +181,11 @@ def _rotation_estimate(R: np.ndarray, m_des: np.ndarray, rms: float, h_rms: floa
     why = (f"a rotation alone explains the points to {rms:.2f} px RMS (< {threshold:g} px): "
            "zero parallax, pure rotation")
     return Estimate(R.T, np.zeros(3), m_des / m_des[:, 2:3], "rotation", why, "normalized",
-                    rms, h_rms, assumptions)
+                    rms, h_rms, assumptions, [ZERO_PARALLAX])
 
 
 def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+                         ) -> tuple[np.ndarray, np.ndarray, str | None]:
     """(R, t) with x_ini = R x_des + t, ||t|| = 1: essential-matrix hypotheses refined by
     bundle adjustment.
 
@@ -184,9 +198,9 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     estimate can be far off.
 
     Returns:
-        R, t and warnings: with noise and a coarse K_hat, a second, different pose (translation
-        direction more than 5 degrees away) can explain the points almost as well (within 50 %
-        of the best squared error); then the data cannot tell them apart and a warning says so.
+        R, t and the `pose_ambiguity` sentence (or None): with noise and a coarse K_hat, a
+        second, different pose can explain the points almost as well; then the data cannot tell
+        them apart.
     """
     x_des = np.ascontiguousarray(m_des[:, :2] / m_des[:, 2:3])
     x_ini = np.ascontiguousarray(m_ini[:, :2] / m_ini[:, 2:3])
@@ -194,7 +208,7 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
     for E in _essential_hypotheses(x_des, x_ini, K):
         _, R, t, _ = cv2.recoverPose(E, x_des, x_ini, np.eye(3))
         if _reprojection_cost(R, t.ravel(), x_des, x_ini, K) < EXACT_FIT_PX2 * len(x_des):
-            return R, t.ravel() / np.linalg.norm(t), []  # exact data: nothing can do better
+            return R, t.ravel() / np.linalg.norm(t), None  # exact data: nothing can do better
         candidates.append((R, t.ravel()))
     refined = [r for r in (_bundle_adjust(R, t, x_des, x_ini, K) for R, t in candidates) if r is not None]
     if not refined:
@@ -202,19 +216,29 @@ def _pose_from_essential(m_des: np.ndarray, m_ini: np.ndarray, K: np.ndarray
                           "front of both cameras (too little parallax or a critical configuration)")
     refined.sort(key=lambda r: r[2])
     R, t, cost = refined[0]
-    return R, t, _ambiguity_warnings(refined, len(x_des))
+    return R, t, pose_ambiguity(refined, len(x_des))
 
 
-def _ambiguity_warnings(refined: list, n: int) -> list[str]:
-    """A warning when a distinct pose fits within 50 % of the best squared reprojection error."""
-    R, t, cost = refined[0]
-    for R2, t2, cost2 in refined[1:]:
+def pose_ambiguity(poses: list[tuple[np.ndarray, np.ndarray, float]], n: int) -> str | None:
+    """Whether the data tell the best pose from the others.
+
+    Args:
+        poses: refined (R, t, cost) triples, best (smallest cost) first: x_ini = R x_des + t with
+            ||t|| = 1, cost the sum of squared reprojection errors, px^2.
+        n: number of points (each seen in both views).
+
+    Returns:
+        A sentence when a distinct pose (translation direction more than 5 degrees away) fits
+        within 50 % of the best squared reprojection error, else None.
+    """
+    R, t, cost = poses[0]
+    for R2, t2, cost2 in poses[1:]:
         angle = np.degrees(np.arccos(np.clip(t @ t2, -1.0, 1.0)))
         if angle > 5.0 and cost2 <= 1.5 * cost:
-            return [f"ambiguous pose: a translation direction {angle:.0f} deg away fits almost as "
+            return (f"ambiguous pose: a translation direction {angle:.0f} deg away fits almost as "
                     f"well ({np.sqrt(cost2 / (2 * n)):.2f} vs {np.sqrt(cost / (2 * n)):.2f} px RMS); "
-                    "more points, a wider view or a better K_hat would decide"]
-    return []
+                    "more points, a wider view or a better K_hat would decide")
+    return None
 
 
 def _essential_hypotheses(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray):

@@ -180,7 +180,7 @@ def fig1_scene() -> Scene:
     X_des = _camera((-0.22, 0.10, 0.18))
     mid = 0.5 * (X_ini.translation() + X_des.translation())
     return Scene(points, X_ini, X_des, obstacles_W=[Sphere(tuple(mid), 0.05)],
-                 planner={"translation_degree": 2})
+                 planner={"translation_degree": 2, "obstacle_clearance": 0.01})
 
 
 def fig3_scene() -> Scene:
@@ -207,7 +207,7 @@ def fig3_scene() -> Scene:
     workspace = [(tuple(side), mid, -0.035), (tuple(-side), mid, -0.035),
                  (tuple(up), mid, -0.015), (tuple(-up), mid, -0.015)]
     return Scene(scene.points_W, scene.X_WC_initial, scene.X_WC_desired, obstacles_W=obstacles,
-                 workspace_W=workspace, planner={"translation_degree": 3})
+                 workspace_W=workspace, planner={"translation_degree": 3, "obstacle_clearance": 0.01})
 
 
 def planar_scene(rotation_only: bool) -> Scene:
@@ -266,7 +266,7 @@ def shipped_problems() -> dict[str, dict]:
     return {
         "fig1": {"description": "Paper Fig. 1: three dice (faces 2, 3, 4), K of eq. 37, one sphere "
                                 "between the initial and desired cameras. Degree 1 is not certified, "
-                                "degree 2 is.", **fig1},
+                                "degree 2 is (1 cm from the sphere).", **fig1},
         "fig3": {"description": "Paper Fig. 3: the Fig. 1 views with three obstacles. Degree 2 is "
-                                "not certified, degree 3 is.", **fig3},
+                                "not certified, degree 3 is (1 cm from every sphere).", **fig3},
     }

@@ -56,7 +56,8 @@ class PlannerOptions:
         min_depth: required depth of every point along the optical axis, problem units.
         objective: "shortest" (minimize int ||t'(a)||^2 da) or "feasibility" (as in the paper).
         solver: "clarabel", "scs", "csdp" or "mosek" (licensed only).
-        obstacle_clearance: extra distance kept from every sphere surface, problem units.
+        obstacle_clearance: extra distance kept from every sphere surface, problem units (1 cm
+            in meters; 1 % of ||t_ini|| in the normalized unit).
         max_iterations: separating-plane refinements for obstacles (sequential convex steps).
         estimator: "auto" (essential matrix or homography, chosen from the data), "essential"
             or "homography".
@@ -64,6 +65,8 @@ class PlannerOptions:
             within this RMS transfer error, pixels.
         camera_points: points rigidly attached to the camera (camera frame C, problem units),
             e.g. the corners of its housing, that must stay out of the obstacles too.
+        time_limit_s: wall-time limit of every solve, seconds (the solver's own option; CSDP
+            has none); a solve stopped by it ends the plan as an error.
     """
 
     translation_degree: int = 2
@@ -72,11 +75,12 @@ class PlannerOptions:
     min_depth: float = 0.01
     objective: str = "shortest"
     solver: str = "clarabel"
-    obstacle_clearance: float = 0.0
+    obstacle_clearance: float = 0.01
     max_iterations: int = 8
     estimator: str = "auto"
     homography_threshold_px: float = 2.0
     camera_points: tuple[tuple[float, float, float], ...] = ()
+    time_limit_s: float = 60.0
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,8 @@ def _check_planner(o: PlannerOptions) -> None:
         raise VsplanError("'planner.max_iterations' must be at least 1")
     if o.homography_threshold_px <= 0:
         raise VsplanError("'planner.homography_threshold_px' must be positive")
+    if o.time_limit_s <= 0:
+        raise VsplanError("'planner.time_limit_s' must be positive (seconds)")
 
 
 def with_planner(problem: Problem, **changes: Any) -> Problem:

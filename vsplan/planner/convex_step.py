@@ -1,0 +1,132 @@
+"""One convex step: the SDP of the current constraint families, with an active set.
+
+With gamma = 1 every constraint is affine in the free translation coefficients x, so each step
+is one convex SDP. Each constraint polynomial must be non-negative on [0, 1]: either through an
+SOS certificate in the SDP (`certificates.add_nonnegative_on_unit_interval`) or through explicit
+non-negative Bernstein coefficients (`certificates.bernstein_certified`). Workspace half-spaces at
+a given abscissa are linear inequalities; the objective is the path energy (a Lorentz cone).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from vsplan.certificates import add_nonnegative_on_unit_interval, bernstein_certified, bernstein_matrix
+from vsplan.constraints import PolynomialFamily, halfspace_polynomial
+from vsplan.planner.solvers import read_result
+from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
+from vsplan.trajectory import path_energy_matrix
+
+#: Degree of the Bernstein test for constraints kept outside the SDP (even), and the fraction
+#: of its largest Bernstein coefficient that its smallest must exceed at the reference
+#: trajectory for a constraint to start outside.
+BERNSTEIN_DEGREE = 24
+COMFORT = 0.05
+
+
+def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarray) -> Step:
+    """One convex step, with an active set: every constraint gets a certificate.
+
+    Members whose Bernstein coefficients are comfortably positive at the reference x_ref start
+    outside the SDP; after each solve, any outside member without a Bernstein certificate at
+    the new solution joins the SDP and the program is solved again. At the end each member has
+    either an SOS certificate from the solver or an explicit Bernstein one, and the SDP stays
+    small where most constraints are far from active.
+
+    Args:
+        run: the planning run (problem, trajectory family, solver, timings).
+        families: constraint polynomials, affine in x, each to be non-negative on [0, 1].
+        x_ref: decision vector of the reference trajectory that chooses the first active set.
+    """
+    active = [~comfortable(fam, x_ref) for fam in families]
+    while True:
+        step = solve_program(run, [fam.subset(mask) for fam, mask in zip(families, active)])
+        if step.status != "solved":
+            return step
+        joined = [~mask & ~bernstein_certified(fam.coefficients(step.x), bernstein_degree(fam))
+                  for fam, mask in zip(families, active)]
+        if not any(j.any() for j in joined):
+            break
+        active = [mask | j for mask, j in zip(active, joined)]
+    step.certificates = {"sos": int(sum(m.sum() for m in active)),
+                         "bernstein": int(sum((~m).sum() for m in active))}
+    step.verification = run.check(step.x)
+    return step
+
+
+def comfortable(family: PolynomialFamily, x: np.ndarray) -> np.ndarray:
+    """(m,) bool: members whose Bernstein coefficients at x all exceed COMFORT times their
+    largest one (they start outside the SDP)."""
+    degree = bernstein_degree(family)
+    c = np.zeros((len(family), degree + 1))
+    c[:, :family.degree + 1] = family.coefficients(x)
+    b = c @ bernstein_matrix(degree).T
+    return b.min(axis=1) >= COMFORT * np.abs(b).max(axis=1)
+
+
+def bernstein_degree(family: PolynomialFamily) -> int:
+    """BERNSTEIN_DEGREE, or the family's own degree rounded up to even when that is higher."""
+    return max(BERNSTEIN_DEGREE, family.degree + family.degree % 2)
+
+
+def solve_program(run: Planning, families: list[PolynomialFamily]) -> Step:
+    """Build and solve one SDP: an SOS certificate for every member of the families, the
+    pointwise workspace half-spaces and the objective. Counts the step and times it."""
+    t0 = time.perf_counter()
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(run.traj.n_free, "x")
+    for fam in families:
+        add_nonnegative_on_unit_interval(prog, x, fam)
+    add_pointwise_workspace(prog, x, run)
+    cost = add_objective(prog, x, run)
+    run.timer.build += time.perf_counter() - t0
+    if prog.num_vars() == 0:  # nothing to decide or certify by SDP (solvers may crash on it)
+        return Step("solved", "no SDP needed", np.zeros(0), 0.0)
+    result, elapsed = run.solver.solve(prog)
+    run.timer.solve += elapsed
+    run.steps += 1
+    status, detail, timed_out = read_result(result, elapsed, run.solver.time_limit_s)
+    if status != "solved":
+        return Step(status, detail, timed_out=timed_out)
+    value = float(result.GetSolution(cost)) if cost is not None else 0.0
+    return Step(status, detail, result.GetSolution(x), value)
+
+
+def add_pointwise_workspace(prog: MathematicalProgram, x: np.ndarray, run: Planning) -> None:
+    """Workspace half-spaces at a given abscissa a_i (eq. 31): linear inequalities in x. Without
+    free coefficients they are plain numbers, checked by the verification."""
+    if x.size == 0:
+        return
+    for h in run.problem.workspace:
+        if h.at is None:
+            continue
+        offset, gain = halfspace_polynomial(run.traj, h.direction, h.origin, h.distance + BACKOFF_UNITS)
+        powers = h.at ** np.arange(offset.size)
+        row = powers @ gain
+        scale = max(np.abs(row).max(initial=0.0), abs(powers @ offset), 1e-12)
+        prog.AddLinearConstraint(row[None, :] / scale, [-powers @ offset / scale], [np.inf], x)
+
+
+def add_objective(prog: MathematicalProgram, x: np.ndarray, run: Planning):
+    """Shortest smooth path: minimize s >= sqrt(int_0^1 ||t'(a)||^2 da) (a Lorentz cone).
+
+    Returns:
+        The variable s, or None for the feasibility objective (or nothing to decide).
+    """
+    if run.problem.planner.objective == "feasibility" or x.size == 0:
+        return None
+    G = np.kron(path_energy_matrix(run.family.degree), np.eye(3))
+    w, V = np.linalg.eigh(G)
+    keep = w > 1e-12 * w.max()
+    L = (V[:, keep] * np.sqrt(w[keep])).T
+    s = prog.NewContinuousVariables(1, "s")[0]
+    A = np.zeros((1 + L.shape[0], 1 + x.size))
+    A[0, 0] = 1.0
+    A[1:, 1:] = L @ run.traj.M
+    b = np.concatenate([[0.0], L @ run.traj.C0.reshape(-1)])
+    prog.AddLorentzConeConstraint(A, b, np.concatenate([[s], x]))
+    prog.AddLinearCost([1.0], 0.0, [s])
+    return s

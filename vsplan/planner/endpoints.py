@@ -1,0 +1,54 @@
+"""Constraints that already fail where nothing can move: at a = 0 and a = 1 every trajectory of
+the family has the initial and the desired pose, so a failure there is infeasible for all."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vsplan.constraints import TrajectoryData
+from vsplan.estimation import Estimate
+from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
+from vsplan.problem import Problem
+from vsplan.trajectory import evaluate
+
+
+def endpoint_failure(problem: Problem, est: Estimate, traj: TrajectoryData) -> str | None:
+    """The first constraint that already fails at a = 0 or a = 1, described, or None."""
+    for name, a in (("a = 0 (initial view)", 0.0), ("a = 1 (desired view)", 1.0)):
+        failure = failure_at(problem, est, traj, a)
+        if failure:
+            return f"{failure} already fails at {name}"
+    return None
+
+
+def failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) -> str | None:
+    """The first constraint failing at a = 0 or 1, compared with the margins the SDP asks for
+    (the user's plus the tiny backoff): at a = 0 and 1 nothing can move, so a margin met only
+    within the backoff is reported here."""
+    o = problem.planner
+    p = problem.points_initial if a == 0 else problem.points_desired
+    for i, point in enumerate(p):
+        for j, axis in enumerate("uv"):
+            lo, hi = problem.screen[j]
+            if min(point[j] - lo, hi - point[j]) < o.margin_px + BACKOFF_PX:
+                return (f"visibility of point {i} ({axis} = {point[j]:.1f} px is within the "
+                        f"{o.margin_px:g} px margin of the screen [{lo:g}, {hi:g}])")
+    t = evaluate(traj.C0, a)
+    R = est.R_ini if a == 0 else np.eye(3)
+    depth = (est.points_D - t) @ R[:, 2]
+    if depth.min() < o.min_depth + BACKOFF_UNITS:
+        i = int(np.argmin(depth))
+        return f"depth of point {i} ({depth[i]:.4g} < min_depth {o.min_depth:g})"
+    for k, h in enumerate(problem.workspace):
+        if h.at is None or h.at == a:
+            slack = float(np.dot(h.direction, t - np.asarray(h.origin)))
+            if slack < h.distance + BACKOFF_UNITS:
+                return f"workspace {k} ({slack:.4g} < {h.distance:g})"
+    points = t + np.vstack([np.zeros(3), np.reshape(o.camera_points, (-1, 3))]) @ R.T
+    for k, ob in enumerate(problem.obstacles):
+        clearance = np.linalg.norm(points - np.asarray(ob.center), axis=1) - ob.radius
+        if clearance.min() < o.obstacle_clearance + BACKOFF_UNITS:
+            j = int(np.argmin(clearance))
+            what = "" if j == 0 else f", camera point {j - 1}"
+            return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
+    return None

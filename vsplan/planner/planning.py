@@ -1,0 +1,213 @@
+"""Problem -> Plan: estimation, polynomial family, convex steps, verification, conclusion (§3).
+
+A trajectory without free coefficients (degree 1, or a pure rotation) is certified as it is.
+Otherwise one convex step (`convex_step`) solves for the free coefficients; with obstacles, the
+separating planes (`separation`) are refined step by step from several initial detour sides and
+sub-interval counts until a step is certified. The plan is "certified" only when an SDP solved
+accurately (`solvers`) and the independent verification of its trajectory passed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from vsplan.certificates import normalize
+from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
+                                fixed_obstacle_polynomials, visibility_polynomials,
+                                workspace_polynomials)
+from vsplan.estimation import Estimate, estimate
+from vsplan.geometry import aligned_euler_parameters
+from vsplan.planner.convex_step import solve_step
+from vsplan.planner.endpoints import endpoint_failure
+from vsplan.planner.separation import (BENDS, OBSTACLE_PIECES, initial_separation,
+                                       obstacle_families, reaimed_normals)
+from vsplan.planner.solvers import make_solver
+from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS, Planning, Step
+from vsplan.plans import Plan
+from vsplan.problem import Problem
+from vsplan.trajectory import TranslationFamily, linear_rotation_coefficients
+from vsplan.verification import Verification
+
+#: (status, reason, decision vector, verification of its trajectory): how a run ends.
+Outcome = tuple[str, str, np.ndarray, Verification]
+
+
+def plan(problem: Problem) -> Plan:
+    """Plan a certified camera trajectory for a validated problem.
+
+    Returns:
+        A Plan whose status is "certified" only if an SDP solved accurately and the independent
+        verification of the extracted trajectory passed; "infeasible" when no trajectory of the
+        family was found (the reason names a constraint); "error" when the solver failed or
+        stopped at the time limit (`planner.time_limit_s`).
+
+    Raises:
+        VsplanError: the data cannot be planned from (degenerate estimation, solver unavailable).
+    """
+    start = time.perf_counter()
+    run = start_planning(problem)
+    x_line = straight_line(run.family)
+    failure = endpoint_failure(problem, run.est, run.traj)
+    if failure is not None:
+        outcome = "infeasible", failure, x_line, run.check(x_line)
+    elif run.family.n_free == 0:
+        outcome = certify_fixed(run)
+    else:
+        outcome = optimize(run)
+    return make_plan(run, *outcome, time.perf_counter() - start)
+
+
+def start_planning(problem: Problem) -> Planning:
+    """The run state of a problem: its solver (with the time limit), the estimate and the
+    trajectory family (degree 1 for a pure rotation)."""
+    start = time.perf_counter()
+    solver = make_solver(problem.planner.solver, problem.planner.time_limit_s)
+    est = estimate(problem)
+    run = Planning(problem, est, *trajectory_family(problem, est), solver)
+    run.timer.estimate = time.perf_counter() - start
+    return run
+
+
+def trajectory_family(problem: Problem, est: Estimate) -> tuple[TranslationFamily, TrajectoryData]:
+    """The translation family from t_ini to t_des = 0 (eq. 25) and the rotation from R_ini to I
+    (eq. 26, gamma = 1)."""
+    xi_ini, xi_des = aligned_euler_parameters(est.R_ini, np.eye(3))
+    degree = 1 if est.method == "rotation" else problem.planner.translation_degree
+    family = TranslationFamily(est.t_ini, np.zeros(3), degree)
+    C0, M = family.basis()
+    return family, TrajectoryData(C0, M, linear_rotation_coefficients(xi_ini, xi_des))
+
+
+def straight_line(family: TranslationFamily) -> np.ndarray:
+    """The decision vector of the straight line t_ini + a (t_des - t_ini) in the family (it is
+    a member of every degree: c_1 = t_des - t_ini, the higher coefficients zero)."""
+    C0, M = family.basis()
+    line = np.zeros_like(C0)
+    line[0], line[1] = family.t_ini, family.t_des - family.t_ini
+    if family.n_free == 0:
+        return np.zeros(0)
+    return np.linalg.lstsq(M, (line - C0).reshape(-1), rcond=None)[0]
+
+
+def fixed_families(run: Planning) -> list[PolynomialFamily]:
+    """Visibility, depth and workspace families (they do not change between convex steps)."""
+    p, o, est = run.problem, run.problem.planner, run.est
+    families = [
+        visibility_polynomials(run.traj, p.intrinsics, est.points_D, p.points_initial,
+                               p.points_desired, p.screen, o.margin_px + BACKOFF_PX),
+        depth_polynomials(run.traj, p.intrinsics, est.points_D, o.min_depth + BACKOFF_UNITS),
+        workspace_polynomials(run.traj, list(p.workspace), BACKOFF_UNITS),
+    ]
+    return [normalize(f) for f in families if len(f)]
+
+
+def certify_fixed(run: Planning) -> Outcome:
+    """A trajectory without free coefficients (degree 1, or a pure rotation): certify each
+    constraint polynomial as it is, obstacles included (their exact distance polynomials)."""
+    o = run.problem.planner
+    obstacles = fixed_obstacle_polynomials(run.traj, list(run.problem.obstacles),
+                                           o.obstacle_clearance + BACKOFF_UNITS,
+                                           np.reshape(o.camera_points, (-1, 3)))
+    families = fixed_families(run) + ([normalize(obstacles)] if len(obstacles) else [])
+    step = solve_step(run, families, np.zeros(0))
+    if step.certified or step.status == "error":
+        return conclude(run, step)
+    verification = run.check(np.zeros(0))
+    return ("infeasible", "the fixed trajectory (no free coefficients) violates "
+            + first_failure(verification), np.zeros(0), verification)
+
+
+def optimize(run: Planning) -> Outcome:
+    """Solve the convex program; with obstacles, refine separating planes step by step from
+    each initial separation (finer sub-intervals, other detour sides) until one is certified."""
+    fixed = fixed_families(run)
+    if not run.problem.obstacles:
+        return conclude(run, solve_step(run, fixed, np.zeros(run.family.n_free)))
+    last = None
+    for pieces in OBSTACLE_PIECES:
+        for bend in range(BENDS):
+            separation = initial_separation(run, pieces, bend)
+            if separation is None:
+                break
+            best, last = refine(run, fixed, *separation)
+            if best is not None or last.timed_out:
+                return conclude(run, best or last)
+    return conclude(run, last)
+
+
+def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarray],
+           breaks: list[np.ndarray]) -> tuple[Step | None, Step]:
+    """Sequential convex steps from one initial set of separating planes.
+
+    Returns:
+        (best certified step or None, last step solved).
+    """
+    best, last = None, None
+    x_ref = np.zeros(run.family.n_free)
+    for _ in range(run.problem.planner.max_iterations):
+        last = solve_step(run, fixed + obstacle_families(run, normals, breaks), x_ref)
+        if not last.certified:
+            break
+        improved = best is None or last.cost < best.cost - 1e-4 * max(1e-9, abs(best.cost))
+        if best is None or last.cost <= best.cost:
+            best = last
+        if not improved or run.problem.planner.objective == "feasibility":
+            break
+        x_ref = last.x
+        normals = reaimed_normals(run, last.x, normals, breaks)
+    return best, last
+
+
+def conclude(run: Planning, step: Step) -> Outcome:
+    """The run's status and reason from its concluding step. When nothing was certified, the
+    plan carries the straight line and its checks (the reason names what it violates)."""
+    family = run.family
+    if step.certified:
+        run.certificates = step.certificates
+        return ("certified", f"every constraint has a certificate ({step.certificates['sos']} SOS from "
+                f"the SDP, {step.certificates['bernstein']} Bernstein) and the independent check "
+                f"passed (translation degree {family.degree}, {run.steps} convex "
+                f"program{'s' * (run.steps != 1)})", step.x, step.verification)
+    x_line = straight_line(family)
+    line = run.check(x_line)
+    if step.status == "solved":
+        return ("error", "the solver's solution failed the independent check: "
+                + first_failure(step.verification), step.x, step.verification)
+    if step.timed_out:
+        return ("error", f"the solver stopped at the time limit of {run.solver.time_limit_s:g} s "
+                f"(planner.time_limit_s; {step.detail}): nothing is certified", x_line, line)
+    if step.status == "error":
+        return "error", f"solver failed: {step.detail}", x_line, line
+    hint = f"; the straight line violates {first_failure(line)}" if not line.passed else ""
+    return ("infeasible", f"no trajectory of translation degree {family.degree} was certified "
+            f"({step.detail}){hint}", x_line, line)
+
+
+def first_failure(v: Verification) -> str:
+    """The first failed check, described (or "nothing")."""
+    failures = v.failures()
+    return failures[0].describe() if failures else "nothing"
+
+
+def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verification: Verification,
+              total: float) -> Plan:
+    """The Plan of a run: trajectory of x, its checks and margins, estimate, timings, solver."""
+    est, p = run.est, run.problem
+    return Plan(
+        status=status, reason=reason, translation=run.coefficients(x), rotation=run.traj.rotation,
+        points_D=est.points_D, K_hat=p.intrinsics, image_size=p.image_size,
+        points_initial=p.points_initial, points_desired=p.points_desired, units=est.units,
+        estimation={"method": est.method, "reason": est.reason, "assumptions": est.assumptions,
+                    "warnings": list(est.warnings),
+                    "reprojection_rms_px": est.reprojection_rms_px,
+                    "homography_rms_px": est.homography_rms_px},
+        margins=verification.margins(),
+        checks=[{"name": c.name, "kind": c.kind, "min": c.value, "at": c.at,
+                 "required": c.required, "passed": c.passed} for c in verification.checks],
+        timings_ms=run.timer.as_ms(total),
+        solver={"name": p.planner.solver, "steps": run.steps, "certificates": run.certificates},
+        planner=asdict(p.planner) | {"translation_degree": run.family.degree},
+    )

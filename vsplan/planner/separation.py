@@ -1,0 +1,117 @@
+"""Separating planes for the sphere obstacles (sequential convex programming).
+
+"Outside a sphere" is not convex. For each sphere the interval [0, 1] is cut into sub-intervals,
+and on each a half-space n_k'(P(a) - c) >= rho is certified for the camera center and the
+planner's camera points like every other constraint. The normals start from the straight line
+bent around the sphere and are then re-aimed at the previous solution, only where the current
+solution satisfies the new half-space, so that each step stays feasible and the cost never
+increases.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vsplan.certificates import normalize, polynomial_minima
+from vsplan.constraints import PolynomialFamily, obstacle_halfspace_polynomials
+from vsplan.planner.state import BACKOFF_UNITS, Planning
+from vsplan.trajectory import evaluate
+
+#: Sub-interval counts tried for the separating half-spaces of each obstacle.
+OBSTACLE_PIECES = (16, 32)
+#: Detour sides tried for the initial planes (see `initial_separation`).
+BENDS = 4
+
+
+def obstacle_families(run: Planning, normals: list[np.ndarray], breaks: list[np.ndarray]
+                      ) -> list[PolynomialFamily]:
+    """One normalized family per obstacle: its half-spaces on every sub-interval, kept at the
+    planner's clearance (plus the backoff) from the sphere."""
+    clearance = run.problem.planner.obstacle_clearance + BACKOFF_UNITS
+    return [normalize(obstacle_family(run, k, ob.radius + clearance, normals[k], breaks[k]))
+            for k, ob in enumerate(run.problem.obstacles)]
+
+
+def obstacle_family(run: Planning, k: int, radius: float, normals: np.ndarray,
+                    breaks: np.ndarray) -> PolynomialFamily:
+    """Half-spaces of obstacle k for the camera center and the planner's camera points.
+
+    Args:
+        run: the planning run.
+        k: obstacle index.
+        radius: sphere radius plus the clearance kept, problem units.
+        normals: (pieces, 3) unit normals, one per sub-interval, F_des.
+        breaks: (pieces + 1,) sub-interval ends in [0, 1].
+    """
+    return obstacle_halfspace_polynomials(run.traj, k, np.asarray(run.problem.obstacles[k].center), radius,
+                                          normals, breaks, np.reshape(run.problem.planner.camera_points, (-1, 3)))
+
+
+def initial_separation(run: Planning, pieces: int, bend: int):
+    """Normals for every sub-interval, from the straight line bent around each sphere.
+
+    For a point w = t(a) - c of the straight line, written w = alpha d + beta b with d along the
+    line and b the perpendicular from the center to the line, the normal is turned from -d
+    through b to +d: n = cos(phi) d + sin(phi) b with phi = atan2(beta + rho, alpha). `bend`
+    selects b: 0 the natural side, 1 its opposite, 2 and 3 the two sides at right angles.
+
+    Returns:
+        (normals, breaks): per obstacle, (pieces, 3) normals and (pieces + 1,) breaks; None for
+        bends beyond the natural one when no sphere lies near the line (nothing to choose).
+    """
+    t_ini, t_des = run.family.t_ini, run.family.t_des
+    d = (t_des - t_ini) / np.linalg.norm(t_des - t_ini)
+    breaks = np.linspace(0.0, 1.0, pieces + 1)
+    mid = 0.5 * (breaks[:-1] + breaks[1:])
+    line = t_ini + np.outer(mid, t_des - t_ini)
+    normals, any_near = [], False
+    for ob in run.problem.obstacles:
+        c, rho = np.asarray(ob.center), ob.radius + run.problem.planner.obstacle_clearance
+        foot = t_ini + np.clip(np.dot(c - t_ini, d), 0, np.linalg.norm(t_des - t_ini)) * d
+        perpendicular = foot - c - np.dot(foot - c, d) * d
+        any_near |= np.linalg.norm(foot - c) < 2 * rho
+        b = detour_side(perpendicular, d, rho, bend)
+        w = line - c
+        alpha, beta = w @ d, w @ b
+        phi = np.arctan2(beta + rho, alpha)
+        normals.append(np.cos(phi)[:, None] * d + np.sin(phi)[:, None] * b)
+    if bend > 0 and not any_near:
+        return None
+    return normals, [breaks] * len(normals)
+
+
+def detour_side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np.ndarray:
+    """Unit vector perpendicular to d: the natural detour side, turned by bend * 90 degrees."""
+    if np.linalg.norm(perpendicular) > 1e-3 * rho:
+        b = perpendicular / np.linalg.norm(perpendicular)
+    else:  # the line goes through the center: start from "up" in F_des (camera -y)
+        up = np.array([0.0, -1.0, 0.0])
+        b = up - np.dot(up, d) * d
+        if np.linalg.norm(b) < 1e-6:
+            b = np.cross(d, [1.0, 0.0, 0.0])
+        b /= np.linalg.norm(b)
+    quarter = np.cross(d, b)
+    return (b, -b, quarter, -quarter)[bend]
+
+
+def reaimed_normals(run: Planning, x: np.ndarray, normals: list[np.ndarray],
+                    breaks: list[np.ndarray]) -> list[np.ndarray]:
+    """Aim each normal at the current solution on its sub-interval (the mean direction from the
+    center to five points of the piece), when the current solution (camera center and camera
+    points) satisfies the re-aimed half-space on the whole sub-interval, so that it stays
+    feasible and the cost cannot increase."""
+    C = run.coefficients(x)
+    radius_extra = run.problem.planner.obstacle_clearance
+    new = []
+    for k, ob in enumerate(run.problem.obstacles):
+        rel = C.copy()
+        rel[0] -= np.asarray(ob.center)
+        lo, hi = breaks[k][:-1], breaks[k][1:]
+        samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
+        candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
+        candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
+        family = obstacle_family(run, k, ob.radius + radius_extra, candidates, breaks[k])
+        slack = polynomial_minima(family.coefficients(x))[0].reshape(len(lo), -1)
+        keep = slack.min(axis=1) >= BACKOFF_UNITS  # ||r(a)||^2 <= 1, so this covers the backoff
+        new.append(np.where(keep[:, None], candidates, normals[k]))
+    return new

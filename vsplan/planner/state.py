@@ -1,0 +1,98 @@
+"""What one planning run shares: data, trajectory family, solver, timings and the solved steps."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from vsplan.constraints import TrajectoryData
+from vsplan.estimation import Estimate
+from vsplan.problem import Problem
+from vsplan.trajectory import TranslationFamily
+from vsplan.verification import Verification, verify
+
+#: The SDP asks for slightly more than the user's margins so that the floating-point check of the
+#: extracted trajectory passes against the user's own numbers (pixels / problem units).
+BACKOFF_PX = 1e-3
+BACKOFF_UNITS = 1e-6
+
+
+@dataclass
+class Timer:
+    """Wall time spent in each phase of a run, seconds."""
+
+    estimate: float = 0.0
+    build: float = 0.0
+    solve: float = 0.0
+    verify: float = 0.0
+
+    def as_ms(self, total: float) -> dict:
+        """The phases and the total (seconds) in milliseconds, as in the plan's `timings_ms`."""
+        d = {k: 1e3 * v for k, v in asdict(self).items()}
+        d["total"] = 1e3 * total
+        return d
+
+
+@dataclass
+class Step:
+    """One solved program: status, decision vector, cost and the check of its trajectory.
+
+    Attributes:
+        status: "solved", "infeasible" or "error".
+        detail: the solver's own words, e.g. "Clarabel: Solved".
+        x: decision vector of the solution (None unless solved).
+        cost: objective value (inf unless solved).
+        verification: independent check of the extracted trajectory (None unless solved).
+        certificates: {"sos": count, "bernstein": count} of the constraints.
+        timed_out: the solver stopped at the planner's time limit.
+    """
+
+    status: str
+    detail: str
+    x: np.ndarray | None = None
+    cost: float = np.inf
+    verification: Verification | None = None
+    certificates: dict = field(default_factory=dict)
+    timed_out: bool = False
+
+    @property
+    def certified(self) -> bool:
+        return self.status == "solved" and self.verification is not None and self.verification.passed
+
+
+@dataclass
+class Planning:
+    """Everything one planning run shares: data, trajectory family, solver and timings.
+
+    Attributes:
+        problem: the validated problem.
+        est: the estimate of the two views (F_des).
+        family: the translation family t(a; x) (eq. 25).
+        traj: its affine coefficient map and the rotation r(a).
+        solver: a Drake solver instance.
+        timer: time spent per phase.
+        steps: convex programs solved so far.
+        certificates: certificate counts of the concluding step.
+    """
+
+    problem: Problem
+    est: Estimate
+    family: TranslationFamily
+    traj: TrajectoryData
+    solver: object
+    timer: Timer = field(default_factory=Timer)
+    steps: int = 0
+    certificates: dict = field(default_factory=dict)
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        """(delta + 1, 3) coefficients of t(a) for the decision vector x."""
+        return self.family.coefficients(x)
+
+    def check(self, x: np.ndarray) -> Verification:
+        """Independent verification of the trajectory of x (timed)."""
+        t0 = time.perf_counter()
+        v = verify(self.problem, self.est.points_D, self.coefficients(x), self.traj.rotation)
+        self.timer.verify += time.perf_counter() - t0
+        return v
