@@ -148,6 +148,18 @@ def test_a_solve_stopped_by_the_time_limit_is_an_error(fig1_problem, solver):
     np.testing.assert_allclose(result.translation, [t_ini, -t_ini, np.zeros(3)], atol=1e-12)
 
 
+def test_time_limit_must_be_positive(fig1_problem):
+    from vsplan.errors import VsplanError
+    assert fig1_problem.planner.time_limit_s == 60.0
+    d = fig1_problem.to_dict()
+    d["planner"]["time_limit_s"] = 0
+    with pytest.raises(VsplanError, match="'planner.time_limit_s' must be positive"):
+        problem_from_dict(d)
+    d["planner"]["time_limit_s"] = "soon"
+    with pytest.raises(VsplanError, match="'planner.time_limit_s' must be a finite number"):
+        problem_from_dict(d)
+
+
 def test_plan_file_round_trip(tmp_path, fig1_plan):
     path = tmp_path / "plan.json"
     fig1_plan.save(path)

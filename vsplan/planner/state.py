@@ -9,6 +9,7 @@ import numpy as np
 
 from vsplan.constraints import TrajectoryData
 from vsplan.estimation import Estimate
+from vsplan.planner.solvers import Solver
 from vsplan.problem import Problem
 from vsplan.trajectory import TranslationFamily
 from vsplan.verification import Verification, verify
@@ -71,7 +72,7 @@ class Planning:
         est: the estimate of the two views (F_des).
         family: the translation family t(a; x) (eq. 25).
         traj: its affine coefficient map and the rotation r(a).
-        solver: a Drake solver instance.
+        solver: the solver with the planner's time limit.
         timer: time spent per phase.
         steps: convex programs solved so far.
         certificates: certificate counts of the concluding step.
@@ -81,7 +82,7 @@ class Planning:
     est: Estimate
     family: TranslationFamily
     traj: TrajectoryData
-    solver: object
+    solver: Solver
     timer: Timer = field(default_factory=Timer)
     steps: int = 0
     certificates: dict = field(default_factory=dict)
