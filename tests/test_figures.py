@@ -38,6 +38,6 @@ def test_diagram_drawing_lists_every_connection(fig1_plan):
     edges = diagram_edges(loop.diagram)
     assert ("controller", "V_WC_C", "free_camera", "V_WC_C") in edges
     columns = _columns([s.get_name() for s in loop.diagram.GetSystems()], edges)
-    assert columns["reference"] == 0 and columns["controller"] < columns["free_camera"] < columns["recorder"]
+    assert columns["reference"] == 0 and columns["controller"] < columns["free_camera"] < columns["log_pose"]
     figure = draw_diagram(loop.diagram)
     assert len(figure.axes[0].texts) >= len(columns)

@@ -122,7 +122,34 @@ def test_camera_link_points_only_reach_arm_problems_with_scale_and_obstacles():
     np.testing.assert_allclose(arm["camera_points"], mine + camera_link_points().tolist(), atol=1e-9)
     assert "camera_points" not in problem("fig2_free")
     assert "camera_points" not in problem("fig2", obstacles=[])
-    assert "camera_points" not in problem("fig2", target__scale_points=[])
+    assert "camera_points" not in problem("fig2", obstacles=[], target__scale_points=[])
+
+
+def test_obstacles_without_a_scale_are_refused():
+    """Meters of obstacles would silently mean ||t_ini|| units in a problem without a scale."""
+    from vsplan.sim.scenario import resolve, scenario_from_dict
+    from vsplan.sim.simulation import make_problem
+
+    r = resolve(scenario_from_dict(_scenario("fig2_free", target__scale_points=[])))
+    p = np.zeros((len(r.points_W), 2))
+    with pytest.raises(VsplanError, match="no CAD scale.*target.scale_points") as info:
+        make_problem(r, p, p)
+    assert "\n" not in str(info.value)
+    halfspace = {"direction": [0.0, 0.0, 1.0], "origin": [0.0, 0.0, -1.0], "distance": 0.0}
+    r = resolve(scenario_from_dict(_scenario("fig2_free", target__scale_points=[], obstacles=[],
+                                             workspace=[halfspace])))
+    with pytest.raises(VsplanError, match="no CAD scale"):
+        make_problem(r, p, p)
+    r = resolve(scenario_from_dict(_scenario("fig2_free", target__scale_points=[], obstacles=[])))
+    problem = make_problem(r, p, p)
+    assert "scale" not in problem and problem["obstacles"] == []
+
+
+def test_unknown_scenario_name_lists_the_shipped_ones(tmp_path):
+    with pytest.raises(VsplanError, match="no shipped scenario of that name") as info:
+        simulate("fig2_fre", tmp_path)
+    assert all(name in str(info.value) for name in shipped_scenarios())
+    assert "\n" not in str(info.value)
 
 
 @pytest.mark.parametrize("changes, match", [

@@ -14,8 +14,6 @@ from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.controller import ImageTrackingController
 from vsplan.systems.features import DotFeatureTracker
 from vsplan.systems.free_camera import FreeFlyingCamera, PinholeFeatureSensor
-from vsplan.systems.poses import BodyPoseSelector
-from vsplan.systems.recorder import ServoRecorder
 from vsplan.systems.reference import FixedImageGoal, PlannedReference
 
 
@@ -33,8 +31,6 @@ def _systems():
                                        np.zeros(6))
     yield FreeFlyingCamera(RigidTransform())
     yield PinholeFeatureSensor(np.ones((4, 3)), K_PAPER, (640, 480))
-    yield ServoRecorder(4)
-    yield BodyPoseSelector(0)
 
 
 @pytest.mark.parametrize("system", list(_systems()), ids=lambda s: type(s).__name__)

@@ -16,6 +16,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.geometry import look_at, project
+from vsplan.scene_problem import add_view_noise, problem_from_views, scale_entry  # noqa: F401
 
 #: Side of each die, meters.
 DIE_SIDE_M = 0.06
@@ -132,39 +133,28 @@ class Scene:
 
     def to_problem(self, noise_px: float = 0.0, K_hat: np.ndarray | None = None,
                    seed: int = 0) -> dict:
-        """A problem dictionary (the problem-file schema) as the planner would receive it.
+        """A problem dictionary (the problem-file schema) as the planner would receive it
+        (vsplan.scene_problem.problem_from_views, the builder the simulator uses too).
 
         Args:
             noise_px: half-width of the uniform image noise added to every coordinate, pixels.
             K_hat: intrinsics estimate given to the planner (default: the true K).
             seed: seed of the noise generator.
         """
-        rng = np.random.default_rng(seed)
-        p_ini = self.image_points(self.X_WC_initial)
-        p_des = self.image_points(self.X_WC_desired)
-        if noise_px > 0:
-            p_ini = p_ini + rng.uniform(-noise_px, noise_px, p_ini.shape)
-            p_des = p_des + rng.uniform(-noise_px, noise_px, p_des.shape)
-        problem = {
-            "format": 1,
-            "intrinsics": np.round(self.K if K_hat is None else K_hat, 9).tolist(),
-            "image_size": list(self.image_size),
-            "points_initial": np.round(p_ini, 6).tolist(),
-            "points_desired": np.round(p_des, 6).tolist(),
-            "obstacles": [{"center": np.round(s.center, 9).tolist(), "radius": s.radius}
-                          for s in self.obstacles_D()],
-        }
-        if self.workspace_W:
-            X = self.X_DW()
-            problem["workspace"] = [
-                {"direction": np.round(X.rotation().multiply(np.asarray(d, float)), 12).tolist(),
-                 "origin": np.round(X.multiply(np.asarray(o, float)), 12).tolist(), "distance": float(w)}
-                for d, o, w in self.workspace_W]
-        if self.scale_points is not None:
-            problem["scale"] = scale_entry(self.points_W, self.scale_points)
-        if self.planner:
-            problem["planner"] = dict(self.planner)
-        return problem
+        p_ini, p_des = add_view_noise(self.image_points(self.X_WC_initial),
+                                      self.image_points(self.X_WC_desired), noise_px, seed,
+                                      desired_first=False)
+        return problem_from_views(self.points_W, self.X_WC_desired, p_ini, p_des,
+                                  self.K if K_hat is None else K_hat, self.image_size,
+                                  obstacles_W=self.obstacles_W, workspace_D=self.workspace_D(),
+                                  scale_points=self.scale_points, planner=self.planner)
+
+    def workspace_D(self) -> list[dict]:
+        """The workspace half-spaces in F_des, as problem-file entries (meters)."""
+        X = self.X_DW()
+        return [{"direction": np.round(X.rotation().multiply(np.asarray(d, float)), 12).tolist(),
+                 "origin": np.round(X.multiply(np.asarray(o, float)), 12).tolist(),
+                 "distance": float(w)} for d, o, w in self.workspace_W]
 
 
 def _camera(position, target=(0.0, 0.0, 0.03), roll=0.0) -> RigidTransform:
@@ -249,12 +239,6 @@ SHIPPED_EXAMPLES = ("fig1", "fig3")
 def example_path(name: str) -> Path:
     """Path of a shipped example problem file (vsplan/data/NAME.yaml)."""
     return Path(str(resources.files("vsplan") / "data" / f"{name}.yaml"))
-
-
-def scale_entry(points_W: np.ndarray, pair: tuple[int, int]) -> dict:
-    """The problem file's `scale`: the true distance between two object points (the CAD case)."""
-    i, j = pair
-    return {"points": [int(i), int(j)], "distance": float(np.linalg.norm(points_W[i] - points_W[j]))}
 
 
 def shipped_problems() -> dict[str, dict]:

@@ -17,6 +17,7 @@ import numpy as np
 
 from vsplan.plans import Plan, load_plan
 from vsplan.plots.plan import display_coordinates, draw_camera, draw_sphere, set_equal_aspect
+from vsplan.rotations import rotation_angle_deg
 
 
 @dataclass
@@ -44,8 +45,7 @@ def load_run(folder: str | Path, name: str | None = None) -> Run:
 
 def rotation_error_deg(X_DC: np.ndarray) -> np.ndarray:
     """Rotation angle of each camera pose relative to the desired one (F_des), degrees."""
-    traces = np.trace(X_DC[:, :3, :3], axis1=1, axis2=2)
-    return np.degrees(np.arccos(np.clip((traces - 1.0) / 2.0, -1.0, 1.0)))
+    return rotation_angle_deg(X_DC[:, :3, :3])
 
 
 def plot_runs_scene(runs: list[Run], ax=None):

@@ -19,10 +19,22 @@ import yaml
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.errors import VsplanError
-from vsplan.examples import K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
+from vsplan.examples import (
+    DOT_RADIUS_M,
+    IMAGE_SIZE,
+    K_PAPER,
+    Die,
+    Sphere,
+    fig1_scene,
+    fig3_scene,
+    paper_dice,
+)
 from vsplan.geometry import look_at
 from vsplan.sim.arm import ArmConfig
+from vsplan.sim.servo import LoopTiming
 from vsplan.sim.station import Disc, StationConfig
+from vsplan.systems.controller import ControllerGains
+from vsplan.systems.features import GATE_PX
 
 FORMAT = 1
 SCENES = {"fig1": fig1_scene, "fig3": fig3_scene}
@@ -76,7 +88,7 @@ class TargetSpec:
     dice: str = ""
     points: list[list[float]] = field(default_factory=list)
     normal: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
-    disc_radius: float = 0.0065
+    disc_radius: float = DOT_RADIUS_M
     scale_points: list[int] = field(default_factory=lambda: [0, 1])
 
 
@@ -112,10 +124,10 @@ class CameraSpec:
 
     K: list[list[float]] = field(default_factory=lambda: K_PAPER.tolist())
     K_hat: list[list[float]] | None = None
-    image_size: list[int] = field(default_factory=lambda: [640, 480])
+    image_size: list[int] = field(default_factory=lambda: list(IMAGE_SIZE))
     noise_px: float = 0.0
     measurement_noise_px: float = 0.0
-    frame_rate_hz: float = 30.0
+    frame_rate_hz: float = LoopTiming.frame_rate_hz
     seed: int = 0
 
 
@@ -138,13 +150,13 @@ class RobotSpec:
     """
 
     mode: str = "free"
-    base_position: list[float] = field(default_factory=lambda: [-0.75, -0.1, 0.0])
-    base_yaw_deg: float = 0.0
-    time_step: float = 0.002
-    kp: float = 400.0
-    kd: float = 40.0
+    base_position: list[float] = field(default_factory=lambda: list(ArmConfig().base_position))
+    base_yaw_deg: float = ArmConfig.base_yaw_deg
+    time_step: float = ArmConfig.time_step
+    kp: float = ArmConfig.kp
+    kd: float = ArmConfig.kd
     q_seed: list[float] = field(default_factory=list)
-    diff_ik_period_s: float = 0.01
+    diff_ik_period_s: float = LoopTiming.diff_ik_period_s
     camera_link_points: bool = True
 
 
@@ -165,12 +177,12 @@ class ControllerSpec:
     """
 
     reference: str = "plan"
-    gain: float = 1.0
-    max_linear_speed: float = 0.2
-    max_angular_speed: float = 0.8
+    gain: float = ControllerGains.gain
+    max_linear_speed: float = ControllerGains.max_linear_speed
+    max_angular_speed: float = ControllerGains.max_angular_speed
     interaction: str = ""
-    tracking_time_s: float = 8.0
-    gate_px: float = 25.0
+    tracking_time_s: float = LoopTiming.tracking_time_s
+    gate_px: float = GATE_PX
 
 
 @dataclass
@@ -448,7 +460,7 @@ def make_station_config(r: ResolvedScenario) -> StationConfig:
                     robot.kd, list(robot.q_seed) or None)
     target = r.spec.target
     normal = tuple(target.normal) if target else (0.0, 0.0, 1.0)
-    radius = target.disc_radius if target else 0.0065
+    radius = target.disc_radius if target else DOT_RADIUS_M
     discs = [Disc(tuple(c), normal, radius) for c in r.discs_W]
     return StationConfig(K=r.K, image_size=r.image_size, arm=arm, dice=r.dice, discs=discs,
                          obstacles_W=r.obstacles_W)

@@ -19,16 +19,16 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
 
 from vsplan.errors import VsplanError
-from vsplan.examples import scale_entry
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
+from vsplan.rotations import rotation_angle_deg
+from vsplan.scene_problem import add_view_noise, problem_from_views
 from vsplan.sim.arm import arm_obstacle_clearance, camera_link_points, make_arm_plant
 from vsplan.sim.scenario import (
     ResolvedScenario,
@@ -37,6 +37,7 @@ from vsplan.sim.scenario import (
     make_station_config,
     resolve,
     scenario_from_dict,
+    shipped_scenarios,
 )
 from vsplan.sim.servo import (
     LoopTiming,
@@ -107,6 +108,10 @@ def _resolve(scenario: str | Path | Scenario | dict) -> ResolvedScenario:
         return resolve(scenario)
     if isinstance(scenario, dict):
         return resolve(scenario_from_dict(scenario))
+    path = Path(scenario)
+    if not path.exists() and path.suffix == "" and path.name not in shipped_scenarios():
+        raise VsplanError(f"no scenario file '{path}' and no shipped scenario of that name "
+                          f"(shipped: {', '.join(shipped_scenarios())})")
     return resolve(load_scenario(scenario))
 
 
@@ -123,39 +128,30 @@ def _teach(r: ResolvedScenario, station: StationConfig | None) -> tuple[TaughtVi
 def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarray) -> dict:
     """The problem dictionary given to the planner: measured points plus the configured noise.
 
+    Built by vsplan.scene_problem.problem_from_views, like the known-answer scenes' problems.
     Obstacles are expressed in F_des (the user knows the scene relative to the desired view, as in
     the paper); the scale is the true distance of two points (the paper's CAD case). In arm mode
     with a scale (meters) and `robot.camera_link_points`, the vertices of a polytope enclosing the
     links rigid with the camera (arm.camera_link_points, camera frame) are appended to
     `planner.camera_points`, so the plan keeps the camera housing and the last wrist link out of
     the obstacles too, not only the camera center.
+
+    Raises:
+        VsplanError: obstacles or a workspace without `target.scale_points` (meters in a
+            normalized problem).
     """
-    rng = np.random.default_rng(r.spec.camera.seed)
-    noise = r.spec.camera.noise_px
-    p_des = p_desired + rng.uniform(-noise, noise, p_desired.shape) if noise > 0 else p_desired
-    p_ini = p_initial + rng.uniform(-noise, noise, p_initial.shape) if noise > 0 else p_initial
-    X_DW = r.X_WC_desired.inverse()
-    problem: dict[str, Any] = {
-        "format": 1,
-        "name": r.spec.name,
-        "intrinsics": r.K_hat.tolist(),
-        "image_size": list(r.image_size),
-        "points_initial": np.round(p_ini, 6).tolist(),
-        "points_desired": np.round(p_des, 6).tolist(),
-        "obstacles": [{"center": X_DW.multiply(np.array(s.center)).tolist(), "radius": s.radius}
-                      for s in r.obstacles_W],
-    }
-    if r.spec.workspace:
-        problem["workspace"] = r.spec.workspace
-    if r.scale_points is not None:
-        problem["scale"] = scale_entry(r.points_W, r.scale_points)
+    p_ini, p_des = add_view_noise(p_initial, p_desired, r.spec.camera.noise_px,
+                                  r.spec.camera.seed, desired_first=True)
     planner = dict(r.planner)
     if _guards_camera_links(r):
         planner["camera_points"] = [list(map(float, p)) for p in planner.get("camera_points", [])] \
             + np.round(camera_link_points(), 9).tolist()
-    if planner:
-        problem["planner"] = planner
-    return problem
+    try:
+        return problem_from_views(r.points_W, r.X_WC_desired, p_ini, p_des, r.K_hat, r.image_size,
+                                  obstacles_W=r.obstacles_W, workspace_D=r.spec.workspace,
+                                  scale_points=r.scale_points, planner=planner, name=r.spec.name)
+    except VsplanError as error:
+        raise VsplanError(f"{error} (scenario key 'target.scale_points')") from None
 
 
 def _guards_camera_links(r: ResolvedScenario) -> bool:
@@ -226,11 +222,6 @@ def make_log(r: ResolvedScenario, raw: dict, trajectory, plan) -> dict[str, np.n
             "reference_px": reference, "V_WC_C": raw["V_WC_C"], "K_hat": np.asarray(plan.K_hat),
             "points_D_estimated": np.asarray(plan.points_D, float),
             **({"q": raw["q"]} if "q" in raw else {})}
-
-
-def rotation_angle_deg(R: np.ndarray) -> float:
-    """Angle of a rotation matrix, degrees."""
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
 
 
 def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> dict:

@@ -30,9 +30,8 @@ from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, Die, Sphere as SphereObstacle
+from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, IMAGE_SIZE, Die, Sphere as SphereObstacle
 from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
-from vsplan.systems.poses import BodyPoseSelector
 
 #: Name of the RenderEngineVtk instance registered with SceneGraph.
 RENDERER = "vsplan_vtk"
@@ -78,7 +77,7 @@ class StationConfig:
     """
 
     K: np.ndarray
-    image_size: tuple[int, int] = (640, 480)
+    image_size: tuple[int, int] = IMAGE_SIZE
     arm: ArmConfig = field(default_factory=ArmConfig)
     dice: list[Die] = field(default_factory=list)
     discs: list[Disc] = field(default_factory=list)
@@ -179,7 +178,8 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
             joint-level controller (an InverseDynamicsController with gravity compensation).
         arm.state: (12,) measured joint positions and velocities.
         camera.color_image: ImageRgba8U rendered by RenderEngineVtk with the true K.
-        camera.X_WC: RigidTransform, the true camera pose in W (for logging only).
+        camera.X_WC: RigidTransform, the true camera pose in W: the RgbdSensor's
+            body_pose_in_world (its sensor frame is camera_link).
         query_object: SceneGraph's QueryObject.
 
     Subsystems are named "plant", "scene_graph", "arm_controller" and "camera".
@@ -204,9 +204,7 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
     builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
     builder.ExportOutput(camera.color_image_output_port(), "camera.color_image")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-    pose = builder.AddNamedSystem("camera_pose", _camera_pose_system(plant))
-    builder.Connect(plant.get_body_poses_output_port(), pose.get_input_port())
-    builder.ExportOutput(pose.get_output_port(), "camera.X_WC")
+    builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.X_WC")
     diagram = builder.Build()
     diagram.set_name("ServoingStation")
     return diagram
@@ -218,7 +216,3 @@ def _make_controller(arm: ArmConfig) -> InverseDynamicsController:
     return InverseDynamicsController(control_plant, kp=np.full(n, arm.kp), ki=np.zeros(n),
                                      kd=np.full(n, arm.kd), has_reference_acceleration=False)
 
-
-def _camera_pose_system(plant: MultibodyPlant) -> BodyPoseSelector:
-    frame_C = plant.GetFrameByName(CAMERA_FRAME)
-    return BodyPoseSelector(int(frame_C.body().index()), frame_C.GetFixedPoseInBodyFrame())

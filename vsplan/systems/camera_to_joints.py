@@ -12,6 +12,9 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+#: Default period of the differential-IK joint commands, seconds (100 Hz).
+DIFF_IK_PERIOD_S = 0.01
+
 
 def camera_twist_in_world(X_WC: RigidTransform, V_WC_C: np.ndarray) -> np.ndarray:
     """Re-expresses a camera spatial velocity from the camera frame C in the world frame W.
@@ -72,7 +75,7 @@ class CameraVelocityToJointCommand(LeafSystem):
     """
 
     def __init__(self, arm_plant: MultibodyPlant, camera_frame_name: str, q0: np.ndarray,
-                 period_s: float = 0.01, velocity_scale: float = 1.0):
+                 period_s: float = DIFF_IK_PERIOD_S, velocity_scale: float = 1.0):
         """Args:
             arm_plant: finalized plant of the arm alone (scenes.arm.make_arm_plant).
             camera_frame_name: name of the camera frame C in arm_plant.

@@ -17,6 +17,10 @@ from pydrake.systems.sensors import ImageRgba8U
 
 #: Offset from OpenCV pixel indices to Drake/planner pixel coordinates, pixels.
 PIXEL_CENTER_OFFSET = 0.5
+#: Default camera frame rate of the feature sources (DotFeatureTracker, PinholeFeatureSensor), Hz.
+FRAME_RATE_HZ = 30.0
+#: Default association gate of the tracker, pixels.
+GATE_PX = 25.0
 
 
 @dataclass(frozen=True)
@@ -153,7 +157,7 @@ class DotFeatureTracker(LeafSystem):
     """
 
     def __init__(self, initial_features_px: np.ndarray, image_size: tuple[int, int],
-                 period_s: float = 1.0 / 30.0, gate_px: float = 25.0,
+                 period_s: float = 1.0 / FRAME_RATE_HZ, gate_px: float = GATE_PX,
                  blob_params: BlobParams = BlobParams()):
         """Args:
             initial_features_px: (n, 2) features of the first view, pixels (the taught initial

@@ -15,6 +15,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from vsplan.geometry import project, skew
+from vsplan.systems.features import FRAME_RATE_HZ
 
 
 def se3_exp(V_C: np.ndarray, dt: float) -> RigidTransform:
@@ -40,18 +41,23 @@ def se3_exp(V_C: np.ndarray, dt: float) -> RigidTransform:
     return RigidTransform(rotation, (np.eye(3) + A * W + B * W @ W) @ v)
 
 
-def _pose_to_vector(X: RigidTransform) -> np.ndarray:
+def pose_to_vector(X: RigidTransform) -> np.ndarray:
+    """(7,) [w, x, y, z, px, py, pz]: the unit quaternion of X's rotation, then its translation."""
     q = X.rotation().ToQuaternion()
     return np.concatenate([[q.w(), q.x(), q.y(), q.z()], X.translation()])
 
 
-def _vector_to_pose(x: np.ndarray) -> RigidTransform:
+def vector_to_pose(x: np.ndarray) -> RigidTransform:
+    """The RigidTransform of a (7,) pose_to_vector vector (the quaternion is normalized)."""
     q = np.asarray(x[:4], float)
     return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(x[4:7], float))
 
 
 class FreeFlyingCamera(LeafSystem):
     """A camera without a robot: X_WC <- X_WC * exp(V_C dt) every `period_s` (exact on SE(3)).
+
+    The pose is state and the outputs depend on it only (no direct feedthrough): the camera
+    breaks the algebraic loop sensor -> controller -> camera.
 
     .. pydrake_system::
 
@@ -60,34 +66,39 @@ class FreeFlyingCamera(LeafSystem):
         - V_WC_C
         output_ports:
         - X_WC
+        - pose_vector
 
     Ports:
-        V_WC_C: (6,) camera spatial velocity [omega; v] in the camera frame, rad/s and units/s.
+        V_WC_C: (6,) camera spatial velocity [omega; v] in the camera frame, rad/s and m/s (W is
+            in meters: a plan in other units needs its linear part scaled, see sim.servo).
         X_WC: RigidTransform, the camera pose in W (state; no direct feedthrough).
+        pose_vector: (7,) the same pose as pose_to_vector: quaternion [w, x, y, z] of R_WC, then
+            p_WC in meters (for LogVectorOutput).
     """
 
-    def __init__(self, X_WC0: RigidTransform, period_s: float = 1.0 / 30.0):
+    def __init__(self, X_WC0: RigidTransform, period_s: float = 1.0 / FRAME_RATE_HZ):
         """Args: X_WC0: initial camera pose in W; period_s: integration period, seconds."""
         super().__init__()
         self._dt = float(period_s)
         self.DeclareVectorInputPort("V_WC_C", 6)
-        self._pose = self.DeclareDiscreteState(_pose_to_vector(X_WC0))
+        self._pose = self.DeclareDiscreteState(pose_to_vector(X_WC0))
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareAbstractOutputPort("X_WC", lambda: AbstractValue.Make(RigidTransform()),
                                        self._calc_pose, prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("pose_vector", self._pose)
 
     def set_pose(self, context: Context, X_WC: RigidTransform) -> None:
         """Resets the camera pose in `context`."""
-        context.SetDiscreteState(self._pose, _pose_to_vector(X_WC))
+        context.SetDiscreteState(self._pose, pose_to_vector(X_WC))
 
     def pose(self, context: Context) -> RigidTransform:
         """The camera pose X_WC held in `context`."""
-        return _vector_to_pose(context.get_discrete_state(self._pose).value())
+        return vector_to_pose(context.get_discrete_state(self._pose).value())
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         V = self.get_input_port().Eval(context)
         X_next = self.pose(context).multiply(se3_exp(V, self._dt))
-        discrete_state.set_value(self._pose, _pose_to_vector(X_next))
+        discrete_state.set_value(self._pose, pose_to_vector(X_next))
 
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:
         output.set_value(self.pose(context))
@@ -104,6 +115,9 @@ class PinholeFeatureSensor(LeafSystem):
 
     Drop-in replacement for a renderer + DotFeatureTracker (same output ports). A point behind
     the camera or outside the image is reported lost (valid = 0) and holds its last position.
+    Before the first frame (t = 0, or set_features) every feature is invalid (valid = 0,
+    features 0, ever_lost 0), so that a controller wired to it commands nothing until it
+    has measured. Outputs depend on the state only: the sensor breaks the algebraic loop.
 
     .. pydrake_system::
 
@@ -125,7 +139,7 @@ class PinholeFeatureSensor(LeafSystem):
     """
 
     def __init__(self, points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
-                 period_s: float = 1.0 / 30.0, noise_px: float = 0.0, seed: int = 0):
+                 period_s: float = 1.0 / FRAME_RATE_HZ, noise_px: float = 0.0, seed: int = 0):
         """Args:
             points_W: (n, 3) object points in W.
             K: (3, 3) true intrinsics, pixels.
@@ -143,7 +157,7 @@ class PinholeFeatureSensor(LeafSystem):
         n = len(self._points)
         self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         self._features = self.DeclareDiscreteState(2 * n)
-        self._valid = self.DeclareDiscreteState(np.ones(n))
+        self._valid = self.DeclareDiscreteState(np.zeros(n))  # nothing measured yet
         self._ever_lost = self.DeclareDiscreteState(n)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)  # a frame on demand

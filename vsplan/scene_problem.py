@@ -1,0 +1,103 @@
+"""From a known scene and two measured views to a problem dictionary: the one builder shared by
+the known-answer scenes (vsplan.examples.Scene.to_problem), the simulator
+(vsplan.sim.simulation.make_problem) and the batch runner.
+
+The planner sees only F_des, the frame of the desired camera: obstacles are moved there from the
+world W, workspace half-spaces are expected there already. Obstacles and workspaces are in
+meters, so they need a metric problem: without a CAD scale (two object points of known distance)
+the plan is in the normalized unit ||t_ini|| = 1 (docs/formats.md), and writing meters into it
+would silently mean something else. The builder refuses that case with a one-line VsplanError.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from vsplan.errors import VsplanError
+
+#: Format of the problem files written (docs/formats.md).
+PROBLEM_FORMAT = 1
+
+
+def scale_entry(points_W: np.ndarray, pair: tuple[int, int]) -> dict:
+    """The problem file's `scale`: the true distance between two object points (the CAD case)."""
+    i, j = pair
+    return {"points": [int(i), int(j)], "distance": float(np.linalg.norm(points_W[i] - points_W[j]))}
+
+
+def add_view_noise(p_initial_px: np.ndarray, p_desired_px: np.ndarray, noise_px: float,
+                   seed: int, desired_first: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Both views plus uniform noise in [-noise_px, noise_px] on every coordinate, pixels.
+
+    Args:
+        p_initial_px, p_desired_px: (n, 2) image points, pixels.
+        noise_px: half-width of the noise, pixels (0: the points are returned as they are).
+        seed: seed of numpy's default generator.
+        desired_first: draw the desired view's noise first (the teaching order, paper §1, used
+            by the simulator); the known-answer scenes draw the initial view's first.
+
+    Returns:
+        (p_initial, p_desired) with noise, pixels.
+    """
+    if noise_px <= 0:
+        return np.asarray(p_initial_px, float), np.asarray(p_desired_px, float)
+    rng = np.random.default_rng(seed)
+    views = [np.asarray(p_initial_px, float), np.asarray(p_desired_px, float)]
+    order = (1, 0) if desired_first else (0, 1)
+    for k in order:
+        views[k] = views[k] + rng.uniform(-noise_px, noise_px, views[k].shape)
+    return views[0], views[1]
+
+
+def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
+                       p_initial_px: np.ndarray, p_desired_px: np.ndarray, K_hat: np.ndarray,
+                       image_size: Sequence[int], *, obstacles_W: Sequence = (),
+                       workspace_D: Sequence[dict] = (),
+                       scale_points: tuple[int, int] | None = None,
+                       planner: dict | None = None, name: str | None = None) -> dict:
+    """A problem dictionary (the problem-file schema, docs/formats.md) as the planner receives it.
+
+    Args:
+        points_W: (n, 3) true object points in W, meters (only for the scale's distance).
+        X_WC_desired: true desired camera pose in W (F_des is its frame).
+        p_initial_px, p_desired_px: (n, 2) measured image points of both views, pixels.
+        K_hat: (3, 3) intrinsics given to the planner, pixels.
+        image_size: (width, height), pixels.
+        obstacles_W: spheres (objects with `center` in W and `radius`, meters).
+        workspace_D: half-spaces {direction, origin, distance} in F_des, meters (verbatim).
+        scale_points: indices (i, j) of two points of known distance (CAD), or None.
+        planner: planner options of the problem file.
+        name: the problem's name, or None for none.
+
+    Returns:
+        The problem dictionary (points rounded to 1e-6 px, intrinsics and centers to 1e-9).
+
+    Raises:
+        VsplanError: obstacles or a workspace without a scale (meters in a normalized problem).
+    """
+    if scale_points is None and (len(obstacles_W) or len(workspace_D)):
+        raise VsplanError("obstacles and workspace are in meters but there is no CAD scale (two "
+                          "object points of known distance), so the problem would be in normalized "
+                          "units: give the scale points or drop the obstacles and workspace")
+    X_DW = X_WC_desired.inverse()
+    problem: dict[str, Any] = {"format": PROBLEM_FORMAT}
+    if name is not None:
+        problem["name"] = name
+    problem.update({
+        "intrinsics": np.round(np.asarray(K_hat, float), 9).tolist(),
+        "image_size": [int(v) for v in image_size],
+        "points_initial": np.round(p_initial_px, 6).tolist(),
+        "points_desired": np.round(p_desired_px, 6).tolist(),
+        "obstacles": [{"center": np.round(X_DW.multiply(np.asarray(s.center, float)), 9).tolist(),
+                       "radius": s.radius} for s in obstacles_W],
+    })
+    if len(workspace_D):
+        problem["workspace"] = list(workspace_D)
+    if scale_points is not None:
+        problem["scale"] = scale_entry(points_W, scale_points)
+    if planner:
+        problem["planner"] = dict(planner)
+    return problem
