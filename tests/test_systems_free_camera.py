@@ -6,9 +6,10 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from vsplan.examples import K_HAT_PAPER, K_PAPER, fig1_scene
 from vsplan.geometry import project
+from vsplan.rotations import rotation_angle_deg
 from vsplan.sim.servo import LoopTiming, MakeFreeCameraServoLoop, run_servo_loop
 from vsplan.systems.controller import ControllerGains
-from vsplan.systems.free_camera import PinholeFeatureSensor, se3_exp
+from vsplan.systems.free_camera import PinholeFeatureSensor, se3_exp, vector_to_pose
 from vsplan.systems.reference import FixedImageGoal, StraightLineTrajectory
 
 twists = st.lists(st.floats(-2.0, 2.0), min_size=6, max_size=6).map(np.array)
@@ -39,8 +40,7 @@ def test_pinhole_sensor_reports_points_leaving_the_image():
 
 def _final_error(log):
     X = log["X_WC"][-1]
-    angle = np.degrees(np.arccos(np.clip((np.trace(X[:3, :3]) - 1) / 2, -1, 1)))
-    return np.linalg.norm(X[:3, 3]), angle
+    return np.linalg.norm(X[:3, 3]), rotation_angle_deg(X[:3, :3])
 
 
 def test_free_camera_tracks_a_straight_line_with_coarse_calibration():
@@ -86,3 +86,45 @@ def test_sensor_noise_is_bounded_and_repeatable():
     assert all(np.max(np.abs(f - exact)) <= 1.0 for f in frames)
     assert np.max(np.abs(frames[0] - frames[1])) > 0      # fresh noise every frame
     np.testing.assert_array_equal(sensor.measure(RigidTransform(), 1 / 30)[0], frames[1])
+
+
+def test_pinhole_sensor_reports_nothing_before_its_first_frame():
+    sensor = PinholeFeatureSensor(np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]]), K_PAPER, (640, 480))
+    context = sensor.CreateDefaultContext()
+    np.testing.assert_array_equal(sensor.GetOutputPort("valid").Eval(context), [0.0, 0.0])
+    np.testing.assert_array_equal(sensor.GetOutputPort("ever_lost").Eval(context), [0.0, 0.0])
+
+
+def test_loop_without_initial_features_does_not_jump_in_its_first_frame():
+    """A loop simulated from its default context (no set_features) holds still for one frame
+    (it used to see every feature at (0, 0), valid, and jump 5.8 mm / 1.5 deg)."""
+    from pydrake.systems.analysis import Simulator
+
+    scene = fig1_scene()
+    q, X0 = scene.points_D(), scene.X_DC_initial()
+    p1, z1 = project(K_PAPER, np.eye(3), np.zeros(3), q)
+    loop = MakeFreeCameraServoLoop(q, K_PAPER, (640, 480), X0, FixedImageGoal(p1, z1), K_PAPER,
+                                   ControllerGains(), LoopTiming())
+    simulator = Simulator(loop.diagram)
+    simulator.AdvanceTo(1.5 / 30.0)             # frames at t = 0 and 1/30
+    X = loop.camera.pose(loop.camera.GetMyContextFromRoot(simulator.get_context()))
+    first = loop.loggers["pose"].FindLog(simulator.get_context()).data()[:, 1]
+    np.testing.assert_allclose(vector_to_pose(first).GetAsMatrix4(), X0.GetAsMatrix4(), atol=1e-12)
+    step = X0.inverse().multiply(X)             # the second frame moves toward the goal, a little
+    assert 0 < np.linalg.norm(step.translation()) < 0.02
+
+
+def test_logs_belong_to_each_simulation():
+    """Two simulations of one diagram keep their own samples (the logs live in the context)."""
+    from pydrake.systems.analysis import Simulator
+
+    scene = fig1_scene()
+    q, X0 = scene.points_D(), scene.X_DC_initial()
+    p1, z1 = project(K_PAPER, np.eye(3), np.zeros(3), q)
+    loop = MakeFreeCameraServoLoop(q, K_PAPER, (640, 480), X0, FixedImageGoal(p1, z1), K_PAPER,
+                                   ControllerGains(), LoopTiming())
+    short, long = Simulator(loop.diagram), Simulator(loop.diagram)
+    short.AdvanceTo(0.2)
+    long.AdvanceTo(0.5)
+    sizes = [loop.loggers["features"].FindLog(s.get_context()).num_samples() for s in (short, long)]
+    assert sizes == [7, 16]

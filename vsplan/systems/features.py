@@ -52,7 +52,8 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams()) -> n
         params: detector parameters.
 
     Returns:
-        (m, 2) blob centroids (u, v) in pixels, Drake's pixel convention, weighted by darkness.
+        (m, 2) blob centroids (u, v) in pixels, Drake's pixel convention, weighted by darkness
+        (the image moments of cv2.moments; their second moments reject elongated blobs).
     """
     code = cv2.COLOR_RGBA2GRAY if rgb.shape[2] == 4 else cv2.COLOR_RGB2GRAY
     grey = cv2.cvtColor(rgb, code)
@@ -71,12 +72,9 @@ def _blob_centroid(darkness: np.ndarray, labels: np.ndarray, stat: np.ndarray, k
     if not params.min_area_px <= area <= params.max_area_px or area < params.min_fill * w * h:
         return None
     weights = np.where(labels[y:y + h, x:x + w] == k, darkness[y:y + h, x:x + w], 0).astype(float)
-    vs, us = np.mgrid[y:y + h, x:x + w]
-    total = weights.sum()
-    mu = np.array([(weights * us).sum(), (weights * vs).sum()]) / total
-    du, dv = us - mu[0], vs - mu[1]
-    cov = np.array([[(weights * du * du).sum(), (weights * du * dv).sum()],
-                    [(weights * du * dv).sum(), (weights * dv * dv).sum()]]) / total
+    m = cv2.moments(weights)
+    mu = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
+    cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
     eig = np.linalg.eigvalsh(cov)
     if eig[0] <= 0 or np.sqrt(eig[1] / eig[0]) > params.max_elongation:
         return None
