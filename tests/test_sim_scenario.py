@@ -69,3 +69,15 @@ def test_unreadable_and_invalid_yaml_files(tmp_path):
     bad.write_text("format: 1\ncamera: [unclosed\n")
     with pytest.raises(VsplanError, match="not valid YAML"):
         load_scenario(bad)
+
+
+def test_shipped_descriptions_name_their_robot():
+    from vsplan.sim.scenario import load_scenario, shipped_scenarios
+
+    for name in shipped_scenarios():
+        s = load_scenario(name)
+        text = s.description.lower()
+        if s.robot.mode == "free":
+            assert "free" in text and "rendered" not in text, name
+        else:
+            assert "arm" in text and "rendered" in text, name

@@ -1,14 +1,14 @@
 # Paper Fig. 2: the three dice of Fig. 1 (faces 2, 3, 4) and a sphere between the initial and the
 # desired camera. The planner gets the taught image points with uniform noise in [-1, 1] px and
-# the coarse K_hat of eq. 38; the arm tracks the certified plan from rendered images with the
-# image-based controller of Mezouar & Chaumette (2002).
+# the coarse K_hat of eq. 38. Here a free-flying camera (no arm; features projected analytically,
+# no rendering) is driven by the image-based controller of Mezouar & Chaumette (2002).
 # The desired view is chosen so that every dot faces the camera at less than 60 degrees (dots
 # seen edge-on cannot be measured). The obstacle sits between the two cameras, 60 % of the way
 # from the initial one, a little above the line between them (the straight line goes 11 mm into
 # it); far enough along that the planner's certified detour keeps the arm's camera housing and
 # wrist out of it too (arm runs) and passes on the side that keeps every dot in view.
 format: 1
-description: "Paper Fig. 2: arm, rendered images, noise 1 px, K_hat of eq. 38, baseline: track the straight line (delta = 1), free camera"
+description: "Paper Fig. 2 with a free-flying camera (no arm, analytic images): noise 1 px, K_hat of eq. 38, baseline: track the straight line (delta = 1)"
 target:
   dice: paper
   scale_points: [0, 8]   # two dots 0.2 m apart: the CAD distance that fixes the scale
