@@ -4,23 +4,29 @@ Usage:
     python scripts/benchmark_simulation.py [--repeat N] [--json PATH]
 
 Runs the shipped scenarios end to end (simulate()) and times the pieces of the rendered loop:
-one RenderEngineVtk frame (640x480), dot extraction, one differential-IK step. Prints a
-Markdown table; the numbers recorded in docs/simulation.md come from this script.
+one RenderEngineVtk frame (640x480), dot extraction, one differential-IK step. Prints the machine
+(cores, load average at the start and at the end, Drake and Python versions), a Markdown table
+with the loop's milliseconds per frame and real-time factor, and the per-piece costs; the numbers
+recorded in docs/simulation.md come from this script. Timings depend on the load: record the
+load averages printed with them.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import tempfile
 import time
+from importlib import metadata
 
 import numpy as np
 
-from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant
+from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant, solve_camera_ik
 from vsplan.sim.scenario import load_scenario, make_station_config, resolve
-from vsplan.sim.teach import ArmTeacher
 from vsplan.sim.simulation import simulate
+from vsplan.sim.station import MakeServoingStation
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.features import dark_blob_centroids
 
@@ -39,6 +45,7 @@ def time_scenarios(repeat: int) -> list[dict]:
                 best = summary
         rows.append({"scenario": name, "mode": best["mode"], "sim_time_s": best["sim_time_s"],
                      "frames": best["frames"], "wall_time_s": best["wall_time_s"],
+                     "ms_per_frame": 1e3 * best["wall_time_s"] / best["frames"],
                      "real_time_factor": best["sim_time_s"] / best["wall_time_s"],
                      "total_wall_time_s": best["total_wall_time_s"],
                      "success": best["success"]})
@@ -48,15 +55,19 @@ def time_scenarios(repeat: int) -> list[dict]:
 def time_pieces(frames: int = 60) -> dict:
     """Median per-frame costs of rendering, dot extraction and one differential-IK step (ms)."""
     r = resolve(load_scenario("fig2"))
-    teacher = ArmTeacher(make_station_config(r), r.points_W)
-    view = teacher.view(r.X_WC_desired, "desired")           # includes the first render
-    station, context = teacher._station, teacher._context
+    config = make_station_config(r)
+    arm_plant = make_arm_plant(config.arm.X_WBase())
+    q = solve_camera_ik(arm_plant, r.X_WC_desired)
+    station = MakeServoingStation(config)
+    context = station.CreateDefaultContext()
     plant = station.GetSubsystemByName("plant")
     plant_context = plant.GetMyMutableContextFromRoot(context)
     port = station.GetOutputPort("camera.color_image")
+    plant.SetPositions(plant_context, q)
+    port.Eval(context)                                       # the first render starts the engine
     render, extract = [], []
     for k in range(frames):
-        plant.SetPositions(plant_context, view.q + 1e-4 * np.sin(k) * np.ones(6))
+        plant.SetPositions(plant_context, q + 1e-4 * np.sin(k) * np.ones(6))
         t0 = time.perf_counter()
         rgb = port.Eval(context).data
         t1 = time.perf_counter()
@@ -64,16 +75,28 @@ def time_pieces(frames: int = 60) -> dict:
         t2 = time.perf_counter()
         render.append(t1 - t0)
         extract.append(t2 - t1)
-    arm_plant = make_arm_plant(teacher._config.arm.X_WBase())
-    command = CameraVelocityToJointCommand(arm_plant, CAMERA_FRAME, view.q)
+    command = CameraVelocityToJointCommand(arm_plant, CAMERA_FRAME, q)
     diff_ik = []
     for k in range(frames):
         t0 = time.perf_counter()
-        command.joint_velocities(view.q, np.array([0.0, 0.1, 0.0, 0.05, 0.0, 0.02]))
+        command.joint_velocities(q, np.array([0.0, 0.1, 0.0, 0.05, 0.0, 0.02]))
         diff_ik.append(time.perf_counter() - t0)
     return {"render_ms": 1e3 * float(np.median(render)),
             "extract_ms": 1e3 * float(np.median(extract)),
             "diff_ik_ms": 1e3 * float(np.median(diff_ik))}
+
+
+def machine() -> dict:
+    """Cores, load averages (1, 5, 15 min) and versions: what a timing needs beside it."""
+    return {"cores": os.cpu_count(), "load_average": [round(v, 2) for v in os.getloadavg()],
+            "python": platform.python_version(), "drake": metadata.version("drake"),
+            "processor": platform.processor() or platform.machine()}
+
+
+def describe(m: dict) -> str:
+    load = ", ".join(f"{v:.2f}" for v in m["load_average"])
+    return (f"{m['cores']} cores ({m['processor']}), load average {load} (1, 5, 15 min), "
+            f"Drake {m['drake']}, Python {m['python']}")
 
 
 def main() -> None:
@@ -81,21 +104,27 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="runs per scenario (best is kept)")
     parser.add_argument("--json", help="also write the results to this JSON file")
     args = parser.parse_args()
+    start = machine()
+    print(f"machine at the start: {describe(start)}")
     pieces = time_pieces()
     rows = time_scenarios(args.repeat)
-    print("| scenario | mode | sim time (s) | frames | loop wall time (s) | real-time factor | "
-          "total wall (s) | success |")
-    print("|---|---|---|---|---|---|---|---|")
+    end = machine()
+    print(f"machine at the end:   {describe(end)}")
+    print()
+    print("| scenario | mode | sim time (s) | frames | loop wall time (s) | ms per frame | "
+          "real-time factor | total wall (s) | success |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         print(f"| {row['scenario']} | {row['mode']} | {row['sim_time_s']:.1f} | {row['frames']} | "
-              f"{row['wall_time_s']:.2f} | {row['real_time_factor']:.1f}x | "
-              f"{row['total_wall_time_s']:.2f} | {row['success']} |")
+              f"{row['wall_time_s']:.2f} | {row['ms_per_frame']:.1f} | "
+              f"{row['real_time_factor']:.1f}x | {row['total_wall_time_s']:.2f} | {row['success']} |")
     print()
     print(f"per frame: render {pieces['render_ms']:.1f} ms, dot extraction "
           f"{pieces['extract_ms']:.1f} ms; one differential-IK step {pieces['diff_ik_ms']:.2f} ms")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"scenarios": rows, "pieces": pieces}, f, indent=2)
+            json.dump({"machine_start": start, "machine_end": end, "scenarios": rows,
+                       "pieces": pieces}, f, indent=2)
 
 
 if __name__ == "__main__":
