@@ -56,7 +56,8 @@ class CameraVelocityToJointCommand(LeafSystem):
     (DoDifferentialInverseKinematics: a QP that matches the twist's direction, scales it down when
     needed, and keeps q + v dt inside the joint position and velocity limits) at the *commanded*
     joint positions, then integrates q_cmd <- q_cmd + v dt. When the QP has no solution or is
-    stuck, the command holds still (v = 0). Outputs depend only on the state.
+    stuck, the command holds still (v = 0). Outputs depend only on the state, so the block
+    breaks the algebraic loop controller -> arm -> camera -> features -> controller.
 
     .. pydrake_system::
 

@@ -127,7 +127,11 @@ class ImageTrackingController(LeafSystem):
 
     Evaluates tracking_twist; invalid (lost) features are left out of the law. The output uses
     Drake's spatial-velocity order [omega; v] so that it connects directly to
-    CameraVelocityToJointCommand or FreeFlyingCamera.
+    CameraVelocityToJointCommand or FreeFlyingCamera, which take m/s: the linear part is in plan
+    units/s (the depths' unit), m/s for a metric plan (vsplan.sim.servo.AddPlannedServoLoop
+    converts others). Direct feedthrough: the twist depends on the inputs, so a loop must close
+    through a block whose outputs depend on its state only (the feature sources,
+    FreeFlyingCamera and CameraVelocityToJointCommand are).
 
     .. pydrake_system::
 
@@ -147,7 +151,8 @@ class ImageTrackingController(LeafSystem):
         reference_features: (2n,) s*(t), pixels.
         reference_rate: (2n,) ds*/dt, pixels per second.
         reference_depths: (n,) planned depths Z*(t), plan units (meters when scaled).
-        V_WC_C: (6,) camera spatial velocity [omega; v] in the camera frame, rad/s and units/s.
+        V_WC_C: (6,) camera spatial velocity [omega; v] in the camera frame, rad/s and plan
+            units/s.
     """
 
     def __init__(self, num_features: int, K_hat: np.ndarray, gains: ControllerGains = ControllerGains()):
