@@ -208,7 +208,7 @@ class ServoLoop:
     camera: FreeFlyingCamera | None = None
     joint_command: CameraVelocityToJointCommand | None = None
     station: Diagram | None = None
-    arm_config: StationConfig | None = None
+    station_config: StationConfig | None = None
 
 
 def MakeFreeCameraServoLoop(points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
@@ -276,7 +276,7 @@ def MakeArmServoLoop(config: StationConfig, q0: np.ndarray, initial_features_px:
     diagram = builder.Build()
     diagram.set_name("ArmServoLoop")
     return ServoLoop(diagram, tracker, loggers, joint_command=command, station=station,
-                     arm_config=config)
+                     station_config=config)
 
 
 def servo_log(loop: ServoLoop, context: Context) -> dict[str, np.ndarray]:
@@ -294,7 +294,7 @@ def servo_log(loop: ServoLoop, context: Context) -> dict[str, np.ndarray]:
     if loop.station is None:
         out["X_WC"] = np.array([vector_to_pose(x).GetAsMatrix4() for x in pose])
     else:
-        plant = make_arm_plant(loop.arm_config.arm.X_WBase())
+        plant = make_arm_plant(loop.station_config.arm.X_WBase())
         out["q"] = pose[:, :plant.num_positions()].copy()
         out["X_WC"] = np.array([camera_pose_W(plant, q).GetAsMatrix4() for q in out["q"]])
     return out

@@ -208,7 +208,7 @@ def _run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView
 
 
 def make_log(r: ResolvedScenario, raw: dict, trajectory, plan) -> dict[str, np.ndarray]:
-    """The log arrays (module docstring) from the recorder's samples."""
+    """The log arrays (module docstring) from the loop's logs (servo.servo_log)."""
     X_DW = r.X_WC_desired.inverse().GetAsMatrix4()
     X_DC = np.einsum("ij,njk->nik", X_DW, raw["X_WC"])
     points_D = (X_DW[:3, :3] @ r.points_W.T).T + X_DW[:3, 3]
