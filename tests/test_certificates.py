@@ -5,9 +5,11 @@ from hypothesis import strategies as st
 from numpy.polynomial import polynomial as P
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
-from vsplan.certificates import (add_nonnegative_on_unit_interval, certificate_layout, normalize,
-                                 polynomial_minimum, rational_minima)
-from vsplan.constraints import PolynomialFamily, polynomial_product, reparametrize
+from vsplan.certificates import (add_nonnegative_on_unit_interval, bernstein_certified,
+                                 bernstein_gram_matrices, certificate_layout, normalize,
+                                 polynomial_minima)
+from vsplan.constraints import PolynomialFamily
+from vsplan.polynomials import minima
 
 
 def certify(coefficients) -> bool:
@@ -38,26 +40,9 @@ def test_known_answers(coefficients, expected):
 def test_certificate_agrees_with_exact_minimum(coefficients):
     """Markov-Lukacs: the certificate exists exactly when h >= 0 on [0, 1] (away from the border)."""
     c = np.array(coefficients)
-    minimum = polynomial_minimum(c).value
+    minimum = float(minima(c)[0])
     assume(abs(minimum) > 1e-3 * max(1.0, np.abs(c).max()))
     assert certify(c) is (minimum > 0)
-
-
-@given(st.lists(st.floats(-5, 5, allow_nan=False), min_size=1, max_size=9))
-def test_polynomial_minimum_is_below_dense_samples(coefficients):
-    c = np.array(coefficients)
-    m = polynomial_minimum(c)
-    samples = P.polyval(np.linspace(0, 1, 2001), c)
-    assert m.value <= samples.min() + 1e-9 * (1 + np.abs(c).sum())
-    assert np.isclose(P.polyval(m.at, c), m.value)
-    assert m.value >= samples.min() - 1e-3 * (1 + np.abs(c).sum())
-
-
-def test_rational_minimum_known_answer():
-    # (a^2 + 1) / (a + 1) has its minimum 2 (sqrt 2 - 1) at a = sqrt 2 - 1.
-    values, at = rational_minima(np.array([[1.0, 0.0, 1.0]]), np.array([[1.0, 1.0]]))
-    assert np.isclose(at[0], np.sqrt(2) - 1)
-    assert np.isclose(values[0], 2 * (np.sqrt(2) - 1))
 
 
 @pytest.mark.parametrize("degree", range(0, 9))
@@ -68,41 +53,13 @@ def test_layout_sizes_follow_lukacs(degree):
     assert max(sizes) == degree // 2 + 1
 
 
-def test_reparametrize_maps_sub_interval():
-    c = np.array([1.0, -2.0, 0.5, 3.0])
-    s = np.linspace(0, 1, 7)
-    np.testing.assert_allclose(P.polyval(s, reparametrize(c, 0.25, 0.75)), P.polyval(0.25 + 0.5 * s, c))
-
-
-def test_polynomial_product_matches_numpy():
-    a, b = np.array([1.0, 2.0, 3.0]), np.array([-1.0, 0.5])
-    np.testing.assert_allclose(polynomial_product(a, b), P.polymul(a, b))
-
-
-@settings(max_examples=30)
-@given(st.lists(st.lists(st.floats(-5, 5, allow_nan=False), min_size=4, max_size=4), min_size=1, max_size=6),
-       st.lists(st.floats(0.1, 3, allow_nan=False), min_size=3, max_size=3))
-def test_batched_rational_minima_match_dense_samples(rows, positive):
-    c = np.array(rows)
-    d = np.array(positive)  # positive coefficients: d > 0 on [0, 1]
-    values, at = rational_minima(c, d[None])
-    a = np.linspace(0, 1, 4001)
-    for i, row in enumerate(c):
-        samples = P.polyval(a, row) / P.polyval(a, d)
-        scale = 1 + np.abs(row).sum()
-        assert values[i] <= samples.min() + 1e-9 * scale
-        assert values[i] >= samples.min() - 1e-3 * scale
-        assert np.isclose(P.polyval(at[i], row) / P.polyval(at[i], d), values[i])
-
-
 @settings(max_examples=40)
 @given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=1, max_size=7), st.sampled_from([8, 12, 16]))
 def test_bernstein_certificate_is_a_valid_sos_decomposition(coefficients, degree):
-    from vsplan.certificates import bernstein_certified, bernstein_gram_matrices
     c = np.array(coefficients)
     if not bernstein_certified(c[None], degree)[0]:
         return
-    assert polynomial_minimum(c).value >= -1e-12  # sufficient condition: h >= 0 on [0, 1]
+    assert minima(c)[0] >= -1e-12  # sufficient condition: h >= 0 on [0, 1]
     S1, S2 = bernstein_gram_matrices(c, degree)
     assert np.linalg.eigvalsh(S1).min() >= -1e-12 and np.linalg.eigvalsh(S2).min() >= -1e-12
     z = lambda a, n: a ** np.arange(n)
@@ -112,8 +69,15 @@ def test_bernstein_certificate_is_a_valid_sos_decomposition(coefficients, degree
 
 
 def test_bernstein_known_answers():
-    from vsplan.certificates import bernstein_certified
     assert bernstein_certified(np.array([[1.0, -1.0, 0.5]]), 8)[0]        # min 0.5 at a = 1
     assert not bernstein_certified(np.array([[0.1, -1.0, 1.0]]), 8)[0]    # negative at a = 1/2
     assert not bernstein_certified(np.array([[0.26, -1.0, 1.0]]), 2)[0]   # positive, too coarse at degree 2
     assert bernstein_certified(np.array([[0.26, -1.0, 1.0]]), 200)[0]     # ... and tight enough at 200
+
+
+def test_family_minima_are_the_row_minima():
+    # rows: (a - 1/2)^2 + 1 (min 1 at 1/2), 2 - a (min 1 at 1), a^3 (min 0 at 0)
+    rows = np.array([[1.25, -1.0, 1.0, 0.0], [2.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    values, at = polynomial_minima(rows)
+    np.testing.assert_allclose(values, [1.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(at, [0.5, 1.0, 0.0], atol=1e-9)

@@ -47,6 +47,16 @@ def test_aligned_parameters_have_non_negative_dot(a, b, c, d, e, f):
     np.testing.assert_allclose(euler_matrix(x2), R2, atol=1e-12)
 
 
+@given(st.lists(vec4, min_size=1, max_size=5))
+def test_stacked_euler_parameters_give_stacked_matrices(rows):
+    r = np.array(rows)
+    np.testing.assert_allclose(euler_matrix(r), np.array([euler_matrix(x) for x in r]), atol=1e-12)
+    R = rotation_from_euler_parameters(r)
+    assert R.shape == (len(rows), 3, 3)
+    np.testing.assert_allclose(R, np.array([rotation_from_euler_parameters(x) for x in r]), atol=1e-12)
+    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+
+
 def test_projection_known_answer():
     K = np.array([[400.0, 0, 320], [0, 300, 240], [0, 0, 1]])
     p, depth = project(K, np.eye(3), np.zeros(3), np.array([[0.1, -0.2, 2.0]]))

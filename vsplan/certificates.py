@@ -9,13 +9,12 @@ The program is assembled in bulk: one sparse equality block matching all coeffic
 members of a family, then one PSD constraint per Gram matrix (a rotated Lorentz cone for 2 x 2,
 a bound for 1 x 1). Every member is divided by its largest coefficient first (DESIGN.md: scaling).
 Constraints far from active can instead carry an explicit Bernstein certificate of the same form
-(`bernstein_certified`, `bernstein_gram_matrices`). The exact minima (`polynomial_minimum`,
-`rational_minima`) serve the independent verification.
+(`bernstein_certified`, `bernstein_gram_matrices`). The exact minima and the Bernstein basis
+live in vsplan.polynomials (`bernstein_matrix` is re-exported here for the planner).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 from math import comb
 
@@ -25,6 +24,8 @@ from numpy.polynomial import polynomial as P
 from pydrake.solvers import MathematicalProgram, PositiveSemidefiniteConstraint
 
 from vsplan.constraints import PolynomialFamily
+from vsplan.polynomials import bernstein_coefficients, minima
+from vsplan.polynomials import bernstein_matrix  # noqa: F401  (kept importable from here: the planner uses it)
 
 
 @lru_cache(maxsize=None)
@@ -160,135 +161,10 @@ def _add_psd(prog: MathematicalProgram, upper: np.ndarray, size: int) -> None:
             prog.AddConstraint(constraint, variables)
 
 
-@dataclass(frozen=True)
-class Minimum:
-    """The minimum of a function on [0, 1]: value and where it is attained."""
-
-    value: float
-    at: float
-
-
-def polynomial_minimum(coefficients: np.ndarray) -> Minimum:
-    """Exact minimum of a polynomial on [0, 1]: end points and the real roots of h' inside.
-
-    Args:
-        coefficients: power-basis coefficients, lowest degree first.
-    """
-    c = _trimmed(coefficients)
-    if c.size <= 1:
-        return Minimum(float(c[0]) if c.size else 0.0, 0.0)
-    candidates = [0.0, 1.0, *_real_roots_in_unit_interval(P.polyder(c))]
-    values = P.polyval(np.array(candidates), c)
-    k = int(np.argmin(values))
-    return Minimum(float(values[k]), float(candidates[k]))
-
-
-def _trimmed(coefficients: np.ndarray, rtol: float = 1e-13) -> np.ndarray:
-    """Drop leading coefficients below rtol times the largest: on [0, 1] they change the value
-    by less than that, and left in they throw the companion-matrix roots far off."""
-    c = np.asarray(coefficients, float)
-    big = np.abs(c).max(initial=0.0)
-    keep = np.flatnonzero(np.abs(c) > rtol * big)
-    return c[:keep[-1] + 1] if keep.size else c[:1]
-
-
-def _real_roots_in_unit_interval(coefficients: np.ndarray) -> list[float]:
-    """Real parts in [0, 1] of all roots. Complex pairs are kept as candidates too: a double
-    root perturbed off the real axis by rounding must not hide a minimum, and an extra candidate
-    can only be evaluated, never lower the minimum below its true value."""
-    c = _trimmed(coefficients)
-    if c.size <= 1:
-        return []
-    real = P.polyroots(c).real
-    return [float(r) for r in real if 0.0 <= r <= 1.0]
-
-
-def rational_minima(numerators: np.ndarray, denominators: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact minima on [0, 1] of n_i(a) / d_i(a) (d_i > 0 there), rows of coefficients.
-
-    Candidates are the end points and the real roots of n' d - n d' in [0, 1].
-    """
-    n = np.atleast_2d(np.asarray(numerators, float))
-    d = np.broadcast_to(np.atleast_2d(np.asarray(denominators, float)), (n.shape[0], np.shape(denominators)[-1]))
-    stationary = _batch_product(_batch_derivative(n), d)
-    other = _batch_product(n, _batch_derivative(d))
-    width = max(stationary.shape[1], other.shape[1])
-    stationary = np.pad(stationary, ((0, 0), (0, width - stationary.shape[1])))
-    stationary -= np.pad(other, ((0, 0), (0, width - other.shape[1])))
-    candidates = _candidate_abscissae(stationary)
-    values = _batch_polyval(n, candidates) / _batch_polyval(d, candidates)
-    return _pick_minimum(values, candidates)
-
-
-def _pick_minimum(values: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    values = np.where(np.isnan(values), np.inf, values)
-    k = np.argmin(values, axis=1)
-    rows = np.arange(values.shape[0])
-    return values[rows, k], candidates[rows, k]
-
-
-def _batch_derivative(c: np.ndarray) -> np.ndarray:
-    if c.shape[1] <= 1:
-        return np.zeros((c.shape[0], 1))
-    return c[:, 1:] * np.arange(1, c.shape[1])
-
-
-def _batch_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
-    for j in range(b.shape[1]):
-        out[:, j:j + a.shape[1]] += a * b[:, j:j + 1]
-    return out
-
-
-def _batch_polyval(c: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Evaluate row i of c at every entry of row i of x (Horner)."""
-    v = np.repeat(c[:, -1:], x.shape[1], axis=1)
-    for j in range(c.shape[1] - 2, -1, -1):
-        v = v * x + c[:, j:j + 1]
-    return v
-
-
-def _candidate_abscissae(c: np.ndarray) -> np.ndarray:
-    """(N, 2 + deg) candidates per row: 0, 1 and the real parts in [0, 1] of the roots of row i
-    (NaN elsewhere), from batched companion matrices. Rows whose leading coefficient is
-    negligible (below 1e-13 of their largest) are handled again, as a batch, one degree lower."""
-    N, k = c.shape[0], c.shape[1] - 1
-    out = np.full((N, 2 + max(k, 0)), np.nan)
-    out[:, 0], out[:, 1] = 0.0, 1.0
-    if k < 1 or N == 0:
-        return out
-    lead = c[:, -1]
-    regular = np.abs(lead) > 1e-13 * np.abs(c).max(axis=1)
-    if regular.any():
-        companion = np.zeros((int(regular.sum()), k, k))
-        companion[:, np.arange(1, k), np.arange(k - 1)] = 1.0
-        companion[:, :, -1] = -c[regular, :-1] / lead[regular, None]
-        roots = np.linalg.eigvals(companion).real
-        roots[(roots < 0) | (roots > 1)] = np.nan
-        out[regular, 2:] = roots
-    if not regular.all():
-        out[~regular, :k + 1] = _candidate_abscissae(c[~regular, :-1])
-    return out
-
-
 def polynomial_minima(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact minima on [0, 1] of many polynomials at once (rows, lowest degree first): values
-    (N,) and abscissae (N,)."""
-    c = np.atleast_2d(np.asarray(coefficients, float))
-    candidates = _candidate_abscissae(_batch_derivative(c))
-    return _pick_minimum(_batch_polyval(c, candidates), candidates)
-
-
-@lru_cache(maxsize=None)
-def bernstein_matrix(degree: int) -> np.ndarray:
-    """T with b = T c: Bernstein coefficients on [0, 1] of a degree-n polynomial from its
-    power-basis coefficients, b_k = sum_{j <= k} C(k, j) / C(n, j) c_j."""
-    n = degree
-    T = np.zeros((n + 1, n + 1))
-    for k in range(n + 1):
-        for j in range(k + 1):
-            T[k, j] = comb(k, j) / comb(n, j)
-    return T
+    """Exact minima on [0, 1] of the rows (N, deg + 1) of a family's coefficients: values (N,)
+    and abscissae (N,) (`polynomials.minima` with powers along the rows)."""
+    return minima(np.atleast_2d(coefficients), axis=1)
 
 
 def bernstein_certified(coefficients: np.ndarray, degree: int) -> np.ndarray:
@@ -305,10 +181,7 @@ def bernstein_certified(coefficients: np.ndarray, degree: int) -> np.ndarray:
         coefficients: (N, D + 1) power-basis coefficients, D <= degree.
         degree: the Bernstein degree D' used for the test (even).
     """
-    c = np.atleast_2d(coefficients)
-    padded = np.zeros((c.shape[0], degree + 1))
-    padded[:, :c.shape[1]] = c
-    return np.all(padded @ bernstein_matrix(degree).T >= 0.0, axis=1)
+    return np.all(bernstein_coefficients(np.atleast_2d(coefficients), degree, axis=1) >= 0.0, axis=1)
 
 
 def bernstein_gram_matrices(coefficients: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
@@ -320,9 +193,7 @@ def bernstein_gram_matrices(coefficients: np.ndarray, degree: int) -> tuple[np.n
     """
     if degree % 2:
         raise ValueError("the Bernstein degree must be even")
-    c = np.zeros(degree + 1)
-    c[:len(coefficients)] = coefficients
-    b = bernstein_matrix(degree) @ c
+    b = bernstein_coefficients(coefficients, degree)
     half = degree // 2
     S1 = np.zeros((half + 1, half + 1))
     S2 = np.zeros((half, half))

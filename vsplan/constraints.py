@@ -4,18 +4,20 @@ Every family is a stack of univariate polynomials in the power basis on a in [0,
 `offset[i]` (deg + 1,) and `gain[i]` (deg + 1, n_x), so that h_i(a; x) = sum_k (offset[i, k] +
 gain[i, k] @ x) a^k. With gamma = 1 the rotation r(a) is fixed and every family is affine in x
 (DESIGN.md), so the whole planning problem is one convex program. Families carry a label per
-polynomial so that failures can name the constraint.
+polynomial so that failures can name the constraint. The image points of eq. 28 are written
+once, here (`endpoint_corrections`, `image_corrections`, `image_numerators`), for the planner,
+the plan, the verification and the reference trajectories; polynomial arithmetic is
+vsplan.polynomials'.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
-from math import comb
 
 import numpy as np
 
 from vsplan.geometry import euler_matrix
+from vsplan.polynomials import product, reparametrization_matrix
 
 
 @dataclass
@@ -53,48 +55,12 @@ class PolynomialFamily:
         return self.offset + self.gain @ np.asarray(x, float)
 
 
-def polynomial_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Coefficients of the product of polynomials along axis 0, broadcasting the other axes.
-
-    Args:
-        a: (da + 1, ...) coefficients.
-        b: (db + 1, ...) coefficients.
-
-    Returns:
-        (da + db + 1, ...) coefficients of a(x) b(x) (element-wise in the trailing axes).
-    """
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    shape = np.broadcast_shapes(a.shape[1:], b.shape[1:])
-    out = np.zeros((a.shape[0] + b.shape[0] - 1, *shape))
-    for k in range(a.shape[0]):
-        out[k:k + b.shape[0]] += a[k] * b
-    return out
-
-
 def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
     """(3, 3, 3) coefficients [k, m, n] of E(r(a)) for linear r(a) (degree 2 in a, eq. 18)."""
     r0, r1 = np.asarray(rotation_coefficients, float)
     E0, Eh, E1 = (euler_matrix(r0 + s * r1) for s in (0.0, 0.5, 1.0))
     e2 = 2.0 * (E1 - 2.0 * Eh + E0)
     return np.stack([E0, E1 - E0 - e2, e2])
-
-
-def reparametrize(coefficients: np.ndarray, start: float, stop: float) -> np.ndarray:
-    """Coefficients in s of p(start + (stop - start) s), along axis 0 (sub-interval to [0, 1])."""
-    c = np.asarray(coefficients, float)
-    return np.tensordot(reparametrization_matrix(c.shape[0] - 1, float(start), float(stop)), c, axes=(1, 0))
-
-
-@lru_cache(maxsize=4096)
-def reparametrization_matrix(degree: int, start: float, stop: float) -> np.ndarray:
-    """T with T @ c the power-basis coefficients in s of p(start + (stop - start) s)."""
-    span = stop - start
-    T = np.zeros((degree + 1, degree + 1))
-    for k in range(degree + 1):
-        for m in range(k + 1):
-            T[m, k] = comb(k, m) * start ** (k - m) * span ** m
-    return T
 
 
 @dataclass(frozen=True)
@@ -124,34 +90,61 @@ def camera_frame_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.nda
                              ) -> tuple[np.ndarray, np.ndarray]:
     """f_i(a; x) = K E(r(a))'(q_i - t(a; x)) of eq. 29, as offset (n, D + 1, 3) and gain (D + 1, 3, n_x).
 
-    The gain is shared by all points because q_i enters only the offset. D = delta + 2.
+    The gain is shared by all points because q_i enters only the offset. D = delta + 2, pixels
+    times problem units.
     """
-    A = np.einsum("jm,knm->kjn", K, rotation_polynomial(traj.rotation))  # K E(r(a))'
-    At0 = np.einsum("kjn,ln->klj", A, traj.C0)
-    At1 = np.einsum("kjn,lnx->kljx", A, traj.translation_gain())
-    deg = A.shape[0] + traj.C0.shape[0] - 2
-    t_offset = np.zeros((deg + 1, 3))
-    t_gain = np.zeros((deg + 1, 3, traj.n_free))
-    for k in range(A.shape[0]):
-        for l in range(traj.C0.shape[0]):
-            t_offset[k + l] += At0[k, l]
-            t_gain[k + l] += At1[k, l]
-    q_offset = np.zeros((points.shape[0], deg + 1, 3))
+    A = np.einsum("jm,knm->kjn", K, rotation_polynomial(traj.rotation))  # K E(r(a))', (3, 3, 3)
+    t_offset = product(A, traj.C0[:, None, :]).sum(axis=2)  # K E' t, (D + 1, 3)
+    t_gain = product(A[..., None], traj.translation_gain()[:, None]).sum(axis=2)  # (D + 1, 3, n_x)
+    q_offset = np.zeros((points.shape[0], *t_offset.shape))
     q_offset[:, :A.shape[0]] = np.einsum("kjn,in->ikj", A, points)
     return q_offset - t_offset, -t_gain
 
 
-def image_corrections(f_offset: np.ndarray, p_ini: np.ndarray, p_des: np.ndarray) -> np.ndarray:
-    """(n, 2, 2) coefficients of the eq. 28 correction w_i(a) = (1 - a) c0_i + a c1_i, pixels.
+def endpoint_corrections(raw_ini: np.ndarray, raw_des: np.ndarray, p_ini: np.ndarray,
+                         p_des: np.ndarray) -> np.ndarray:
+    """The endpoint corrections of eq. 28, w(a) = (1 - a) (p_ini - raw(0)) + a (p_des - raw(1)).
 
-    c0 = p_ini - f(0)_{1,2} / f(0)_3 and c1 = p_des - f(1)_{1,2} / f(1)_3 depend only on the fixed
-    end points, so they are evaluated at x = 0. Returns [point, power, axis].
+    Added to an image trajectory raw(a), w makes it start on p_ini and end on p_des exactly.
+
+    Args:
+        raw_ini, raw_des: (n, 2) uncorrected image points at a = 0 and a = 1, pixels.
+        p_ini, p_des: (n, 2) the images it must start and end on, pixels.
+
+    Returns:
+        (n, 2, 2) power-basis coefficients of w, [point, power, axis], pixels.
+    """
+    c0 = np.asarray(p_ini, float) - raw_ini
+    c1 = np.asarray(p_des, float) - raw_des
+    return np.stack([c0, c1 - c0], axis=1)
+
+
+def image_corrections(f_offset: np.ndarray, p_ini: np.ndarray, p_des: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) coefficients [point, power, axis] of eq. 28's w_i(a) for the projections
+    f_i(a)_{1,2} / f_i(a)_3 of eq. 29 (`endpoint_corrections`), pixels.
+
+    The corrections depend only on the fixed end points, so they are evaluated at x = 0.
     """
     f0 = f_offset[:, 0]
     f1 = f_offset.sum(axis=1)
-    c0 = p_ini - f0[:, :2] / f0[:, 2:3]
-    c1 = p_des - f1[:, :2] / f1[:, 2:3]
-    return np.stack([c0, c1 - c0], axis=1)
+    return endpoint_corrections(f0[:, :2] / f0[:, 2:3], f1[:, :2] / f1[:, 2:3], p_ini, p_des)
+
+
+def image_numerators(f: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """g_i(a) = f_i(a)_{1,2} + w_i(a) f_i(a)_3, so that p_i(a) = g_i(a) / f_i(a)_3 (eq. 28, 30).
+
+    Args:
+        f: (n, D + 1, 3, *e) coefficients of f_i (or of anything linear in f, such as its gain,
+            with trailing axes e), powers along axis 1.
+        w: (n, 2, 2) corrections of `image_corrections`.
+
+    Returns:
+        (n, D + 2, 2, *e) coefficients of g_i, powers along axis 1.
+    """
+    f = np.asarray(f, float)
+    w = np.reshape(w, np.shape(w) + (1,) * (f.ndim - 3))
+    f12 = np.pad(f[:, :, :2], [(0, 0), (0, 1)] + [(0, 0)] * (f.ndim - 2))  # one degree more, as w f3
+    return f12 + product(w, f[:, :, 2:3], axis=1)
 
 
 def visibility_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,
@@ -165,18 +158,16 @@ def visibility_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarr
     """
     f_offset, f_gain = camera_frame_polynomials(traj, K, points)
     w = image_corrections(f_offset, p_ini, p_des)
-    g_offset = np.pad(f_offset[:, :, :2], ((0, 0), (0, 1), (0, 0)))
-    g_offset += np.stack([polynomial_product(w[i], f_offset[i, :, 2:3]) for i in range(len(points))])
+    g_offset = image_numerators(f_offset, w)  # (n, D + 2, 2)
+    g_gain = image_numerators(np.broadcast_to(f_gain, (len(points), *f_gain.shape)), w)
     f3_offset = np.pad(f_offset[:, :, 2], ((0, 0), (0, 1)))
     f3_gain = np.pad(f_gain[:, 2], ((0, 1), (0, 0)))
     offsets, gains, labels = [], [], []
     for i in range(len(points)):
-        g_gain = np.pad(f_gain[:, :2], ((0, 1), (0, 0), (0, 0)))
-        g_gain += polynomial_product(w[i][:, :, None], f_gain[:, 2:3, :])
         for j, axis in enumerate("uv"):
             lo, hi = screen[j, 0] + margin_px, screen[j, 1] - margin_px
             offsets += [g_offset[i, :, j] - lo * f3_offset[i], hi * f3_offset[i] - g_offset[i, :, j]]
-            gains += [g_gain[:, j] - lo * f3_gain, hi * f3_gain - g_gain[:, j]]
+            gains += [g_gain[i, :, j] - lo * f3_gain, hi * f3_gain - g_gain[i, :, j]]
             labels += [f"visibility of point {i}: {axis} >= {screen[j, 0]:g} + {margin_px:g} px",
                        f"visibility of point {i}: {axis} <= {screen[j, 1]:g} - {margin_px:g} px"]
     return PolynomialFamily(np.array(offsets), np.array(gains), labels, "visibility")
@@ -186,7 +177,7 @@ def depth_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,
                       min_depth: float) -> PolynomialFamily:
     """f_i3(a) - d_min ||r(a)||^2 >= 0: depth f_i3 / ||r||^2 of every point at least d_min (eq. 32)."""
     f_offset, f_gain = camera_frame_polynomials(traj, K, points)
-    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
     offset = f_offset[:, :, 2].copy()
     offset[:, :3] -= min_depth * r_norm2
     gain = np.broadcast_to(f_gain[:, 2], (len(points), *f_gain[:, 2].shape)).copy()
@@ -220,12 +211,12 @@ def body_halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, body_
     n'(t(a) - c) ||r||^2 + n'E(r(a)) o - rho ||r||^2, affine in x.
     """
     n = np.asarray(direction, float)
-    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
     base_offset, base_gain = halfspace_polynomial(traj, n, center, 0.0)
-    offset = polynomial_product(base_offset, r_norm2)
+    offset = product(base_offset, r_norm2)
     offset[:3] += np.einsum("kmn,m,n->k", rotation_polynomial(traj.rotation), n, np.asarray(body_point_C, float))
     offset[:3] -= radius * r_norm2
-    gain = polynomial_product(base_gain, r_norm2[:, None])
+    gain = product(base_gain, r_norm2[:, None])
     return offset, gain
 
 
@@ -269,22 +260,22 @@ def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance:
     """
     if traj.n_free:
         raise ValueError("fixed_obstacle_polynomials needs a trajectory without free coefficients")
-    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
-    r_norm4 = polynomial_product(r_norm2, r_norm2)
+    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm4 = product(r_norm2, r_norm2)
     E = rotation_polynomial(traj.rotation)
     rows = []
     for k, ob in enumerate(obstacles):
         rho = ob.radius + clearance
         rel = traj.C0.copy()
         rel[0] -= np.asarray(ob.center)
-        center = polynomial_product(rel, rel).sum(axis=1)
+        center = product(rel, rel).sum(axis=1)
         center[0] -= rho ** 2
         rows.append(((center, np.zeros((center.size, 0))), f"obstacle {k} (camera center)"))
-        scaled = polynomial_product(rel, r_norm2[:, None])
+        scaled = product(rel, r_norm2[:, None])
         for j, o in enumerate(np.reshape(body_points_C, (-1, 3))):
             P = scaled.copy()
             P[:3] += np.einsum("kmn,n->km", E, o)
-            h = polynomial_product(P, P).sum(axis=1)
+            h = product(P, P).sum(axis=1)
             h[:r_norm4.size] -= rho ** 2 * r_norm4
             rows.append(((h, np.zeros((h.size, 0))), f"obstacle {k} (camera point {j})"))
     width = max((r[0][0].size for r in rows), default=1)

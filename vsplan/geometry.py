@@ -16,19 +16,18 @@ def euler_matrix(r: np.ndarray) -> np.ndarray:
     """E(r) of paper eq. 18: the unnormalized rotation matrix of Euler parameters r.
 
     Args:
-        r: (4,) Euler parameters (r1, r2, r3, r4), r4 scalar; any non-zero norm.
+        r: (..., 4) Euler parameters (r1, r2, r3, r4), r4 scalar; any non-zero norm.
 
     Returns:
-        (3, 3) matrix equal to ||r||^2 times the rotation matrix of r.
+        (..., 3, 3) matrices equal to ||r||^2 times the rotation matrix of r.
     """
-    r1, r2, r3, r4 = np.asarray(r, dtype=float)
-    return np.array(
-        [
-            [r1 * r1 - r2 * r2 - r3 * r3 + r4 * r4, 2 * (r1 * r2 - r3 * r4), 2 * (r1 * r3 + r2 * r4)],
-            [2 * (r1 * r2 + r3 * r4), -r1 * r1 + r2 * r2 - r3 * r3 + r4 * r4, 2 * (r2 * r3 - r1 * r4)],
-            [2 * (r1 * r3 - r2 * r4), 2 * (r2 * r3 + r1 * r4), -r1 * r1 - r2 * r2 + r3 * r3 + r4 * r4],
-        ]
-    )
+    r1, r2, r3, r4 = np.moveaxis(np.asarray(r, dtype=float), -1, 0)
+    rows = [
+        [r1 * r1 - r2 * r2 - r3 * r3 + r4 * r4, 2 * (r1 * r2 - r3 * r4), 2 * (r1 * r3 + r2 * r4)],
+        [2 * (r1 * r2 + r3 * r4), -r1 * r1 + r2 * r2 - r3 * r3 + r4 * r4, 2 * (r2 * r3 - r1 * r4)],
+        [2 * (r1 * r3 - r2 * r4), 2 * (r2 * r3 + r1 * r4), -r1 * r1 - r2 * r2 + r3 * r3 + r4 * r4],
+    ]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
 def euler_parameters(R: np.ndarray) -> np.ndarray:
@@ -46,9 +45,9 @@ def euler_parameters(R: np.ndarray) -> np.ndarray:
 
 
 def rotation_from_euler_parameters(r: np.ndarray) -> np.ndarray:
-    """R = E(r) / ||r||^2 (paper eq. 17), for any non-zero r."""
+    """R = E(r) / ||r||^2 (paper eq. 17), for any non-zero r: (..., 4) -> (..., 3, 3)."""
     r = np.asarray(r, dtype=float)
-    return euler_matrix(r) / (r @ r)
+    return euler_matrix(r) / np.sum(r * r, axis=-1)[..., None, None]
 
 
 def aligned_euler_parameters(R_ini: np.ndarray, R_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,10 @@
 """The plan: a certified (or not) camera trajectory and what it predicts, with the plan file.
 
 A Plan is self-contained: it carries K_hat, the two views and the estimated object points, so
-that the camera pose X_DC(a), the image points p_i(a) of eq. 28, their rate dp/da and the depths
-can be evaluated at any a in [0, 1] without the problem. The plan file (JSON, format 1) is
-documented in docs/formats.md.
+that the camera pose X_DC(a), the image points p_i(a) of eq. 28, their exact rate dp/da and the
+depths can be evaluated at any a in [0, 1] without the problem; an abscissa outside [0, 1] is
+refused (VsplanError). Two plans are equal when every field is. The plan file (JSON, format 1)
+is documented in docs/formats.md.
 """
 
 from __future__ import annotations
@@ -11,30 +12,32 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.polynomial import polynomial as P
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections
 from vsplan.errors import VsplanError
 from vsplan.geometry import rotation_from_euler_parameters
-from vsplan.trajectory import evaluate
+from vsplan.polynomials import derivative, evaluate
 
 FORMAT = 1
 STATUSES = ("certified", "infeasible", "error")
+#: Round-off accepted beyond either end of the abscissa range [0, 1].
+ABSCISSA_TOLERANCE = 1e-12
 
 
-@dataclass
+@dataclass(eq=False)
 class Plan:
     """A planned trajectory in F_des with its certificate status.
 
     Attributes:
-        status: "certified", "infeasible" or "error".
+        status: "certified", "infeasible" or "error" (or "reference" for a trajectory built
+            without planning, systems.reference.StraightLineTrajectory; plan files hold none).
         reason: one human-readable sentence on why.
         translation: (delta + 1, 3) power-basis coefficients of t(a), F_des, `units`.
         rotation: (gamma + 1, 4) coefficients of r(a) = (r1, r2, r3, r4), r4 scalar;
@@ -46,8 +49,13 @@ class Plan:
         units: "m" (metric scale given) or "normalized" (||t_ini|| = 1).
         estimation: method, reason, assumptions and residuals of the estimate.
         margins: verified minimum margins (see verification.Verification.margins).
+        checks: every verified requirement as a plan-file entry (verification.Check.to_dict),
+            with `index` None when read from a file written before it existed.
         timings_ms: estimate, build, solve, verify, total.
         solver: solver name, status and iterations.
+
+    Equality compares every field (arrays element-wise), so a plan equals itself read back
+    from its file.
     """
 
     status: str
@@ -67,6 +75,11 @@ class Plan:
     solver: dict = field(default_factory=dict)
     planner: dict = field(default_factory=dict)
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Plan):
+            return NotImplemented
+        return all(_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
     @property
     def certified(self) -> bool:
         return self.status == "certified"
@@ -75,22 +88,27 @@ class Plan:
     def translation_degree(self) -> int:
         return self.translation.shape[0] - 1
 
-    # --- evaluation -------------------------------------------------------------------------
+    # --- evaluation: a scalar a or an array of N abscissae in [0, 1] ------------------------
 
     def translation_at(self, a: float | np.ndarray) -> np.ndarray:
-        """Camera center t(a) in F_des, (3,) or (N, 3)."""
-        return evaluate(self.translation, a)
+        """Camera center t(a) in F_des, `units`: (3,), or (N, 3) for an array a."""
+        return evaluate(self.translation, _abscissae(a))
 
-    def rotation_at(self, a: float) -> np.ndarray:
-        """Camera axes R(a) in F_des (eq. 17), (3, 3)."""
-        return rotation_from_euler_parameters(evaluate(self.rotation, a))
+    def rotation_at(self, a: float | np.ndarray) -> np.ndarray:
+        """Camera axes R(a) in F_des (eq. 17): (3, 3), or (N, 3, 3) for an array a."""
+        return rotation_from_euler_parameters(evaluate(self.rotation, _abscissae(a)))
 
-    def camera_pose(self, a: float) -> RigidTransform:
-        """X_DC(a): the planned camera pose in F_des."""
-        return RigidTransform(RotationMatrix(self.rotation_at(a)), self.translation_at(a))
+    def camera_pose(self, a: float | np.ndarray) -> RigidTransform | list[RigidTransform]:
+        """X_DC(a), the planned camera pose in F_des: one RigidTransform for a scalar a, a list
+        of N for an array of N abscissae."""
+        R, t = self.rotation_at(a), self.translation_at(a)
+        if np.ndim(a) == 0:
+            return RigidTransform(RotationMatrix(R), t)
+        return [RigidTransform(RotationMatrix(Rk), tk) for Rk, tk in zip(R.reshape(-1, 3, 3), t.reshape(-1, 3))]
 
     @cached_property
     def _frame_polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        """f_i of eq. 29 (n, D + 1, 3) and the eq. 28 corrections w_i (n, 2, 2), powers on axis 1."""
         traj = TrajectoryData(self.translation, np.zeros((self.translation.size, 0)), self.rotation)
         f, _ = camera_frame_polynomials(traj, self.K_hat, self.points_D)
         return f, image_corrections(f, self.points_initial, self.points_desired)
@@ -98,23 +116,25 @@ class Plan:
     def image_points(self, a: float | np.ndarray) -> np.ndarray:
         """Planned image points p_i(a) of eq. 28, pixels: (n, 2), or (N, n, 2) for an array a."""
         f, w = self._frame_polynomials
-        fa = _polyval_last(f, a)  # (..., n, 3)
-        wa = _polyval_last(w, a)
-        return fa[..., :2] / fa[..., 2:3] + wa
+        a = _abscissae(a)
+        fa = evaluate(f, a, axis=1)  # (..., n, 3)
+        return fa[..., :2] / fa[..., 2:3] + evaluate(w, a, axis=1)
 
     def image_points_rate(self, a: float | np.ndarray) -> np.ndarray:
-        """dp_i/da of the planned image points, pixels per unit abscissa, shaped as image_points."""
+        """dp_i/da of the planned image points (exact), pixels per unit abscissa, shaped as
+        image_points."""
         f, w = self._frame_polynomials
-        fa, dfa = _polyval_last(f, a), _polyval_last(P.polyder(f, axis=1), a)
-        dwa = _polyval_last(P.polyder(w, axis=1), a)
+        a = _abscissae(a)
+        fa, dfa = evaluate(f, a, axis=1), evaluate(derivative(f, axis=1), a, axis=1)
         f3, df3 = fa[..., 2:3], dfa[..., 2:3]
-        return (dfa[..., :2] * f3 - fa[..., :2] * df3) / f3 ** 2 + dwa
+        return (dfa[..., :2] * f3 - fa[..., :2] * df3) / f3 ** 2 + evaluate(derivative(w, axis=1), a, axis=1)
 
     def depths(self, a: float | np.ndarray) -> np.ndarray:
         """Planned depth of every point along the optical axis, `units`: (n,) or (N, n)."""
         f, _ = self._frame_polynomials
+        a = _abscissae(a)
         r = evaluate(self.rotation, a)
-        return _polyval_last(f, a)[..., 2] / np.sum(r * r, axis=-1)[..., None]
+        return evaluate(f, a, axis=1)[..., 2] / np.sum(r * r, axis=-1)[..., None]
 
     # --- file ---------------------------------------------------------------------------------
 
@@ -197,7 +217,7 @@ def plan_from_dict(d: Any) -> Plan:
     return Plan(status=d["status"], reason=str(d["reason"]), translation=T, rotation=R, points_D=q,
                 K_hat=K, image_size=tuple(int(v) for v in d["image_size"]), points_initial=p_ini,
                 points_desired=p_des, units=str(d["units"]), estimation=d.get("estimation", {}),
-                margins=d.get("margins", {}), checks=d.get("checks", []),
+                margins=d.get("margins", {}), checks=_check_entries(d.get("checks", [])),
                 timings_ms=d.get("timings_ms", {}), solver=d.get("solver", {}),
                 planner=d.get("planner", {}))
 
@@ -227,11 +247,31 @@ def _matrix(value: Any, key: str, columns: int) -> np.ndarray:
     return a
 
 
-def _polyval_last(coefficients: np.ndarray, a: float | np.ndarray) -> np.ndarray:
-    """Evaluate (n, deg + 1, m) coefficients at a: (n, m), or (N, n, m) for an array a."""
-    c = np.moveaxis(np.asarray(coefficients), 1, 0)  # (deg + 1, n, m)
-    values = P.polyval(np.asarray(a, float), c)  # (n, m) or (n, m, N)
-    return np.moveaxis(values, -1, 0) if np.ndim(a) else values
+def _check_entries(value: Any) -> list[dict]:
+    """The `checks` entries, each with an `index` (None in plan files written before it existed)."""
+    if not isinstance(value, list) or not all(isinstance(c, dict) for c in value):
+        raise VsplanError("plan key 'checks' must be a list of mappings")
+    return [{"index": None} | c for c in value]
+
+
+def _abscissae(a: float | np.ndarray) -> np.ndarray:
+    """a as floats, refused (VsplanError) outside [0, 1] beyond round-off: no extrapolation."""
+    a = np.asarray(a, float)
+    outside = ~((a >= -ABSCISSA_TOLERANCE) & (a <= 1.0 + ABSCISSA_TOLERANCE))
+    if outside.any():
+        raise VsplanError(f"abscissa a = {a[outside].flat[0]:g} is outside the path's range [0, 1]")
+    return np.clip(a, 0.0, 1.0)
+
+
+def _equal(x: Any, y: Any) -> bool:
+    """Equality of plan fields: arrays element-wise, containers entry by entry."""
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        return np.shape(x) == np.shape(y) and bool(np.array_equal(x, y))
+    if isinstance(x, dict) and isinstance(y, dict):
+        return x.keys() == y.keys() and all(_equal(x[k], y[k]) for k in x)
+    if isinstance(x, (list, tuple)) and isinstance(y, (list, tuple)):
+        return len(x) == len(y) and all(_equal(u, v) for u, v in zip(x, y))
+    return bool(x == y)
 
 
 def _json_default(value: Any) -> Any:

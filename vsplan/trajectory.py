@@ -3,7 +3,8 @@
 t(a) = sum_k c_k a^k (eq. 16) with c_0 = t_ini and sum_k c_k = t_des (eq. 24); the free vectors
 c_1..c_{delta-1} form the decision vector x (eq. 25). r(a) is the straight line gamma = 1 between
 xi(R_ini) and xi(R_des) in the Euler-parameter domain (eq. 23, 26). Coefficient arrays are in the
-power basis, lowest degree first, one row per coefficient.
+power basis, lowest degree first, one row per coefficient (vsplan.polynomials' convention, whose
+`evaluate` and `derivative` apply to them directly).
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.polynomial import polynomial as P
+
+from vsplan.polynomials import derivative, evaluate  # evaluate stays importable from here (planner)
 
 
 @dataclass(frozen=True)
@@ -62,27 +64,6 @@ class TranslationFamily:
 def linear_rotation_coefficients(xi_ini: np.ndarray, xi_des: np.ndarray) -> np.ndarray:
     """(2, 4) coefficients of r(a) = xi_ini + a (xi_des - xi_ini) (eq. 25 with gamma = 1)."""
     return np.vstack([xi_ini, np.asarray(xi_des) - np.asarray(xi_ini)])
-
-
-def evaluate(coefficients: np.ndarray, a: float | np.ndarray) -> np.ndarray:
-    """Evaluate a vector polynomial given by rows of power-basis coefficients at a.
-
-    Args:
-        coefficients: (deg + 1, m) coefficients, lowest degree first.
-        a: scalar abscissa or (N,) array.
-
-    Returns:
-        (m,) for a scalar a, else (N, m).
-    """
-    return P.polyval(np.asarray(a, float), np.asarray(coefficients, float)).T
-
-
-def derivative(coefficients: np.ndarray) -> np.ndarray:
-    """Power-basis coefficients of the derivative with respect to a (rows, lowest degree first)."""
-    C = np.asarray(coefficients, float)
-    if C.shape[0] == 1:
-        return np.zeros_like(C)
-    return P.polyder(C, axis=0)
 
 
 def path_energy_matrix(degree: int) -> np.ndarray:

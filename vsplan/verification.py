@@ -2,8 +2,8 @@
 
 Every constraint of the problem is re-evaluated in floating point from the trajectory's
 coefficients and its exact minimum on [0, 1] is found from the roots of the derivative and the
-end points (`certificates.polynomial_minimum`, `certificates.rational_minima`). A plan is
-"certified" only when every minimum meets its requirement.
+end points (`polynomials.minima`, `polynomials.rational_minima`). A plan is "certified" only
+when every minimum meets its requirement.
 """
 
 from __future__ import annotations
@@ -11,23 +11,34 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.polynomial import polynomial as P
 
-from vsplan.certificates import Minimum, polynomial_minimum, rational_minima
-from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
-                                polynomial_product, rotation_polynomial)
+from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfspace_polynomial,
+                                image_corrections, image_numerators, rotation_polynomial)
+from vsplan.polynomials import evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
 
 
 @dataclass
 class Check:
-    """One verified requirement: the smallest value found and the value required."""
+    """One verified requirement: the smallest value found and the value required.
+
+    Attributes:
+        name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
+        kind: "visibility", "depth", "workspace" or "obstacle".
+        value: the exact minimum on [0, 1] (pixels for visibility, problem units otherwise).
+        at: the abscissa a where it is attained.
+        required: the smallest acceptable value.
+        index: what the check is about, by kind: the object point (visibility, depth), the
+            obstacle (obstacle, for the camera center and for every camera point), the
+            workspace half-space (workspace); None when nothing is indexed.
+    """
 
     name: str
     kind: str
     value: float
     at: float
     required: float
+    index: int | None = None
 
     @property
     def passed(self) -> bool:
@@ -35,6 +46,12 @@ class Check:
 
     def describe(self) -> str:
         return f"{self.name}: {self.value:.6g} at a = {self.at:.3f} (required >= {self.required:g})"
+
+    def to_dict(self) -> dict:
+        """The plan file's `checks` entry (docs/formats.md): name, kind, min, at, required,
+        passed, index."""
+        return {"name": self.name, "kind": self.kind, "min": self.value, "at": self.at,
+                "required": self.required, "passed": self.passed, "index": self.index}
 
 
 @dataclass
@@ -91,43 +108,41 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
 def _depth_checks(traj, problem, points) -> list[Check]:
     """Depth f_i3 / ||r||^2 of every point along the optical axis, problem units."""
     f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
-    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
-    values, at = rational_minima(f[:, :, 2], r_norm2[None])
-    return [Check(f"depth of point {i}", "depth", float(values[i]), float(at[i]), problem.planner.min_depth)
-            for i in range(len(points))]
+    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    values, at = rational_minima(f[:, :, 2], r_norm2[None], axis=1)
+    return [Check(f"depth of point {i}", "depth", float(values[i]), float(at[i]),
+                  problem.planner.min_depth, i) for i in range(len(points))]
 
 
 def _visibility_checks(traj, problem, points) -> list[Check]:
     """Distance of each corrected image point (eq. 28) to each screen border, pixels."""
     f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
-    w = image_corrections(f, problem.points_initial, problem.points_desired)
+    g = image_numerators(f, image_corrections(f, problem.points_initial, problem.points_desired))
     f3 = np.pad(f[:, :, 2], ((0, 0), (0, 1)))
-    numerators, denominators, names = [], [], []
+    numerators, denominators, names, index = [], [], [], []
     for i in range(len(points)):
         for j, axis in enumerate("uv"):
-            g = np.pad(f[i, :, j], (0, 1)) + polynomial_product(w[i, :, j], f[i, :, 2])
             lo, hi = problem.screen[j]
-            numerators += [g - lo * f3[i], hi * f3[i] - g]
+            numerators += [g[i, :, j] - lo * f3[i], hi * f3[i] - g[i, :, j]]
             denominators += [f3[i], f3[i]]
             names += [f"visibility of point {i} ({axis} - {lo:g})", f"visibility of point {i} ({hi:g} - {axis})"]
-    values, at = rational_minima(np.array(numerators), np.array(denominators))
-    return [Check(name, "visibility", float(v), float(a), problem.planner.margin_px)
-            for name, v, a in zip(names, values, at)]
+            index += [i, i]
+    values, at = rational_minima(np.array(numerators), np.array(denominators), axis=1)
+    return [Check(name, "visibility", float(v), float(a), problem.planner.margin_px, i)
+            for name, v, a, i in zip(names, values, at, index)]
 
 
 def _workspace_checks(traj, problem) -> list[Check]:
     """Slack d'(t(a) - o) - w of each workspace half-space (eq. 31), problem units."""
     out = []
     for k, h in enumerate(problem.workspace):
-        d = np.asarray(h.direction)
-        slack = traj.C0 @ d
-        slack[0] -= d @ np.asarray(h.origin) + h.distance
+        slack, _ = halfspace_polynomial(traj, h.direction, h.origin, h.distance)
         if h.at is None:
-            m = polynomial_minimum(slack)
+            value, at = minima(slack)
         else:
-            m = Minimum(float(P.polyval(h.at, slack)), h.at)
+            value, at = evaluate(slack, h.at), h.at
         out.append(Check(f"workspace {k}" + ("" if h.at is None else f" at a = {h.at:g}"),
-                         "workspace", m.value, m.at, 0.0))
+                         "workspace", float(value), float(at), 0.0, k))
     return out
 
 
@@ -139,24 +154,24 @@ def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
     """
     out = []
     points = np.reshape(problem.planner.camera_points, (-1, 3))
-    r_norm2 = polynomial_product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
     E = rotation_polynomial(traj.rotation)
     for k, ob in enumerate(problem.obstacles):
         rel = traj.C0.copy()
         rel[0] -= np.asarray(ob.center)
-        m = polynomial_minimum(polynomial_product(rel, rel).sum(axis=1))
-        out.append(Check(f"obstacle {k}", "obstacle", float(np.sqrt(max(m.value, 0.0))) - ob.radius,
-                         m.at, clearance))
+        value, at = minima(product(rel, rel).sum(axis=1))
+        out.append(Check(f"obstacle {k}", "obstacle", float(np.sqrt(max(value, 0.0))) - ob.radius,
+                         float(at), clearance, k))
         if len(points) == 0:
             continue
-        scaled = polynomial_product(rel, r_norm2[:, None])  # (t - c) ||r||^2
+        scaled = product(rel, r_norm2[:, None])  # (t - c) ||r||^2
         numerators = []
         for o in points:
             P = scaled.copy()
             P[:3] += np.einsum("kmn,n->km", E, o)
-            numerators.append(polynomial_product(P, P).sum(axis=1))
-        values, at = rational_minima(np.array(numerators), polynomial_product(r_norm2, r_norm2)[None])
+            numerators.append(product(P, P).sum(axis=1))
+        values, at = rational_minima(np.array(numerators), product(r_norm2, r_norm2)[None], axis=1)
         out += [Check(f"obstacle {k} (camera point {j})", "obstacle",
-                      float(np.sqrt(max(v, 0.0))) - ob.radius, float(a), clearance)
+                      float(np.sqrt(max(v, 0.0))) - ob.radius, float(a), clearance, k)
                 for j, (v, a) in enumerate(zip(values, at))]
     return out

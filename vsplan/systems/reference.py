@@ -4,7 +4,7 @@ An *image trajectory* is anything with the three methods of vsplan's Plan that t
 needs (duck typing, see ImageTrajectory): image_points(a), image_points_rate(a), depths(a) for the
 normalized abscissa a in [0, 1]. Besides a Plan this module offers FixedImageGoal (classic IBVS:
 the reference is the desired image for all t) and StraightLineTrajectory (the delta = gamma = 1
-trajectory of paper eq. 26 between the plan's estimated endpoints).
+trajectory of paper eq. 26 between the plan's estimated endpoints, itself a degree-1 Plan).
 """
 
 from __future__ import annotations
@@ -12,10 +12,14 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from vsplan.geometry import aligned_euler_parameters, rotation_from_euler_parameters
+from vsplan.constraints import endpoint_corrections
+from vsplan.geometry import aligned_euler_parameters
+from vsplan.plans import Plan
+from vsplan.polynomials import derivative, evaluate
+from vsplan.trajectory import TranslationFamily, linear_rotation_coefficients
 
 
 class ImageTrajectory(Protocol):
@@ -74,79 +78,67 @@ class FixedImageGoal:
         return self._z.copy()
 
 
-class StraightLineTrajectory:
-    """Straight line between two camera poses (paper eq. 26: gamma = delta = 1), with eq. 28.
+class StraightLineTrajectory(Plan):
+    """Straight line between two camera poses (paper eq. 26: gamma = delta = 1) as a degree-1 Plan.
 
-    Rotation: r(a) = (1 - a) xi(R0) + a xi(R1), R(a) = E(r)/||r||^2 (eq. 17, 23); translation:
-    t(a) = (1 - a) t0 + a t1 (eq. 16). Image points p(a) follow eq. 28-29 with K_hat and the
-    estimated object points, including the endpoint corrections to the measured images.
+    Rotation r(a) = xi(R0) + a (xi(R1) - xi(R0)), R(a) = E(r)/||r||^2 (eq. 17, 23, 25);
+    translation t(a) = t0 + a (t1 - t0) (eq. 16). Being a Plan, its image points p(a) follow
+    eq. 28-29 with K_hat, the estimated object points and the endpoint corrections to the given
+    images, and its rate dp/da is the exact derivative. Its status is "reference": it was
+    neither planned nor verified (so a plan file does not hold it).
     """
 
     def __init__(self, X_D0: RigidTransform, X_D1: RigidTransform, points_D: np.ndarray,
-                 K_hat: np.ndarray, p_initial_px: np.ndarray, p_desired_px: np.ndarray):
+                 K_hat: np.ndarray, p_initial_px: np.ndarray, p_desired_px: np.ndarray, *,
+                 units: str = "normalized", image_size: tuple[int, int] | None = None):
         """Args:
             X_D0, X_D1: initial and final camera poses in F_des (plan units).
             points_D: (n, 3) estimated object points in F_des.
             K_hat: (3, 3) estimated intrinsics, pixels.
-            p_initial_px, p_desired_px: (n, 2) measured images at a = 0 and a = 1.
+            p_initial_px, p_desired_px: (n, 2) images at a = 0 and a = 1, pixels.
+            units: the units of the poses and points ("m" or "normalized").
+            image_size: (width, height) pixels; default twice the principal point.
         """
-        self._r0, self._r1 = aligned_euler_parameters(X_D0.rotation().matrix(),
-                                                      X_D1.rotation().matrix())
-        self._t0, self._t1 = X_D0.translation(), X_D1.translation()
-        self._q = np.asarray(points_D, float)
-        self._K = np.asarray(K_hat, float)
-        self._c0 = np.asarray(p_initial_px, float) - self._raw(0.0)[0]
-        self._c1 = np.asarray(p_desired_px, float) - self._raw(1.0)[0]
+        K = np.asarray(K_hat, float)
+        xi_ini, xi_des = aligned_euler_parameters(X_D0.rotation().matrix(), X_D1.rotation().matrix())
+        translation = TranslationFamily(X_D0.translation(), X_D1.translation(), 1).coefficients()
+        size = image_size or (int(round(2 * K[0, 2])), int(round(2 * K[1, 2])))
+        super().__init__(status="reference", reason="straight line between two camera poses",
+                         translation=translation, rotation=linear_rotation_coefficients(xi_ini, xi_des),
+                         points_D=np.asarray(points_D, float), K_hat=K, image_size=size,
+                         points_initial=np.asarray(p_initial_px, float),
+                         points_desired=np.asarray(p_desired_px, float), units=units)
 
     @classmethod
-    def from_plan(cls, plan) -> "StraightLineTrajectory":
+    def from_plan(cls, plan: Plan) -> "StraightLineTrajectory":
         """The straight line between the plan's estimated endpoints, with the plan's data."""
         return cls(plan.camera_pose(0.0), plan.camera_pose(1.0), plan.points_D, plan.K_hat,
-                   plan.image_points(0.0), plan.image_points(1.0))
-
-    def camera_pose(self, a: float) -> RigidTransform:
-        """X_DC(a), the camera pose in F_des."""
-        r = (1.0 - a) * self._r0 + a * self._r1
-        R = rotation_from_euler_parameters(r)
-        return RigidTransform(RotationMatrix(R), (1.0 - a) * self._t0 + a * self._t1)
-
-    def _raw(self, a: float) -> tuple[np.ndarray, np.ndarray]:
-        X = self.camera_pose(a)
-        f = (self._q - X.translation()) @ X.rotation().matrix() @ self._K.T
-        return f[:, :2] / f[:, 2:3], f[:, 2]
-
-    def image_points(self, a: float) -> np.ndarray:
-        return self._raw(a)[0] + (1.0 - a) * self._c0 + a * self._c1
-
-    def image_points_rate(self, a: float, h: float = 1e-6) -> np.ndarray:
-        lo, hi = max(a - h, 0.0), min(a + h, 1.0)
-        return (self.image_points(hi) - self.image_points(lo)) / (hi - lo)
-
-    def depths(self, a: float) -> np.ndarray:
-        return self._raw(a)[1] / self._K[2, 2]
+                   plan.image_points(0.0), plan.image_points(1.0), units=plan.units,
+                   image_size=plan.image_size)
 
 
 class EndpointCorrectedTrajectory:
-    """An image trajectory moved to start and end on given images (the idea of paper eq. 28).
+    """An image trajectory moved to start and end on given images (eq. 28's corrections).
 
-    p(a) = p_traj(a) + (1 - a) (p0 - p_traj(0)) + a (p1 - p_traj(1)). The planner is given noisy
-    points; the controller should start from the image it sees and end on the image it was
-    taught, so the simulator wraps the plan with the measured taught images.
+    p(a) = p_traj(a) + (1 - a) (p0 - p_traj(0)) + a (p1 - p_traj(1)) (`endpoint_corrections`).
+    The planner is given noisy points; the controller should start from the image it sees and
+    end on the image it was taught, so the simulator wraps the plan with the measured taught
+    images.
     """
 
     def __init__(self, trajectory: ImageTrajectory, p0_px: np.ndarray, p1_px: np.ndarray):
         """Args: trajectory: the wrapped trajectory; p0_px, p1_px: (n, 2) images at a = 0 and 1."""
         self._trajectory = trajectory
-        self._c0 = np.asarray(p0_px, float) - np.asarray(trajectory.image_points(0.0), float)
-        self._c1 = np.asarray(p1_px, float) - np.asarray(trajectory.image_points(1.0), float)
+        self._w = endpoint_corrections(np.asarray(trajectory.image_points(0.0), float),
+                                       np.asarray(trajectory.image_points(1.0), float), p0_px, p1_px)
 
     def image_points(self, a: float | np.ndarray) -> np.ndarray:
-        """(n, 2), or (N, n, 2) for an array a when the wrapped trajectory is vectorised."""
-        w = np.asarray(a, float)[..., None, None]
-        return np.asarray(self._trajectory.image_points(a), float) + (1.0 - w) * self._c0 + w * self._c1
+        """(n, 2), or (N, n, 2) for an array a when the wrapped trajectory is vectorized."""
+        return np.asarray(self._trajectory.image_points(a), float) + evaluate(self._w, a, axis=1)
 
     def image_points_rate(self, a: float | np.ndarray) -> np.ndarray:
-        return np.asarray(self._trajectory.image_points_rate(a), float) + self._c1 - self._c0
+        return (np.asarray(self._trajectory.image_points_rate(a), float)
+                + evaluate(derivative(self._w, axis=1), a, axis=1))
 
     def depths(self, a: float) -> np.ndarray:
         return np.asarray(self._trajectory.depths(a), float)
