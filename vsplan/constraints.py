@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vsplan.geometry import euler_matrix
-from vsplan.polynomials import product, reparametrization_matrix
+from vsplan.polynomials import difference, product, reparametrization_matrix
 
 
 @dataclass
@@ -249,6 +249,31 @@ def obstacle_halfspace_polynomials(traj: TrajectoryData, obstacle_index: int, ce
     return PolynomialFamily(np.array(offsets), np.array(gains), labels, "obstacle")
 
 
+def squared_distance_polynomials(traj: TrajectoryData, center: np.ndarray, body_points_C: np.ndarray
+                                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Squared distances to a point c along a trajectory without free coefficients (eq. 16-17).
+
+    For the camera center ||t(a) - c||^2; for a point o_j rigidly attached to the camera
+    (P_j = t + E(r) o_j / ||r||^2) the polynomial ||P_j(a) - c||^2 ||r(a)||^4 =
+    ||(t(a) - c) ||r(a)||^2 + E(r(a)) o_j||^2, to be divided by ||r(a)||^4.
+
+    Args:
+        center: (3,) c, F_des.
+        body_points_C: (m, 3) points o_j in the camera frame.
+
+    Returns:
+        (2 delta + 1,) coefficients for the center and (m, 2 delta + 5) for the points, problem
+        units squared.
+    """
+    rel = traj.C0.copy()
+    rel[0] -= np.asarray(center, float)
+    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    points = np.reshape(body_points_C, (-1, 3))
+    scaled = np.repeat(product(rel, r_norm2[:, None])[None], len(points), axis=0)  # (t - c) ||r||^2
+    scaled[:, :3] += np.einsum("kmn,jn->jkm", rotation_polynomial(traj.rotation), points)
+    return product(rel, rel).sum(axis=1), product(scaled, scaled, axis=1).sum(axis=2)
+
+
 def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance: float,
                                body_points_C: np.ndarray) -> PolynomialFamily:
     """||P(a) - c||^2 - rho^2 (times ||r(a)||^4 for camera points) of a trajectory without free
@@ -262,24 +287,15 @@ def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance:
         raise ValueError("fixed_obstacle_polynomials needs a trajectory without free coefficients")
     r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
     r_norm4 = product(r_norm2, r_norm2)
-    E = rotation_polynomial(traj.rotation)
     rows = []
     for k, ob in enumerate(obstacles):
         rho = ob.radius + clearance
-        rel = traj.C0.copy()
-        rel[0] -= np.asarray(ob.center)
-        center = product(rel, rel).sum(axis=1)
-        center[0] -= rho ** 2
-        rows.append(((center, np.zeros((center.size, 0))), f"obstacle {k} (camera center)"))
-        scaled = product(rel, r_norm2[:, None])
-        for j, o in enumerate(np.reshape(body_points_C, (-1, 3))):
-            P = scaled.copy()
-            P[:3] += np.einsum("kmn,n->km", E, o)
-            h = product(P, P).sum(axis=1)
-            h[:r_norm4.size] -= rho ** 2 * r_norm4
-            rows.append(((h, np.zeros((h.size, 0))), f"obstacle {k} (camera point {j})"))
-    width = max((r[0][0].size for r in rows), default=1)
-    rows = [((np.pad(o, (0, width - o.size)), np.zeros((width, 0))), name) for (o, _), name in rows]
+        center, points = squared_distance_polynomials(traj, ob.center, body_points_C)
+        rows.append((difference(center, [rho ** 2]), f"obstacle {k} (camera center)"))
+        rows += [(difference(h, rho ** 2 * r_norm4), f"obstacle {k} (camera point {j})")
+                 for j, h in enumerate(points)]
+    width = max((h.size for h, _ in rows), default=1)
+    rows = [((np.pad(h, (0, width - h.size)), np.zeros((width, 0))), name) for h, name in rows]
     return _stack(rows, traj, "obstacle")
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfspace_polynomial,
-                                image_corrections, image_numerators, rotation_polynomial)
+                                image_corrections, image_numerators, squared_distance_polynomials)
 from vsplan.polynomials import evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
 
@@ -155,22 +155,14 @@ def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
     out = []
     points = np.reshape(problem.planner.camera_points, (-1, 3))
     r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
-    E = rotation_polynomial(traj.rotation)
     for k, ob in enumerate(problem.obstacles):
-        rel = traj.C0.copy()
-        rel[0] -= np.asarray(ob.center)
-        value, at = minima(product(rel, rel).sum(axis=1))
+        center, numerators = squared_distance_polynomials(traj, ob.center, points)
+        value, at = minima(center)
         out.append(Check(f"obstacle {k}", "obstacle", float(np.sqrt(max(value, 0.0))) - ob.radius,
                          float(at), clearance, k))
         if len(points) == 0:
             continue
-        scaled = product(rel, r_norm2[:, None])  # (t - c) ||r||^2
-        numerators = []
-        for o in points:
-            P = scaled.copy()
-            P[:3] += np.einsum("kmn,n->km", E, o)
-            numerators.append(product(P, P).sum(axis=1))
-        values, at = rational_minima(np.array(numerators), product(r_norm2, r_norm2)[None], axis=1)
+        values, at = rational_minima(numerators, product(r_norm2, r_norm2)[None], axis=1)
         out += [Check(f"obstacle {k} (camera point {j})", "obstacle",
                       float(np.sqrt(max(v, 0.0))) - ob.radius, float(a), clearance, k)
                 for j, (v, a) in enumerate(zip(values, at))]
