@@ -58,7 +58,7 @@ class PolynomialFamily:
 def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
     """(3, 3, 3) coefficients [k, m, n] of E(r(a)) for linear r(a) (degree 2 in a, eq. 18)."""
     r0, r1 = np.asarray(rotation_coefficients, float)
-    E0, Eh, E1 = (euler_matrix(r0 + s * r1) for s in (0.0, 0.5, 1.0))
+    E0, Eh, E1 = euler_matrix(r0 + np.array([0.0, 0.5, 1.0])[:, None] * r1)  # a = 0, 1/2, 1
     e2 = 2.0 * (E1 - 2.0 * Eh + E0)
     return np.stack([E0, E1 - E0 - e2, e2])
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import simpson
 
 from vsplan.polynomials import derivative, evaluate  # evaluate stays importable from here (planner)
 
@@ -79,8 +80,6 @@ def path_energy_matrix(degree: int) -> np.ndarray:
 
 
 def path_length(coefficients: np.ndarray, samples: int = 2001) -> float:
-    """Arc length of t(a) over [0, 1] (composite Simpson rule on ||t'(a)||)."""
+    """Arc length of t(a) over [0, 1], units of t (composite Simpson rule on ||t'(a)||)."""
     a = np.linspace(0.0, 1.0, samples)
-    speed = np.linalg.norm(evaluate(derivative(coefficients), a), axis=1)
-    h = a[1] - a[0]
-    return float(h / 3 * (speed[0] + speed[-1] + 4 * speed[1:-1:2].sum() + 2 * speed[2:-1:2].sum()))
+    return float(simpson(np.linalg.norm(evaluate(derivative(coefficients), a), axis=1), x=a))
