@@ -3,7 +3,8 @@
 t(a) = sum_k c_k a^k (eq. 16) with c_0 = t_ini and sum_k c_k = t_des (eq. 24); the free vectors
 c_1..c_{delta-1} form the decision vector x (eq. 25). r(a) is the straight line gamma = 1 between
 xi(R_ini) and xi(R_des) in the Euler-parameter domain (eq. 23, 26). Coefficient arrays are in the
-power basis, lowest degree first, one row per coefficient.
+power basis, lowest degree first, one row per coefficient (vsplan.polynomials' convention, whose
+`evaluate` and `derivative` apply to them directly).
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.polynomial import polynomial as P
+from scipy.integrate import simpson
+
+from vsplan.polynomials import derivative, evaluate  # evaluate stays importable from here (planner)
 
 
 @dataclass(frozen=True)
@@ -64,27 +67,6 @@ def linear_rotation_coefficients(xi_ini: np.ndarray, xi_des: np.ndarray) -> np.n
     return np.vstack([xi_ini, np.asarray(xi_des) - np.asarray(xi_ini)])
 
 
-def evaluate(coefficients: np.ndarray, a: float | np.ndarray) -> np.ndarray:
-    """Evaluate a vector polynomial given by rows of power-basis coefficients at a.
-
-    Args:
-        coefficients: (deg + 1, m) coefficients, lowest degree first.
-        a: scalar abscissa or (N,) array.
-
-    Returns:
-        (m,) for a scalar a, else (N, m).
-    """
-    return P.polyval(np.asarray(a, float), np.asarray(coefficients, float)).T
-
-
-def derivative(coefficients: np.ndarray) -> np.ndarray:
-    """Power-basis coefficients of the derivative with respect to a (rows, lowest degree first)."""
-    C = np.asarray(coefficients, float)
-    if C.shape[0] == 1:
-        return np.zeros_like(C)
-    return P.polyder(C, axis=0)
-
-
 def path_energy_matrix(degree: int) -> np.ndarray:
     """G with int_0^1 ||t'(a)||^2 da = sum_kl G_kl c_k . c_l for t(a) = sum_k c_k a^k.
 
@@ -98,8 +80,6 @@ def path_energy_matrix(degree: int) -> np.ndarray:
 
 
 def path_length(coefficients: np.ndarray, samples: int = 2001) -> float:
-    """Arc length of t(a) over [0, 1] (composite Simpson rule on ||t'(a)||)."""
+    """Arc length of t(a) over [0, 1], units of t (composite Simpson rule on ||t'(a)||)."""
     a = np.linspace(0.0, 1.0, samples)
-    speed = np.linalg.norm(evaluate(derivative(coefficients), a), axis=1)
-    h = a[1] - a[0]
-    return float(h / 3 * (speed[0] + speed[-1] + 4 * speed[1:-1:2].sum() + 2 * speed[2:-1:2].sum()))
+    return float(simpson(np.linalg.norm(evaluate(derivative(coefficients), a), axis=1), x=a))

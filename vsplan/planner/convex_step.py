@@ -14,8 +14,9 @@ import time
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
-from vsplan.certificates import add_nonnegative_on_unit_interval, bernstein_certified, bernstein_matrix
+from vsplan.certificates import add_nonnegative_on_unit_interval, bernstein_certified
 from vsplan.constraints import PolynomialFamily, halfspace_polynomial
+from vsplan.polynomials import bernstein_coefficients
 from vsplan.planner.solvers import read_result
 from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
 from vsplan.trajectory import path_energy_matrix
@@ -60,10 +61,7 @@ def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarra
 def comfortable(family: PolynomialFamily, x: np.ndarray) -> np.ndarray:
     """(m,) bool: members whose Bernstein coefficients at x all exceed COMFORT times their
     largest one (they start outside the SDP)."""
-    degree = bernstein_degree(family)
-    c = np.zeros((len(family), degree + 1))
-    c[:, :family.degree + 1] = family.coefficients(x)
-    b = c @ bernstein_matrix(degree).T
+    b = bernstein_coefficients(family.coefficients(x), bernstein_degree(family), axis=1)
     return b.min(axis=1) >= COMFORT * np.abs(b).max(axis=1)
 
 
