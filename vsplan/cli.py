@@ -134,17 +134,13 @@ def _batch_command(args: argparse.Namespace) -> int:
 
 
 def _write_figure(result, problem, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
     from vsplan.plots.plan import plot_plan
 
-    fig = plot_plan(result, problem.obstacles, problem.screen)
+    fig = plot_plan(result, problem)
     try:
         fig.savefig(path, dpi=120)
     except (ValueError, OSError) as exc:
         raise VsplanError(f"cannot write figure '{path}': {exc}") from None
-    finally:
-        plt.close(fig)
 
 
 def summary(result, problem, output: Path, figure: str | None) -> str:

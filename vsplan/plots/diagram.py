@@ -2,7 +2,7 @@
 
 Each subsystem is a box; boxes are placed in columns by their longest distance from the systems
 without inputs (feedback loops are broken at the back edges of a depth-first search and drawn
-as curved arrows); each connection is an arrow labelled with its ports.
+as curved arrows); each connection is an arrow labeled with its ports.
 For Graphviz users, `diagram.GetGraphvizString()` gives the same graph in DOT.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
 from pydrake.systems.framework import Diagram
 
 
@@ -23,7 +23,7 @@ def diagram_edges(diagram: Diagram) -> list[tuple[str, str, str, str]]:
     return sorted(edges)
 
 
-def _columns(names: list[str], edges: list[tuple[str, str, str, str]]) -> dict[str, int]:
+def diagram_columns(names: list[str], edges: list[tuple[str, str, str, str]]) -> dict[str, int]:
     """Longest-path layering after dropping the back edges found by a depth-first search that
     starts from the systems without inputs."""
     following = defaultdict(set)
@@ -56,11 +56,11 @@ def _columns(names: list[str], edges: list[tuple[str, str, str, str]]) -> dict[s
     return column
 
 
-def draw_diagram(diagram: Diagram, ax=None, title: str | None = None):
-    """Draw the diagram's subsystems and connections; returns the figure."""
+def draw_diagram(diagram: Diagram, ax=None, title: str | None = None) -> Figure:
+    """Draw the diagram's subsystems and connections on `ax` (or a new Figure); returns the figure."""
     names = [s.get_name() for s in diagram.GetSystems()]
     edges = diagram_edges(diagram)
-    column = _columns(names, edges)
+    column = diagram_columns(names, edges)
     rows = defaultdict(list)
     for name in names:
         rows[column[name]].append(name)
@@ -72,7 +72,7 @@ def draw_diagram(diagram: Diagram, ax=None, title: str | None = None):
     if ax is None:
         width = 2.4 * (max(rows) + 1) + 1
         height = 1.2 * max(len(m) for m in rows.values()) + 1
-        _, ax = plt.subplots(figsize=(max(width, 6), max(height, 3)))
+        ax = Figure(figsize=(max(width, 6), max(height, 3)), layout="constrained").add_subplot()
     for name, (x, y) in position.items():
         ax.text(x, y, name, ha="center", va="center", fontsize=8,
                 bbox={"boxstyle": "round", "facecolor": "#e8f0fb", "edgecolor": "#3465a4"})

@@ -5,6 +5,8 @@ Shared by the notebooks and scripts/make_figures.py, so both show the same thing
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from vsplan.examples import example_path
 from vsplan.plans import Plan
 from vsplan.planner import plan
@@ -26,7 +28,7 @@ def degree_comparison(example: str, low: int, high: int):
     problem = load_problem(example_path(example))
     plans = plans_by_degree(problem, (low, high))
     compare = [(plans[low], f"degree {low} ({plans[low].status})")]
-    figure = plot_plan(plans[high], problem.obstacles, problem.screen, compare=compare)
+    figure = plot_plan(plans[high], problem, compare=compare)
     return figure, plans, problem
 
 
@@ -40,10 +42,16 @@ def fig3():
     return degree_comparison("fig3", 2, 3)
 
 
-def simulated_fig2(out_dir, fast: bool = False) -> dict:
+def simulated_fig2(out_dir, fast: bool = False,
+                   on_run: Callable[[str], None] | None = None) -> dict:
     """Paper Fig. 2 in simulation: the certified plan tracked from rendered images by the arm,
     and classic IBVS to the taught image (no plan) on the same scene and arm. With `fast`, both
     use the free-flying camera with analytic projection instead (for quick runs under test).
+
+    Args:
+        out_dir: folder for the two runs (out_dir/plan, out_dir/ibvs).
+        fast: free-flying camera and analytic projection instead of the arm and the renderer.
+        on_run: called with each run's label before it starts (progress reports).
 
     Returns:
         {"plan": Run, "ibvs": Run}, read back from out_dir/plan and out_dir/ibvs.
@@ -66,6 +74,8 @@ def simulated_fig2(out_dir, fast: bool = False) -> dict:
     runs = {}
     for key, scenario, label in (("plan", base, "plan + tracking"), ("ibvs", ibvs, "classic IBVS")):
         folder = Path(out_dir) / key
+        if on_run is not None:
+            on_run(label)
         simulate(scenario, folder)
         runs[key] = load_run(folder, label)
     return runs

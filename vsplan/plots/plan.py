@@ -1,158 +1,210 @@
 """Matplotlib figures of a plan: the 3D scene (paper Fig. 1a) and the image plane (Fig. 1b).
 
-Functions draw into axes they are given (or create a figure) and return the figure, so that
-notebooks, the CLI and scripts share them. Frames: everything is drawn in F_des, in the plan's
-units; image coordinates in pixels with v pointing down as on a screen.
+Functions draw into axes they are given (or build a `matplotlib.figure.Figure`, never pyplot
+state) and return the figure, so that notebooks, the CLI and scripts share them. Frames:
+everything is drawn in F_des, in the plan's units; image coordinates in pixels with v pointing
+down as on a screen. What the plan alone does not hold (obstacles, workspace, screen, margin,
+clearance, name) comes from the `Problem` it was planned from, when given.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from vsplan.plans import Plan
+from vsplan.plots.drawing import (DESIRED_COLOR, INITIAL_COLOR, PATH_COLOR, display_coordinates,
+                                  draw_camera, draw_direction, draw_sphere, draw_wire_sphere,
+                                  draw_workspace, label_axes_D, set_equal_aspect)
 
-
-def display_coordinates(points_D: np.ndarray) -> np.ndarray:
-    """F_des coordinates (x right, y down, z forward) to plotting axes (x, z, -y), so that the
-    3D view has the desired camera's "up" pointing up."""
-    p = np.asarray(points_D, float)
-    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
-
-
-def camera_frustum(plan: Plan, a: float, depth: float) -> np.ndarray:
-    """(5, 3) apex and four image-corner rays of the camera at abscissa a, cut at `depth`."""
-    w, h = plan.image_size
-    corners = np.array([[0, 0, 1], [w, 0, 1], [w, h, 1], [0, h, 1]], float)
-    rays = corners @ np.linalg.inv(plan.K_hat).T * depth
-    X = plan.camera_pose(a)
-    return np.vstack([X.translation(), X.multiply(rays.T).T])
-
-
-def draw_camera(ax, plan: Plan, a: float, depth: float, color: str, label: str | None) -> None:
-    """Draw the planned camera at abscissa a as a frustum cut at `depth` (plan units)."""
-    apex, *corners = display_coordinates(camera_frustum(plan, a, depth))
-    for c in corners:
-        ax.plot(*np.c_[apex, c], color=color, lw=0.8)
-    ring = np.array([*corners, corners[0]])
-    ax.plot(*ring.T, color=color, lw=1.2, label=label)
-
-
-def draw_sphere(ax, center: Sequence[float], radius: float, label: str | None) -> None:
-    """Draw a sphere given in F_des (display coordinates are applied here)."""
-    u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
-    c = display_coordinates(np.asarray(center))
-    ax.plot_surface(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
-                    c[2] + radius * np.cos(v), color="tab:red", alpha=0.25, linewidth=0)
-    ax.plot([], [], color="tab:red", alpha=0.5, lw=6, label=label)
-
-
-def plot_scene(plan: Plan, obstacles: Sequence = (), ax=None, frames: int = 5,
-               compare: Sequence[tuple[Plan, str]] = ()):
-    """3D view in F_des: cameras at a = 0 and 1 (frusta), intermediate frames, path, points, spheres.
-
-    Axes show F_des with the desired camera's up (-y) vertical (`display_coordinates`).
-
-    Args:
-        plan: the plan to draw.
-        obstacles: objects with `center` and `radius` (problem.Obstacle), plan units.
-        frames: number of intermediate camera frames drawn along the path.
-        compare: other plans drawn as dashed paths, with their labels.
-    """
-    if ax is None:
-        fig = plt.figure(figsize=(6.4, 5.2))
-        ax = fig.add_subplot(projection="3d")
-    a = np.linspace(0, 1, 200)
-    path = display_coordinates(plan.translation_at(a))
-    scale = float(np.linalg.norm(path[0] - path[-1])) or 1.0
-    depth = 0.15 * scale
-    ax.plot(*display_coordinates(plan.points_D).T, "k.", ms=6, label="object points $\\hat q_i$")
-    ax.plot(*path.T, color="tab:blue", lw=2, label=f"planned path ({plan.status})")
-    for other, label in compare:
-        ax.plot(*display_coordinates(other.translation_at(a)).T, "--", color="tab:gray", lw=1.5, label=label)
-        failure = first_failure(other)
-        if failure is not None:
-            ax.plot(*display_coordinates(other.translation_at(failure["at"]))[:, None], "rX", ms=9,
-                    label=f"fails: {failure['name']}")
-    draw_camera(ax, plan, 0.0, depth, "tab:green", "initial camera")
-    draw_camera(ax, plan, 1.0, depth, "tab:purple", "desired camera")
-    for s in np.linspace(0, 1, frames + 2)[1:-1]:
-        draw_camera(ax, plan, s, 0.6 * depth, "tab:blue", None)
-    for k, ob in enumerate(obstacles):
-        draw_sphere(ax, ob.center, ob.radius, "obstacle" if k == 0 else None)
-    unit = "m" if plan.units == "m" else "normalized units"
-    ax.set_xlabel(f"x, right [{unit}]")
-    ax.set_ylabel(f"z, forward [{unit}]")
-    ax.set_zlabel(f"-y, up [{unit}]")
-    set_equal_aspect(ax, np.vstack([path, display_coordinates(plan.points_D)]
-                                + [display_coordinates(np.array(o.center))[None] for o in obstacles]))
-    ax.set_title("camera path in $F_{des}$")
-    ax.legend(loc="upper left", fontsize=7)
-    return ax.figure
+#: Color of the binding (tightest or failing) image track and of failure markers.
+BINDING_COLOR = "tab:red"
+_SAMPLES = np.linspace(0, 1, 200)
 
 
 def first_failure(plan: Plan, kind: str | None = None) -> dict | None:
     """The failed check with the most negative slack (of one kind, if given), or None."""
     failed = [c for c in plan.checks if not c["passed"] and (kind is None or c["kind"] == kind)]
-    return min(failed, key=lambda c: c["min"] - c["required"]) if failed else None
+    return min(failed, key=_slack) if failed else None
 
 
-def set_equal_aspect(ax, points: np.ndarray) -> None:
-    """Equal scale on the three axes of a 3D plot, around the given (display) points."""
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    center, half = 0.5 * (lo + hi), 0.5 * (hi - lo).max() * 1.1
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), center):
-        setter(c - half, c + half)
-    ax.set_box_aspect((1, 1, 1))
+def binding_check(plan: Plan, kind: str) -> dict | None:
+    """The check of one kind with the smallest slack (min - required), passed or not, or None."""
+    checks = [c for c in plan.checks if c["kind"] == kind]
+    return min(checks, key=_slack) if checks else None
 
 
-def plot_image(plan: Plan, screen: np.ndarray | None = None, ax=None,
-               compare: Sequence[tuple[Plan, str]] = ()):
-    """Image plane: initial points "o", desired points "x", planned image trajectories, screen.
+def _slack(check: dict) -> float:
+    return check["min"] - check["required"]
+
+
+def format_length(value: float, units: str) -> str:
+    """A length in the plan's units, in millimeters when the plan is metric."""
+    return f"{1e3 * value:.2f} mm" if units == "m" else f"{value:.3g} (normalized)"
+
+
+def plan_title(plan: Plan, name: str | None = None) -> str:
+    """Human title: example name, status, degree, and the binding or failing margin."""
+    head = f"{name + ': ' if name else ''}{plan.status}, translation degree {plan.translation_degree}"
+    failure = first_failure(plan)
+    if failure is not None:
+        short = _slack(failure)
+        amount = f"{-short:.1f} px" if failure["kind"] == "visibility" else format_length(-short, plan.units)
+        return f"{head}\nfails: {failure['name']} by {amount} at a = {failure['at']:.2f}"
+    parts = []
+    image = binding_check(plan, "visibility")
+    if image is not None:
+        parts.append(f"image margin {image['min']:.1f} px (required {image['required']:g})")
+    for kind, what in (("obstacle", "obstacle clearance"), ("workspace", "workspace slack")):
+        check = binding_check(plan, kind)
+        if check is not None:
+            required = f" (required {format_length(check['required'], plan.units)})" if check["required"] else ""
+            parts.append(f"{what} {format_length(check['min'], plan.units)}{required}")
+    return head + ("\ntightest: " + ", ".join(parts) if parts else "")
+
+
+def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
+               compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
+    """3D view in F_des: initial and desired cameras (frusta), a few lighter intermediate
+    frames, the path with arrows in the direction of travel, the points, the obstacles (solid)
+    with their clearance (wireframe), and the workspace boundaries (translucent planes).
 
     Args:
-        screen: (2, 2) [[u_min, u_max], [v_min, v_max]] pixels (default: the whole image).
+        plan: the plan to draw.
+        problem: the Problem it was planned from (obstacles, workspace, clearance), or None.
+        ax: a 3D axes to draw on, or None for a new figure.
+        frames: number of intermediate camera frames drawn along the path.
+        compare: other plans drawn as dashed paths, with their labels.
     """
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 5.0))
-    w, h = plan.image_size
-    screen = np.array([[0, w], [0, h]], float) if screen is None else np.asarray(screen)
-    (u0, u1), (v0, v1) = screen
-    ax.plot([u0, u1, u1, u0, u0], [v0, v0, v1, v1, v0], "k-", lw=1, label="screen")
-    a = np.linspace(0, 1, 200)
-    traj = plan.image_points(a)
-    for i in range(traj.shape[1]):
-        ax.plot(traj[:, i, 0], traj[:, i, 1], color="tab:blue", lw=1.2,
-                label="planned image trajectories" if i == 0 else None)
+    ax = ax if ax is not None else Figure(figsize=(6.4, 5.6), layout="constrained").add_subplot(projection="3d")
+    obstacles = problem.obstacles if problem is not None else ()
+    path = display_coordinates(plan.translation_at(_SAMPLES))
+    depth = 0.15 * (float(np.linalg.norm(path[0] - path[-1])) or 1.0)
+    points = display_coordinates(plan.points_D)
+    ax.plot(*points.T, "k.", ms=6, label="object points $\\hat q_i$")
+    ax.plot(*path.T, color=PATH_COLOR, lw=2, label=f"planned path ({plan.status})")
+    draw_direction(ax, path, PATH_COLOR)
     for other, label in compare:
-        t2 = other.image_points(a)
-        for i in range(t2.shape[1]):
-            ax.plot(t2[:, i, 0], t2[:, i, 1], "--", color="tab:gray", lw=1, label=label if i == 0 else None)
-        failure = first_failure(other, kind="visibility")
+        ax.plot(*display_coordinates(other.translation_at(_SAMPLES)).T, "--", color="tab:gray", lw=1.5, label=label)
+        failure = first_failure(other)
         if failure is not None:
-            point = int(failure["name"].split()[3])
-            ax.plot(*other.image_points(failure["at"])[point], "rX", ms=9, label=f"fails: {failure['name']}")
-    ax.plot(*plan.points_initial.T, "o", mfc="none", color="tab:green", label="initial view")
-    ax.plot(*plan.points_desired.T, "x", color="tab:purple", label="desired view")
-    margin = 0.05 * max(w, h)
-    ax.set_xlim(min(u0, traj[..., 0].min()) - margin, max(u1, traj[..., 0].max()) + margin)
-    ax.set_ylim(max(v1, traj[..., 1].max()) + margin, min(v0, traj[..., 1].min()) - margin)
-    ax.set_aspect("equal")
-    ax.set_xlabel("u [px]")
-    ax.set_ylabel("v [px]")
-    ax.set_title(f"image plane (min margin {plan.margins.get('min_image_margin_px', float('nan')):.1f} px)")
-    ax.legend(loc="best", fontsize=7)
+            ax.plot(*display_coordinates(other.translation_at(failure["at"]))[:, None], "X", color=BINDING_COLOR,
+                    ms=9, label=f"fails: {failure['name']}")
+    draw_camera(ax, plan, 0.0, depth, INITIAL_COLOR, "initial camera (start)")
+    draw_camera(ax, plan, 1.0, depth, DESIRED_COLOR, "desired camera (goal)")
+    for s in np.linspace(0, 1, frames + 2)[1:-1]:
+        draw_camera(ax, plan, s, 0.6 * depth, PATH_COLOR, None, alpha=0.35, lw=0.8)
+    clearance = problem.planner.obstacle_clearance if problem is not None else 0.0
+    for k, ob in enumerate(obstacles):
+        draw_sphere(ax, ob.center, ob.radius, "obstacle" if k == 0 else None)
+        if clearance > 0:
+            draw_wire_sphere(ax, ob.center, ob.radius + clearance,
+                             f"obstacle + clearance {format_length(clearance, plan.units)}" if k == 0 else None)
+    label_axes_D(ax, "m" if plan.units == "m" else "normalized units")
+    set_equal_aspect(ax, np.vstack([path, points] + [display_coordinates(np.array(o.center))[None] for o in obstacles]))
+    draw_workspace(ax, problem.workspace if problem is not None else ())
+    ax.set_title("camera path in $F_{des}$")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncols=2, fontsize=7, frameon=False)
     return ax.figure
 
 
-def plot_plan(plan: Plan, obstacles: Sequence = (), screen: np.ndarray | None = None,
-              compare: Sequence[tuple[Plan, str]] = ()):
-    """Both views side by side (paper Fig. 1a and 1b)."""
-    fig = plt.figure(figsize=(12.5, 5.6))
-    plot_scene(plan, obstacles, ax=fig.add_subplot(1, 2, 1, projection="3d"), compare=compare)
-    plot_image(plan, screen, ax=fig.add_subplot(1, 2, 2), compare=compare)
-    fig.suptitle(f"{plan.status}: {plan.reason}", fontsize=9)
-    fig.tight_layout()
+def plot_image(plan: Plan, problem=None, ax=None, compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
+    """Image plane: initial points "o", desired points "x", planned image trajectories numbered
+    by point index (the binding one highlighted), the screen and the screen shrunk by the margin.
+
+    Args:
+        plan: the plan to draw.
+        problem: the Problem it was planned from (screen, margin), or None (whole image, margin
+            read from the plan's visibility checks).
+        ax: axes to draw on, or None for a new figure.
+        compare: other plans drawn dashed, with their labels; a failing visibility check is marked.
+    """
+    ax = ax if ax is not None else Figure(figsize=(6.4, 5.4), layout="constrained").add_subplot()
+    screen = _screen(plan, problem)
+    margin = problem.planner.margin_px if problem is not None else _required_margin(plan)
+    (u0, u1), (v0, v1) = screen
+    ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, color="k", lw=1, label="screen"))
+    if margin:
+        ax.add_patch(Rectangle((u0 + margin, v0 + margin), u1 - u0 - 2 * margin, v1 - v0 - 2 * margin,
+                               fill=False, color="0.45", lw=0.8, ls="--", label=f"screen less the {margin:g} px margin"))
+    for other, label in compare:
+        _draw_compared_tracks(ax, other, label)
+    binding = binding_check(plan, "visibility")
+    binding_point = binding.get("index") if binding is not None else None
+    traj = plan.image_points(_SAMPLES)
+    for i in range(traj.shape[1]):
+        emphasis = i == binding_point
+        ax.plot(traj[:, i, 0], traj[:, i, 1], color=BINDING_COLOR if emphasis else PATH_COLOR,
+                lw=2.0 if emphasis else 1.2, label="planned image trajectories" if i == 0 else None)
+        mid = len(_SAMPLES) // 2
+        ax.annotate("", xy=traj[mid + 1, i], xytext=traj[mid - 1, i],
+                    arrowprops={"arrowstyle": "-|>", "color": PATH_COLOR, "lw": 0})
+        _number_track(ax, traj[:, i], i, BINDING_COLOR if emphasis else "k")
+    if binding_point is not None:
+        ax.plot(*plan.image_points(binding["at"])[binding_point], "o", color=BINDING_COLOR, ms=5,
+                label=f"binding: point {binding_point}, {binding['min']:.1f} px at a = {binding['at']:.2f}")
+    ax.plot(*plan.points_initial.T, "o", mfc="none", color=INITIAL_COLOR, label="initial view (start)")
+    ax.plot(*plan.points_desired.T, "x", color=DESIRED_COLOR, label="desired view (goal)")
+    _frame_image(ax, plan, screen, traj)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=2, fontsize=7, frameon=False)
+    return ax.figure
+
+
+def _number_track(ax, track: np.ndarray, index: int, color: str) -> None:
+    """Write the point index just before the track's start, away from the direction it leaves in."""
+    leaving = track[min(10, len(track) - 1)] - track[0]
+    away = -leaving / (np.linalg.norm(leaving) or 1.0)
+    ax.annotate(str(index), track[0], xytext=(9 * away[0], -9 * away[1]), textcoords="offset points",
+                fontsize=8, ha="center", va="center", color=color, gid="track-index")
+
+
+def _screen(plan: Plan, problem) -> np.ndarray:
+    if problem is not None and problem.screen is not None:
+        return np.asarray(problem.screen, float)
+    w, h = plan.image_size
+    return np.array([[0, w], [0, h]], float)
+
+
+def _required_margin(plan: Plan) -> float:
+    return max((c["required"] for c in plan.checks if c["kind"] == "visibility"), default=0.0)
+
+
+def _draw_compared_tracks(ax, other: Plan, label: str) -> None:
+    tracks = other.image_points(_SAMPLES)
+    for i in range(tracks.shape[1]):
+        ax.plot(tracks[:, i, 0], tracks[:, i, 1], "--", color="tab:gray", lw=1, label=label if i == 0 else None)
+    failure = first_failure(other, kind="visibility")
+    point = failure.get("index") if failure is not None else None
+    if point is not None:
+        ax.plot(*other.image_points(failure["at"])[point], "X", color=BINDING_COLOR, ms=9,
+                label=f"fails: {failure['name']}")
+
+
+def _frame_image(ax, plan: Plan, screen: np.ndarray, traj: np.ndarray) -> None:
+    (u0, u1), (v0, v1) = screen
+    pad = 0.05 * max(plan.image_size)
+    ax.set_xlim(min(u0, traj[..., 0].min()) - pad, max(u1, traj[..., 0].max()) + pad)
+    ax.set_ylim(max(v1, traj[..., 1].max()) + pad, min(v0, traj[..., 1].min()) - pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("u [px]")
+    ax.set_ylabel("v [px]")
+    ax.set_title("image plane")
+
+
+def plot_plan(plan: Plan, problem=None, compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
+    """Both views side by side (paper Fig. 1a and 1b), titled with `plan_title`.
+
+    Args:
+        plan: the plan to draw.
+        problem: the Problem it was planned from (obstacles, workspace, screen, margin,
+            clearance, name), or None.
+        compare: other plans drawn dashed, with their labels.
+    """
+    fig = Figure(figsize=(12.5, 6.6), layout="constrained")
+    plot_scene(plan, problem, ax=fig.add_subplot(1, 2, 1, projection="3d"), compare=compare)
+    plot_image(plan, problem, ax=fig.add_subplot(1, 2, 2), compare=compare)
+    fig.suptitle(plan_title(plan, problem.name if problem is not None else None), fontsize=11)
     return fig

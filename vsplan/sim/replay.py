@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer, Rgba
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
@@ -42,7 +42,9 @@ def record_arm_run_html(resolved: ResolvedScenario, log: dict, out_html: str | P
     add_arm(plant, config.arm.X_WBase())
     add_scenery(plant, config)
     plant.Finalize()
-    meshcat = Meshcat()
+    # Drake's Meshcat always serves; StaticHtml() needs no client, so listen on localhost only,
+    # on a port the OS picks (never the well-known 7000).
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
     target = np.mean(resolved.points_W, axis=0)
     meshcat.SetCameraPose(target + np.array([0.35, -0.75, 0.45]), target + np.array([-0.15, 0.0, 0.1]))
     meshcat.SetProperty("/Grid", "visible", False)
