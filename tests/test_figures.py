@@ -172,3 +172,30 @@ def test_feature_error_is_to_the_goal_image_and_skips_lost_features():
            "valid": np.array([[1.0, 1.0], [1.0, 0.0], [0.0, 0.0]])}
     error = feature_error_px(log)
     assert error[0] == pytest.approx(2.5) and error[1] == pytest.approx(0.0) and np.isnan(error[2])
+
+
+def _fits_in_figure(figure) -> bool:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    figure.draw(renderer)
+    box = figure.bbox
+    parts = [ax.get_legend() for ax in figure.axes] + [ax.xaxis.label for ax in figure.axes if ax.name != "3d"]
+    return all(box.x0 - 1 <= e.x0 and e.x1 <= box.x1 + 1 and box.y0 - 1 <= e.y0 and e.y1 <= box.y1 + 1
+               for e in (p.get_window_extent(renderer) for p in parts))
+
+
+def test_legends_and_labels_fit_in_the_figures(fig3_built, tmp_path):
+    from vsplan.plots import plot_runs, simulated_fig2
+    assert _fits_in_figure(fig3_built[0])
+    runs = simulated_fig2(tmp_path, fast=True)
+    assert _fits_in_figure(plot_runs([runs["plan"], runs["ibvs"], runs["plan"]]))
+
+
+def test_the_plots_package_never_touches_pyplot():
+    import re
+    from pathlib import Path
+
+    import vsplan.plots
+    sources = {p.name: p.read_text() for p in Path(vsplan.plots.__file__).parent.glob("*.py")}
+    assert {"plan.py", "runs.py", "paper.py", "diagram.py"} <= set(sources)
+    assert [name for name, text in sources.items() if re.search(r"import matplotlib\.pyplot|\bplt\.", text)] == []

@@ -164,6 +164,19 @@ def set_equal_aspect(ax, points: np.ndarray) -> None:
     ax.set_box_aspect((1, 1, 1))
 
 
+def settle_layout(fig, passes: int = 4):
+    """Run the figure's constrained layout until its 3D axes settle, then keep that layout.
+
+    A 3D axes' tight box depends on its size, so the pass made at draw time can leave a legend
+    placed below it clipped by the figure's edge; a few passes converge.
+    """
+    engine = fig.get_layout_engine()
+    for _ in range(passes):
+        engine.execute(fig)
+    fig.set_layout_engine("none")
+    return fig
+
+
 def label_axes_D(ax, unit: str) -> None:
     """Axis labels of a 3D view in F_des (display coordinates)."""
     ax.set_xlabel(f"x, right [{unit}]")

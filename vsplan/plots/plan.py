@@ -18,7 +18,7 @@ from matplotlib.patches import Rectangle
 from vsplan.plans import Plan
 from vsplan.plots.drawing import (DESIRED_COLOR, INITIAL_COLOR, PATH_COLOR, display_coordinates,
                                   draw_camera, draw_direction, draw_sphere, draw_wire_sphere,
-                                  draw_workspace, label_axes_D, set_equal_aspect)
+                                  draw_workspace, label_axes_D, set_equal_aspect, settle_layout)
 
 #: Color of the binding (tightest or failing) image track and of failure markers.
 BINDING_COLOR = "tab:red"
@@ -79,6 +79,7 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
         frames: number of intermediate camera frames drawn along the path.
         compare: other plans drawn as dashed paths, with their labels.
     """
+    own = ax is None
     ax = ax if ax is not None else Figure(figsize=(6.4, 5.6), layout="constrained").add_subplot(projection="3d")
     obstacles = problem.obstacles if problem is not None else ()
     path = display_coordinates(plan.translation_at(_SAMPLES))
@@ -108,7 +109,7 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
     draw_workspace(ax, problem.workspace if problem is not None else ())
     ax.set_title("camera path in $F_{des}$")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncols=2, fontsize=7, frameon=False)
-    return ax.figure
+    return settle_layout(ax.figure) if own else ax.figure
 
 
 def plot_image(plan: Plan, problem=None, ax=None, compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
@@ -207,4 +208,4 @@ def plot_plan(plan: Plan, problem=None, compare: Sequence[tuple[Plan, str]] = ()
     plot_scene(plan, problem, ax=fig.add_subplot(1, 2, 1, projection="3d"), compare=compare)
     plot_image(plan, problem, ax=fig.add_subplot(1, 2, 2), compare=compare)
     fig.suptitle(plan_title(plan, problem.name if problem is not None else None), fontsize=11)
-    return fig
+    return settle_layout(fig)

@@ -2,14 +2,15 @@
 
 A run is a folder with log.npz, summary.json and plan.json (`load_run`). Figures: executed
 camera paths against the plan in 3D (F_des, drawn with the desired camera's up vertical, as in
-`plotting`), measured image trajectories against the planned ones, and time series of the
+`vsplan.plots.drawing`), measured image trajectories against the planned ones, and time series of the
 feature error, the camera velocity and the pose error (paper Fig. 2). Every function builds a
 `matplotlib.figure.Figure` (or draws on the axes it is given), never pyplot state.
 
 The executed path is the true camera pose in F_des; the plan lives in the planner's estimate of
 F_des (relative pose and points estimated from noisy pixels with K_hat, eq. 38), so the planned
 path starts at the estimated initial camera, not at the true one; both end at the desired camera.
-The run figures draw the estimated points beside the true ones and say so in the legend.
+The run figures draw the estimated points beside the true ones and say so in the legend. A plan
+in normalized units (no metric scale) is not drawn in the metric 3D view.
 """
 
 from __future__ import annotations
@@ -23,7 +24,12 @@ from matplotlib.figure import Figure
 
 from vsplan.plans import Plan, load_plan
 from vsplan.plots.drawing import (DESIRED_COLOR, INITIAL_COLOR, display_coordinates, draw_camera,
-                                  draw_direction, draw_sphere, label_axes_D, set_equal_aspect)
+                                  draw_direction, draw_sphere, label_axes_D, set_equal_aspect,
+                                  settle_layout)
+
+
+#: Colors of the runs, in order.
+RUN_COLORS = ("tab:blue", "tab:orange", "tab:cyan", "tab:brown", "tab:pink", "tab:gray")
 
 
 @dataclass
@@ -38,6 +44,11 @@ class Run:
     @property
     def camera_centers_D(self) -> np.ndarray:
         return self.log["X_DC"][:, :3, 3]
+
+
+def run_color(k: int) -> str:
+    """Color of the k-th run (none of the initial, desired or obstacle colors)."""
+    return RUN_COLORS[k % len(RUN_COLORS)]
 
 
 def load_run(folder: str | Path, name: str | None = None) -> Run:
@@ -57,8 +68,9 @@ def rotation_error_deg(X_DC: np.ndarray) -> np.ndarray:
 
 def plot_runs_scene(runs: list[Run], ax=None) -> Figure:
     """Executed camera paths of several runs (solid, true poses) and the first run's plan
-    (dashed, in the planner's estimate of F_des), in F_des, with the true and the estimated
-    object points, the obstacles and the planned initial and desired cameras."""
+    (dashed, in the planner's estimate of F_des; metric plans only), in F_des, with the true and
+    the estimated object points, the obstacles and the planned initial and desired cameras."""
+    own = ax is None
     ax = ax if ax is not None else Figure(figsize=(6.4, 5.6), layout="constrained").add_subplot(projection="3d")
     first = runs[0]
     everything = [display_coordinates(first.log["points_D"])]
@@ -66,16 +78,17 @@ def plot_runs_scene(runs: list[Run], ax=None) -> Figure:
     for k, run in enumerate(runs):
         path = display_coordinates(run.camera_centers_D)
         everything.append(path)
-        ax.plot(*path.T, lw=2, color=f"C{k}", label=f"{run.name}: executed (true pose)")
-        draw_direction(ax, path, f"C{k}", count=2)
+        ax.plot(*path.T, lw=2, color=run_color(k), label=f"{run.name}: executed")
+        draw_direction(ax, path, run_color(k), count=2)
     ax.plot(*everything[1][0], "o", color=INITIAL_COLOR, ms=6, label="true initial camera center")
-    if first.plan is not None:
+    ax.plot([0], [0], [0], "*", color=DESIRED_COLOR, ms=9, label="desired camera center (goal)")
+    if first.plan is not None and first.plan.units == "m":
         planned = display_coordinates(first.plan.translation_at(np.linspace(0, 1, 200)))
         estimated = display_coordinates(first.plan.points_D)
         everything += [planned, estimated]
         ax.plot(*estimated.T, ".", color="0.55", ms=6, label="object points (estimated)")
         ax.plot(*planned.T, "--", color="k", lw=1.2,
-                label=f"{first.name}: planned, in the estimated $F_{{des}}$ (starts at the estimated pose)")
+                label=f"{first.name}: planned, in the estimated $F_{{des}}$")
         depth = 0.15 * float(np.linalg.norm(planned[0] - planned[-1]) or 1.0)
         draw_camera(ax, first.plan, 0.0, depth, INITIAL_COLOR, "estimated initial camera")
         draw_camera(ax, first.plan, 1.0, depth, DESIRED_COLOR, "desired camera")
@@ -85,8 +98,8 @@ def plot_runs_scene(runs: list[Run], ax=None) -> Figure:
     label_axes_D(ax, "m")
     set_equal_aspect(ax, np.vstack(everything))
     ax.set_title("camera path in $F_{des}$")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncols=2, fontsize=7, frameon=False)
-    return ax.figure
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncols=3, fontsize=7, frameon=False)
+    return settle_layout(ax.figure) if own else ax.figure
 
 
 def plot_run_image(run: Run, ax=None) -> Figure:
@@ -128,7 +141,7 @@ def plot_runs_time_series(runs: list[Run]) -> Figure:
     fig = Figure(figsize=(13.5, 4.0), layout="constrained")
     axes = fig.subplots(1, 3)
     for k, run in enumerate(runs):
-        t, log, c = run.log["t"], run.log, f"C{k}"
+        t, log, c = run.log["t"], run.log, run_color(k)
         axes[0].plot(t, feature_error_px(log), color=c, label=run.name)
         V = log["V_WC_C"]
         axes[1].plot(t, np.linalg.norm(V[:, 3:], axis=1), color=c, label=f"{run.name}: |v| [m/s]")
@@ -153,4 +166,4 @@ def plot_runs(runs: list[Run]) -> Figure:
     fig = Figure(figsize=(12.5, 6.6), layout="constrained")
     plot_runs_scene(runs, ax=fig.add_subplot(1, 2, 1, projection="3d"))
     plot_run_image(runs[0], ax=fig.add_subplot(1, 2, 2))
-    return fig
+    return settle_layout(fig)
