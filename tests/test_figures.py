@@ -80,6 +80,16 @@ def test_plan_title_is_for_people(fig1_figure, fig1_plan):
     assert "obstacle clearance" in title
 
 
+def test_title_of_a_plan_that_is_not_certified_names_the_failing_check(fig3_built):
+    from vsplan.plots import plan_title
+    from vsplan.plots.plan import first_failure
+    _, plans, _ = fig3_built
+    failure = first_failure(plans[2])
+    title = plan_title(plans[2], "fig3")
+    assert title.startswith("fig3: infeasible, translation degree 2\nfails: " + failure["name"])
+    assert f"at a = {failure['at']:.2f}" in title
+
+
 def test_image_tracks_are_numbered_from_their_start(fig1_figure, fig1_plan):
     image = fig1_figure.axes[1]
     numbers = [t for t in image.texts if t.get_gid() == "track-index"]

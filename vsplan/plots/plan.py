@@ -70,7 +70,8 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
                compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
     """3D view in F_des: initial and desired cameras (frusta), a few lighter intermediate
     frames, the path with arrows in the direction of travel, the points, the obstacles (solid)
-    with their clearance (wireframe), and the workspace boundaries (translucent planes).
+    with their clearance (wireframe), and the workspace half-spaces (translucent faces of the
+    region they allow, `drawing.draw_workspace`).
 
     Args:
         plan: the plan to draw.
