@@ -20,7 +20,7 @@ from vsplan.batch import (
     with_runs,
 )
 from vsplan.batch.config import shipped_configs
-from vsplan.batch.report import summarize, wilson
+from vsplan.batch.report import summarize
 from vsplan.batch.run import COLUMNS, OUTCOMES, TIMING_COLUMNS, execute
 from vsplan.batch.sampling import make_run
 from vsplan.batch.table import ResultTable
@@ -275,8 +275,6 @@ def test_summary_rates_and_groups():
     assert s["certified"]["count"] == 3 and s["success"]["rate"] == 0.5
     assert s["success_given_certified"]["count"] == 2 and s["success_given_certified"]["n"] == 3
     assert [(g["noise_px"], g["n"], g["success_rate"]) for g in s["groups"]] == [(0.0, 2, 1.0), (1.0, 2, 0.0)]
-    lo, hi = wilson(5, 10)
-    assert lo < 0.5 < hi and round(lo, 3) == 0.237 and round(hi, 3) == 0.763
 
 
 def _dies_on_two(config, index, runs_dir=None):
@@ -288,12 +286,13 @@ def _dies_on_two(config, index, runs_dir=None):
 
 def test_a_run_that_kills_its_worker_is_recorded(tmp_path):
     """Dask retries the tasks of a dead worker (3 times by default, so the runs queued with the
-    culprit survive); the culprit ends as KilledWorker and the batch goes on."""
+    culprit survive); the culprit ends as KilledWorker, is retried alone, recorded as killed,
+    and the batch goes on (1 worker: tests/test_batch_robustness.py)."""
     with dask_client(workers=2) as c:
         result = run_batch(config_from_dict({**PLANNING, "runs": 5}), tmp_path / "b", client=c,
                            progress=False, run_fn=_dies_on_two, report=False)
     assert [r["outcome"] for r in result.rows] == ["certified"] * 2 + ["error"] + ["certified"] * 2
-    assert result.rows[2]["reason"].startswith("KilledWorker")
+    assert result.rows[2]["failure_kind"] == "killed" and result.rows[2]["reason"].startswith("killed: ")
     assert result.rows[2]["noise_px_used"] == 1.0
 
 
@@ -310,6 +309,8 @@ def test_cli_batch_runs_resumes_and_refuses_another_config(tmp_path, capsys):
     assert main(["batch", str(config), "-o", str(out), "--workers", "0", "--runs", "4"]) == 0
     printed = capsys.readouterr().out
     assert "4 of 4 runs (1 run now" in printed and "certified" in printed
+    assert main(["batch", str(config), "-o", str(out), "--workers", "0"]) == 0
+    assert "3 of 3 runs (0 runs now" in capsys.readouterr().out
     config.write_text("format: 1\nbase: fig2_free\nruns: 3\nseed: 3\nclosed_loop: false\n")
     assert main(["batch", str(config), "-o", str(out), "--workers", "0", "-q"]) == 2
     err = capsys.readouterr().err

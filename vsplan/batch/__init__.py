@@ -6,9 +6,11 @@ Layers, each depending only on the ones above it:
     sampling   run i's scenario and parameters from SeedSequence(seed, (i, j))
     table      results.csv: typed columns, append per finished row, resume
     run        one task on a worker: sample, plan, closed loop -> one row
-    report     summary.md/.csv/.json and the terminal summary
-    plots      rates.png, distributions.png
-    runner     the batch: folder, Dask client, progress bar, resume
+    stats      rates with Wilson intervals, quantiles, groups of the varied parameters
+    report     summary.md/.csv/.json and the terminal summary (uses stats)
+    plots      rates.png, distributions.png as Figure objects (uses stats)
+    lock       one writer per output folder (batch.lock)
+    runner     the batch: folder, lock, Dask client, killed workers, progress bar, resume
 
 Only the CLI and scripts import this package; the planner and the simulator know nothing of it.
 """

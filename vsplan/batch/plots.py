@@ -1,12 +1,16 @@
 """Matplotlib figures of a batch's result table: rates against the varied parameters, and the
-distributions of margins, errors and timings. Functions return a Figure (Agg backend)."""
+distributions of margins, errors and timings. Functions build `matplotlib.figure.Figure` objects
+(no pyplot state, any backend); `write_figures` saves rates.png and distributions.png."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from matplotlib.figure import Figure
 
 from vsplan.batch.config import BatchConfig
-from vsplan.batch.report import group_value, rate, varied_parameters
+from vsplan.batch.stats import group_values, rate, rows_in_group, varied_parameters
 
 _PREFERRED_X = ("noise_px", "calibration_error")
 _LABELS = {"noise_px": "noise half-width (px)", "calibration_error": "calibration error (x eq. 38 - eq. 37)",
@@ -16,15 +20,20 @@ _LABELS = {"noise_px": "noise half-width (px)", "calibration_error": "calibratio
            "obstacle_position_m": "obstacle position perturbation (m)", "obstacle_radius_m": "obstacle radius (m)"}
 
 
-def _figure(rows: int, cols: int, size: tuple[float, float]):
-    """A pyplot-free Figure (no global state, any backend) and its axes grid."""
-    from matplotlib.figure import Figure
+def write_figures(config: BatchConfig, summary: dict, rows: list[dict], out: str | Path) -> None:
+    """Saves out/rates.png and out/distributions.png (nothing when there are no rows)."""
+    if rows:
+        plot_rates(config, summary, rows).savefig(Path(out) / "rates.png", dpi=110)
+        plot_distributions(config, rows).savefig(Path(out) / "distributions.png", dpi=110)
 
+
+def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    """A pyplot-free Figure and its axes grid."""
     fig = Figure(figsize=size)
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
-def plot_rates(config: BatchConfig, summary: dict, rows: list[dict]):
+def plot_rates(config: BatchConfig, summary: dict, rows: list[dict]) -> Figure:
     """Certified and success rates (Wilson 95 % bars) against the first varied parameter, one
     line per group of the second; outcome counts when nothing varies."""
     found = varied_parameters(config)
@@ -44,13 +53,12 @@ def plot_rates(config: BatchConfig, summary: dict, rows: list[dict]):
         return fig
     x_param, line_param = varied[0], (varied[1] if len(varied) > 1 else None)
     fig, axes = _figure(1, len(keys), (5.2 * len(keys), 3.8))
-    lines = (sorted({group_value(config, line_param, r.get(line_param)) for r in rows} - {None})
-             if line_param else [None])
+    lines = group_values(config, rows, line_param) if line_param else [None]
     for ax, key in zip(axes[0], keys):
         for line in lines:
-            subset = [r for r in rows if line_param is None or group_value(config, line_param, r.get(line_param)) == line]
-            xs = sorted({group_value(config, x_param, r.get(x_param)) for r in subset} - {None})
-            stats = [rate([r for r in subset if group_value(config, x_param, r.get(x_param)) == x], key) for x in xs]
+            subset = rows_in_group(config, rows, line_param, line)
+            xs = group_values(config, subset, x_param)
+            stats = [rate(rows_in_group(config, subset, x_param, x), key) for x in xs]
             y = np.array([s["rate"] for s in stats])
             err = np.array([[s["rate"] - s["ci95"][0], s["ci95"][1] - s["rate"]] for s in stats]).T
             label = None if line_param is None else f"{line_param} = {line:.3g}"
@@ -71,7 +79,7 @@ def _values(rows: list[dict], column: str, where=lambda r: True) -> np.ndarray:
     return v[np.isfinite(v)]
 
 
-def plot_distributions(config: BatchConfig, rows: list[dict]):
+def plot_distributions(config: BatchConfig, rows: list[dict]) -> Figure:
     """Histograms of margins, final errors and timings; depth ratio against final error."""
     fig, axes = _figure(2, 3, (14.0, 7.0))
     ok = lambda r: bool(r.get("success"))

@@ -1,24 +1,22 @@
-"""Summary of a batch's result table: rates with confidence intervals, margins, timings, groups,
-as a dictionary (summary.json), a markdown report (summary.md), a per-group table (summary.csv)
-and matplotlib figures (rates.png, distributions.png). Pure functions of (config, rows).
+"""Summary of a batch's result table: rates with confidence intervals, margins, timings, groups
+and why runs failed, as a dictionary (summary.json), a markdown report (summary.md), a per-group
+table (summary.csv) and the terminal summary. Pure functions of (config, rows); the statistics
+are `vsplan.batch.stats`, the figures `vsplan.batch.plots`.
 
 Rates are counts over all runs (an error or an uncertified plan counts as a failure of the
 pipeline), with Wilson 95 % intervals; the success rate is also given over certified runs.
-Varied parameters (`sample` entries that are distributions) define the groups: `levels` and
-`choice` by value, `uniform` by five equal-width bins.
+Failed runs are grouped by their structured fields (outcome, failure_kind, failure_index), never
+by their reason text.
 """
 
 from __future__ import annotations
 
 import json
-import math
-import re
 from pathlib import Path
 
-import numpy as np
-
-from vsplan.batch.config import PARAMETERS, BatchConfig
+from vsplan.batch.config import BatchConfig
 from vsplan.batch.run import OUTCOMES
+from vsplan.batch.stats import groups, quantiles, rate, varied_parameters
 from vsplan.batch.table import write_table
 
 #: Columns summarized by quantiles: (column, label, unit).
@@ -36,70 +34,50 @@ TIMING_COLUMNS = [
     ("sim_wall_s", "closed loop (wall)", "s"),
     ("task_wall_s", "whole task on the worker", "s"),
 ]
-BINS = 5
+#: Failure groups the terminal summary lists before "and N more".
+SHOWN_FAILURE_GROUPS = 6
+#: How a failure_kind reads, with its index where it has one.
+_KIND_LABELS = {
+    "visibility": "visibility of point {}", "depth": "depth of point {}", "obstacle": "obstacle {}",
+    "workspace": "workspace half-space {}", "no_certificate": "no certificate (every check passed)",
+    "obstacle_touched": "obstacle touched (camera center)", "arm_touched": "arm touched an obstacle",
+    "features_lost": "feature(s) lost", "goal_missed": "goal not reached within tolerance",
+    "killed": "worker process killed",
+}
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k / n (95 % by default)."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    center = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, center - half), min(1.0, center + half))
+def plural(count: int, word: str) -> str:
+    """'1 run', '2 runs', '0 runs'."""
+    return f"{count} {word}{'' if count == 1 else 's'}"
 
 
-def rate(rows: list[dict], key: str) -> dict:
-    """count, n, rate and Wilson 95 % interval of rows whose `key` is true."""
-    k, n = sum(bool(r.get(key)) for r in rows), len(rows)
-    return {"count": k, "n": n, "rate": k / n if n else float("nan"), "ci95": list(wilson(k, n))}
+def failure_label(outcome: str, kind: str | None, index: int | None) -> str:
+    """A failure group's name: 'not_certified: obstacle 0', 'failed: feature(s) lost', ..."""
+    label = _KIND_LABELS.get(kind or "", kind or "unknown")
+    if "{}" in label:
+        label = label.format(index) if index is not None else label.replace(" {}", "")
+    elif index is not None:
+        label += f" {index}"
+    return f"{outcome}: {label}"
 
 
-def quantiles(values) -> dict | None:
-    """n, min, 5 %, median, 95 %, max of the finite values (None if there are none)."""
-    v = np.array([x for x in values if x is not None], float)
-    v = v[np.isfinite(v)]
-    if not len(v):
-        return None
-    q = np.percentile(v, [5, 50, 95])
-    return {"n": len(v), "min": float(v.min()), "p05": float(q[0]), "median": float(q[1]),
-            "p95": float(q[2]), "max": float(v.max())}
+def failure_groups(rows: list[dict]) -> list[dict]:
+    """The runs that neither succeeded nor were certified, grouped by (outcome, failure_kind,
+    failure_index), largest group first: label, runs, and the first run's id and reason."""
+    cells: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r["outcome"] not in ("success", "certified"):
+            key = (r["outcome"], r.get("failure_kind"), r.get("failure_index"))
+            cells.setdefault(key, []).append(r)
+    out = [{"outcome": o, "kind": k, "index": i, "label": failure_label(o, k, i), "runs": len(cell),
+            "example_run": cell[0]["run_id"], "example_reason": cell[0].get("reason") or ""}
+           for (o, k, i), cell in cells.items()]
+    return sorted(out, key=lambda g: (-g["runs"], g["label"]))
 
 
-def varied_parameters(config: BatchConfig) -> list[str]:
-    """The sampled parameters that vary between runs (a distribution, not a constant)."""
-    return [p for p in PARAMETERS if isinstance(config.sample.get(p), dict)]
-
-
-def group_value(config: BatchConfig, parameter: str, value: float | None) -> float | None:
-    """The group a run's value falls in: itself (levels, choice), or its bin center (uniform)."""
-    spec = config.sample[parameter]
-    if value is None or "uniform" not in spec:
-        return value
-    lo, hi = spec["uniform"]
-    if hi <= lo:
-        return lo
-    k = min(BINS - 1, int((value - lo) / (hi - lo) * BINS))
-    return lo + (k + 0.5) * (hi - lo) / BINS
-
-
-def reason_category(row: dict) -> str:
-    """The reason of a failed run with its numbers replaced by '#' (for counting)."""
-    if row["outcome"] == "failed":
-        reason = row.get("reason") or ""
-        parts = [p for p, hit in (("feature(s) lost", bool(row.get("features_lost"))),
-                                  ("obstacle touched", "obstacle touched" in reason)) if hit]
-        return "closed loop: " + ("; ".join(parts) or "goal not reached within tolerance")
-    text = re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", row.get("reason") or "")
-    return f"{row['outcome']}: {text[:140]}"
-
-
-def summarize(config: BatchConfig, rows: list[dict]) -> dict:
-    """The summary dictionary of a table (see the module docstring)."""
-    failing = [r for r in rows if r["outcome"] not in ("success", "certified")]
-    reasons: dict[str, int] = {}
-    for r in failing:
-        reasons[reason_category(r)] = reasons.get(reason_category(r), 0) + 1
+def summarize(config: BatchConfig, rows: list[dict], damaged_lines: list[int] | None = None) -> dict:
+    """The summary dictionary of a table (see the module docstring); `damaged_lines`: the
+    line numbers of results.csv that were skipped as damaged (ResultTable.damaged_lines)."""
     certified = [r for r in rows if r.get("certified")]
     ambiguous = [r for r in rows if r.get("ambiguous_pose")]
     summary = {
@@ -114,33 +92,12 @@ def summarize(config: BatchConfig, rows: list[dict]) -> dict:
         "margins": {c: quantiles(r.get(c) for r in (certified if c.startswith("plan_") else rows))
                     for c, _, _ in MARGIN_COLUMNS},
         "timings": {c: quantiles(r.get(c) for r in rows) for c, _, _ in TIMING_COLUMNS},
-        "reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+        "failures": failure_groups(rows),
         "varied": varied_parameters(config),
         "groups": groups(config, rows),
+        "damaged_lines": list(damaged_lines or []),
     }
     return summary
-
-
-def groups(config: BatchConfig, rows: list[dict]) -> list[dict]:
-    """One entry per combination of the varied parameters' groups: n and rates."""
-    varied = varied_parameters(config)
-    if not varied:
-        return []
-    cells: dict[tuple, list[dict]] = {}
-    for r in rows:
-        key = tuple(group_value(config, p, r.get(p)) for p in varied)
-        cells.setdefault(key, []).append(r)
-    out = []
-    for key in sorted(cells, key=lambda k: tuple(float("inf") if v is None else v for v in k)):
-        cell = cells[key]
-        entry = {p: v for p, v in zip(varied, key)}
-        entry.update(n=len(cell), certified_rate=rate(cell, "certified")["rate"])
-        if config.closed_loop:
-            entry["success_rate"] = rate(cell, "success")["rate"]
-            entry["success_ci95"] = rate(cell, "success")["ci95"]
-        entry["errors"] = sum(r["outcome"] == "error" for r in cell)
-        out.append(entry)
-    return out
 
 
 def markdown(summary: dict) -> str:
@@ -174,9 +131,12 @@ def markdown(summary: dict) -> str:
         lines += ["", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
         for g in s["groups"]:
             lines.append("| " + " | ".join(_cell(g[k]) for k in keys) + " |")
-    if s["reasons"]:
-        lines += ["", "| why runs failed | runs |", "|---|---|"]
-        lines += [f"| {k.replace('|', '/')} | {v} |" for k, v in s["reasons"].items()]
+    if s["failures"]:
+        lines += ["", "| why runs failed | runs | for example |", "|---|---|---|"]
+        lines += [f"| {g['label']} | {g['runs']} | run {g['example_run']}: "
+                  f"{g['example_reason'][:160].replace('|', '/')} |" for g in s["failures"]]
+    if s["damaged_lines"]:
+        lines += ["", damaged_note(s["damaged_lines"])]
     return "\n".join(lines) + "\n"
 
 
@@ -186,9 +146,17 @@ def _cell(value) -> str:
     return "-" if value is None else str(value)
 
 
-def write_report(config: BatchConfig, rows: list[dict], out: Path) -> dict:
-    """Writes summary.json, summary.md, summary.csv, rates.png, distributions.png; returns the summary."""
-    summary = summarize(config, rows)
+def damaged_note(lines: list[int]) -> str:
+    """One sentence on the damaged lines of results.csv that were skipped."""
+    shown = ", ".join(map(str, lines[:10])) + (f" and {len(lines) - 10} more" if len(lines) > 10 else "")
+    return (f"results.csv: skipped {plural(len(lines), 'damaged line')} ({shown}); "
+            "their runs count as missing and are run when the batch resumes")
+
+
+def write_report(config: BatchConfig, rows: list[dict], out: Path,
+                 damaged_lines: list[int] | None = None) -> dict:
+    """Writes summary.json, summary.md and summary.csv; returns the summary."""
+    summary = summarize(config, rows, damaged_lines)
     out = Path(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "summary.md").write_text(markdown(summary))
@@ -200,29 +168,32 @@ def write_report(config: BatchConfig, rows: list[dict], out: Path) -> dict:
     total = {"n": len(rows), "certified_rate": summary["certified"]["rate"], "errors": summary["outcomes"]["error"],
              **({"success_rate": summary["success"]["rate"]} if config.closed_loop else {})}
     write_table(out / "summary.csv", columns, summary["groups"] + [total])
-    if rows:
-        from vsplan.batch.plots import plot_distributions, plot_rates
-
-        plot_rates(config, summary, rows).savefig(out / "rates.png", dpi=110)
-        plot_distributions(config, rows).savefig(out / "distributions.png", dpi=110)
     return summary
 
 
 def format_summary(summary: dict, out_dir: str | Path, ran: int, wall_s: float, workers: int) -> str:
-    """A few human-readable lines about a batch, for the command line."""
+    """A few human-readable lines about a batch, for the command line: every failure group
+    up to SHOWN_FAILURE_GROUPS, then how many more there are."""
     def pct(entry: dict | None) -> str:
         return "-" if not entry else f"{100 * entry['rate']:.1f} % ({entry['count']}/{entry['n']})"
 
-    where = f"{workers} Dask worker(s)" if workers else "this process"
-    lines = [f"batch        {summary['name']}: {summary['rows']} of {summary['runs']} runs "
-             f"({ran} run now in {wall_s:.1f} s on {where}), mode {summary['mode']}",
+    where = plural(workers, "Dask worker") if workers else "this process"
+    lines = [f"batch        {summary['name']}: {summary['rows']} of {plural(summary['runs'], 'run')} "
+             f"({plural(ran, 'run')} now in {wall_s:.1f} s on {where}), mode {summary['mode']}",
              f"certified    {pct(summary['certified'])}"]
     if summary["closed_loop"]:
         lines.append(f"success      {pct(summary['success'])}; of certified runs "
                      f"{pct(summary['success_given_certified'])}")
     lines.append("outcomes     " + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v))
-    for reason, count in list(summary["reasons"].items())[:3]:
-        lines.append(f"  {count:>5}x  {reason}")
+    failures = summary["failures"]
+    for group in failures[:SHOWN_FAILURE_GROUPS]:
+        lines.append(f"  {plural(group['runs'], 'run'):>9}  {group['label']}")
+    if len(failures) > SHOWN_FAILURE_GROUPS:
+        rest = failures[SHOWN_FAILURE_GROUPS:]
+        lines.append(f"  and {plural(len(rest), 'more group')} of "
+                     f"{plural(sum(g['runs'] for g in rest), 'run')} (summary.md)")
+    if summary["damaged_lines"]:
+        lines.append(damaged_note(summary["damaged_lines"]))
     lines.append(f"wrote        {Path(out_dir)}/results.csv, summary.md, summary.csv, rates.png, "
                  "distributions.png")
     return "\n".join(lines)

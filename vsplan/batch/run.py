@@ -5,12 +5,16 @@ turns an exception into a row with outcome `error` and its one-line reason. The 
 (`COLUMNS`) is the result table's; `TIMING_COLUMNS` are the ones that depend on the machine and
 its load (everything else is a deterministic function of the config and the run index).
 
-Outcomes:
+Outcomes, and the `failure_kind` (with `failure_index`) a run that did not succeed gets:
     success        closed loop ran and met the scenario's success criteria
-    failed         closed loop ran and missed them (the reason says which)
+    failed         closed loop ran and missed them: `obstacle_touched` (camera center),
+                   `arm_touched`, `features_lost` or `goal_missed`, the first that applies
     certified      planning only, the plan is certified
-    not_certified  the plan is infeasible (the reason names the constraint); no closed loop
-    error          the run raised (bad scenario, a taught point off the image, solver error, a bug)
+    not_certified  the plan is infeasible; no closed loop: the kind of the plan's first failed
+                   check (`visibility`, `depth`, `obstacle`, `workspace`, with its point,
+                   obstacle or half-space index), or `no_certificate` when every check passed
+    error          the run raised (bad scenario, a taught point off the image, solver error, a
+                   bug): the exception's type name, or `killed` when it killed its worker process
 """
 
 from __future__ import annotations
@@ -29,10 +33,13 @@ from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.errors import VsplanError
 
 OUTCOMES = ("success", "failed", "certified", "not_certified", "error")
+#: failure_kind of a run whose worker process died (Dask's KilledWorker).
+KILLED = "killed"
 
 #: (name, type) of every result column, in table order. Types: int, float, bool, str.
 COLUMNS: list[tuple[str, type]] = [
-    ("run_id", int), ("outcome", str), ("reason", str), ("noise_seed", int),
+    ("run_id", int), ("outcome", str), ("reason", str), ("failure_kind", str),
+    ("failure_index", int), ("noise_seed", int),
     *[(p, float) for p in PARAMETERS],
     ("noise_px_used", float), ("K_hat_fx", float), ("K_hat_fy", float), ("K_hat_cx", float),
     ("K_hat_cy", float),
@@ -64,7 +71,8 @@ def execute(config: BatchConfig, index: int, run_fn: RunFunction | None = None,
     start = time.perf_counter()
     try:
         row = (run_fn or run_one)(config, index, runs_dir)
-    except Exception as error:  # a failing run is recorded, never fatal
+    except (Exception, SystemExit) as error:  # a failing run is recorded, never fatal
+        # (SystemExit: Drake's DRAKE_DEMAND failures reach Python as SystemExit)
         row = {**sampled_parameters(config, index), **error_row(index, error)}
         if os.environ.get("VSPLAN_DEBUG"):
             row["reason"] += " | " + " ".join(traceback.format_exc().split())[-800:]
@@ -86,10 +94,20 @@ def sampled_parameters(config: BatchConfig, index: int) -> dict:
 
 
 def error_row(index: int, error: BaseException) -> dict:
-    """The row of a run that raised: outcome `error`, reason `Type: message` in one line."""
+    """The row of a run that raised: outcome `error`, reason `Type: message` in one line,
+    failure_kind the exception's type name."""
     message = one_line(str(error)) or "(no message)"
     reason = message if isinstance(error, VsplanError) else f"{type(error).__name__}: {message}"
-    return {"run_id": index, "outcome": "error", "reason": reason}
+    return {"run_id": index, "outcome": "error", "reason": reason, "failure_kind": type(error).__name__}
+
+
+def killed_row(config: BatchConfig, index: int) -> dict:
+    """The complete row of a run whose worker process died each time it ran it, also alone
+    (outcome `error`, failure_kind `killed`)."""
+    reason = ("killed: the worker process died each time it ran this run, also alone (Dask "
+              "KilledWorker; e.g. a solver that calls exit(), or a crash in compiled code)")
+    return complete_row({**sampled_parameters(config, index), "run_id": index, "outcome": "error",
+                         "reason": reason, "failure_kind": KILLED})
 
 
 def complete_row(row: dict) -> dict:
@@ -134,7 +152,18 @@ def run_one(config: BatchConfig, index: int, runs_dir: str | None = None) -> dic
     row["closed_loop"] = False
     row["outcome"] = "certified" if plan.certified else "not_certified"
     row["reason"] = "" if plan.certified else one_line(plan.reason)
+    if not plan.certified:
+        row["failure_kind"], row["failure_index"] = plan_failure(plan.checks)
     return row
+
+
+def plan_failure(checks: list[dict]) -> tuple[str, int | None]:
+    """(kind, index) of the first failed check of a plan file's `checks`, or
+    ("no_certificate", None) when every check passed (the certificate alone failed)."""
+    for check in checks:
+        if not check.get("passed", True):
+            return str(check["kind"]), check.get("index")
+    return "no_certificate", None
 
 
 def closed_loop(scenario: dict, index: int, runs_dir: str | None = None):
@@ -179,11 +208,10 @@ def plan_scenario(resolved):
 def plan_columns(plan, resolved) -> dict:
     """The plan's part of a row: status, estimation, verified margins, timings."""
     m, t, est = plan.margins, plan.timings_ms, plan.estimation
-    assumptions = est.get("assumptions", []) or []
     return {
         "certified": bool(plan.certified), "plan_status": plan.status,
         "plan_reason": one_line(plan.reason), "estimation_method": est.get("method"),
-        "ambiguous_pose": any(str(a).startswith("ambiguous pose") for a in assumptions),
+        "ambiguous_pose": "ambiguous_pose" in (est.get("warnings") or []),
         "reprojection_rms_px": est.get("reprojection_rms_px"),
         "depth_ratio": depth_ratio(plan, resolved), "plan_units": plan.units,
         "plan_min_image_margin_px": m.get("min_image_margin_px"), "plan_min_depth": m.get("min_depth"),
@@ -212,7 +240,21 @@ def loop_columns(summary: dict) -> dict:
     row.update(closed_loop=True, success=bool(summary["success"]), sim_wall_s=summary.get("wall_time_s"))
     row["outcome"] = "success" if row["success"] else "failed"
     row["reason"] = "" if row["success"] else failure_reason(summary)
+    row["failure_kind"] = None if row["success"] else loop_failure(summary)
     return row
+
+
+def loop_failure(summary: dict) -> str:
+    """The failure_kind of a closed loop that missed its success criteria: the first of
+    obstacle_touched (camera center), arm_touched, features_lost, goal_missed that applies."""
+    touched = lambda key: summary.get(key) is not None and summary[key] < 0.0
+    if touched("min_obstacle_clearance_m"):
+        return "obstacle_touched"
+    if touched("min_arm_obstacle_clearance_m"):
+        return "arm_touched"
+    if summary.get("features_lost"):
+        return "features_lost"
+    return "goal_missed"
 
 
 def failure_reason(summary: dict) -> str:
@@ -224,4 +266,7 @@ def failure_reason(summary: dict) -> str:
     clearance = summary.get("min_obstacle_clearance_m")
     if clearance is not None and clearance < 0:
         parts.append(f"obstacle touched ({1e3 * clearance:.1f} mm)")
+    arm = summary.get("min_arm_obstacle_clearance_m")
+    if arm is not None and arm < 0:
+        parts.append(f"arm touched an obstacle ({1e3 * arm:.1f} mm)")
     return "; ".join(parts)

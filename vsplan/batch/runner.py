@@ -10,6 +10,9 @@ config (config) --make_run(config, i), pure (sampling)--> scenario of run i
 Runs go to a dask.distributed LocalCluster (one single-threaded worker process per core) unless a
 scheduler address or a Client is given. A folder remembers its config's hash (DIR/batch.json):
 running again resumes, doing only the runs missing from results.csv; another config is refused.
+One batch at a time writes a folder (DIR/batch.lock, vsplan.batch.lock); a second is refused.
+A run that kills its worker process is recorded as killed, and the LocalCluster gets its worker
+back (also when Dask's nanny gave up on it), so the batch goes on on any number of workers.
 Python API::
 
     from vsplan.batch import load_config, run_batch
@@ -24,6 +27,7 @@ import json
 import logging
 import os
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -32,12 +36,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from vsplan.batch.config import BatchConfig
+from vsplan.batch.lock import folder_lock
 from vsplan.batch.run import (
     COLUMNS,
     RunFunction,
     complete_row,
     error_row,
     execute,
+    killed_row,
     sampled_parameters,
 )
 from vsplan.batch.table import ResultTable
@@ -47,6 +53,8 @@ __all__ = ["BatchResult", "dask_client", "load_results", "prepare_folder", "run_
 
 STATE_FILE = "batch.json"
 RESULTS_FILE = "results.csv"
+#: How often the client checks that its LocalCluster has all its workers, seconds.
+WORKER_CHECK_S = 2.0
 
 
 @dataclass
@@ -91,10 +99,18 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
         report: write the summary and plots at the end.
 
     Raises:
-        VsplanError: the folder holds another config's results, or the scheduler is unreachable.
+        VsplanError: the folder holds another config's results, another batch is running in it,
+            or the scheduler is unreachable.
         KeyboardInterrupt: after cancelling the runs in flight; finished rows stay in the table.
     """
-    out = prepare_folder(config, out_dir)
+    with folder_lock(make_folder(out_dir)):
+        return _run_locked(config, prepare_folder(config, out_dir), scheduler, workers, client,
+                           progress, run_fn, on_row, report)
+
+
+def _run_locked(config: BatchConfig, out: Path, scheduler, workers, client, progress, run_fn,
+                on_row, report) -> BatchResult:
+    """run_batch's work, in a folder that this process has locked."""
     table = ResultTable(out / RESULTS_FILE, COLUMNS)
     done = {row["run_id"] for row in table.read()}
     pending = [i for i in range(config.runs) if i not in done]
@@ -119,14 +135,17 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
     rows = [row for row in table.read() if row["run_id"] < config.runs]
     summary = {}
     if report:
+        from vsplan.batch.plots import write_figures
         from vsplan.batch.report import write_report
 
-        summary = write_report(config, rows, out)
+        summary = write_report(config, rows, out, table.damaged_lines)
+        write_figures(config, summary, rows, out)
     return BatchResult(out, rows, summary, len(pending), wall, used)
 
 
 def load_results(out_dir: str | Path) -> list[dict]:
-    """The rows of a batch folder's results.csv, typed and sorted by run_id (complete rows only).
+    """The rows of a batch folder's results.csv, typed and sorted by run_id (complete rows only;
+    damaged lines are skipped, see vsplan.batch.table).
 
     Raises:
         VsplanError: the folder has no results.csv.
@@ -137,17 +156,27 @@ def load_results(out_dir: str | Path) -> list[dict]:
     return ResultTable(path, COLUMNS).read()
 
 
-def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:
-    """Creates out_dir and records the config and its hash, or checks that they match.
+def make_folder(out_dir: str | Path) -> Path:
+    """Creates out_dir (and its parents) if needed.
 
     Raises:
-        VsplanError: the folder holds results of a different config.
+        VsplanError: it cannot be created.
     """
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise VsplanError(f"cannot create output folder '{out}': {error.strerror}") from None
+    return out
+
+
+def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:
+    """Creates out_dir and records the config and its hash, or checks that they match.
+
+    Raises:
+        VsplanError: the folder holds results of a different config.
+    """
+    out = make_folder(out_dir)
     state = out / STATE_FILE
     digest = config.config_hash()
     if state.exists():
@@ -193,7 +222,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, client
     # The workers' statistical profiler (for the dashboard) costs about 5-10 % of a planning task.
     with dask.config.set({"distributed.worker.profile.enabled": False}), \
             LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                         silence_logs=logging.ERROR) as cluster, Client(cluster) as opened:
+                         silence_logs=logging.CRITICAL) as cluster, Client(cluster) as opened:
         yield opened
 
 
@@ -203,7 +232,8 @@ def _run_on_dask(client, config: BatchConfig, pending: list[int], run_fn, runs_d
 
     A run whose worker died (KilledWorker: Dask gave up after its allowed retries) may only have
     shared the worker with the run that killed it, so each such run gets one more try alone,
-    after the others; only then is its row recorded.
+    after the others; if it kills that worker too, it is recorded as killed (run.killed_row).
+    Meanwhile `_keep_workers` gives a LocalCluster back the workers whose nanny Dask gave up.
     """
     from dask.distributed import KilledWorker, as_completed
 
@@ -212,28 +242,63 @@ def _run_on_dask(client, config: BatchConfig, pending: list[int], run_fn, runs_d
     futures = {client.submit(execute, config, i, run_fn, runs_dir, key=f"vsplan-run-{i}-{session}"): i
                for i in pending}
     killed = []
+    with _keep_workers(client):
+        try:
+            for future in as_completed(list(futures)):
+                index = futures.pop(future)
+                try:
+                    record(future.result())
+                except KilledWorker:
+                    killed.append(index)
+                except Exception as error:  # the task could not run (e.g. its arguments did not arrive)
+                    record(_task_error_row(config, index, error))
+                future.release()
+            for index in killed:
+                future = client.submit(execute, config, index, run_fn, runs_dir,
+                                       key=f"vsplan-run-{index}-{session}-alone")
+                futures[future] = index
+                try:
+                    record(future.result())
+                except KilledWorker:
+                    record(killed_row(config, index))
+                except Exception as error:
+                    record(_task_error_row(config, index, error))
+                futures.pop(future)
+        finally:
+            if futures:
+                client.cancel(list(futures))
+
+
+def _task_error_row(config: BatchConfig, index: int, error: Exception) -> dict:
+    """The row of a task that Dask could not run (not a failing run: execute never raises)."""
+    return complete_row({**sampled_parameters(config, index), **error_row(index, error)})
+
+
+@contextmanager
+def _keep_workers(client) -> Iterator[None]:
+    """While the block runs, gives the client's LocalCluster (or any SpecCluster) back the
+    workers it lost: when runs kill workers in quick succession, a nanny can fail to restart its
+    worker and is closed after `distributed.deploy.lost-worker-timeout` (15 s); on a 1-worker
+    cluster that left the batch waiting forever. A cluster reached by scheduler address is not
+    managed here (its workers are its administrator's)."""
+    cluster = getattr(client, "cluster", None)
+    if cluster is None or not hasattr(cluster, "worker_spec"):
+        yield
+        return
+    stop = threading.Event()
+
+    def watch() -> None:
+        while not stop.wait(WORKER_CHECK_S):
+            if len(cluster.workers) < len(cluster.worker_spec):
+                cluster.scale(len(cluster.worker_spec))  # reopens the missing workers
+
+    thread = threading.Thread(target=watch, name="vsplan-keep-workers", daemon=True)
+    thread.start()
     try:
-        for future in as_completed(list(futures)):
-            index = futures.pop(future)
-            try:
-                record(future.result())
-            except KilledWorker:
-                killed.append(index)
-            except Exception as error:  # the task could not run (e.g. its arguments did not arrive)
-                record(complete_row({**sampled_parameters(config, index), **error_row(index, error)}))
-            future.release()
-        for index in killed:
-            future = client.submit(execute, config, index, run_fn, runs_dir,
-                                   key=f"vsplan-run-{index}-{session}-alone")
-            futures[future] = index
-            try:
-                record(future.result())
-            except Exception as error:
-                record(complete_row({**sampled_parameters(config, index), **error_row(index, error)}))
-            futures.pop(future)
+        yield
     finally:
-        if futures:
-            client.cancel(list(futures))
+        stop.set()
+        thread.join()
 
 
 class _Bar:
