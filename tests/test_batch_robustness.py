@@ -70,7 +70,7 @@ def test_a_cluster_whose_nanny_was_given_up_gets_its_worker_back(tmp_path):
         result = run_batch(config_from_dict(PLANNING), tmp_path / "b", client=client,
                            progress=False, run_fn=_cheap_row, report=False)
         assert len(client.nthreads()) == 1
-    assert [r["outcome"] for r in result.rows] == ["certified"] * 6
+    assert [r["outcome"] for r in result.rows] == ["certified"] * 6 and result.workers == 1
 
 
 def test_a_run_raising_system_exit_in_this_process_is_recorded(tmp_path):

@@ -131,6 +131,7 @@ def _run_locked(config: BatchConfig, out: Path, scheduler, workers, client, prog
                 with dask_client(scheduler, workers, client) as dask:
                     used = len(dask.nthreads())
                     _run_on_dask(dask, config, pending, run_fn, runs_dir, record)
+                    used = max(used, len(dask.nthreads()))  # workers reopened meanwhile count
     wall = time.perf_counter() - start
     rows = [row for row in table.read() if row["run_id"] < config.runs]
     summary = {}
