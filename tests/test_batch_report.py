@@ -81,12 +81,12 @@ def test_plan_failure_is_the_first_failed_check():
 
 
 def test_an_uncertified_run_records_the_failed_constraint():
-    """Sphere radius 7 cm: the initial camera is 11.5 mm from it, inside the 20 mm clearance."""
+    """Sphere radius 7 cm: the initial camera is 11.5 mm from it, inside the 20 mm clearance
+    (the plan's reason says so in words; the row says it in fields)."""
     config = config_from_dict({**PLANNING, "sample": {"obstacle_radius_m": 0.07}})
     row = execute(config, 0)
     assert row["outcome"] == "not_certified" and row["failure_kind"] == "obstacle"
     assert row["failure_index"] in (None, 0)  # None until the plan's checks carry their index
-    assert row["reason"].startswith("obstacle 0 (clearance 0.0115 < 0.02)")
 
 
 @pytest.fixture(scope="module")

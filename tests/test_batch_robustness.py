@@ -10,6 +10,7 @@ import sys
 import textwrap
 
 import cloudpickle
+import pytest
 
 from vsplan.batch import config_from_dict, dask_client, run_batch
 from vsplan.batch.lock import LOCK_FILE, folder_lock
@@ -92,12 +93,9 @@ def test_a_second_writer_is_refused_and_a_stale_lock_is_taken_over(tmp_path):
         env={**os.environ, "PYTHONPATH": os.getcwd()})
     try:
         assert holder.stdout.readline() == "locked\n"
-        try:
+        with pytest.raises(VsplanError) as error:
             run_batch(config_from_dict(PLANNING), out, workers=0, progress=False, run_fn=_cheap_row)
-            raise AssertionError("a second writer was not refused")
-        except VsplanError as error:
-            message = str(error)
-        assert message == (f"'{out}' is in use by another vsplan batch (pid {holder.pid}): wait for it "
+        assert str(error.value) == (f"'{out}' is in use by another vsplan batch (pid {holder.pid}): wait for it "
                            "to finish, or use another output folder")
         assert not (out / "results.csv").exists()  # nothing was computed or written
     finally:
@@ -146,3 +144,12 @@ def test_a_damaged_table_is_skipped_reported_and_its_runs_redone(tmp_path, capsy
 
     assert [r["run_id"] for r in load_results(out)] == [0, 1, 2]
     assert all(r["outcome"] == "certified" for r in load_results(out))
+
+
+def test_an_unreadable_table_is_a_one_line_error(tmp_path):
+    from vsplan.batch import load_results
+
+    (tmp_path / "results.csv").mkdir()
+    with pytest.raises(VsplanError) as error:
+        load_results(tmp_path)
+    assert str(error.value) == f"cannot read '{tmp_path / 'results.csv'}': Is a directory"

@@ -70,7 +70,7 @@ class ResultTable:
         damaged lines are skipped and listed in `damaged_lines`.
 
         Raises:
-            VsplanError: when the header differs from the expected columns.
+            VsplanError: the header differs from the expected columns, or the file cannot be read.
         """
         self.damaged_lines = []
         lines = self._complete_text().split("\n")[:-1] if self.path.exists() else []
@@ -102,19 +102,29 @@ class ResultTable:
     def _complete_text(self) -> str:
         """The file's text without a trailing partial line (an interrupted write); bytes that are
         not UTF-8 are replaced (their line is then damaged, not fatal)."""
-        text = self.path.read_text(errors="replace")
+        try:
+            text = self.path.read_text(errors="replace")
+        except OSError as error:
+            raise VsplanError(f"cannot read '{self.path}': {error.strerror}") from None
         if text and not text.endswith("\n"):
             text = text[: text.rfind("\n") + 1]
         return text
 
     def open(self) -> ResultTable:
-        """Opens for appending: writes the header to a new file, and cuts a partial last line."""
-        data = self.path.read_bytes() if self.path.exists() else b""
-        complete = data.rfind(b"\n") + 1
-        if complete != len(data):
-            with self.path.open("r+b") as f:
-                f.truncate(complete)
-        self._file = self.path.open("a", newline="")
+        """Opens for appending: writes the header to a new file, and cuts a partial last line.
+
+        Raises:
+            VsplanError: the file cannot be read or written.
+        """
+        try:
+            data = self.path.read_bytes() if self.path.exists() else b""
+            complete = data.rfind(b"\n") + 1
+            if complete != len(data):
+                with self.path.open("r+b") as f:
+                    f.truncate(complete)
+            self._file = self.path.open("a", newline="")
+        except OSError as error:
+            raise VsplanError(f"cannot write '{self.path}': {error.strerror}") from None
         self._writer = csv.writer(self._file, lineterminator="\n")
         if not complete:
             self._writer.writerow(self.names)
