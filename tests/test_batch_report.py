@@ -86,7 +86,7 @@ def test_an_uncertified_run_records_the_failed_constraint():
     config = config_from_dict({**PLANNING, "sample": {"obstacle_radius_m": 0.07}})
     row = execute(config, 0)
     assert row["outcome"] == "not_certified" and row["failure_kind"] == "obstacle"
-    assert row["failure_index"] in (None, 0)  # None until the plan's checks carry their index
+    assert row["failure_index"] == 0  # the plan's failed check carries the obstacle's index
 
 
 @pytest.fixture(scope="module")
