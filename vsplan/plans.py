@@ -9,8 +9,6 @@ documented in docs/formats.md.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -22,6 +20,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections
 from vsplan.errors import VsplanError
+from vsplan.fileformat import (
+    check_keys, choice, excerpt, integer, mapping, numbers, read_mapping, sequence, string, write_text,
+)
 from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.trajectory import evaluate
 
@@ -140,42 +141,34 @@ class Plan:
             "planner": self.planner,
         }
 
-    def save(self, path: str | Path) -> None:
-        """Write the plan file atomically (a temporary file renamed into place)."""
-        path = Path(path)
-        text = json.dumps(self.to_dict(), indent=2, default=_json_default)
-        try:
-            fd, tmp = tempfile.mkstemp(dir=path.parent or Path("."), prefix=path.name, suffix=".tmp")
-        except OSError as exc:
-            raise VsplanError(f"cannot write plan file '{path}': {exc.strerror or exc}") from None
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text + "\n")
-            os.replace(tmp, path)
-        except OSError as exc:
-            Path(tmp).unlink(missing_ok=True)
-            raise VsplanError(f"cannot write plan file '{path}': {exc.strerror or exc}") from None
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+    def save(self, path: str | Path, inputs: tuple = ()) -> None:
+        """Write the plan file atomically as a plain file (rules in docs/formats.md).
+
+        Args:
+            path: the plan file.
+            inputs: files the plan was made from, which `path` must not replace.
+        """
+        write_text(path, json.dumps(self.to_dict(), indent=2, default=_json_default) + "\n", inputs)
+
+
+_REQUIRED = ("status", "reason", "translation", "rotation", "points", "intrinsics", "image_size",
+             "points_initial", "points_desired", "units")
+_OPTIONAL = ("format", "estimation", "margins", "checks", "timings_ms", "solver", "planner")
+UNITS = ("m", "normalized")
 
 
 def plan_from_dict(d: Any) -> Plan:
     """Validate a plan-file dictionary into a Plan.
 
     Raises:
-        VsplanError: one-line message naming the key.
+        VsplanError: one-line message naming the dotted key.
     """
     if not isinstance(d, dict):
         raise VsplanError("a plan must be a mapping of keys (status, translation, ...)")
-    for key in ("status", "reason", "translation", "rotation", "points", "intrinsics",
-                "image_size", "points_initial", "points_desired", "units"):
-        if key not in d:
-            raise VsplanError(f"plan is missing key '{key}'")
+    check_keys(d, "", _REQUIRED + _OPTIONAL, _REQUIRED)
     if d.get("format", FORMAT) != FORMAT:
-        raise VsplanError(f"plan key 'format' must be {FORMAT}")
-    if d["status"] not in STATUSES:
-        raise VsplanError(f"plan key 'status' must be one of {', '.join(STATUSES)}")
+        raise VsplanError(f"plan key 'format' must be {FORMAT} (got {excerpt(d['format'])})")
+    status = choice(d["status"], "status", STATUSES)
     T = _matrix(d["translation"], "translation", 3)
     R = _matrix(d["rotation"], "rotation", 4)
     q = _matrix(d["points"], "points", 3)
@@ -186,31 +179,35 @@ def plan_from_dict(d: Any) -> Plan:
     K = _matrix(d["intrinsics"], "intrinsics", 3)
     if K.shape != (3, 3):
         raise VsplanError("plan key 'intrinsics' must be 3x3")
-    size = d["image_size"]
-    if (not isinstance(size, list) or len(size) != 2
-            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+    size = sequence(d["image_size"], "image_size")
+    if len(size) != 2:
         raise VsplanError("plan key 'image_size' must be two positive integers [width, height]")
+    size = tuple(integer(v, f"image_size[{i}]", 1, 100_000) for i, v in enumerate(size))
     if R.shape[0] != 2 or np.linalg.norm(R[0]) == 0 or np.linalg.norm(R.sum(axis=0)) == 0 \
             or R[0] @ R.sum(axis=0) < 0:
         raise VsplanError("plan key 'rotation' must be two 4-vectors with non-zero Euler parameters "
                           "at a = 0 and a = 1 and a non-negative dot product between them")
-    return Plan(status=d["status"], reason=str(d["reason"]), translation=T, rotation=R, points_D=q,
-                K_hat=K, image_size=tuple(int(v) for v in d["image_size"]), points_initial=p_ini,
-                points_desired=p_des, units=str(d["units"]), estimation=d.get("estimation", {}),
-                margins=d.get("margins", {}), checks=d.get("checks", []),
-                timings_ms=d.get("timings_ms", {}), solver=d.get("solver", {}),
-                planner=d.get("planner", {}))
+    checks = [mapping(c, f"checks[{i}]") for i, c in enumerate(sequence(d.get("checks"), "checks"))]
+    failed = [i for i, c in enumerate(checks) if c.get("passed") != True]  # noqa: E712 (numpy bool too)
+    if status == "certified" and failed:
+        raise VsplanError(f"plan has status 'certified' but 'checks[{failed[0]}]' did not pass")
+    return Plan(status=status, reason=string(d["reason"], "reason"), translation=T, rotation=R,
+                points_D=q, K_hat=K, image_size=size, points_initial=p_ini, points_desired=p_des,
+                units=choice(d["units"], "units", UNITS),
+                estimation=mapping(d.get("estimation"), "estimation"),
+                margins=mapping(d.get("margins"), "margins"), checks=checks,
+                timings_ms=mapping(d.get("timings_ms"), "timings_ms"),
+                solver=mapping(d.get("solver"), "solver"), planner=mapping(d.get("planner"), "planner"))
 
 
 def load_plan(path: str | Path) -> Plan:
-    """Read and validate a plan file."""
+    """Read and validate a plan file (JSON whatever its name; rules in docs/formats.md).
+
+    Raises:
+        VsplanError: one line naming the file and the offending key.
+    """
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except OSError as exc:
-        raise VsplanError(f"{path}: cannot read plan file ({exc.strerror or exc})") from None
-    except json.JSONDecodeError as exc:
-        raise VsplanError(f"{path}: not valid JSON: {exc}") from None
+    d = read_mapping(path, "plan file", syntax="json")
     try:
         return plan_from_dict(d)
     except VsplanError as exc:
@@ -218,13 +215,8 @@ def load_plan(path: str | Path) -> Plan:
 
 
 def _matrix(value: Any, key: str, columns: int) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise VsplanError(f"plan key '{key}' must be a list of {columns}-vectors") from None
-    if a.ndim != 2 or a.shape[1] != columns or not np.all(np.isfinite(a)):
-        raise VsplanError(f"plan key '{key}' must be a list of finite {columns}-vectors (got shape {a.shape})")
-    return a
+    rows = numbers(value, key, (None, columns))
+    return np.array(rows, dtype=float).reshape(len(rows), columns)
 
 
 def _polyval_last(coefficients: np.ndarray, a: float | np.ndarray) -> np.ndarray:

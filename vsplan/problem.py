@@ -9,7 +9,6 @@ The full schema is documented in docs/formats.md.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,9 @@ import numpy as np
 import yaml
 
 from vsplan.errors import VsplanError
+from vsplan.fileformat import (
+    check_keys, excerpt, integer, mapping, number, numbers, read_mapping, sequence, string, write_text,
+)
 
 FORMAT = 1
 SOLVERS = ("clarabel", "scs", "csdp", "mosek")
@@ -25,6 +27,8 @@ OBJECTIVES = ("shortest", "feasibility")
 ESTIMATORS = ("auto", "essential", "homography")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
+#: Highest number of separating-plane refinements accepted (each is one convex program).
+MAX_ITERATIONS = 100
 
 
 @dataclass(frozen=True)
@@ -122,26 +126,18 @@ class Problem:
 _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
              "points_desired", "scale", "workspace", "obstacles", "planner"}
 _REQUIRED = ("intrinsics", "image_size", "points_initial", "points_desired")
+#: Largest image side accepted, pixels.
+MAX_IMAGE_SIDE = 100_000
 
 
 def load_problem(path: str | Path) -> Problem:
-    """Read and validate a problem file (YAML, or JSON by extension).
+    """Read and validate a problem file (YAML, or JSON by extension; rules in docs/formats.md).
 
     Raises:
         VsplanError: one-line message naming the file and the offending key.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise VsplanError(f"{path}: cannot read problem file ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise VsplanError(f"{path}: not a text file (not UTF-8)") from None
-    try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise VsplanError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'YAML'}: {first}") from None
+    data = read_mapping(path, "problem file")
     try:
         return problem_from_dict(data, name=path.stem)
     except VsplanError as exc:
@@ -149,29 +145,24 @@ def load_problem(path: str | Path) -> Problem:
 
 
 def save_problem(problem: Problem, path: str | Path) -> None:
-    """Write a problem file (YAML unless the extension is .json)."""
+    """Write a problem file (YAML unless the extension is .json), atomically as a plain file."""
     path = Path(path)
     d = problem.to_dict()
     text = json.dumps(d, indent=2) if path.suffix.lower() == ".json" else yaml.safe_dump(d, sort_keys=False)
-    path.write_text(text)
+    write_text(path, text)
 
 
 def problem_from_dict(data: Any, name: str = "problem") -> Problem:
     """Validate a problem dictionary (the file's content) into a Problem.
 
     Raises:
-        VsplanError: one-line message naming the key and the expected shape.
+        VsplanError: one-line message naming the dotted key and the expected shape.
     """
     if not isinstance(data, dict):
         raise VsplanError("the problem must be a mapping of keys (intrinsics, image_size, ...)")
-    unknown = sorted(set(map(str, data)) - _TOP_KEYS)
-    if unknown:
-        raise VsplanError(f"unknown key '{unknown[0]}' (expected some of: {', '.join(sorted(_TOP_KEYS))})")
-    for key in _REQUIRED:
-        if key not in data:
-            raise VsplanError(f"missing key '{key}'")
+    check_keys(data, "", _TOP_KEYS, _REQUIRED)
     if data.get("format", FORMAT) != FORMAT:
-        raise VsplanError(f"key 'format' must be {FORMAT} (got {data['format']!r})")
+        raise VsplanError(f"key 'format' must be {FORMAT} (got {excerpt(data['format'])})")
     K = _intrinsics(data["intrinsics"])
     w, h = _image_size(data["image_size"])
     p_ini = _points(data["points_initial"], "points_initial")
@@ -183,31 +174,24 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         outside = np.flatnonzero((p[:, 0] < 0) | (p[:, 0] > w) | (p[:, 1] < 0) | (p[:, 1] > h))
         if outside.size:
             i = outside[0]
-            raise VsplanError(f"'{key}' point {i} at ({p[i, 0]:g}, {p[i, 1]:g}) px lies outside the {w}x{h} image")
+            raise VsplanError(f"'{key}[{i}]' at ({p[i, 0]:g}, {p[i, 1]:g}) px lies outside the {w}x{h} image")
     return Problem(
         intrinsics=K, image_size=(w, h), points_initial=p_ini, points_desired=p_des, screen=screen,
         scale=_scale(data.get("scale"), len(p_ini)),
-        workspace=tuple(_halfspace(e, k) for k, e in enumerate(_list(data.get("workspace"), "workspace"))),
-        obstacles=tuple(_obstacle(e, k) for k, e in enumerate(_list(data.get("obstacles"), "obstacles"))),
-        planner=_planner(data.get("planner")),
-        name=str(data.get("name", name)),
+        workspace=tuple(_halfspace(e, k) for k, e in enumerate(sequence(data.get("workspace"), "workspace"))),
+        obstacles=tuple(_obstacle(e, k) for k, e in enumerate(sequence(data.get("obstacles"), "obstacles"))),
+        planner=planner_options(data.get("planner")),
+        name=string(data.get("name", name), "name"),
     )
 
 
-def _array(value: Any, key: str, shape: tuple, what: str) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise VsplanError(f"'{key}' must be {what} of numbers") from None
-    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-        raise VsplanError(f"'{key}' must be {what} (got shape {a.shape})")
-    if not np.all(np.isfinite(a)):
-        raise VsplanError(f"'{key}' contains NaN or infinite values")
-    return a
+def _array(value: Any, key: str, shape: tuple) -> np.ndarray:
+    return np.array(numbers(value, key, shape), dtype=float).reshape([len(value) if s is None else s
+                                                                      for s in shape])
 
 
 def _intrinsics(value: Any) -> np.ndarray:
-    K = _array(value, "intrinsics", (3, 3), "a 3x3 matrix")
+    K = _array(value, "intrinsics", (3, 3))
     if not (np.allclose(K[1:, 0], 0) and K[2, 1] == 0 and K[2, 2] == 1):
         raise VsplanError("'intrinsics' must be upper triangular with K[2][2] = 1")
     if K[0, 0] <= 0 or K[1, 1] <= 0:
@@ -218,25 +202,26 @@ def _intrinsics(value: Any) -> np.ndarray:
 
 
 def _image_size(value: Any) -> tuple[int, int]:
-    if not isinstance(value, list) or any(isinstance(v, bool) for v in value):
-        raise VsplanError("'image_size' must be two positive integers [width, height] in pixels")
-    a = _array(value, "image_size", (2,), "[width, height]")
-    if np.any(a <= 0) or np.any(a != np.round(a)):
-        raise VsplanError("'image_size' must be two positive integers [width, height] in pixels")
-    return int(a[0]), int(a[1])
+    if not isinstance(value, list) or len(value) != 2:
+        raise VsplanError(f"'image_size' must be two positive integers [width, height] in pixels "
+                          f"(got {excerpt(value)})")
+    w, h = (integer(v, f"image_size[{i}]", 1, MAX_IMAGE_SIDE) for i, v in enumerate(value))
+    return w, h
 
 
 def _points(value: Any, key: str) -> np.ndarray:
-    return _array(value, key, (None, 2), "an n x 2 list of pixel coordinates")
+    points = _array(value, key, (None, 2))
+    if len(points) == 0:
+        raise VsplanError(f"'{key}' must be a non-empty n x 2 list of pixel coordinates")
+    return points
 
 
 def _screen(value: Any, w: int, h: int) -> np.ndarray:
     if value is None:
         return np.array([[0.0, w], [0.0, h]])
-    if not isinstance(value, dict) or set(value) - {"u", "v"}:
-        raise VsplanError("'screen' must be a mapping {u: [min, max], v: [min, max]} in pixels")
-    u = _array(value.get("u", [0, w]), "screen.u", (2,), "[min, max]")
-    v = _array(value.get("v", [0, h]), "screen.v", (2,), "[min, max]")
+    check_keys(mapping(value, "screen"), "screen", {"u", "v"})
+    u = _array(value.get("u", [0, w]), "screen.u", (2,))
+    v = _array(value.get("v", [0, h]), "screen.v", (2,))
     if u[0] >= u[1] or v[0] >= v[1]:
         raise VsplanError("'screen' limits must satisfy min < max")
     return np.array([u, v])
@@ -245,92 +230,63 @@ def _screen(value: Any, w: int, h: int) -> np.ndarray:
 def _scale(value: Any, n: int) -> dict | None:
     if value is None:
         return None
-    if not isinstance(value, dict) or set(value) != {"points", "distance"}:
-        raise VsplanError("'scale' must be a mapping {points: [i, j], distance: L}")
-    idx = _array(value["points"], "scale.points", (2,), "two point indices [i, j]")
-    if np.any(idx != np.round(idx)) or np.any(idx < 0) or np.any(idx >= n) or idx[0] == idx[1]:
+    check_keys(mapping(value, "scale"), "scale", {"points", "distance"}, {"points", "distance"})
+    idx = sequence(value["points"], "scale.points")
+    if len(idx) != 2:
+        raise VsplanError(f"'scale.points' must be two point indices [i, j] (got {excerpt(idx)})")
+    i, j = (integer(v, f"scale.points[{k}]", 0, n - 1) for k, v in enumerate(idx))
+    if i == j:
         raise VsplanError(f"'scale.points' must be two different point indices in 0..{n - 1}")
-    L = _number(value["distance"], "scale.distance")
-    if L <= 0:
-        raise VsplanError("'scale.distance' must be positive")
-    return {"points": [int(idx[0]), int(idx[1])], "distance": L}
-
-
-def _number(value: Any, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise VsplanError(f"'{key}' must be a finite number (got {value!r})")
-    return float(value)
-
-
-def _list(value: Any, key: str) -> list:
-    if value is None:
-        return []
-    if not isinstance(value, list):
-        raise VsplanError(f"'{key}' must be a list")
-    return value
-
-
-def _entry(value: Any, key: str, required: set, optional: set = frozenset()) -> dict:
-    if not isinstance(value, dict):
-        raise VsplanError(f"'{key}' must be a mapping with keys {', '.join(sorted(required | optional))}")
-    missing = sorted(required - set(value))
-    if missing:
-        raise VsplanError(f"'{key}' is missing key '{missing[0]}'")
-    unknown = sorted(set(value) - required - optional)
-    if unknown:
-        raise VsplanError(f"'{key}' has unknown key '{unknown[0]}'")
-    return value
+    return {"points": [i, j], "distance": number(value["distance"], "scale.distance", positive=True)}
 
 
 def _halfspace(value: Any, k: int) -> Halfspace:
     key = f"workspace[{k}]"
-    e = _entry(value, key, {"direction", "origin", "distance"}, {"at"})
-    d = _array(e["direction"], f"{key}.direction", (3,), "a 3-vector")
-    if np.linalg.norm(d) == 0:
+    e = check_keys(mapping(value, key), key, {"direction", "origin", "distance", "at"},
+                   {"direction", "origin", "distance"})
+    d = _array(e["direction"], f"{key}.direction", (3,))
+    if np.linalg.norm(d) < 1e-9:
         raise VsplanError(f"'{key}.direction' must be non-zero")
     at = e.get("at")
     if at is not None:
-        at = _number(at, f"{key}.at")
-        if not 0 <= at <= 1:
-            raise VsplanError(f"'{key}.at' must lie in [0, 1] (got {at:g})")
-    return Halfspace(_floats(d / np.linalg.norm(d)), _floats(_array(e["origin"], f"{key}.origin", (3,), "a 3-vector")),
-                     _number(e["distance"], f"{key}.distance"), at)
+        at = number(at, f"{key}.at", 0.0, 1.0)
+    return Halfspace(_floats(d / np.linalg.norm(d)), _floats(_array(e["origin"], f"{key}.origin", (3,))),
+                     number(e["distance"], f"{key}.distance"), at)
 
 
 def _obstacle(value: Any, k: int) -> Obstacle:
     key = f"obstacles[{k}]"
-    e = _entry(value, key, {"center", "radius"})
-    r = _number(e["radius"], f"{key}.radius")
-    if r <= 0:
-        raise VsplanError(f"'{key}.radius' must be positive")
-    return Obstacle(_floats(_array(e["center"], f"{key}.center", (3,), "a 3-vector")), r)
+    e = check_keys(mapping(value, key), key, {"center", "radius"}, {"center", "radius"})
+    r = number(e["radius"], f"{key}.radius", positive=True)
+    return Obstacle(_floats(_array(e["center"], f"{key}.center", (3,))), r)
 
 
 def _floats(a: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in a)
 
 
-def _planner(value: Any) -> PlannerOptions:
+def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
+    """Validate a `planner` mapping (every key optional) into PlannerOptions.
+
+    Raises:
+        VsplanError: naming the dotted key, e.g. 'planner.camera_points[2]'.
+    """
     if value is None:
         return PlannerOptions()
-    names = {f.name: f for f in fields(PlannerOptions)}
-    e = _entry(value, "planner", set(), set(names))
+    defaults = PlannerOptions()
+    e = check_keys(mapping(value, where), where, {f.name for f in fields(PlannerOptions)})
     kwargs = {}
     for key, v in e.items():
-        default = getattr(PlannerOptions(), key)
+        default, path = getattr(defaults, key), f"{where}.{key}"
         if key == "camera_points":
-            points = _array(v, "planner.camera_points", (None, 3), "a list of 3-vectors") if v else np.zeros((0, 3))
+            points = _array(v, path, (None, 3)) if v else np.zeros((0, 3))
             kwargs[key] = tuple(_floats(q) for q in points)
         elif isinstance(default, str):
-            if not isinstance(v, str):
-                raise VsplanError(f"'planner.{key}' must be a string")
-            kwargs[key] = v.lower()
+            kwargs[key] = string(v, path).lower()
         elif isinstance(default, int):
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise VsplanError(f"'planner.{key}' must be an integer (got {v!r})")
-            kwargs[key] = v
+            kwargs[key] = integer(v, path, -2 ** 31, 2 ** 31 - 1)  # ranges: _check_planner
         else:
-            kwargs[key] = _number(v, f"planner.{key}")
+            kwargs[key] = number(v, path)
     options = PlannerOptions(**kwargs)
     _check_planner(options)
     return options
@@ -356,8 +312,9 @@ def _check_planner(o: PlannerOptions) -> None:
             raise VsplanError(f"'planner.{key}' must be non-negative")
     if o.min_depth <= 0:
         raise VsplanError("'planner.min_depth' must be positive (points must stay in front of the camera)")
-    if o.max_iterations < 1:
-        raise VsplanError("'planner.max_iterations' must be at least 1")
+    if not 1 <= o.max_iterations <= MAX_ITERATIONS:
+        raise VsplanError(f"'planner.max_iterations' must be between 1 and {MAX_ITERATIONS} "
+                          f"(got {o.max_iterations})")
     if o.homography_threshold_px <= 0:
         raise VsplanError("'planner.homography_threshold_px' must be positive")
 

@@ -12,14 +12,15 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from vsplan.errors import VsplanError
+from vsplan.fileformat import (
+    MAX_MAGNITUDE, boolean, check_keys, choice, integer, mapping, number, read_mapping, shipped_files,
+    string,
+)
 
 FORMAT = 1
 #: Bumped whenever the sampling of runs changes, so old result folders are not resumed.
@@ -37,6 +38,8 @@ _NON_NEGATIVE = ("noise_px", "focal_error", "principal_error_px", "initial_posit
 _DISTRIBUTIONS = ("uniform", "choice", "levels")
 _TOP_KEYS = {"format", "name", "description", "base", "overrides", "runs", "seed", "closed_loop",
              "mode", "keep_runs", "sample"}
+#: Most runs a batch may ask for (every run is a row of the table and a task in the client).
+MAX_RUNS = 1_000_000
 #: Keys that do not change any run's result: left out of the hash (a batch can be extended).
 _NOT_HASHED = ("name", "description", "runs", "keep_runs")
 
@@ -104,8 +107,7 @@ def deep_merge(base: dict, overrides: dict) -> dict:
 
 def shipped_configs() -> dict[str, str]:
     """Name -> path of the batch configs shipped in vsplan/data/batch."""
-    folder = Path(__file__).resolve().parent.parent / "data" / "batch"
-    return {p.stem: str(p) for p in sorted(folder.glob("*.yaml"))}
+    return shipped_files("data/batch")
 
 
 def load_config(path: str | Path) -> BatchConfig:
@@ -115,18 +117,13 @@ def load_config(path: str | Path) -> BatchConfig:
         VsplanError: one line naming the offending key.
     """
     path = Path(path)
-    if not path.exists() and path.suffix == "" and path.name in shipped_configs():
-        path = Path(shipped_configs()[path.name])
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        if not path.exists():
+    if not path.exists() and path.suffix == "":
+        shipped = shipped_configs()
+        if path.name not in shipped:
             raise VsplanError(f"no batch config file or shipped config named '{path}' (shipped: "
-                              f"{', '.join(shipped_configs())})") from None
-        raise VsplanError(f"cannot read batch config '{path}': {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise VsplanError(f"batch config '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
-    return config_from_dict(data, name=path.stem, base_dir=path.parent)
+                              f"{', '.join(shipped)})")
+        path = Path(shipped[path.name])
+    return config_from_dict(read_mapping(path, "batch config"), name=path.stem, base_dir=path.parent)
 
 
 def config_from_dict(data: Any, name: str = "batch", base_dir: str | Path = ".") -> BatchConfig:
@@ -142,23 +139,20 @@ def config_from_dict(data: Any, name: str = "batch", base_dir: str | Path = ".")
     """
     if not isinstance(data, dict):
         raise VsplanError("a batch config must be a mapping of keys (format, base, runs, sample, ...)")
-    unknown = sorted(set(map(str, data)) - _TOP_KEYS)
-    if unknown:
-        raise VsplanError(f"unknown key '{unknown[0]}' in the batch config "
-                          f"(expected some of: {', '.join(sorted(_TOP_KEYS))})")
+    check_keys(data, "", _TOP_KEYS)
     if data.get("format") != FORMAT:
         raise VsplanError(f"batch config key 'format' must be {FORMAT} (got {data.get('format')!r})")
     base, base_name = _base(data.get("base", "fig2_free"), Path(base_dir))
     config = BatchConfig(
-        name=_string(data.get("name", name), "name"),
-        description=_string(data.get("description", ""), "description"),
+        name=string(data.get("name", name), "name"),
+        description=string(data.get("description", ""), "description"),
         base=base, base_name=base_name,
-        overrides=_mapping(data.get("overrides", {}), "overrides"),
-        runs=_integer(data.get("runs", 20), "runs", minimum=1),
-        seed=_integer(data.get("seed", 0), "seed", minimum=0),
-        closed_loop=_boolean(data.get("closed_loop", True), "closed_loop"),
-        mode=_choice(data.get("mode", "free"), "mode", MODES),
-        keep_runs=_boolean(data.get("keep_runs", False), "keep_runs"),
+        overrides=copy.deepcopy(mapping(data.get("overrides", {}), "overrides")),
+        runs=integer(data.get("runs", 20), "runs", 1, MAX_RUNS),
+        seed=integer(data.get("seed", 0), "seed", 0, 2 ** 63 - 1),
+        closed_loop=boolean(data.get("closed_loop", True), "closed_loop"),
+        mode=choice(data.get("mode", "free"), "mode", MODES),
+        keep_runs=boolean(data.get("keep_runs", False), "keep_runs"),
         sample=_sample(data.get("sample", {})),
     )
     _check_scenario(config)
@@ -173,16 +167,15 @@ def _base(value: Any, base_dir: Path) -> tuple[dict, str]:
     from vsplan.sim.scenario import shipped_scenarios
 
     path = Path(value) if Path(value).is_absolute() else base_dir / value
-    if not path.exists() and Path(value).suffix == "" and value in shipped_scenarios():
+    if not path.exists() and Path(value).suffix == "":
+        if value not in shipped_scenarios():
+            raise VsplanError(f"'base': no scenario file or shipped scenario named '{value}' "
+                              f"(shipped: {', '.join(shipped_scenarios())})")
         path = Path(shipped_scenarios()[value])
     try:
-        data = yaml.safe_load(path.read_text())
-    except OSError:
-        raise VsplanError(f"'base': no scenario file or shipped scenario named '{value}'") from None
-    except yaml.YAMLError as error:
-        raise VsplanError(f"'base': scenario '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
-    if not isinstance(data, dict):
-        raise VsplanError(f"'base': scenario '{path}' must be a mapping")
+        data = read_mapping(path, "scenario")
+    except VsplanError as error:
+        raise VsplanError(f"'base': {error}") from None
     data.setdefault("name", path.stem)
     return data, value
 
@@ -200,10 +193,8 @@ def _check_scenario(config: BatchConfig) -> None:
 
 
 def _sample(value: Any) -> dict:
-    value = _mapping(value, "sample")
-    unknown = sorted(set(value) - set(PARAMETERS))
-    if unknown:
-        raise VsplanError(f"unknown key 'sample.{unknown[0]}' (expected some of: {', '.join(PARAMETERS)})")
+    value = mapping(value, "sample")
+    check_keys(value, "sample", PARAMETERS)
     out = {}
     for key in PARAMETERS:
         default = None if key in _KEEP_BASE else 0.0
@@ -221,48 +212,9 @@ def _distribution(spec: Any, key: str, non_negative: bool) -> float | dict:
         kind, values = next(iter(spec.items()))
         if not isinstance(values, list) or not values:
             raise VsplanError(f"'{key}.{kind}' must be a non-empty list of numbers")
-        numbers = [_number(v, f"{key}.{kind}", non_negative) for v in values]
-        if kind == "uniform" and (len(numbers) != 2 or numbers[0] > numbers[1]):
+        low = 0.0 if non_negative else -MAX_MAGNITUDE
+        values = [number(v, f"{key}.{kind}[{i}]", low) for i, v in enumerate(values)]
+        if kind == "uniform" and (len(values) != 2 or values[0] > values[1]):
             raise VsplanError(f"'{key}.uniform' must be [lo, hi] with lo <= hi")
-        return {kind: numbers}
-    return _number(spec, key, non_negative)
-
-
-def _number(value: Any, key: str, non_negative: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise VsplanError(f"'{key}' must be a finite number (got {value!r})")
-    if non_negative and value < 0:
-        raise VsplanError(f"'{key}' must be non-negative (got {value!r})")
-    return float(value)
-
-
-def _mapping(value: Any, key: str) -> dict:
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise VsplanError(f"'{key}' must be a mapping (got {value!r})")
-    return copy.deepcopy(value)
-
-
-def _string(value: Any, key: str) -> str:
-    if not isinstance(value, str):
-        raise VsplanError(f"'{key}' must be a string (got {value!r})")
-    return value
-
-
-def _integer(value: Any, key: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise VsplanError(f"'{key}' must be an integer >= {minimum} (got {value!r})")
-    return value
-
-
-def _boolean(value: Any, key: str) -> bool:
-    if not isinstance(value, bool):
-        raise VsplanError(f"'{key}' must be true or false (got {value!r})")
-    return value
-
-
-def _choice(value: Any, key: str, options: tuple[str, ...]) -> str:
-    if value not in options:
-        raise VsplanError(f"unknown {key} {value!r} in '{key}' (expected one of {', '.join(options)})")
-    return value
+        return {kind: values}
+    return number(spec, key, 0.0 if non_negative else -MAX_MAGNITUDE)

@@ -15,12 +15,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.errors import VsplanError
+from vsplan.fileformat import (
+    boolean, check_keys, excerpt, integer, join, mapping, number, numbers, read_mapping, sequence,
+    shipped_files, string,
+)
 from vsplan.examples import K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
 from vsplan.geometry import look_at
+from vsplan.problem import planner_options
 from vsplan.sim.arm import ArmConfig
 from vsplan.sim.station import Disc, StationConfig
 
@@ -207,59 +211,44 @@ _NESTED = {(Scenario, "target"): TargetSpec, (Scenario, "cameras"): CamerasSpec,
            (CamerasSpec, "initial"): PoseSpec, (CamerasSpec, "desired"): PoseSpec}
 
 
+#: List-valued keys whose items are mappings validated later (by the problem schema).
+_MAPPING_LISTS = {"workspace"}
+
+
 def _typed(cls, data: Any, where: str):
     """Builds dataclass `cls` from a mapping, refusing unknown keys and wrong scalar types."""
     if not isinstance(data, dict):
-        raise VsplanError(f"'{where}' must be a mapping of keys (got {type(data).__name__})")
-    names = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise VsplanError(f"unknown key '{_join(where, unknown[0])}' (expected one of "
-                          f"{', '.join(sorted(names))})")
+        raise VsplanError(f"'{where}' must be a mapping of keys (got {excerpt(data)})")
+    check_keys(data, where, {f.name for f in fields(cls)})
     defaults = cls()
     kwargs = {}
     for key, value in data.items():
-        path = _join(where, key)
+        path = join(where, key)
         if (cls, key) in _NESTED and value is not None:
             kwargs[key] = _typed(_NESTED[cls, key], value, path)
         elif key == "obstacles" and value is not None:
-            kwargs[key] = [_typed(ObstacleSpec, v, f"{path}[{i}]") for i, v in enumerate(_seq(value, path))]
+            kwargs[key] = [_typed(ObstacleSpec, v, f"{path}[{i}]") for i, v in enumerate(sequence(value, path))]
+        elif key in _MAPPING_LISTS:
+            kwargs[key] = [mapping(v, f"{path}[{i}]") for i, v in enumerate(sequence(value, path))]
         else:
             kwargs[key] = _scalar(getattr(defaults, key), value, path)
     return cls(**kwargs)
 
 
-def _join(where: str, key: str) -> str:
-    return f"{where}.{key}" if where else key
-
-
-def _seq(value: Any, path: str) -> list:
-    if not isinstance(value, list):
-        raise VsplanError(f"'{path}' must be a list")
-    return value
-
-
 def _scalar(default: Any, value: Any, path: str) -> Any:
-    if isinstance(default, bool) or default is None and isinstance(value, bool):
-        return value
+    """Checks `value` against the type of the field's default (the one rule of fileformat)."""
+    if isinstance(default, bool):
+        return boolean(value, path)
     if isinstance(default, str):
-        if not isinstance(value, str):
-            raise VsplanError(f"'{path}' must be a string (got {value!r})")
-        return value
-    if isinstance(default, int) and not isinstance(default, bool):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise VsplanError(f"'{path}' must be an integer (got {value!r})")
-        return value
+        return string(value, path)
+    if isinstance(default, int):
+        return integer(value, path)
     if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-            raise VsplanError(f"'{path}' must be a finite number (got {value!r})")
-        return float(value)
-    if isinstance(default, (list, dict)) or default is None:
-        if isinstance(default, dict) and not isinstance(value, dict):
-            raise VsplanError(f"'{path}' must be a mapping")
-        if isinstance(default, list) and not isinstance(value, list):
-            raise VsplanError(f"'{path}' must be a list (got {value!r})")
-        return value
+        return number(value, path)
+    if isinstance(default, dict):
+        return mapping(value, path)
+    for i, item in enumerate(sequence(value, path)):  # lists of numbers, or of lists of numbers
+        numbers(item, f"{path}[{i}]", (None,) if isinstance(item, list) else ())
     return value
 
 
@@ -272,30 +261,36 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     if not isinstance(data, dict):
         raise VsplanError("a scenario must be a mapping of keys (format, target, cameras, ...)")
     if data.get("format") != FORMAT:
-        raise VsplanError(f"scenario key 'format' must be {FORMAT} (got {data.get('format')!r})")
+        raise VsplanError(f"scenario key 'format' must be {FORMAT} (got {excerpt(data.get('format'))})")
     scenario = _typed(Scenario, {"name": name, **data}, "")
+    planner_options(scenario.planner)  # planner keys checked now, not after teaching
     resolve(scenario)  # checks shapes and values now, before anything is simulated
     return scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Reads and validates a scenario YAML file; a bare name loads a shipped scenario."""
+    """Reads and validates a scenario YAML file; a bare name loads a shipped scenario.
+
+    Raises:
+        VsplanError: one line naming the file and the offending key.
+    """
     path = Path(path)
-    if not path.exists() and path.suffix == "" and path.name in shipped_scenarios():
-        path = Path(shipped_scenarios()[path.name])
+    shipped = shipped_scenarios()
+    if not path.exists() and path.suffix == "":
+        if path.name not in shipped:
+            raise VsplanError(f"no scenario file or shipped scenario named '{path}' "
+                              f"(shipped: {', '.join(shipped)})")
+        path = Path(shipped[path.name])
+    data = read_mapping(path, "scenario")
     try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise VsplanError(f"cannot read scenario '{path}': {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise VsplanError(f"scenario '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
-    return scenario_from_dict(data, name=path.stem)
+        return scenario_from_dict(data, name=path.stem)
+    except VsplanError as error:
+        raise VsplanError(f"{path}: {error}") from None
 
 
 def shipped_scenarios() -> dict[str, str]:
     """Name -> path of the scenario files shipped in vsplan/data/scenarios."""
-    folder = Path(__file__).resolve().parent.parent / "data" / "scenarios"
-    return {p.stem: str(p) for p in sorted(folder.glob("*.yaml"))}
+    return shipped_files("data/scenarios")
 
 
 @dataclass
