@@ -7,6 +7,8 @@ Public API:
     load_plan(path) -> Plan            read a plan file
 """
 
+from importlib.metadata import PackageNotFoundError, version
+
 from vsplan.errors import VsplanError
 from vsplan.plans import Plan, load_plan, plan_from_dict
 from vsplan.planner import plan
@@ -14,4 +16,7 @@ from vsplan.problem import PlannerOptions, Problem, load_problem, problem_from_d
 
 __all__ = ["Plan", "PlannerOptions", "Problem", "VsplanError", "load_plan", "load_problem", "plan",
            "plan_from_dict", "problem_from_dict", "save_problem"]
-__version__ = "0.1.0"
+try:
+    __version__ = version("vsplan")  # the one source: pyproject.toml's [project] version
+except PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"

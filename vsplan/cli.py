@@ -16,6 +16,7 @@ from pathlib import Path
 
 from vsplan.errors import VsplanError
 from vsplan.examples import SHIPPED_EXAMPLES, example_path
+from vsplan.fileformat import check_output_file, check_output_folder, integer, one_line, write_bytes
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
 
@@ -64,53 +65,59 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "batch":
             return _batch_command(args)
     except VsplanError as exc:
-        print(f"vsplan: error: {exc}", file=sys.stderr)
+        print(f"vsplan: error: {one_line(exc, 1000)}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("vsplan: interrupted", file=sys.stderr)
         return 130
+    except SystemExit as exc:  # Drake's DRAKE_DEMAND ends as SystemExit: a solver failure, not an exit
+        print(f"vsplan: error: solver failure: {one_line(exc.code)}", file=sys.stderr)
+        return EXIT_ERROR
     except Exception as exc:  # a bug: still one line unless debugging
         if os.environ.get("VSPLAN_DEBUG"):
             raise
-        print(f"vsplan: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"vsplan: internal error: {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
         return EXIT_ERROR
     return EXIT_ERROR
 
 
 def _plan_command(args: argparse.Namespace) -> int:
+    """Validate every input and output path first, plan, then write the plan and the figure."""
     from vsplan.planner import plan
     from vsplan.problem import load_problem, with_planner
 
-    problem = load_problem(example_path(args.example) if args.example else args.problem)
+    source = example_path(args.example) if args.example else Path(args.problem)
+    problem = load_problem(source)
     overrides = {k: v for k, v in (("translation_degree", args.degree), ("solver", args.solver and args.solver.lower()),
                                    ("objective", args.objective and args.objective.lower())) if v is not None}
     if overrides:
         problem = with_planner(problem, **overrides)
-    output = _output_file(Path(args.output))
+    output = check_output_file(args.output, inputs=[source])
+    figure = _figure_path(Path(args.figure), inputs=[source, output]) if args.figure else None
     result = plan(problem)
-    result.save(output)
-    if args.figure:
-        _write_figure(result, problem, Path(args.figure))
+    image = _render_figure(result, problem, figure) if figure else None
+    result.save(output, inputs=[source])
+    if figure:
+        write_bytes(figure, image, inputs=[source, output])
     if not args.quiet:
         print(summary(result, problem, output, args.figure))
     return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
 
 
-def _output_file(output: Path) -> Path:
-    """The plan file to write, checked before any work: a file in an existing, writable folder."""
-    folder = output.parent if str(output.parent) else Path(".")
-    if output.is_dir():
-        raise VsplanError(f"output '{output}' is a folder; give a file name such as {output / 'plan.json'}")
-    if not folder.is_dir():
-        raise VsplanError(f"output folder '{folder}' does not exist")
-    if not os.access(folder, os.W_OK):
-        raise VsplanError(f"output folder '{folder}' is not writable")
-    return output
+def _figure_path(path: Path, inputs: list[Path]) -> Path:
+    """The figure file, checked before planning: a writable plain file with a known image extension."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lower().lstrip(".") not in kinds:
+        raise VsplanError(f"figure '{path}' must end in one of {', '.join('.' + k for k in sorted(kinds))}")
+    return check_output_file(path, inputs)
 
 
 def _simulate_command(args: argparse.Namespace) -> int:
     from vsplan.sim.simulation import format_summary, simulate
 
+    check_output_folder(args.output)
     summary = simulate(args.scenario, args.output, run_uncertified=args.run_uncertified)
     if not args.quiet:
         print(format_summary(summary, args.output))
@@ -119,11 +126,12 @@ def _simulate_command(args: argparse.Namespace) -> int:
 
 def _batch_command(args: argparse.Namespace) -> int:
     from vsplan.batch import load_config, run_batch, with_runs
+    from vsplan.batch.config import MAX_RUNS
     from vsplan.batch.report import format_summary
 
     config = load_config(args.config)
     if args.runs is not None:
-        config = with_runs(config, args.runs)
+        config = with_runs(config, integer(args.runs, "--runs", 1, MAX_RUNS))
     if args.workers is not None and args.workers < 0:
         raise VsplanError(f"--workers must be >= 0 (got {args.workers})")
     result = run_batch(config, args.output, scheduler=args.scheduler, workers=args.workers,
@@ -133,18 +141,23 @@ def _batch_command(args: argparse.Namespace) -> int:
     return EXIT_CERTIFIED
 
 
-def _write_figure(result, problem, path: Path) -> None:
+def _render_figure(result, problem, path: Path) -> bytes:
+    """The plan figure (3D path and image plane) encoded in the format of `path`'s extension."""
+    import io
+
     import matplotlib.pyplot as plt
 
     from vsplan.plots.plan import plot_plan
 
     fig = plot_plan(result, problem.obstacles, problem.screen)
+    buffer = io.BytesIO()
     try:
-        fig.savefig(path, dpi=120)
+        fig.savefig(buffer, format=path.suffix.lower().lstrip("."), dpi=120)
     except (ValueError, OSError) as exc:
-        raise VsplanError(f"cannot write figure '{path}': {exc}") from None
+        raise VsplanError(f"cannot draw figure '{path}': {one_line(exc)}") from None
     finally:
         plt.close(fig)
+    return buffer.getvalue()
 
 
 def summary(result, problem, output: Path, figure: str | None) -> str:

@@ -91,11 +91,11 @@ def _read_text(path: Path, what: str) -> str:
     except OSError as exc:
         raise VsplanError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
     if b"\0" in data:
-        raise VsplanError(f"{path}: the {what} is a binary file, not text")
+        raise VsplanError(f"{path}: the {what} is not a text file (it holds NUL bytes)")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise VsplanError(f"{path}: the {what} is not UTF-8 text (byte {exc.start})") from None
+        raise VsplanError(f"{path}: the {what} is not a text file (not UTF-8 at byte {exc.start})") from None
 
 
 def _parse(text: str, is_json: bool) -> Any:

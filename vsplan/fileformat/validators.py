@@ -38,11 +38,12 @@ def _is_number(value: Any) -> bool:
 
 
 def _range(value: float, key: str, low: float, high: float, kind: str) -> None:
+    shown = (lambda bound: f"{bound:g}") if kind == "a number" else str
     if value < low:
-        bound = "non-negative" if low == 0 and kind == "a number" else f"{kind} >= {low:g}"
+        bound = "non-negative" if low == 0 and kind == "a number" else f"{kind} >= {shown(low)}"
         raise VsplanError(f"'{key}' must be {bound} (got {excerpt(value)})")
     if value > high:
-        raise VsplanError(f"'{key}' must be {kind} <= {high:g} (got {excerpt(value)})")
+        raise VsplanError(f"'{key}' must be {kind} <= {shown(high)} (got {excerpt(value)})")
 
 
 def number(value: Any, key: str, low: float = -MAX_MAGNITUDE, high: float = MAX_MAGNITUDE,

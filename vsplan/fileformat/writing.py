@@ -97,9 +97,9 @@ def check_output_folder(path: str | Path) -> Path:
     while not existing.exists() and not existing.is_symlink():
         existing = existing.parent
     if not existing.is_dir():
-        raise VsplanError(f"output folder '{path}': '{existing}' exists and is not a folder")
+        raise VsplanError(f"cannot create output folder '{path}': '{existing}' is not a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
-        raise VsplanError(f"output folder '{path}': '{existing}' is not writable")
+        raise VsplanError(f"cannot create output folder '{path}': '{existing}' is not writable")
     return path
 
 

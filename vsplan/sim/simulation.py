@@ -26,6 +26,7 @@ import yaml
 
 from vsplan.errors import VsplanError
 from vsplan.examples import scale_entry
+from vsplan.fileformat import check_output_folder, make_output_folder
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
@@ -89,17 +90,13 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     summary = make_summary(resolved, log, plan, wall)
     summary["planning_time_s"] = planning_time
     summary["total_wall_time_s"] = time.perf_counter() - start
-    _write(out, summary, log, problem, plan)
+    _write(make_output_folder(out), summary, log, problem, plan)
     return summary
 
 
 def _output_folder(out_dir: str | Path) -> Path:
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise VsplanError(f"cannot create output folder '{out}': {error.strerror}") from None
-    return out
+    """The output folder, checked to be creatable now but created only when results are written."""
+    return check_output_folder(out_dir)
 
 
 def _resolve(scenario: str | Path | Scenario | dict) -> ResolvedScenario:
