@@ -81,6 +81,9 @@ def test_simulate_free_camera_succeeds_and_writes_outputs(tmp_path):
 def test_simulate_unknown_scenario_is_one_line(tmp_path):
     r = run("simulate", "no-such-scenario", "-o", str(tmp_path / "run"))
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert "no scenario file or shipped scenario named 'no-such-scenario'" in r.stderr
+    assert "fig2_free" in r.stderr  # the shipped ones are listed
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize("make_output, message", [
@@ -96,7 +99,8 @@ def test_binary_problem_file_is_one_line(tmp_path):
     problem = tmp_path / "p.yaml"
     problem.write_bytes(b"\xff\xfe\x00")
     r = run("plan", str(problem), "-o", str(tmp_path / "plan.json"))
-    assert r.returncode == 2 and "not a text file" in r.stderr
+    assert r.returncode == 2 and "not a text file" in r.stderr and str(problem) in r.stderr
+    assert not (tmp_path / "plan.json").exists()
 
 
 def test_degree_above_the_cap_is_refused(tmp_path):
