@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 from vsplan import __version__
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    MAX_MAGNITUDE, boolean, check_keys, check_output_file, check_output_folder, choice, excerpt, integer,
-    make_output_folder, numbers, number, one_line, read_mapping, shipped_file, shipped_files, string,
-    write_text,
+    MAX_MAGNITUDE, boolean, check_keys, check_output_file, check_output_folder, choice, excerpt,
+    integer, make_output_folder, numbers, number, one_line, read_mapping, shipped_file,
+    shipped_files, string, write_text,
 )
 from vsplan.plans import load_plan, plan_from_dict
 

@@ -21,7 +21,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    check_keys, choice, excerpt, integer, mapping, numbers, read_mapping, sequence, string, write_text,
+    check_format, check_keys, choice, integer, mapping, numbers, read_mapping, sequence, string,
+    write_text,
 )
 from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.trajectory import evaluate
@@ -166,8 +167,7 @@ def plan_from_dict(d: Any) -> Plan:
     if not isinstance(d, dict):
         raise VsplanError("a plan must be a mapping of keys (status, translation, ...)")
     check_keys(d, "", _REQUIRED + _OPTIONAL, _REQUIRED)
-    if d.get("format", FORMAT) != FORMAT:
-        raise VsplanError(f"plan key 'format' must be {FORMAT} (got {excerpt(d['format'])})")
+    check_format(d, FORMAT, "plan", required=False)
     status = choice(d["status"], "status", STATUSES)
     T = _matrix(d["translation"], "translation", 3)
     R = _matrix(d["rotation"], "rotation", 4)

@@ -18,7 +18,8 @@ import yaml
 
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    check_keys, excerpt, integer, mapping, number, numbers, read_mapping, sequence, string, write_text,
+    check_format, check_keys, excerpt, integer, mapping, number, numbers, read_mapping, sequence,
+    string, write_text,
 )
 
 FORMAT = 1
@@ -161,8 +162,7 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
     if not isinstance(data, dict):
         raise VsplanError("the problem must be a mapping of keys (intrinsics, image_size, ...)")
     check_keys(data, "", _TOP_KEYS, _REQUIRED)
-    if data.get("format", FORMAT) != FORMAT:
-        raise VsplanError(f"key 'format' must be {FORMAT} (got {excerpt(data['format'])})")
+    check_format(data, FORMAT, "problem", required=False)
     K = _intrinsics(data["intrinsics"])
     w, h = _image_size(data["image_size"])
     p_ini = _points(data["points_initial"], "points_initial")

@@ -18,8 +18,8 @@ from typing import Any
 
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    MAX_MAGNITUDE, boolean, check_keys, choice, integer, mapping, number, read_mapping, shipped_files,
-    string,
+    MAX_MAGNITUDE, boolean, check_format, check_keys, choice, integer, mapping, number,
+    read_mapping, shipped_files, string,
 )
 
 FORMAT = 1
@@ -140,8 +140,7 @@ def config_from_dict(data: Any, name: str = "batch", base_dir: str | Path = ".")
     if not isinstance(data, dict):
         raise VsplanError("a batch config must be a mapping of keys (format, base, runs, sample, ...)")
     check_keys(data, "", _TOP_KEYS)
-    if data.get("format") != FORMAT:
-        raise VsplanError(f"batch config key 'format' must be {FORMAT} (got {data.get('format')!r})")
+    check_format(data, FORMAT, "batch config")
     base, base_name = _base(data.get("base", "fig2_free"), Path(base_dir))
     config = BatchConfig(
         name=string(data.get("name", name), "name"),

@@ -168,3 +168,12 @@ def numbers(value: Any, key: str, shape: tuple[int | None, ...], low: float = -M
     if length is not None and len(value) != length:
         raise VsplanError(f"'{key}' must be {described} (got {len(value)} entries)")
     return [numbers(v, f"{key}[{i}]", shape[1:], low, high) for i, v in enumerate(value)]
+
+
+def check_format(data: dict, expected: int, what: str, required: bool = True) -> None:
+    """Refuse a file whose `format` is not `expected` (missing is allowed unless `required`)."""
+    if "format" not in data and not required:
+        return
+    value = data.get("format")
+    if isinstance(value, bool) or value != expected:
+        raise VsplanError(f"{what} key 'format' must be {expected} (got {excerpt(value)})")

@@ -26,6 +26,13 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
+def _writable_folder(folder: Path, context: str) -> None:
+    if not folder.is_dir():
+        raise VsplanError(f"{context}: '{folder}' {'is not a folder' if folder.exists() else 'does not exist'}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise VsplanError(f"{context}: '{folder}' is not writable")
+
+
 def check_output_file(path: str | Path, inputs: Iterable[str | Path] = ()) -> Path:
     """Check, before any work, that `path` can be written as a plain output file.
 
@@ -49,11 +56,7 @@ def check_output_file(path: str | Path, inputs: Iterable[str | Path] = ()) -> Pa
             raise VsplanError(f"output '{path}' is a folder; give a file name such as {path / 'plan.json'}")
         if not stat.S_ISREG(mode):
             raise VsplanError(f"output '{path}' is not a regular file (a device, FIFO or socket)")
-    folder = path.parent
-    if not folder.is_dir():
-        raise VsplanError(f"output folder '{folder}' does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise VsplanError(f"output folder '{folder}' is not writable")
+    _writable_folder(path.parent, f"cannot write '{path}'")
     return path
 
 
@@ -96,10 +99,7 @@ def check_output_folder(path: str | Path) -> Path:
     existing = path
     while not existing.exists() and not existing.is_symlink():
         existing = existing.parent
-    if not existing.is_dir():
-        raise VsplanError(f"cannot create output folder '{path}': '{existing}' is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise VsplanError(f"cannot create output folder '{path}': '{existing}' is not writable")
+    _writable_folder(existing, f"cannot create output folder '{path}'")
     return path
 
 

@@ -19,8 +19,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    boolean, check_keys, excerpt, integer, join, mapping, number, numbers, read_mapping, sequence,
-    shipped_files, string,
+    boolean, check_format, check_keys, excerpt, integer, join, mapping, number, numbers,
+    read_mapping, sequence, shipped_files, string,
 )
 from vsplan.examples import K_PAPER, Die, Sphere, fig1_scene, fig3_scene, paper_dice
 from vsplan.geometry import look_at
@@ -260,8 +260,7 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     """
     if not isinstance(data, dict):
         raise VsplanError("a scenario must be a mapping of keys (format, target, cameras, ...)")
-    if data.get("format") != FORMAT:
-        raise VsplanError(f"scenario key 'format' must be {FORMAT} (got {excerpt(data.get('format'))})")
+    check_format(data, FORMAT, "scenario")
     scenario = _typed(Scenario, {"name": name, **data}, "")
     planner_options(scenario.planner)  # planner keys checked now, not after teaching
     resolve(scenario)  # checks shapes and values now, before anything is simulated
