@@ -82,6 +82,8 @@ def deep_json(depth: int) -> str:
     ("empty.yaml", "", "the problem file must be a mapping of keys (got an empty file)"),
     ("scalar.json", "3", "the problem file must be a mapping of keys (got a int)"),
     ("dup.json", '{"name": "a", "name": "b"}', "duplicate key 'name'"),
+    ("digits.yaml", "name: x\nimage_size: [" + "1" * 5000 + ", 480]\n", "not valid YAML: Exceeds the limit"),
+    ("digits.json", '{"image_size": [' + "1" * 5000 + ", 480]}", "not valid JSON: Exceeds the limit"),
 ])
 def test_hostile_file_is_refused(capsys, tmp_path, name, content, message):
     problem = write_problem(tmp_path, content, name)
@@ -135,6 +137,7 @@ def edited(d, path, value):
     (("planner",), {"colour": "red"}, "unknown key 'planner.colour'"),
     (("planner",), {"obstacle_clearence": 0.1},
      "unknown key 'planner.obstacle_clearence' (did you mean 'obstacle_clearance'?)"),
+    (("name",), "caf\ud800", "'name' holds a lone surrogate"),
     (("name",), ["x" * 1000] * 100, "'name' must be a string (got a list of 100 items)"),
     (("name",), {"x" * 10_000: 1}, "'name' must be a string (got {'xxxxxxxx"),
 ])

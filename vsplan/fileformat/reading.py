@@ -131,7 +131,7 @@ def read_mapping(path: str | Path, what: str = "file", syntax: str | None = None
         raise VsplanError(f"{path}: {exc}") from None
     except RecursionError:
         raise VsplanError(f"{path}: nested too deeply") from None
-    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+    except (ValueError, yaml.YAMLError) as exc:  # JSONDecodeError is a ValueError, as is a 5000-digit int
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         detail = getattr(exc, "problem", None) or str(exc)

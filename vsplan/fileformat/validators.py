@@ -77,6 +77,10 @@ def string(value: Any, key: str) -> str:
     """A string."""
     if not isinstance(value, str):
         raise VsplanError(f"'{key}' must be a string (got {excerpt(value)})")
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        raise VsplanError(f"'{key}' holds a lone surrogate {excerpt(value)}: not valid text") from None
     return value
 
 
