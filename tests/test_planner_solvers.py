@@ -1,7 +1,6 @@
 """The solver table read against real solves: tiny programs with known answers in Clarabel, SCS
 and CSDP (all in the Drake wheel), and the entries for statuses that must never certify."""
 
-import numpy as np
 import pytest
 from pydrake.solvers import MathematicalProgram, SolverOptions
 

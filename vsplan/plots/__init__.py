@@ -9,5 +9,5 @@ from vsplan.plots.plan import plan_title, plot_image, plot_plan, plot_scene
 from vsplan.plots.runs import Run, load_run, plot_run_image, plot_runs, plot_runs_scene, plot_runs_time_series
 
 __all__ = ["Run", "degree_comparison", "diagram_edges", "draw_diagram", "fig1", "fig3", "load_run",
-           "plan_title", "plot_image", "plot_plan", "plot_run_image", "plot_runs", "plot_runs_scene",
+           "plan_title", "plot_image", "plot_plan", "plot_run_image", "plot_scene", "plot_runs", "plot_runs_scene",
            "plot_runs_time_series", "simulated_fig2"]
