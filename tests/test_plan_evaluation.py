@@ -69,7 +69,7 @@ def test_older_plan_files_load_with_no_index(tmp_path, fig1_plan):
     path = tmp_path / "old.json"
     path.write_text(json.dumps(d))
     assert all(c["index"] is None for c in load_plan(path).checks)
-    with pytest.raises(VsplanError, match="'checks' must be a list of mappings"):
+    with pytest.raises(VsplanError, match="'checks\[0\]' must be a mapping"):
         plan_from_dict(d | {"checks": ["depth"]})
 
 

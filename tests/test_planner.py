@@ -156,7 +156,7 @@ def test_time_limit_must_be_positive(fig1_problem):
     with pytest.raises(VsplanError, match="'planner.time_limit_s' must be positive"):
         problem_from_dict(d)
     d["planner"]["time_limit_s"] = "soon"
-    with pytest.raises(VsplanError, match="'planner.time_limit_s' must be a finite number"):
+    with pytest.raises(VsplanError, match="'planner.time_limit_s' must be a number, not a string"):
         problem_from_dict(d)
 
 

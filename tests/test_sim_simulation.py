@@ -146,7 +146,7 @@ def test_obstacles_without_a_scale_are_refused():
 
 
 def test_unknown_scenario_name_lists_the_shipped_ones(tmp_path):
-    with pytest.raises(VsplanError, match="no shipped scenario of that name") as info:
+    with pytest.raises(VsplanError, match="no scenario file or shipped scenario named 'fig2_fre'") as info:
         simulate("fig2_fre", tmp_path)
     assert all(name in str(info.value) for name in shipped_scenarios())
     assert "\n" not in str(info.value)

@@ -38,7 +38,6 @@ from vsplan.sim.scenario import (
     make_station_config,
     resolve,
     scenario_from_dict,
-    shipped_scenarios,
 )
 from vsplan.sim.servo import (
     LoopTiming,
@@ -105,10 +104,6 @@ def _resolve(scenario: str | Path | Scenario | dict) -> ResolvedScenario:
         return resolve(scenario)
     if isinstance(scenario, dict):
         return resolve(scenario_from_dict(scenario))
-    path = Path(scenario)
-    if not path.exists() and path.suffix == "" and path.name not in shipped_scenarios():
-        raise VsplanError(f"no scenario file '{path}' and no shipped scenario of that name "
-                          f"(shipped: {', '.join(shipped_scenarios())})")
     return resolve(load_scenario(scenario))
 
 
