@@ -41,5 +41,4 @@ def test_every_function_of_the_equation_table_exists():
     for name in names:
         obj, found_in = resolve(name, module)
         assert obj is not None, name
-        if name.startswith("vsplan."):
-            module = found_in if callable(obj) or not hasattr(obj, "__path__") else name
+        module = found_in
