@@ -48,6 +48,7 @@ from vsplan.batch.run import (
 )
 from vsplan.batch.table import ResultTable
 from vsplan.errors import VsplanError
+from vsplan.fileformat import make_output_folder
 
 __all__ = ["BatchResult", "dask_client", "load_results", "prepare_folder", "run_batch", "with_runs"]
 
@@ -103,7 +104,7 @@ def run_batch(config: BatchConfig, out_dir: str | Path, *, scheduler: str | None
             or the scheduler is unreachable.
         KeyboardInterrupt: after cancelling the runs in flight; finished rows stay in the table.
     """
-    with folder_lock(make_folder(out_dir)):
+    with folder_lock(make_output_folder(out_dir)):
         return _run_locked(config, prepare_folder(config, out_dir), scheduler, workers, client,
                            progress, run_fn, on_row, report)
 
@@ -157,27 +158,13 @@ def load_results(out_dir: str | Path) -> list[dict]:
     return ResultTable(path, COLUMNS).read()
 
 
-def make_folder(out_dir: str | Path) -> Path:
-    """Creates out_dir (and its parents) if needed.
-
-    Raises:
-        VsplanError: it cannot be created.
-    """
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise VsplanError(f"cannot create output folder '{out}': {error.strerror}") from None
-    return out
-
-
 def prepare_folder(config: BatchConfig, out_dir: str | Path) -> Path:
     """Creates out_dir and records the config and its hash, or checks that they match.
 
     Raises:
         VsplanError: the folder holds results of a different config.
     """
-    out = make_folder(out_dir)
+    out = make_output_folder(out_dir)
     state = out / STATE_FILE
     digest = config.config_hash()
     if state.exists():
