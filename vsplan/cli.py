@@ -1,9 +1,11 @@
-"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`),
+"""Command line: `vsplan plan PROBLEM -o PLAN.json` (and `--example fig1`; `-o -` writes the plan
+to standard output and the summary to standard error), `vsplan verify PLAN.json`,
 `vsplan simulate SCENARIO -o DIR` and `vsplan batch [CONFIG] -o DIR`.
 
-Exit codes: plan: 0 certified, 1 not certified (infeasible); simulate: 0 success, 1 the run did
-not meet its success criteria; batch: 0 every run recorded (failed runs are results); all: 2 error
-(bad input or solver failure).
+Exit codes (the constants below): plan: 0 certified, 1 not certified (infeasible); verify: 0 the
+certificate holds, 1 it does not; simulate: 0 success, 1 the run did not meet its success
+criteria; batch: 0 every run recorded (failed runs are results); all: 2 error (bad input or
+solver failure).
 Errors are one line on stderr; set VSPLAN_DEBUG=1 for a traceback of unexpected failures.
 """
 
@@ -18,7 +20,13 @@ from vsplan.errors import VsplanError
 from vsplan.examples import SHIPPED_EXAMPLES, example_path
 from vsplan.fileformat import check_output_file, check_output_folder, integer, one_line, write_bytes
 
-EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
+#: Exit codes of every command (module docstring; docs/formats.md).
+EXIT_CERTIFIED = 0
+EXIT_NOT_CERTIFIED = 1
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+#: `-o -`: the plan goes to standard output.
+STDOUT = "-"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,12 +41,15 @@ def build_parser() -> argparse.ArgumentParser:
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("problem", nargs="?", help="problem file (YAML or JSON)")
     source.add_argument("--example", choices=SHIPPED_EXAMPLES, help="use a built-in problem (paper §4)")
-    p.add_argument("-o", "--output", required=True, help="plan file to write (JSON)")
+    p.add_argument("-o", "--output", required=True, help="plan file to write (JSON); '-' for standard output")
     p.add_argument("--figure", help="also write the 3D and image-plane figure (PNG, PDF, SVG)")
     p.add_argument("--degree", type=int, help="override planner.translation_degree")
     p.add_argument("--solver", help="override planner.solver (clarabel, scs, csdp, mosek)")
     p.add_argument("--objective", help="override planner.objective (shortest, feasibility)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    v = sub.add_parser("verify", help="re-run the independent verification of a plan file from the file alone")
+    v.add_argument("plan", help="plan file (JSON) written by `vsplan plan`")
+    v.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     s = sub.add_parser("simulate", help="teach, plan and servo in the Drake simulation (docs/simulation.md)")
     s.add_argument("scenario", help="scenario file (YAML) or the name of a shipped scenario (e.g. fig2)")
     s.add_argument("-o", "--output", required=True, help="output folder (summary.json, log.npz, ...)")
@@ -60,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "plan":
             return _plan_command(args)
+        if args.command == "verify":
+            return _verify_command(args)
         if args.command == "simulate":
             return _simulate_command(args)
         if args.command == "batch":
@@ -69,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("vsplan: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except SystemExit as exc:  # Drake's DRAKE_DEMAND ends as SystemExit: a solver failure, not an exit
         print(f"vsplan: error: solver failure: {one_line(exc.code)}", file=sys.stderr)
         return EXIT_ERROR
@@ -92,16 +105,52 @@ def _plan_command(args: argparse.Namespace) -> int:
                                    ("objective", args.objective and args.objective.lower())) if v is not None}
     if overrides:
         problem = with_planner(problem, **overrides)
-    output = check_output_file(args.output, inputs=[source])
+    to_stdout = args.output == STDOUT
+    output = None if to_stdout else check_output_file(args.output, inputs=[source])
     figure = _figure_path(Path(args.figure), inputs=[source, output]) if args.figure else None
-    result = plan(problem)
+    try:
+        result = plan(problem)
+    except VsplanError as exc:  # e.g. a degenerate estimate: name the problem file as the loaders do
+        raise VsplanError(f"{source}: {exc}") from None
     image = _render_figure(result, problem, figure) if figure else None
-    result.save(output, inputs=[source])
+    if to_stdout:
+        sys.stdout.write(result.to_json())
+        sys.stdout.flush()
+    else:
+        result.save(output, inputs=[source])
     if figure:
         write_bytes(figure, image, inputs=[source, output])
     if not args.quiet:
-        print(summary(result, problem, output, args.figure))
+        print(summary(result, problem, "standard output" if to_stdout else output, args.figure),
+              file=sys.stderr if to_stdout else sys.stdout)
     return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
+
+
+def _verify_command(args: argparse.Namespace) -> int:
+    """Re-run the verification of a plan file; 0 only if its certificate holds."""
+    from vsplan.plan_verification import audit_plan_file
+
+    audit = audit_plan_file(args.plan)
+    if not args.quiet:
+        print(verify_summary(audit, args.plan))
+    return EXIT_CERTIFIED if audit.holds else EXIT_NOT_CERTIFIED
+
+
+def verify_summary(audit, path: str) -> str:
+    """The report printed by `vsplan verify`: the plan, its digest, the re-run margins, the verdict."""
+    plan, v = audit.plan, audit.verification
+    unit = "m" if plan.units == "m" else "normalized units"
+    digest = {"match": "matches the content", "absent": "none (edits cannot be detected)",
+              "mismatch": "DOES NOT MATCH: the file was edited after it was written"}[audit.digest]
+    lines = [f"plan         {path}: status {plan.status}, {len(plan.points_D)} points, translation degree "
+             f"{plan.translation_degree}",
+             f"digest       {digest}",
+             f"verification {len(v.checks) - len(v.failures())} of {len(v.checks)} checks pass, re-run from the file"]
+    lines += margin_lines(v.margins(), [c.to_dict() for c in v.checks], unit)
+    lines += [f"  {d}" for d in audit.disagreements]
+    reasons = audit.reasons()
+    lines.append("certificate  HOLDS" if not reasons else f"certificate  DOES NOT HOLD: {'; '.join(reasons)}")
+    return "\n".join(lines)
 
 
 def _figure_path(path: Path, inputs: list[Path]) -> Path:
@@ -168,19 +217,26 @@ def summary(result, problem, output: Path, figure: str | None) -> str:
     ]
     lines += [f"note         {a}" for a in result.estimation.get("assumptions", [])]
     lines.append(f"status       {result.status.upper()}: {result.reason}")
-    for key, label, u in (("min_image_margin_px", "image margin", "px"), ("min_depth", "depth", unit),
-                          ("min_workspace_slack", "workspace", unit),
-                          ("min_obstacle_clearance", "obstacle gap", unit)):
-        if key in m:
-            lines.append(f"  {label:<13}{m[key]:>10.4g} {u:<5} at a = {m[key + '_at']:.3f}  "
-                         f"({m[key + '_constraint']})")
-    failed = [c for c in result.checks if not c["passed"]]
-    if failed:
-        lines.append(f"  {len(failed)} check(s) fail, first: {failed[0]['name']} = {failed[0]['min']:.4g} "
-                     f"< {failed[0]['required']:g} at a = {failed[0]['at']:.3f}")
+    lines += margin_lines(m, result.checks, unit)
     lines.append("timings ms   " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
     lines.append(f"wrote        {output}" + (f", {figure}" if figure else ""))
     return "\n".join(lines)
+
+
+def margin_lines(margins: dict, checks: list[dict], unit: str) -> list[str]:
+    """The smallest margin of each kind and the first failed check, as `vsplan plan` prints them."""
+    lines = []
+    for key, label, u in (("min_image_margin_px", "image margin", "px"), ("min_depth", "depth", unit),
+                          ("min_workspace_slack", "workspace", unit),
+                          ("min_obstacle_clearance", "obstacle gap", unit)):
+        if key in margins:
+            lines.append(f"  {label:<13}{margins[key]:>10.4g} {u:<5} at a = {margins[key + '_at']:.3f}  "
+                         f"({margins[key + '_constraint']})")
+    failed = [c for c in checks if not c["passed"]]
+    if failed:
+        lines.append(f"  {len(failed)} check(s) fail, first: {failed[0]['name']} = {failed[0]['min']:.4g} "
+                     f"< {failed[0]['required']:g} at a = {failed[0]['at']:.3f}")
+    return lines
 
 
 if __name__ == "__main__":

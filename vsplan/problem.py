@@ -133,6 +133,8 @@ _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_ini
 _REQUIRED = ("intrinsics", "image_size", "points_initial", "points_desired")
 #: Largest image side accepted, pixels.
 MAX_IMAGE_SIDE = 100_000
+#: Most points accepted in a view (estimation and the SDP grow with n; docs/formats.md).
+MAX_POINTS = 10_000
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -214,6 +216,8 @@ def _image_size(value: Any) -> tuple[int, int]:
 
 
 def _points(value: Any, key: str) -> np.ndarray:
+    if isinstance(value, list) and len(value) > MAX_POINTS:
+        raise VsplanError(f"'{key}' has {len(value)} points: at most {MAX_POINTS} are accepted")
     points = _array(value, key, (None, 2))
     if len(points) == 0:
         raise VsplanError(f"'{key}' must be a non-empty n x 2 list of pixel coordinates")

@@ -16,6 +16,7 @@ from pydrake.solvers import MathematicalProgram
 
 from vsplan.certificates import add_nonnegative_on_unit_interval, bernstein_certified
 from vsplan.constraints import PolynomialFamily, halfspace_polynomial
+from vsplan.fileformat import one_line
 from vsplan.polynomials import bernstein_coefficients
 from vsplan.planner.solvers import read_result
 from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
@@ -83,7 +84,11 @@ def solve_program(run: Planning, families: list[PolynomialFamily]) -> Step:
     run.timer.build += time.perf_counter() - t0
     if prog.num_vars() == 0:  # nothing to decide or certify by SDP (solvers may crash on it)
         return Step("solved", "no SDP needed", np.zeros(0), 0.0)
-    result, elapsed = run.solver.solve(prog)
+    try:
+        result, elapsed = run.solver.solve(prog)
+    except (SystemExit, RuntimeError) as exc:  # Drake's DRAKE_DEMAND ends as SystemExit
+        run.steps += 1
+        return Step("error", f"{run.solver.name} failed: {one_line(exc, 200)}")
     run.timer.solve += elapsed
     run.steps += 1
     status, detail, timed_out = read_result(result, elapsed, run.solver.time_limit_s)

@@ -18,6 +18,7 @@ from vsplan.certificates import normalize
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
                                 fixed_obstacle_polynomials, visibility_polynomials,
                                 workspace_polynomials)
+from vsplan.errors import drake_guard
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
 from vsplan.planner.convex_step import solve_step
@@ -35,6 +36,7 @@ from vsplan.verification import Verification
 Outcome = tuple[str, str, np.ndarray, Verification]
 
 
+@drake_guard("planning")
 def plan(problem: Problem) -> Plan:
     """Plan a certified camera trajectory for a validated problem.
 
@@ -45,7 +47,9 @@ def plan(problem: Problem) -> Plan:
         stopped at the time limit (`planner.time_limit_s`).
 
     Raises:
-        VsplanError: the data cannot be planned from (degenerate estimation, solver unavailable).
+        VsplanError: the data cannot be planned from (degenerate estimation, solver unavailable),
+            or Drake stopped on an internal check (its DRAKE_DEMAND ends as SystemExit, never
+            let out of vsplan).
     """
     start = time.perf_counter()
     run = start_planning(problem)
@@ -201,7 +205,8 @@ def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verificati
         points_D=est.points_D, K_hat=p.intrinsics, image_size=p.image_size,
         points_initial=p.points_initial, points_desired=p.points_desired, units=est.units,
         estimation={"method": est.method, "reason": est.reason, "assumptions": est.assumptions,
-                    "warnings": list(est.warnings),
+                    "warnings": list(est.warnings), "t_ini": est.t_ini.tolist(),
+                    "xi_ini": aligned_euler_parameters(est.R_ini, np.eye(3))[0].tolist(),
                     "reprojection_rms_px": est.reprojection_rms_px,
                     "homography_rms_px": est.homography_rms_px},
         margins=verification.margins(),
@@ -209,4 +214,5 @@ def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verificati
         timings_ms=run.timer.as_ms(total),
         solver={"name": p.planner.solver, "steps": run.steps, "certificates": run.certificates},
         planner=asdict(p.planner) | {"translation_degree": run.family.degree},
+        problem=p.to_dict(),
     )

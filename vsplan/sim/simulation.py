@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from vsplan.errors import VsplanError
+from vsplan.errors import VsplanError, drake_guard
 from vsplan.fileformat import check_output_folder, make_output_folder
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
@@ -56,6 +56,7 @@ from vsplan.systems.reference import (
 )
 
 
+@drake_guard("the simulation")
 def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
              run_uncertified: bool = False) -> dict:
     """Runs one scenario end to end and writes summary.json, log.npz, problem.yaml, plan.json.
@@ -70,7 +71,8 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
 
     Raises:
         VsplanError: one-line message for malformed scenarios, unreachable poses, taught views
-            with missing features, and plans that are not certified (unless run_uncertified).
+            with missing features, and plans that are not certified (unless run_uncertified);
+            a Drake internal check that fails (SystemExit) ends as VsplanError too.
     """
     start = time.perf_counter()
     resolved = _resolve(scenario)
