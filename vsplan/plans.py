@@ -6,19 +6,15 @@ depths can be evaluated at any a in [0, 1] without the problem; an abscissa outs
 refused (VsplanError). Two plans are equal when every field is. The plan file (JSON, format 1)
 is documented in docs/formats.md.
 
-A plan file checks itself on load (`plan_from_dict`): K_hat is a valid intrinsics matrix, every
-coefficient is within the file layer's range, every point is in front of both end cameras,
-t(1) = 0 and r(1) is proportional to xi(I) (eq. 25-26), t(0) and r(0) reproduce the estimated
-initial pose recorded in `estimation` (t_ini, xi_ini up to scale and sign), the eq. 28
-corrections at a = 0 and a = 1 are small against the estimate's reprojection error (the image
-trajectory describes the camera path), a certified status has checks that all passed, and the
-recorded `problem` agrees with the plan's own views and intrinsics. The file also carries a
-`digest` of its content, so that `load_plan` can warn when it was edited after it was written.
+A plan file checks itself on load (`plan_from_dict`): its schema here, then its boundary
+conditions and consistency (vsplan.plan_integrity: K_hat valid, points in front of both end
+cameras, t(1) = 0, r(1) ~ xi(I), t(0) and r(0) at the recorded estimate, small eq. 28
+corrections, the recorded `problem` agreeing). The file carries the `problem` planned and a
+`digest` of its content, so that `load_plan` warns when it was edited after it was written.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import warnings
 from dataclasses import dataclass, field, fields
@@ -32,30 +28,19 @@ from pydrake.math import RigidTransform, RotationMatrix
 from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    check_format, check_keys, choice, integer, mapping, number, numbers, read_mapping, sequence, string,
+    check_format, check_keys, choice, integer, mapping, numbers, read_mapping, sequence, string,
     write_text,
 )
 from vsplan.geometry import rotation_from_euler_parameters
+from vsplan.plan_integrity import check_consistency, content_digest, digest_status, json_value
 from vsplan.polynomials import derivative, evaluate
+from vsplan.problem import MAX_POINTS
 from vsplan.problem import _intrinsics as intrinsics_matrix
-from vsplan.problem import MAX_POINTS, problem_from_dict
 
 FORMAT = 1
 STATUSES = ("certified", "infeasible", "error")
 #: Round-off accepted beyond either end of the abscissa range [0, 1].
 ABSCISSA_TOLERANCE = 1e-12
-#: Relative round-off accepted in the boundary conditions: |t(1)| and |t(0) - t_ini| against
-#: max(1, largest coefficient), the direction of r(0), r(1) against xi_ini, xi(I) (unit vectors).
-ENDPOINT_TOLERANCE = 1e-6
-#: Largest eq. 28 correction accepted at a = 0 or 1, pixels: CORRECTION_RMS_FACTOR times the
-#: estimate's reprojection RMS plus the larger of CORRECTION_FLOOR_PX and CORRECTION_DIAGONAL
-#: of the image diagonal. Measured on fig1/fig3 with uniform noise up to 5 px: the largest
-#: correction is 3 to 6 times the RMS (7 px at most); moving t(0) by 0.01 units exceeds it.
-CORRECTION_RMS_FACTOR = 10.0
-CORRECTION_FLOOR_PX = 5.0
-CORRECTION_DIAGONAL = 0.01
-
-
 class EditedPlanWarning(UserWarning):
     """The plan file's digest does not match its content: it was edited after it was written."""
 
@@ -146,6 +131,11 @@ class Plan:
         f, _ = camera_frame_polynomials(traj, self.K_hat, self.points_D)
         return f, image_corrections(f, self.points_initial, self.points_desired)
 
+    def image_corrections(self, a: float | np.ndarray) -> np.ndarray:
+        """The eq. 28 corrections w_i(a) added to the projections, pixels: (n, 2) or (N, n, 2)."""
+        _, w = self._frame_polynomials
+        return evaluate(w, _abscissae(a), axis=1)
+
     def image_points(self, a: float | np.ndarray) -> np.ndarray:
         """Planned image points p_i(a) of eq. 28, pixels: (n, 2), or (N, n, 2) for an array a."""
         f, w = self._frame_polynomials
@@ -207,7 +197,7 @@ class Plan:
 
     def to_json(self) -> str:
         """The plan file's text (JSON, indented, ending in a newline)."""
-        return json.dumps(self.to_dict(), indent=2, default=_json_default) + "\n"
+        return json.dumps(self.to_dict(), indent=2, default=json_value) + "\n"
 
 
 _REQUIRED = ("status", "reason", "translation", "rotation", "points", "intrinsics", "image_size",
@@ -264,97 +254,6 @@ def plan_from_dict(d: Any) -> Plan:
     return plan
 
 
-def check_consistency(plan: Plan) -> None:
-    """Refuse a plan whose trajectory does not describe the camera path between its two views.
-
-    Checked: every point in front of both end cameras; t(1) = 0 and r(1) proportional to xi(I)
-    (eq. 25-26); t(0), r(0) equal to the recorded `estimation.t_ini`, `estimation.xi_ini` (up
-    to scale and sign, when recorded); the eq. 28 corrections at a = 0, 1 within the tolerance
-    of CORRECTION_RMS_FACTOR; the recorded `problem` valid and agreeing with the plan's views.
-
-    Raises:
-        VsplanError: one line naming the plan key and the mismatch.
-    """
-    for a, view in ((0.0, "initial"), (1.0, "desired")):
-        depth = plan.depths(a)
-        if np.any(depth <= 0):
-            i = int(np.argmin(depth))
-            raise VsplanError(f"plan key 'points[{i}]' lies behind the {view} camera (depth {depth[i]:.4g})")
-    scale = max(1.0, float(np.abs(plan.translation).max()))
-    t1 = plan.translation.sum(axis=0)
-    if np.linalg.norm(t1) > ENDPOINT_TOLERANCE * scale:
-        raise VsplanError(f"plan key 'translation' does not end at t(1) = 0 (|t(1)| = {np.linalg.norm(t1):.3g})")
-    if not _parallel(plan.rotation.sum(axis=0), np.array([0.0, 0.0, 0.0, 1.0])):
-        raise VsplanError("plan key 'rotation' does not end at the desired orientation (r(1) not along xi(I))")
-    _check_initial_pose(plan, scale)
-    worst, allowed = _largest_correction(plan)
-    if worst > allowed:
-        raise VsplanError(f"plan's image trajectory does not describe its camera path: the eq. 28 correction "
-                          f"at an end is {worst:.3g} px (allowed {allowed:.3g} px)")
-    if plan.problem:
-        _check_problem(plan)
-
-
-def _check_initial_pose(plan: Plan, scale: float) -> None:
-    est = plan.estimation
-    if "t_ini" in est:
-        t_ini = np.array(numbers(est["t_ini"], "estimation.t_ini", (3,)))
-        if np.linalg.norm(plan.translation[0] - t_ini) > ENDPOINT_TOLERANCE * scale:
-            raise VsplanError("plan key 'translation' does not start at the estimated initial position "
-                              f"'estimation.t_ini' (off by {np.linalg.norm(plan.translation[0] - t_ini):.3g})")
-    if "xi_ini" in est:
-        xi_ini = np.array(numbers(est["xi_ini"], "estimation.xi_ini", (4,)))
-        if not _parallel(plan.rotation[0], xi_ini):
-            raise VsplanError("plan key 'rotation' does not start at the estimated initial orientation "
-                              "'estimation.xi_ini'")
-
-
-def _parallel(r: np.ndarray, xi: np.ndarray) -> bool:
-    """r and xi are the same orientation: proportional up to scale and sign (unit vectors)."""
-    if np.linalg.norm(xi) == 0:
-        return False
-    u, v = r / np.linalg.norm(r), xi / np.linalg.norm(xi)
-    return min(np.linalg.norm(u - v), np.linalg.norm(u + v)) <= ENDPOINT_TOLERANCE
-
-
-def _largest_correction(plan: Plan) -> tuple[float, float]:
-    """(largest eq. 28 correction at a = 0 or 1, the largest accepted), pixels."""
-    _, w = plan._frame_polynomials
-    worst = float(max(np.abs(evaluate(w, 0.0, axis=1)).max(), np.abs(evaluate(w, 1.0, axis=1)).max()))
-    rms = plan.estimation.get("reprojection_rms_px", 0.0)
-    rms = number(rms, "estimation.reprojection_rms_px", 0.0) if rms is not None else 0.0
-    diagonal = float(np.hypot(*plan.image_size))
-    return worst, CORRECTION_RMS_FACTOR * rms + max(CORRECTION_FLOOR_PX, CORRECTION_DIAGONAL * diagonal)
-
-
-def _check_problem(plan: Plan) -> None:
-    try:
-        problem = problem_from_dict(plan.problem)
-    except VsplanError as exc:
-        raise VsplanError(f"plan key 'problem': {exc}") from None
-    for key, mine, theirs in (("intrinsics", plan.K_hat, problem.intrinsics),
-                              ("points_initial", plan.points_initial, problem.points_initial),
-                              ("points_desired", plan.points_desired, problem.points_desired),
-                              ("image_size", plan.image_size, problem.image_size)):
-        if not _equal(np.asarray(mine), np.asarray(theirs)):
-            raise VsplanError(f"plan key '{key}' differs from 'problem.{key}'")
-
-
-def content_digest(d: dict) -> str:
-    """"sha256:" and the hex SHA-256 of the canonical JSON of `d` without its `digest` (keys
-    sorted, no spaces, numbers as JSON writes them)."""
-    body = {k: v for k, v in d.items() if k != "digest"}
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"), default=_json_default)
-    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def digest_status(d: dict) -> str:
-    """"match", "mismatch" (edited after it was written) or "absent" for a plan-file dictionary."""
-    if "digest" not in d:
-        return "absent"
-    return "match" if d["digest"] == content_digest(d) else "mismatch"
-
-
 def load_plan(path: str | Path) -> Plan:
     """Read and validate a plan file (JSON whatever its name; rules in docs/formats.md).
 
@@ -403,11 +302,3 @@ def _equal(x: Any, y: Any) -> bool:
     if isinstance(x, (list, tuple)) and isinstance(y, (list, tuple)):
         return len(x) == len(y) and all(_equal(u, v) for u, v in zip(x, y))
     return bool(x == y)
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    raise TypeError(f"cannot serialise {type(value).__name__}")
