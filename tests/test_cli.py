@@ -60,6 +60,7 @@ def test_degenerate_points_are_an_error(tmp_path):
     problem.write_text(yaml.safe_dump(d))
     r = run("plan", str(problem), "-o", str(out))
     assert r.returncode == 2 and "collinear" in r.stderr and not out.exists()
+    assert r.stderr.startswith(f"vsplan: error: {problem}: 'points_desired' points are (nearly) collinear")
 
 
 def test_shipped_examples_match_their_generator():
@@ -106,3 +107,30 @@ def test_binary_problem_file_is_one_line(tmp_path):
 def test_degree_above_the_cap_is_refused(tmp_path):
     r = run("plan", "--example", "fig1", "--degree", "22", "-o", str(tmp_path / "plan.json"))
     assert r.returncode == 2 and "between 1 and 12" in r.stderr
+
+
+def test_plan_to_stdout_then_verify(tmp_path):
+    """`-o -`: the plan file is all of stdout (the summary goes to stderr); `verify` reads it back."""
+    r = run("plan", "--example", "fig1", "-o", "-")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["status"] == "certified"
+    assert "status       CERTIFIED" in r.stderr and "CERTIFIED" not in r.stdout.replace('"certified"', "")
+    plan = tmp_path / "plan.json"
+    plan.write_text(r.stdout)
+    v = run("verify", str(plan))
+    assert v.returncode == 0 and v.stdout.splitlines()[-1] == "certificate  HOLDS", v.stdout + v.stderr
+    assert v.stderr == ""
+
+
+def test_verify_of_an_infeasible_plan_exits_1(tmp_path):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--example", "fig1", "--degree", "1", "-o", str(out), "-q"]) == 1
+    r = run("verify", str(out))
+    assert r.returncode == 1
+    assert r.stdout.splitlines()[-1].startswith("certificate  DOES NOT HOLD: the plan is not certified "
+                                                "(status infeasible); re-run check fails: obstacle 0")
+
+
+def test_verify_of_a_problem_file_is_one_line_exit_2():
+    r = run("verify", str(example_path("fig1")))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not valid JSON" in r.stderr

@@ -149,6 +149,21 @@ def test_hostile_value_is_refused_naming_the_key(capsys, tmp_path, problem_dict,
     refused(capsys, tmp_path, plan_args(problem, tmp_path), message)
 
 
+def test_too_many_points_are_refused(capsys, tmp_path, problem_dict):
+    many = [[100.0 + i % 400, 100.0 + i // 400] for i in range(10_001)]
+    d = problem_dict | {"points_initial": many, "points_desired": many}
+    problem = write_problem(tmp_path, json.dumps(d), "p.json")
+    refused(capsys, tmp_path, plan_args(problem, tmp_path),
+            "'points_initial' has 10001 points: at most 10000 are accepted")
+
+
+def test_estimator_error_names_the_problem_file(capsys, tmp_path, problem_dict):
+    d = problem_dict | {"points_initial": [[100 + 20 * i, 100 + 10 * i] for i in range(9)]}
+    problem = write_problem(tmp_path, yaml.safe_dump(d))
+    refused(capsys, tmp_path, plan_args(problem, tmp_path),
+            f"vsplan: error: {problem}: 'points_initial' points are (nearly) collinear")
+
+
 def test_yaml_nan_spelling_is_refused(capsys, tmp_path, problem_dict):
     text = yaml.safe_dump(problem_dict).replace("radius: ", "radius: .nan #", 1)
     problem = write_problem(tmp_path, text)
@@ -223,6 +238,32 @@ def test_solver_system_exit_is_one_line_exit_2(capsys, tmp_path, problem_file, m
     assert "more lines" in err
 
 
+def test_library_plan_never_leaks_system_exit(fig1_problem, monkeypatch):
+    """A DRAKE_DEMAND inside the solve (SystemExit) is an `error` plan naming the solver."""
+    from vsplan.planner.solvers import Solver
+
+    def drake_demand(self, prog):
+        raise SystemExit("abort: Failure at solvers/foo.cc:12 in Bar(): condition 'x' failed.")
+
+    monkeypatch.setattr(Solver, "solve", drake_demand)
+    result = vsplan.planner.plan(fig1_problem)
+    assert result.status == "error"
+    assert result.reason == ("solver failed: clarabel failed: abort: Failure at solvers/foo.cc:12 in Bar(): "
+                             "condition 'x' failed.")
+
+
+def test_library_entry_points_turn_system_exit_into_vsplan_error(fig1_problem, monkeypatch):
+    import vsplan.planner.planning
+    from vsplan.errors import VsplanError
+
+    def drake_demand(problem):
+        raise SystemExit("abort: condition 'is_finite' failed")
+
+    monkeypatch.setattr(vsplan.planner.planning, "start_planning", drake_demand)
+    with pytest.raises(VsplanError, match="^planning failed inside Drake: abort: condition 'is_finite' failed$"):
+        vsplan.planner.plan(fig1_problem)
+
+
 # ------------------------------------------------------------------ simulate and batch
 
 def fig2_scenario():
@@ -239,6 +280,10 @@ def fig2_scenario():
     (lambda d: d["camera"].update(K=[[800, 0, "320"], [0, 800, 240], [0, 0, 1]]),
      "'camera.K[0][2]' must be a number, not a string"),
     (lambda d: d.update(duration_s=1e308), "'duration_s' must be a number <= 1e+06"),
+    (lambda d: d["cameras"]["initial"].update(target=list(d["cameras"]["initial"]["position"])),
+     "'cameras.initial' is a degenerate pose: 'position' equals 'target' (no view direction)"),
+    (lambda d: d["cameras"]["desired"].update(up=[0.0, 0.0, 0.0]),
+     "'cameras.desired' is a degenerate pose: 'up' is zero or parallel to the view direction"),
 ])
 def test_bad_scenario_writes_no_output_folder(capsys, tmp_path, edit, message):
     data = fig2_scenario()
