@@ -7,8 +7,8 @@ Checked on load (plans.plan_from_dict calls check_consistency), with these toler
   the estimated initial pose recorded in `estimation.t_ini` and `estimation.xi_ini` (r up to
   scale and sign): within ENDPOINT_TOLERANCE, relative;
 - the eq. 28 corrections w_i at a = 0 and a = 1 (the file's own views minus the projections of
-  its points from the end poses) at most CORRECTION_RMS_FACTOR times the estimate's reprojection
-  RMS plus max(CORRECTION_FLOOR_PX, CORRECTION_DIAGONAL x image diagonal): otherwise the image
+  its points from the end poses) at most max(CORRECTION_RMS_FACTOR, sqrt(2 n)) times the
+  estimate's reprojection RMS (sqrt(2 n) RMS bounds the largest of the 2 n residuals) plus max(CORRECTION_FLOOR_PX, CORRECTION_DIAGONAL x image diagonal): otherwise the image
   trajectory no longer describes the camera path;
 - the recorded `problem` valid and agreeing with the plan's intrinsics, image size and views.
 
@@ -34,9 +34,9 @@ if TYPE_CHECKING:
 #: Relative round-off accepted in the boundary conditions: |t(1)| and |t(0) - t_ini| against
 #: max(1, largest coefficient), the direction of r(0), r(1) against xi_ini, xi(I) (unit vectors).
 ENDPOINT_TOLERANCE = 1e-6
-#: Largest eq. 28 correction accepted at a = 0 or 1, pixels: CORRECTION_RMS_FACTOR times the
-#: estimate's reprojection RMS plus the larger of CORRECTION_FLOOR_PX and CORRECTION_DIAGONAL
-#: of the image diagonal. Measured on fig1/fig3 with uniform noise up to 5 px: the largest
+#: Largest eq. 28 correction accepted at a = 0 or 1, pixels: max(CORRECTION_RMS_FACTOR, sqrt(2 n))
+#: times the estimate's reprojection RMS plus the larger of CORRECTION_FLOOR_PX and
+#: CORRECTION_DIAGONAL of the image diagonal. Measured on fig1/fig3 with uniform noise up to 5 px: the largest
 #: correction is 3 to 6 times the RMS (7 px at most); moving t(0) of fig1 sideways by 5 cm
 #: gives 119 px against the 8 px allowed.
 CORRECTION_RMS_FACTOR = 10.0
@@ -50,7 +50,7 @@ def check_consistency(plan: Plan) -> None:
     Checked: every point in front of both end cameras; t(1) = 0 and r(1) proportional to xi(I)
     (eq. 25-26); t(0), r(0) equal to the recorded `estimation.t_ini`, `estimation.xi_ini` (up
     to scale and sign, when recorded); the eq. 28 corrections at a = 0, 1 within the tolerance
-    of CORRECTION_RMS_FACTOR; the recorded `problem` valid and agreeing with the plan's views.
+    of _largest_correction; the recorded `problem` valid and agreeing with the plan's views.
 
     Raises:
         VsplanError: one line naming the plan key and the mismatch.
@@ -103,7 +103,8 @@ def _largest_correction(plan: Plan) -> tuple[float, float]:
     rms = plan.estimation.get("reprojection_rms_px", 0.0)
     rms = number(rms, "estimation.reprojection_rms_px", 0.0) if rms is not None else 0.0
     diagonal = float(np.hypot(*plan.image_size))
-    return worst, CORRECTION_RMS_FACTOR * rms + max(CORRECTION_FLOOR_PX, CORRECTION_DIAGONAL * diagonal)
+    factor = max(CORRECTION_RMS_FACTOR, np.sqrt(2 * len(plan.points_D)))
+    return worst, factor * rms + max(CORRECTION_FLOOR_PX, CORRECTION_DIAGONAL * diagonal)
 
 
 def _check_problem(plan: Plan) -> None:
