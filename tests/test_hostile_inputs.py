@@ -91,6 +91,24 @@ def test_hostile_file_is_refused(capsys, tmp_path, name, content, message):
     assert str(problem) in err
 
 
+@pytest.mark.parametrize("name, content, message", [
+    ("binary.json", b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "is not a text file (it holds NUL bytes)"),
+    ("deep.json", deep_json(100_000), "nested too deeply"),
+    ("dup.json", '{"status": "certified", "status": "error"}', "duplicate key 'status'"),
+    ("list.json", "[1, 2, 3]", "the plan file must be a mapping of keys (got a list)"),
+    ("unknown.json", '{"status": "certified", "centre": 1}', "unknown key 'centre'"),
+])
+def test_hostile_plan_file_is_refused_by_verify(capsys, tmp_path, name, content, message):
+    plan = write_problem(tmp_path, content, name)
+    err = refused(capsys, tmp_path, ["verify", str(plan)], message)
+    assert str(plan) in err
+
+
+def test_plan_file_fifo_does_not_block_verify(capsys, tmp_path):
+    os.mkfifo(tmp_path / "plan.json")
+    refused(capsys, tmp_path, ["verify", str(tmp_path / "plan.json")], "the plan file is not a regular file")
+
+
 def test_duplicate_yaml_key_is_refused_naming_the_key(capsys, tmp_path, problem_dict):
     text = yaml.safe_dump(problem_dict, sort_keys=False) + "image_size: [64000, 48000]\n"
     problem = write_problem(tmp_path, text)
