@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vsplan.errors import VsplanError
-from vsplan.fileformat import read_mapping
-from vsplan.plans import Plan, digest_status, plan_from_dict
+from vsplan.plans import Plan, read_plan_file
 from vsplan.problem import problem_from_dict
 from vsplan.verification import Verification, verify
 
@@ -58,17 +57,12 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
         VsplanError: one line naming the file when it is malformed, inconsistent, or predates
             the `problem` key (so that it cannot be verified from the file alone).
     """
-    path = Path(path)
-    d = read_mapping(path, "plan file", syntax="json")
-    try:
-        plan = plan_from_dict(d)
-    except VsplanError as exc:
-        raise VsplanError(f"{path}: {exc}") from None
+    plan, digest = read_plan_file(path)
     if not plan.problem:
         raise VsplanError(f"{path}: the plan file predates the 'problem' key, so it cannot be verified "
                           "from the file alone (plan again to write one that can)")
     verification = verify(problem_from_dict(plan.problem), plan.points_D, plan.translation, plan.rotation)
-    return PlanAudit(plan, digest_status(d), verification, disagreements(plan.checks, verification))
+    return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))
 
 
 def disagreements(recorded: list[dict], verification: Verification) -> list[str]:

@@ -255,7 +255,21 @@ def plan_from_dict(d: Any) -> Plan:
 
 
 def load_plan(path: str | Path) -> Plan:
-    """Read and validate a plan file (JSON whatever its name; rules in docs/formats.md).
+    """Read and validate a plan file (JSON whatever its name; rules in docs/formats.md); warn
+    (EditedPlanWarning) when its digest does not match its content.
+
+    Raises:
+        VsplanError: one line naming the file and the offending key.
+    """
+    plan, digest = read_plan_file(path)
+    if digest == "mismatch":
+        warnings.warn(f"{path}: the plan file was edited after it was written (its digest does not match)",
+                      EditedPlanWarning, stacklevel=2)
+    return plan
+
+
+def read_plan_file(path: str | Path) -> tuple[Plan, str]:
+    """The validated plan of a plan file and its digest status ("match", "mismatch", "absent").
 
     Raises:
         VsplanError: one line naming the file and the offending key.
@@ -263,13 +277,9 @@ def load_plan(path: str | Path) -> Plan:
     path = Path(path)
     d = read_mapping(path, "plan file", syntax="json")
     try:
-        plan = plan_from_dict(d)
+        return plan_from_dict(d), digest_status(d)
     except VsplanError as exc:
         raise VsplanError(f"{path}: {exc}") from None
-    if digest_status(d) == "mismatch":
-        warnings.warn(f"{path}: the plan file was edited after it was written (its digest does not match)",
-                      EditedPlanWarning, stacklevel=2)
-    return plan
 
 
 def _intrinsics(value: Any) -> np.ndarray:
