@@ -91,6 +91,24 @@ def test_hostile_file_is_refused(capsys, tmp_path, name, content, message):
     assert str(problem) in err
 
 
+@pytest.mark.parametrize("name, content, message", [
+    ("binary.json", b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "is not a text file (it holds NUL bytes)"),
+    ("deep.json", deep_json(100_000), "nested too deeply"),
+    ("dup.json", '{"status": "certified", "status": "error"}', "duplicate key 'status'"),
+    ("list.json", "[1, 2, 3]", "the plan file must be a mapping of keys (got a list)"),
+    ("unknown.json", '{"status": "certified", "centre": 1}', "unknown key 'centre'"),
+])
+def test_hostile_plan_file_is_refused_by_verify(capsys, tmp_path, name, content, message):
+    plan = write_problem(tmp_path, content, name)
+    err = refused(capsys, tmp_path, ["verify", str(plan)], message)
+    assert str(plan) in err
+
+
+def test_plan_file_fifo_does_not_block_verify(capsys, tmp_path):
+    os.mkfifo(tmp_path / "plan.json")
+    refused(capsys, tmp_path, ["verify", str(tmp_path / "plan.json")], "the plan file is not a regular file")
+
+
 def test_duplicate_yaml_key_is_refused_naming_the_key(capsys, tmp_path, problem_dict):
     text = yaml.safe_dump(problem_dict, sort_keys=False) + "image_size: [64000, 48000]\n"
     problem = write_problem(tmp_path, text)
@@ -147,6 +165,21 @@ def test_hostile_value_is_refused_naming_the_key(capsys, tmp_path, problem_dict,
     text = json.dumps(d) if syntax == "json" else yaml.safe_dump(d)
     problem = write_problem(tmp_path, text, f"p.{syntax}")
     refused(capsys, tmp_path, plan_args(problem, tmp_path), message)
+
+
+def test_too_many_points_are_refused(capsys, tmp_path, problem_dict):
+    many = [[100.0 + i % 400, 100.0 + i // 400] for i in range(10_001)]
+    d = problem_dict | {"points_initial": many, "points_desired": many}
+    problem = write_problem(tmp_path, json.dumps(d), "p.json")
+    refused(capsys, tmp_path, plan_args(problem, tmp_path),
+            "'points_initial' has 10001 points: at most 10000 are accepted")
+
+
+def test_estimator_error_names_the_problem_file(capsys, tmp_path, problem_dict):
+    d = problem_dict | {"points_initial": [[100 + 20 * i, 100 + 10 * i] for i in range(9)]}
+    problem = write_problem(tmp_path, yaml.safe_dump(d))
+    refused(capsys, tmp_path, plan_args(problem, tmp_path),
+            f"vsplan: error: {problem}: 'points_initial' points are (nearly) collinear")
 
 
 def test_yaml_nan_spelling_is_refused(capsys, tmp_path, problem_dict):
@@ -223,6 +256,32 @@ def test_solver_system_exit_is_one_line_exit_2(capsys, tmp_path, problem_file, m
     assert "more lines" in err
 
 
+def test_library_plan_never_leaks_system_exit(fig1_problem, monkeypatch):
+    """A DRAKE_DEMAND inside the solve (SystemExit) is an `error` plan naming the solver."""
+    from vsplan.planner.solvers import Solver
+
+    def drake_demand(self, prog):
+        raise SystemExit("abort: Failure at solvers/foo.cc:12 in Bar(): condition 'x' failed.")
+
+    monkeypatch.setattr(Solver, "solve", drake_demand)
+    result = vsplan.planner.plan(fig1_problem)
+    assert result.status == "error"
+    assert result.reason == ("solver failed: clarabel failed: abort: Failure at solvers/foo.cc:12 in Bar(): "
+                             "condition 'x' failed.")
+
+
+def test_library_entry_points_turn_system_exit_into_vsplan_error(fig1_problem, monkeypatch):
+    import vsplan.planner.planning
+    from vsplan.errors import VsplanError
+
+    def drake_demand(problem):
+        raise SystemExit("abort: condition 'is_finite' failed")
+
+    monkeypatch.setattr(vsplan.planner.planning, "start_planning", drake_demand)
+    with pytest.raises(VsplanError, match="^planning failed inside Drake: abort: condition 'is_finite' failed$"):
+        vsplan.planner.plan(fig1_problem)
+
+
 # ------------------------------------------------------------------ simulate and batch
 
 def fig2_scenario():
@@ -239,6 +298,10 @@ def fig2_scenario():
     (lambda d: d["camera"].update(K=[[800, 0, "320"], [0, 800, 240], [0, 0, 1]]),
      "'camera.K[0][2]' must be a number, not a string"),
     (lambda d: d.update(duration_s=1e308), "'duration_s' must be a number <= 1e+06"),
+    (lambda d: d["cameras"]["initial"].update(target=list(d["cameras"]["initial"]["position"])),
+     "'cameras.initial' is a degenerate pose: 'position' equals 'target' (no view direction)"),
+    (lambda d: d["cameras"]["desired"].update(up=[0.0, 0.0, 0.0]),
+     "'cameras.desired' is a degenerate pose: 'up' is zero or parallel to the view direction"),
 ])
 def test_bad_scenario_writes_no_output_folder(capsys, tmp_path, edit, message):
     data = fig2_scenario()

@@ -5,11 +5,18 @@ that the camera pose X_DC(a), the image points p_i(a) of eq. 28, their exact rat
 depths can be evaluated at any a in [0, 1] without the problem; an abscissa outside [0, 1] is
 refused (VsplanError). Two plans are equal when every field is. The plan file (JSON, format 1)
 is documented in docs/formats.md.
+
+A plan file checks itself on load (`plan_from_dict`): its schema here, then its boundary
+conditions and consistency (vsplan.plan_integrity: K_hat valid, points in front of both end
+cameras, t(1) = 0, r(1) ~ xi(I), t(0) and r(0) at the recorded estimate, small eq. 28
+corrections, the recorded `problem` agreeing). The file carries the `problem` planned and a
+`digest` of its content, so that `load_plan` warns when it was edited after it was written.
 """
 
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
@@ -25,12 +32,17 @@ from vsplan.fileformat import (
     write_text,
 )
 from vsplan.geometry import rotation_from_euler_parameters
+from vsplan.plan_integrity import check_consistency, content_digest, digest_status, json_value
 from vsplan.polynomials import derivative, evaluate
+from vsplan.problem import MAX_POINTS
+from vsplan.problem import _intrinsics as intrinsics_matrix
 
 FORMAT = 1
 STATUSES = ("certified", "infeasible", "error")
 #: Round-off accepted beyond either end of the abscissa range [0, 1].
 ABSCISSA_TOLERANCE = 1e-12
+class EditedPlanWarning(UserWarning):
+    """The plan file's digest does not match its content: it was edited after it was written."""
 
 
 @dataclass(eq=False)
@@ -55,6 +67,9 @@ class Plan:
             with `index` None when read from a file written before it existed.
         timings_ms: estimate, build, solve, verify, total.
         solver: solver name, status and iterations.
+        planner: the planner options used (the problem's, with any override).
+        problem: the problem planned, as its dictionary (Problem.to_dict), or {} for a file
+            written before the plan carried it.
 
     Equality compares every field (arrays element-wise), so a plan equals itself read back
     from its file.
@@ -76,6 +91,7 @@ class Plan:
     timings_ms: dict = field(default_factory=dict)
     solver: dict = field(default_factory=dict)
     planner: dict = field(default_factory=dict)
+    problem: dict = field(default_factory=dict)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Plan):
@@ -115,6 +131,11 @@ class Plan:
         f, _ = camera_frame_polynomials(traj, self.K_hat, self.points_D)
         return f, image_corrections(f, self.points_initial, self.points_desired)
 
+    def image_corrections(self, a: float | np.ndarray) -> np.ndarray:
+        """The eq. 28 corrections w_i(a) added to the projections, pixels: (n, 2) or (N, n, 2)."""
+        _, w = self._frame_polynomials
+        return evaluate(w, _abscissae(a), axis=1)
+
     def image_points(self, a: float | np.ndarray) -> np.ndarray:
         """Planned image points p_i(a) of eq. 28, pixels: (n, 2), or (N, n, 2) for an array a."""
         f, w = self._frame_polynomials
@@ -141,8 +162,8 @@ class Plan:
     # --- file ---------------------------------------------------------------------------------
 
     def to_dict(self) -> dict:
-        """The plan-file dictionary (format 1)."""
-        return {
+        """The plan-file dictionary (format 1), with the `digest` of the rest of it."""
+        d = {
             "format": FORMAT,
             "status": self.status,
             "reason": self.reason,
@@ -161,6 +182,9 @@ class Plan:
             "solver": self.solver,
             "planner": self.planner,
         }
+        if self.problem:
+            d["problem"] = self.problem
+        return d | {"digest": content_digest(d)}
 
     def save(self, path: str | Path, inputs: tuple = ()) -> None:
         """Write the plan file atomically as a plain file (rules in docs/formats.md).
@@ -169,12 +193,17 @@ class Plan:
             path: the plan file.
             inputs: files the plan was made from, which `path` must not replace.
         """
-        write_text(path, json.dumps(self.to_dict(), indent=2, default=_json_default) + "\n", inputs)
+        write_text(path, self.to_json(), inputs)
+
+    def to_json(self) -> str:
+        """The plan file's text (JSON, indented, ending in a newline)."""
+        return json.dumps(self.to_dict(), indent=2, default=json_value) + "\n"
 
 
 _REQUIRED = ("status", "reason", "translation", "rotation", "points", "intrinsics", "image_size",
              "points_initial", "points_desired", "units")
-_OPTIONAL = ("format", "estimation", "margins", "checks", "timings_ms", "solver", "planner")
+_OPTIONAL = ("format", "estimation", "margins", "checks", "timings_ms", "solver", "planner", "problem",
+             "digest")
 UNITS = ("m", "normalized")
 
 
@@ -194,11 +223,11 @@ def plan_from_dict(d: Any) -> Plan:
     q = _matrix(d["points"], "points", 3)
     p_ini = _matrix(d["points_initial"], "points_initial", 2)
     p_des = _matrix(d["points_desired"], "points_desired", 2)
+    if len(q) > MAX_POINTS:
+        raise VsplanError(f"plan key 'points' has {len(q)} points: at most {MAX_POINTS} are accepted")
     if not (len(q) == len(p_ini) == len(p_des)):
         raise VsplanError("plan keys 'points', 'points_initial' and 'points_desired' differ in length")
-    K = _matrix(d["intrinsics"], "intrinsics", 3)
-    if K.shape != (3, 3):
-        raise VsplanError("plan key 'intrinsics' must be 3x3")
+    K = _intrinsics(d["intrinsics"])
     size = sequence(d["image_size"], "image_size")
     if len(size) != 2:
         raise VsplanError("plan key 'image_size' must be two positive integers [width, height]")
@@ -211,17 +240,36 @@ def plan_from_dict(d: Any) -> Plan:
     failed = [i for i, c in enumerate(checks) if c.get("passed") != True]  # noqa: E712 (numpy bool too)
     if status == "certified" and failed:
         raise VsplanError(f"plan has status 'certified' but 'checks[{failed[0]}]' did not pass")
-    return Plan(status=status, reason=string(d["reason"], "reason"), translation=T, rotation=R,
+    if status == "certified" and not checks:
+        raise VsplanError("plan has status 'certified' but no 'checks'")
+    plan = Plan(status=status, reason=string(d["reason"], "reason"), translation=T, rotation=R,
                 points_D=q, K_hat=K, image_size=size, points_initial=p_ini, points_desired=p_des,
                 units=choice(d["units"], "units", UNITS),
                 estimation=mapping(d.get("estimation"), "estimation"),
                 margins=mapping(d.get("margins"), "margins"), checks=checks,
                 timings_ms=mapping(d.get("timings_ms"), "timings_ms"),
-                solver=mapping(d.get("solver"), "solver"), planner=mapping(d.get("planner"), "planner"))
+                solver=mapping(d.get("solver"), "solver"), planner=mapping(d.get("planner"), "planner"),
+                problem=mapping(d.get("problem"), "problem"))
+    check_consistency(plan)
+    return plan
 
 
 def load_plan(path: str | Path) -> Plan:
-    """Read and validate a plan file (JSON whatever its name; rules in docs/formats.md).
+    """Read and validate a plan file (JSON whatever its name; rules in docs/formats.md); warn
+    (EditedPlanWarning) when its digest does not match its content.
+
+    Raises:
+        VsplanError: one line naming the file and the offending key.
+    """
+    plan, digest = read_plan_file(path)
+    if digest == "mismatch":
+        warnings.warn(f"{path}: the plan file was edited after it was written (its digest does not match)",
+                      EditedPlanWarning, stacklevel=2)
+    return plan
+
+
+def read_plan_file(path: str | Path) -> tuple[Plan, str]:
+    """The validated plan of a plan file and its digest status ("match", "mismatch", "absent").
 
     Raises:
         VsplanError: one line naming the file and the offending key.
@@ -229,15 +277,21 @@ def load_plan(path: str | Path) -> Plan:
     path = Path(path)
     d = read_mapping(path, "plan file", syntax="json")
     try:
-        return plan_from_dict(d)
+        return plan_from_dict(d), digest_status(d)
     except VsplanError as exc:
         raise VsplanError(f"{path}: {exc}") from None
+
+
+def _intrinsics(value: Any) -> np.ndarray:
+    try:
+        return intrinsics_matrix(value)
+    except VsplanError as exc:
+        raise VsplanError(f"plan key {exc}") from None
 
 
 def _matrix(value: Any, key: str, columns: int) -> np.ndarray:
     rows = numbers(value, key, (None, columns))
     return np.array(rows, dtype=float).reshape(len(rows), columns)
-
 
 
 def _abscissae(a: float | np.ndarray) -> np.ndarray:
@@ -258,11 +312,3 @@ def _equal(x: Any, y: Any) -> bool:
     if isinstance(x, (list, tuple)) and isinstance(y, (list, tuple)):
         return len(x) == len(y) and all(_equal(u, v) for u, v in zip(x, y))
     return bool(x == y)
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    raise TypeError(f"cannot serialise {type(value).__name__}")
