@@ -77,8 +77,8 @@ def test_rotation_plan_turns_in_place_and_classic_ibvs_retreats(tmp_path):
 
 
 def test_rendered_arm_follows_the_fig2_plan(tmp_path):
-    """The paper's Fig. 2 with the arm and rendered images, sped up (4 s tracking, 6 s total)."""
-    summary = simulate(_scenario("fig2", controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
+    """The paper's Fig. 2 with the arm and rendered images, sped up (4 s tracking, 7.5 s total: the last second must be within tolerance)."""
+    summary = simulate(_scenario("fig2", controller__tracking_time_s=4.0, duration_s=7.5), tmp_path)
     assert summary["plan_status"] == "certified" and summary["success"]
     assert summary["final_translation_error_m"] < 0.005
     assert summary["final_rotation_error_deg"] < 0.5
@@ -94,15 +94,18 @@ def test_rendered_arm_follows_the_fig2_plan(tmp_path):
     assert np.max(error) < 1.0
 
 
-def test_arm_without_camera_link_points_touches_the_obstacle_and_fails(tmp_path):
-    """Planning for the camera center alone: the housing passes through the sphere (not a success)."""
+def test_arm_without_camera_link_points_is_refused_before_moving(tmp_path):
+    """Planning for the camera center alone: the housing would pass through the sphere; the arm
+    check sees it on the joint path and the run is refused before anything moves."""
     summary = simulate(_scenario("fig2", robot__camera_link_points=False,
                                  controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
     problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
     assert "camera_points" not in problem["planner"]
-    assert summary["min_obstacle_clearance_m"] > 0.0 and summary["features_lost"] == 0
-    assert summary["min_arm_obstacle_clearance_m"] < 0.0
-    assert not summary["success"]
+    check = summary["arm_check"]
+    assert not check["ok"] and check["certified_links"] == []
+    assert check["link"] in ("camera_link", "wrist_3_link") and check["min_clearance_m"] < 0.0
+    assert not summary["executed"] and not summary["success"]
+    assert summary["reason"].startswith("refused before moving: ")
 
 
 def test_camera_link_points_only_reach_arm_problems_with_scale_and_obstacles():
@@ -201,3 +204,27 @@ def test_workspace_reaches_the_problem(tmp_path):
     problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
     assert problem["workspace"] == [halfspace]
     assert summary["plan_status"] == "certified"
+
+
+def test_success_is_judged_over_the_last_second_not_the_last_frame(tmp_path):
+    """Fig. 2 free, tracked in 4 s and stopped at 6.5 s: the last frame is within 5 mm and
+    0.5 deg, but 1 s earlier the camera was still 7.9 mm away: not (yet) a success."""
+    changes = dict(controller__tracking_time_s=4.0, duration_s=6.5)
+    summary = simulate(_scenario("fig2_free", **changes), tmp_path / "one")
+    assert summary["final_translation_error_m"] < 0.005 and summary["final_rotation_error_deg"] < 0.5
+    assert summary["window_translation_error_m"] > 0.005 and not summary["success"]
+    assert summary["reason"].startswith("translation error up to ")
+    assert "in the last 1 s (tolerance 5 mm)" in summary["reason"]
+    wider = simulate(_scenario("fig2_free", success__window_s=0.0, **changes), tmp_path / "two")
+    assert wider["success"] and wider["reason"] == ""
+
+
+def test_baselines_say_why_they_fail(tmp_path):
+    from vsplan.sim.simulation import format_summary
+
+    summary = simulate("fig2_ibvs", tmp_path)
+    assert summary["reason"].startswith("the camera center enters obstacle 0 by ")
+    assert summary["reason"] == (f"the camera center enters obstacle 0 by "
+                                 f"{-1e3 * summary['min_obstacle_clearance_m']:.1f} mm")
+    assert format_summary(summary, tmp_path).splitlines()[-1].startswith(
+        f"result       FAILED ({summary['reason']})")

@@ -182,10 +182,11 @@ class ControllerSpec:
 
 @dataclass
 class SuccessSpec:
-    """Tolerances of success: final pose errors w.r.t. the true desired pose."""
+    """Tolerances of success: pose errors w.r.t. the true desired pose over the final window."""
 
     translation_m: float = 0.005
     rotation_deg: float = 0.5
+    window_s: float = 1.0
 
 
 @dataclass

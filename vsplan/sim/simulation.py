@@ -27,10 +27,11 @@ from vsplan.errors import VsplanError
 from vsplan.fileformat import check_output_folder, make_output_folder
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
-from vsplan.problem import problem_from_dict
-from vsplan.rotations import rotation_angle_deg
+from vsplan.problem import planner_options, problem_from_dict
 from vsplan.scene_problem import add_view_noise, problem_from_views
-from vsplan.sim.arm import arm_obstacle_clearance, camera_link_points, make_arm_plant
+from vsplan.sim.arm import camera_link_points
+from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
+from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
 from vsplan.sim.scenario import (
     ResolvedScenario,
     Scenario,
@@ -85,13 +86,39 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     _check_plan(plan, spec.controller.reference, run_uncertified)
     trajectory = make_reference_trajectory(plan, spec.controller.reference, initial.features_px,
                                            desired.features_px)
-    raw, wall = _run(resolved, station, initial, trajectory, plan)
-    log = make_log(resolved, raw, trajectory, plan)
-    summary = make_summary(resolved, log, plan, wall)
+    arm = check_arm_run(resolved, station, initial, plan, problem)
+    if arm is not None and not arm.ok:
+        summary = refused_summary(resolved, plan, arm)
+        log = None
+    else:
+        raw, wall = _run(resolved, station, initial, trajectory, plan)
+        log = make_log(resolved, raw, trajectory, plan)
+        summary = make_summary(resolved, log, plan, wall)
+    summary["arm_check"] = None if arm is None else arm.to_dict()
     summary["planning_time_s"] = planning_time
     summary["total_wall_time_s"] = time.perf_counter() - start
     _write(make_output_folder(out), summary, log, problem, plan)
     return summary
+
+
+def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView, plan,
+                  problem: dict) -> ArmCheck | None:
+    """The whole-arm check of the path the arm will be asked to follow (arm runs that track a
+    plan or the straight line; classic IBVS has no planned path), before anything moves.
+
+    The links rigid with the camera are certified by the plan when make_problem gave it their
+    points; every link is verified densely (arm_check.check_arm_plan) with the planner's
+    obstacle clearance.
+    """
+    if station is None or r.spec.controller.reference == "goal":
+        return None
+    path = plan if r.spec.controller.reference == "plan" else StraightLineTrajectory.from_plan(plan)
+    clearance = planner_options(problem.get("planner")).obstacle_clearance if r.obstacles_W else 0.0
+    if plan.units != "m":
+        clearance = 0.0  # a normalized plan's clearance is not in meters
+    return check_arm_plan(path, station.arm.X_WBase(), r.X_WC_desired, initial.q, r.obstacles_W,
+                          clearance, r.spec.controller.tracking_time_s,
+                          camera_points=_guards_camera_links(r))
 
 
 def _output_folder(out_dir: str | Path) -> Path:
@@ -228,67 +255,97 @@ def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> di
     clearance = (np.linalg.norm(t_D[:, None] - obstacles[None, :, :3], axis=2) - obstacles[None, :, 3]
                  if len(obstacles) else None)
     lost = (log["valid"] < 0.5).any(axis=0)
-    trans_err = float(np.linalg.norm(t_D[-1]))
-    rot_err = rotation_angle_deg(X_DC[-1, :3, :3])
+    trans, rot = pose_errors(X_DC)
+    window = final_window(log["t"], r.spec.success.window_s)
     summary = {
-        "scenario": r.spec.name,
-        "mode": r.spec.robot.mode,
-        "reference": r.spec.controller.reference,
-        "final_translation_error_m": trans_err,
-        "final_rotation_error_deg": rot_err,
+        **_run_header(r, plan),
+        "final_translation_error_m": float(trans[-1]),
+        "final_rotation_error_deg": float(rot[-1]),
+        "window_translation_error_m": float(np.max(trans[window])),
+        "window_rotation_error_deg": float(np.max(rot[window])),
         "min_image_margin_px": float(np.min(margins)) if np.isfinite(np.min(margins)) else None,
         "points_behind_camera": bool(np.any(depth <= 0)),
         "min_depth_m": float(np.min(depth)),
         "min_obstacle_clearance_m": float(np.min(clearance)) if clearance is not None else None,
+        "min_obstacle_index": (int(np.unravel_index(np.argmin(clearance), clearance.shape)[1])
+                               if clearance is not None else None),
         "features_lost": int(lost.sum()),
         "frames_with_lost_features": int((log["valid"] < 0.5).any(axis=1).sum()),
-        "max_retreat_m": float(max(0.0, -np.min(t_D[:, 2]))),
+        "max_retreat_m": max_retreat(t_D),
         "path_length_m": float(np.sum(np.linalg.norm(np.diff(t_D, axis=0), axis=1))),
         "sim_time_s": float(log["t"][-1]),
         "frames": int(len(log["t"])),
         "wall_time_s": float(wall_time_s),
-        "plan_status": plan.status,
-        "plan_reason": _one_line(plan.reason),
-        "plan_units": plan.units,
+        "executed": True,
     }
     # "No obstacle touched": the camera center (what the paper constrains, eq. 31-33) and, in arm
     # runs, every link of the arm (capsules; the links rigid with the camera are planned around,
     # see make_problem).
-    summary["min_arm_obstacle_clearance_m"] = arm = _arm_clearance(r, log)
-    tol = r.spec.success
-    summary["success"] = bool(trans_err <= tol.translation_m and rot_err <= tol.rotation_deg
-                              and summary["features_lost"] == 0
-                              and (clearance is None or summary["min_obstacle_clearance_m"] >= 0.0)
-                              and (arm is None or arm >= 0.0))
+    summary["min_arm_obstacle_clearance_m"] = _arm_clearance(r, log)
+    return _judged(summary, r, lost)
+
+
+def _run_header(r: ResolvedScenario, plan) -> dict:
+    return {"scenario": r.spec.name, "mode": r.spec.robot.mode,
+            "reference": r.spec.controller.reference, "plan_status": plan.status,
+            "plan_reason": _one_line(plan.reason), "plan_units": plan.units}
+
+
+def _judged(summary: dict, r: ResolvedScenario, lost: np.ndarray) -> dict:
+    reasons = failure_reasons(summary, r.spec.success, lost)
+    summary["success"] = not reasons
+    summary["failure_reasons"] = reasons
+    summary["reason"] = "; ".join(reasons)
     return summary
+
+
+def refused_summary(r: ResolvedScenario, plan, arm: ArmCheck) -> dict:
+    """The summary of an arm run refused before moving: the camera stays at its initial pose
+    (its final errors are the initial ones); `reason` is the arm check's."""
+    X_DC0 = r.X_WC_desired.inverse().multiply(r.X_WC_initial).GetAsMatrix4()[None]
+    trans, rot = pose_errors(X_DC0)
+    reason = f"refused before moving: {arm.reason}"
+    return {**_run_header(r, plan), "final_translation_error_m": float(trans[0]),
+            "final_rotation_error_deg": float(rot[0]), "window_translation_error_m": None,
+            "window_rotation_error_deg": None, "min_image_margin_px": None,
+            "points_behind_camera": False, "min_depth_m": None, "min_obstacle_clearance_m": None,
+            "min_obstacle_index": None, "features_lost": 0, "frames_with_lost_features": 0,
+            "max_retreat_m": 0.0, "path_length_m": 0.0, "sim_time_s": 0.0, "frames": 0,
+            "wall_time_s": 0.0, "executed": False, "min_arm_obstacle_clearance_m": None,
+            "success": False, "failure_reasons": [reason], "reason": reason}
 
 
 def _arm_clearance(r: ResolvedScenario, log: dict) -> float | None:
     """Smallest distance of the arm's links (capsules) to the obstacles, meters (arm runs)."""
     if "q" not in log or not r.obstacles_W:
         return None
-    centers = np.array([s.center for s in r.obstacles_W])
-    radii = np.array([s.radius for s in r.obstacles_W])
-    plant = make_arm_plant(make_station_config(r).arm.X_WBase())
-    return float(np.min(arm_obstacle_clearance(plant, log["q"], centers, radii)))
+    model = ArmCollisionModel(make_station_config(r).arm.X_WBase(), r.obstacles_W, table=False)
+    return float(model.closest(log["q"])["obstacle"][0])
 
 
-def _write(out: Path, summary: dict, log: dict, problem: dict, plan) -> None:
+def _write(out: Path, summary: dict, log: dict | None, problem: dict, plan) -> None:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    np.savez_compressed(out / "log.npz", **log)
+    if log is not None:
+        np.savez_compressed(out / "log.npz", **log)
     (out / "problem.yaml").write_text(yaml.safe_dump(problem, sort_keys=False))
     plan.save(out / "plan.json")
 
 
 def format_summary(summary: dict, out_dir: str | Path) -> str:
-    """A few human-readable lines about a run, for the command line."""
+    """A few human-readable lines about a run, for the command line; a failed run's last line
+    says why (every failed criterion, or the arm check's refusal)."""
     def mm(value: float | None) -> str:
         return "-" if value is None else f"{1e3 * value:.1f} mm"
 
+    head = (f"scenario     {summary['scenario']} ({summary['mode']}, reference "
+            f"{summary['reference']}), plan {summary['plan_status']}")
+    result = "SUCCESS" if summary["success"] else f"FAILED ({summary['reason']})"
+    tail = f"result       {result}; wrote {Path(out_dir)}"
+    if not summary.get("executed", True):
+        return "\n".join([head, tail])
     margin = summary["min_image_margin_px"]
     return "\n".join([
-        f"scenario     {summary['scenario']} ({summary['mode']}, reference {summary['reference']}), "
-        f"plan {summary['plan_status']}",
+        head,
         f"final error  {mm(summary['final_translation_error_m'])}, "
         f"{summary['final_rotation_error_deg']:.3f} deg",
         f"margins      image {'behind camera' if margin is None else f'{margin:.1f} px'}, "
@@ -297,5 +354,5 @@ def format_summary(summary: dict, out_dir: str | Path) -> str:
         f"features     {summary['features_lost']} lost in {summary['frames_with_lost_features']} "
         f"of {summary['frames']} frames",
         f"time         {summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s",
-        f"result       {'SUCCESS' if summary['success'] else 'FAILED'}; wrote {Path(out_dir)}",
+        tail,
     ])

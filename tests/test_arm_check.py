@@ -1,0 +1,83 @@
+"""Whole-arm check of a plan before anything moves (vsplan.sim.arm_check): known answers."""
+
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from vsplan.plans import load_plan
+from vsplan.sim.arm import make_arm_plant, solve_camera_ik
+from vsplan.sim.arm_check import check_arm_plan, corrected_path, joint_speeds
+from vsplan.sim.scenario import make_station_config, resolve, scenario_from_dict, shipped_scenarios
+from vsplan.sim.simulation import simulate
+
+#: Where the Fig. 2 arm's wrist passes halfway along its plan (W, meters): an obstacle there is
+#: 0.16 m from the camera path, so the certificate (camera and the links rigid with it) holds.
+WRIST_OBSTACLE = [-0.555, -0.157, 0.29]
+
+
+def _fig2(**changes) -> dict:
+    data = copy.deepcopy(yaml.safe_load(open(shipped_scenarios()["fig2"])))
+    data["controller"].update(tracking_time_s=4.0)
+    data["duration_s"] = 6.0
+    data.update(changes)
+    return data
+
+
+@pytest.fixture(scope="module")
+def wrist_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("wrist")
+    scenario = _fig2(obstacles=[{"center": WRIST_OBSTACLE, "radius": 0.04}])
+    return simulate(scenario, out), out, resolve(scenario_from_dict(scenario))
+
+
+def test_a_plan_whose_middle_links_cross_the_obstacle_is_refused_not_executed(wrist_run):
+    summary, out, _ = wrist_run
+    plan = load_plan(out / "plan.json")
+    assert plan.certified and plan.margins["min_obstacle_clearance"] >= 0.02 - 1e-6
+    check = summary["arm_check"]
+    assert not check["ok"] and check["failure"] == "collision"
+    assert check["link"] in ("forearm_link", "wrist_1_link", "wrist_2_link")
+    assert check["link"] not in check["certified_links"]
+    assert check["obstacle"] == 0 and check["min_clearance_m"] < -0.01
+    assert 0.0 < check["abscissa"] < 1.0
+    assert summary["reason"].startswith(f"refused before moving: {check['link']} enters obstacle 0 by")
+    assert not summary["executed"] and not summary["success"]
+    assert not (out / "log.npz").exists() and summary["frames"] == 0
+
+
+def test_the_same_plan_is_feasible_without_the_obstacle(wrist_run):
+    _, out, r = wrist_run
+    plan = load_plan(out / "plan.json")
+    X_WBase = make_station_config(r).arm.X_WBase()
+    q0 = solve_camera_ik(make_arm_plant(X_WBase), r.X_WC_initial)
+    check = check_arm_plan(plan, X_WBase, r.X_WC_desired, q0, [], 0.02, 4.0)
+    assert check.ok and check.min_clearance_m is None, check.reason
+    assert check.certified_links == ["wrist_3_link", "camera_link"]
+    assert "wrist_2_link" in check.verified_links and "camera_link" not in check.verified_links
+    # The table is 29 mm under the upper arm's shoulder capsule (joint at 89 mm, radius 60 mm).
+    assert check.min_table_clearance_m == pytest.approx(0.089159 - 0.06, abs=1e-4)
+    # Continuous from q0; the joint path ends where the camera is the desired one.
+    np.testing.assert_allclose(check.q[0], q0, atol=1e-5)
+    assert np.max(np.abs(np.diff(check.q, axis=0))) < 0.05
+    # Too fast a timing law is refused on the joint velocity limits.
+    rushed = check_arm_plan(plan, X_WBase, r.X_WC_desired, q0, [], 0.02, 0.05)
+    assert not rushed.ok and rushed.failure == "joint_speed" and rushed.max_joint_speed_ratio > 1
+
+
+def test_corrected_path_starts_at_the_true_camera_and_ends_at_the_goal(wrist_run):
+    _, out, r = wrist_run
+    plan = load_plan(out / "plan.json")
+    X_DC0 = r.X_WC_desired.inverse().multiply(r.X_WC_initial)
+    path = corrected_path(plan, r.X_WC_desired, X_DC0, np.array([0.0, 1.0]))
+    np.testing.assert_allclose(path[0].GetAsMatrix4(), r.X_WC_initial.GetAsMatrix4(), atol=1e-9)
+    np.testing.assert_allclose(path[1].GetAsMatrix4(), r.X_WC_desired.GetAsMatrix4(), atol=1e-6)
+
+
+def test_joint_speeds_follow_the_quintic_timing_law():
+    # q = a (rad): |dq/dt| = da/dt, whose peak 30/16/T is at a = 0.5.
+    a = np.linspace(0.0, 1.0, 101)
+    speed = joint_speeds(np.tile(a[:, None], (1, 6)), a, 2.0)
+    assert speed[50, 0] == pytest.approx(30.0 / 16.0 / 2.0, rel=1e-3)
+    assert speed[0, 0] == pytest.approx(0.0, abs=1e-9)

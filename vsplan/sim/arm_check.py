@@ -1,0 +1,342 @@
+"""Whole-arm feasibility of a plan, before anything moves (no rendering, no simulation).
+
+The certificate covers the camera center and the points rigid with the camera (docs/method.md,
+camera points). The other links of the arm move with the joint angles; check_arm_plan verifies
+them densely: the planned camera path is turned into a continuous joint path by inverse
+kinematics from the initial configuration, and at every sample Drake's SceneGraph gives the signed
+distance of every link (the capsules of arm.LINK_CAPSULES, registered as collision geometry) to
+every obstacle and to the table. The joint path is also checked against the URDF position limits,
+against the velocity limits at the reference's timing law (quintic, reference.quintic_timing) and
+for the distance from singularities (smallest singular value of the camera Jacobian).
+
+Frames: W is the world (meters); D (F_des) is the desired camera frame, X_WD = the taught desired
+camera pose; the plan's camera path X_DC(a) lives in the planner's estimated F_des. The path that
+is checked, X_WC(a) = X_WD X_DC(a) X_err(a), starts at the arm's true initial camera pose:
+X_err(a) = exp((1 - a) log(X_DC(0)^-1 X_DC,0)) moves the plan's estimated start onto the true
+one and vanishes at the goal, as the endpoint-corrected image reference does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.geometry import Box, Capsule, CollisionFilterDeclaration, GeometrySet, Sphere
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import DiagramBuilder
+
+from vsplan.examples import Sphere as SphereObstacle
+from vsplan.sim.arm import CAMERA_FRAME, LINK_CAPSULES, add_arm
+from vsplan.systems.reference import quintic_timing
+
+#: Samples of the abscissa a in [0, 1] (the camera moves about 1 mm between two on Fig. 2).
+SAMPLES = 401
+#: Smallest accepted singular value of the 6x6 camera Jacobian [omega; v] (mixed rad and m).
+MIN_SINGULAR_VALUE = 0.02
+#: Largest accepted pose error of the inverse kinematics at a sample, meters and radians.
+IK_TOLERANCE = 1e-6
+#: Links whose height above the table never changes (they turn about the vertical base axis).
+FIXED_HEIGHT_LINKS = ("base_link", "shoulder_link")
+#: Name of the table's collision geometry.
+TABLE = "table"
+
+
+@dataclass
+class ArmCheck:
+    """What check_arm_plan found.
+
+    Attributes:
+        ok: every requirement holds at every sample.
+        reason: one sentence: the first failure (link, obstacle, abscissa, amount), or what held.
+        failure: code of the failure ("collision", "table", "joint_limit", "joint_speed",
+            "singular", "unreachable") or "" when ok.
+        min_clearance_m: smallest signed distance of any link to any obstacle, meters (None
+            without obstacles), with its `link`, `obstacle` index and `abscissa`.
+        min_table_clearance_m: smallest signed distance of the moving links to the table, meters.
+        min_singular_value: smallest singular value of the camera Jacobian along the path.
+        max_joint_speed_ratio: largest |dq/dt| / velocity limit at the planned timing.
+        certified_links: links rigid with the camera (covered by the certificate when the
+            plan has the camera points).
+        verified_links: the other links (verified densely here).
+        q: (SAMPLES, 6) the joint path, radians; abscissae: (SAMPLES,) the a of each row.
+    """
+
+    ok: bool
+    reason: str
+    failure: str = ""
+    min_clearance_m: float | None = None
+    link: str = ""
+    obstacle: int | None = None
+    abscissa: float | None = None
+    min_table_clearance_m: float | None = None
+    min_singular_value: float = float("nan")
+    max_joint_speed_ratio: float = float("nan")
+    certified_links: list[str] = field(default_factory=list)
+    verified_links: list[str] = field(default_factory=list)
+    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False)
+    abscissae: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    def to_dict(self) -> dict:
+        """The summary's `arm_check` entry (JSON-ready; without the joint path)."""
+        keys = ("ok", "reason", "failure", "min_clearance_m", "link", "obstacle", "abscissa",
+                "min_table_clearance_m", "min_singular_value", "max_joint_speed_ratio",
+                "certified_links", "verified_links")
+        return {k: getattr(self, k) for k in keys}
+
+
+class ArmCollisionModel:
+    """The arm (capsules as collision geometry), the obstacles and the table in one SceneGraph.
+
+    Args:
+        X_WBase: pose of the arm's base in W.
+        obstacles_W: sphere obstacles in W, meters.
+        table: whether to add the table (a box whose top is z = 0).
+    """
+
+    def __init__(self, X_WBase: RigidTransform, obstacles_W: list[SphereObstacle],
+                 table: bool = True):
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        add_arm(plant, X_WBase)
+        self.link_of = {}
+        for k, (link, a, b, r) in enumerate(LINK_CAPSULES):
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            X_LG = RigidTransform(RotationMatrix.MakeFromOneVector(b - a, 2), (a + b) / 2)
+            gid = plant.RegisterCollisionGeometry(plant.GetBodyByName(link), X_LG,
+                                                  Capsule(r, float(np.linalg.norm(b - a))),
+                                                  f"{link}_capsule{k}", CoulombFriction())
+            self.link_of[gid] = link
+        self.obstacle_of = {}
+        for i, s in enumerate(obstacles_W):
+            gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(np.asarray(s.center)),
+                                                  Sphere(s.radius), f"obstacle{i}", CoulombFriction())
+            self.obstacle_of[gid] = i
+        if table:
+            gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.01]),
+                                                  Box(3.0, 3.0, 0.02), TABLE, CoulombFriction())
+            self.obstacle_of[gid] = TABLE
+        plant.Finalize()
+        arm_set = GeometrySet(list(self.link_of))
+        fixed = GeometrySet([g for g, link in self.link_of.items() if link in FIXED_HEIGHT_LINKS])
+        world = GeometrySet(list(self.obstacle_of))
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeWithin(arm_set).ExcludeWithin(world)
+            .ExcludeBetween(fixed, world))
+        self.plant, self.scene_graph = plant, scene_graph
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self.frame_C = plant.GetFrameByName(CAMERA_FRAME)
+
+    def distances(self, q: np.ndarray) -> list[tuple[str, int | str, float]]:
+        """(link, obstacle index or "table", signed distance in meters) of every pair at q."""
+        self.plant.SetPositions(self.plant_context, q)
+        query = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(self.context))
+        out = []
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(np.inf):
+            link = self.link_of.get(pair.id_A, self.link_of.get(pair.id_B))
+            other = self.obstacle_of.get(pair.id_A, self.obstacle_of.get(pair.id_B))
+            out.append((link, other, float(pair.distance)))
+        return out
+
+    def closest(self, q_samples: np.ndarray) -> dict[str, tuple[float, str, int | str | None, int]]:
+        """The closest pair over joint samples, for the obstacles and for the table.
+
+        Args:
+            q_samples: (N, 6) joint positions, radians.
+
+        Returns:
+            {"obstacle": ..., "table": ...}, each (signed distance in meters, link, obstacle
+            index or "table", sample index); distance inf and link "" when there is none.
+        """
+        worst = {"obstacle": (np.inf, "", None, 0), "table": (np.inf, "", None, 0)}
+        for k, q in enumerate(q_samples):
+            for link, other, d in self.distances(q):
+                kind = "table" if other == TABLE else "obstacle"
+                if d < worst[kind][0]:
+                    worst[kind] = (d, link, other, k)
+        return worst
+
+    def camera_pose(self, q: np.ndarray) -> RigidTransform:
+        """X_WC at joint positions q."""
+        self.plant.SetPositions(self.plant_context, q)
+        return self.frame_C.CalcPoseInWorld(self.plant_context)
+
+    def camera_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """(6, 6) Jacobian of the camera's spatial velocity [omega; v] in W w.r.t. q."""
+        self.plant.SetPositions(self.plant_context, q)
+        return self.plant.CalcJacobianSpatialVelocity(
+            self.plant_context, JacobianWrtVariable.kV, self.frame_C, np.zeros(3),
+            self.plant.world_frame(), self.plant.world_frame())
+
+    def follow(self, X_WC: RigidTransform, q: np.ndarray, iterations: int = 30) -> np.ndarray | None:
+        """Joint positions near q that put the camera at X_WC (Newton steps), or None."""
+        q = np.array(q, float)
+        for _ in range(iterations):
+            error = pose_error(self.camera_pose(q), X_WC)
+            if np.linalg.norm(error) < IK_TOLERANCE:
+                return q
+            q = q + np.linalg.lstsq(self.camera_jacobian(q), error, rcond=1e-6)[0]
+        return q if np.linalg.norm(pose_error(self.camera_pose(q), X_WC)) < IK_TOLERANCE else None
+
+
+def pose_error(X_from: RigidTransform, X_to: RigidTransform) -> np.ndarray:
+    """(6,) [rotation vector; translation] taking X_from to X_to, expressed in W."""
+    R = X_to.rotation().multiply(X_from.rotation().inverse())
+    aa = R.ToAngleAxis()
+    return np.concatenate([aa.angle() * aa.axis(), X_to.translation() - X_from.translation()])
+
+
+def corrected_path(plan, X_WD: RigidTransform, X_DC0: RigidTransform,
+                   abscissae: np.ndarray) -> list[RigidTransform]:
+    """X_WC(a) = X_WD X_DC(a) X_err(a) (module docstring), meters.
+
+    Args:
+        plan: a Plan (camera_pose in plan units; a normalized plan is scaled so that its start
+            lies as far from the goal as the true initial camera).
+        X_WD: the true desired camera pose in W.
+        X_DC0: the true initial camera pose in F_des.
+        abscissae: (N,) values of a in [0, 1].
+    """
+    poses = plan.camera_pose(np.asarray(abscissae, float))
+    start = poses[0]
+    scale = 1.0
+    if getattr(plan, "units", "m") != "m" and np.linalg.norm(start.translation()) > 0:
+        scale = np.linalg.norm(X_DC0.translation()) / np.linalg.norm(start.translation())
+    scaled = [RigidTransform(X.rotation(), scale * X.translation()) for X in poses]
+    X_err = scaled[0].inverse().multiply(X_DC0)
+    aa = X_err.rotation().ToAngleAxis()
+    out = []
+    for a, X in zip(abscissae, scaled):
+        w = 1.0 - float(a)
+        correction = RigidTransform(RotationMatrix(AngleAxis(w * aa.angle(), aa.axis())),
+                                    w * X_err.translation())
+        out.append(X_WD.multiply(X).multiply(correction))
+    return out
+
+
+def joint_path(model: ArmCollisionModel, path_W: list[RigidTransform],
+               q0: np.ndarray) -> tuple[np.ndarray, int | None]:
+    """The continuous joint path along `path_W` from q0: (N, 6) radians and the first sample
+    that could not be reached (None when every sample was)."""
+    q, rows = np.asarray(q0, float), []
+    for k, X in enumerate(path_W):
+        q_next = model.follow(X, q)
+        if q_next is None:
+            return np.array(rows).reshape(-1, 6), k
+        rows.append(q := q_next)
+    return np.array(rows), None
+
+
+def joint_speeds(q: np.ndarray, abscissae: np.ndarray, tracking_time_s: float) -> np.ndarray:
+    """(N, 6) |dq/dt| in rad/s at the quintic timing law a(t) of duration tracking_time_s."""
+    tau = np.linspace(0.0, 1.0, 4001)
+    a_of_tau = np.array([quintic_timing(t, 1.0)[0] for t in tau])
+    tau_a = np.interp(abscissae, a_of_tau, tau)
+    rate = 30.0 * tau_a ** 2 * (1.0 - tau_a) ** 2 / tracking_time_s
+    return np.abs(np.gradient(q, abscissae, axis=0)) * rate[:, None]
+
+
+def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.ndarray,
+                   obstacles_W: list[SphereObstacle], clearance_m: float,
+                   tracking_time_s: float, camera_points: bool = True, table: bool = True,
+                   samples: int = SAMPLES,
+                   min_singular_value: float = MIN_SINGULAR_VALUE) -> ArmCheck:
+    """Checks that the arm can follow `plan` from q0 without touching anything.
+
+    Args:
+        plan: the Plan (its camera path in the estimated F_des).
+        X_WBase: pose of the arm's base in W.
+        X_WD: the true desired camera pose in W (the taught one).
+        q0: (6,) initial joint positions, radians (the taught initial configuration).
+        obstacles_W: sphere obstacles in W, meters.
+        clearance_m: distance every link must keep from every obstacle and the table, meters
+            (the planner's `obstacle_clearance`).
+        tracking_time_s: T of the reference's timing law, seconds.
+        camera_points: whether the plan certified the links rigid with the camera.
+        table: check the table too.
+        samples: number of abscissae, uniformly in [0, 1].
+        min_singular_value: smallest accepted singular value of the camera Jacobian.
+
+    Returns:
+        The ArmCheck: the first failure in the order unreachable, collision, table, joint limit,
+        joint speed, singular.
+    """
+    model = ArmCollisionModel(X_WBase, obstacles_W, table)
+    a = np.linspace(0.0, 1.0, samples)
+    X_DC0 = X_WD.inverse().multiply(model.camera_pose(q0))
+    path = corrected_path(plan, X_WD, X_DC0, a)
+    q, unreachable = joint_path(model, path, q0)
+    rigid, moving = _link_groups(model)
+    base = dict(certified_links=rigid if camera_points else [], verified_links=moving
+                if camera_points else rigid + moving, q=q, abscissae=a[:len(q)])
+    if unreachable is not None:
+        return ArmCheck(False, f"the arm cannot follow the plan: no joint configuration continues "
+                        f"the path at a = {a[unreachable]:.2f}", "unreachable",
+                        abscissa=float(a[unreachable]), **base)
+    return _judge(model, q, a, clearance_m, tracking_time_s, min_singular_value, base)
+
+
+def _link_groups(model: ArmCollisionModel) -> tuple[list[str], list[str]]:
+    welded = {b.name() for b in model.plant.GetBodiesWeldedTo(model.frame_C.body())}
+    links = list(dict.fromkeys(link for link, *_ in LINK_CAPSULES))
+    return [k for k in links if k in welded], [k for k in links if k not in welded]
+
+
+def _judge(model: ArmCollisionModel, q: np.ndarray, a: np.ndarray, clearance_m: float,
+           tracking_time_s: float, min_singular_value: float, base: dict) -> ArmCheck:
+    worst = {kind: (d, link, other, float(a[k])) for kind, (d, link, other, k)
+             in model.closest(q).items()}
+    sigma = np.array([np.linalg.svd(model.camera_jacobian(qk), compute_uv=False)[-1] for qk in q])
+    limit = model.plant.GetVelocityUpperLimits()
+    speed = joint_speeds(q, a, tracking_time_s) / limit
+    lo, hi = model.plant.GetPositionLowerLimits(), model.plant.GetPositionUpperLimits()
+    d, link, obstacle, at = worst["obstacle"]
+    dt, table_link, _, table_at = worst["table"]
+    found = dict(min_clearance_m=None if np.isinf(d) else d, link=link, obstacle=obstacle,
+                 abscissa=at if not np.isinf(d) else None,
+                 min_table_clearance_m=None if np.isinf(dt) else dt,
+                 min_singular_value=float(sigma.min()), max_joint_speed_ratio=float(speed.max()))
+    failure = _first_failure(found, dt, table_link, table_at, clearance_m, q, a, lo, hi, speed,
+                             sigma, min_singular_value)
+    if failure:
+        return ArmCheck(False, failure[1], failure[0], **found, **base)
+    summary = (f"every link keeps {1e3 * d:.1f} mm from the obstacles" if not np.isinf(d)
+               else "no obstacles")
+    return ArmCheck(True, f"{summary}; joint limits, speeds and conditioning hold at every "
+                    f"sample", **found, **base)
+
+
+def _first_failure(found, dt, table_link, table_at, clearance_m, q, a, lo, hi, speed, sigma,
+                   min_sv) -> tuple[str, str] | None:
+    d, link, obstacle, at = (found["min_clearance_m"], found["link"], found["obstacle"],
+                             found["abscissa"])
+    if d is not None and d < clearance_m:
+        return "collision", _clearance_sentence(link, f"obstacle {obstacle}", d, clearance_m, at)
+    if found["min_table_clearance_m"] is not None and dt < clearance_m:
+        return "table", _clearance_sentence(table_link, "the table", dt, clearance_m, table_at)
+    outside = np.maximum(lo - q, q - hi)
+    if outside.max() > 0:
+        k, j = np.unravel_index(np.argmax(outside), outside.shape)
+        return "joint_limit", (f"joint {j + 1} leaves its position limits by "
+                               f"{np.rad2deg(outside[k, j]):.1f} deg at a = {a[k]:.2f}")
+    if speed.max() > 1.0:
+        k, j = np.unravel_index(np.argmax(speed), speed.shape)
+        return "joint_speed", (f"joint {j + 1} needs {speed[k, j]:.2f} times its velocity limit "
+                               f"at a = {a[k]:.2f}")
+    if sigma.min() < min_sv:
+        k = int(np.argmin(sigma))
+        return "singular", (f"the arm passes near a singularity at a = {a[k]:.2f} (smallest "
+                            f"singular value of the camera Jacobian {sigma[k]:.4f} < {min_sv})")
+    return None
+
+
+def _clearance_sentence(link: str, what: str, d: float, clearance_m: float, at: float) -> str:
+    if d < 0:
+        return f"{link} enters {what} by {-1e3 * d:.1f} mm at a = {at:.2f}"
+    return (f"{link} comes within {1e3 * d:.1f} mm of {what} (clearance {1e3 * clearance_m:.0f} mm) "
+            f"at a = {at:.2f}")
