@@ -64,7 +64,9 @@ def test_straight_line_baseline_hits_the_obstacle(tmp_path, fig2_free):
     summary = simulate("fig2_straight_line", tmp_path)
     assert summary["min_obstacle_clearance_m"] < 0.0
     assert not summary["success"]
-    assert fig2_free[0]["min_obstacle_clearance_m"] > summary["min_obstacle_clearance_m"] + 0.02
+    assert fig2_free[0]["min_obstacle_clearance_m"] > summary["min_obstacle_clearance_m"] + 0.01
+    # Once inside the sphere the camera sees no dot (occlusion) and stops there.
+    assert summary["features_lost"] == 9 and summary["final_translation_error_m"] > 0.05
 
 
 def test_rotation_plan_turns_in_place_and_classic_ibvs_retreats(tmp_path):
@@ -223,8 +225,9 @@ def test_baselines_say_why_they_fail(tmp_path):
     from vsplan.sim.simulation import format_summary
 
     summary = simulate("fig2_ibvs", tmp_path)
-    assert summary["reason"].startswith("the camera center enters obstacle 0 by ")
-    assert summary["reason"] == (f"the camera center enters obstacle 0 by "
-                                 f"{-1e3 * summary['min_obstacle_clearance_m']:.1f} mm")
+    assert (f"the camera center enters obstacle 0 by "
+            f"{-1e3 * summary['min_obstacle_clearance_m']:.1f} mm") in summary["reason"]
+    # Inside the sphere the free camera sees no dot (occlusion): every feature is lost.
+    assert "feature(s) 0, 1, 2, 3, 4, 5, 6, 7, 8 lost in " in summary["reason"]
     assert format_summary(summary, tmp_path).splitlines()[-1].startswith(
         f"result       FAILED ({summary['reason']})")

@@ -128,3 +128,26 @@ def test_logs_belong_to_each_simulation():
     long.AdvanceTo(0.5)
     sizes = [loop.loggers["features"].FindLog(s.get_context()).num_samples() for s in (short, long)]
     assert sizes == [7, 16]
+
+
+def test_pinhole_sensor_reports_points_hidden_by_a_sphere():
+    # Camera at the origin looking along +z; points 1 m ahead; a sphere of radius 0.1 at z = 0.5
+    # on the sight line of the first point only.
+    points = np.array([[0.0, 0.0, 1.0], [0.3, 0.0, 1.0]])
+    sphere = np.array([[0.0, 0.0, 0.5, 0.1]])
+    sensor = PinholeFeatureSensor(points, K_PAPER, (640, 480), spheres_W=sphere)
+    _, seen = sensor.measure(RigidTransform())
+    np.testing.assert_array_equal(seen, [False, True])
+    # The same sphere behind the camera or beyond the points hides nothing.
+    for z in (-0.5, 1.5):
+        behind = PinholeFeatureSensor(points, K_PAPER, (640, 480), spheres_W=[[0.0, 0.0, z, 0.1]])
+        assert behind.measure(RigidTransform())[1].all()
+    # The second sight line x = 0.3 z passes d = 0.15 / sqrt(1.09) = 0.1437 m from (0, 0, 0.5):
+    # a sphere there 1 mm smaller leaves the second point seen, 1 mm larger hides it.
+    d = 0.15 / np.sqrt(1.09)
+    for radius, seen_expected in ((d - 1e-3, True), (d + 1e-3, False)):
+        s = PinholeFeatureSensor(points[1:], K_PAPER, (640, 480), spheres_W=[[0.0, 0.0, 0.5, radius]])
+        assert s.measure(RigidTransform())[1][0] == seen_expected
+    # A camera inside a sphere sees nothing.
+    inside = PinholeFeatureSensor(points, K_PAPER, (640, 480), spheres_W=[[0.0, 0.0, 0.0, 0.05]])
+    assert not inside.measure(RigidTransform())[1].any()

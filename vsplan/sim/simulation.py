@@ -219,7 +219,8 @@ def _run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView
     if station is None:
         loop = MakeFreeCameraServoLoop(r.points_W, r.K, r.image_size, initial.X_WC, trajectory,
                                        plan.K_hat, _gains(r), timing,
-                                       spec.camera.measurement_noise_px, spec.camera.seed)
+                                       spec.camera.measurement_noise_px, spec.camera.seed,
+                                       [list(s.center) + [s.radius] for s in r.obstacles_W])
         return run_servo_loop(loop, spec.duration_s, initial.features_px)
     loop = MakeArmServoLoop(station, initial.q, initial.features_px, trajectory, plan.K_hat,
                             _gains(r), timing, spec.controller.gate_px)

@@ -110,11 +110,37 @@ def visible(p_px: np.ndarray, depth: np.ndarray, image_size: tuple[int, int]) ->
     return (depth > 0) & (p_px[:, 0] >= 0) & (p_px[:, 0] <= w) & (p_px[:, 1] >= 0) & (p_px[:, 1] <= h)
 
 
+def occluded(camera_W: np.ndarray, points_W: np.ndarray, spheres_W: np.ndarray) -> np.ndarray:
+    """(n,) bool: the sight line from the camera center to point i passes through a sphere.
+
+    Args:
+        camera_W: (3,) camera center, meters.
+        points_W: (n, 3) object points, meters.
+        spheres_W: (m, 4) sphere centers and radii, meters.
+
+    Returns:
+        True where the segment [camera, point] comes closer than the radius to a sphere's center
+        (a camera inside a sphere sees nothing).
+    """
+    points_W = np.asarray(points_W, float).reshape(-1, 3)
+    spheres_W = np.asarray(spheres_W, float).reshape(-1, 4)
+    if not len(spheres_W):
+        return np.zeros(len(points_W), bool)
+    d = points_W - camera_W                                         # (n, 3)
+    to_c = spheres_W[None, :, :3] - camera_W                        # (1, m, 3)
+    s = np.clip(np.einsum("nk,nmk->nm", d, np.broadcast_to(to_c, (len(d),) + to_c.shape[1:]))
+                / np.maximum(np.sum(d * d, axis=1), 1e-300)[:, None], 0.0, 1.0)
+    closest = camera_W + s[..., None] * d[:, None, :]                # (n, m, 3)
+    distance = np.linalg.norm(closest - spheres_W[None, :, :3], axis=2)
+    return np.any(distance < spheres_W[None, :, 3], axis=1)
+
+
 class PinholeFeatureSensor(LeafSystem):
     """Analytic camera: projects the true object points every `period_s` (paper eq. 3).
 
     Drop-in replacement for a renderer + DotFeatureTracker (same output ports). A point behind
-    the camera or outside the image is reported lost (valid = 0) and holds its last position.
+    the camera, outside the image or hidden by a sphere obstacle (its sight line from the camera
+    center passes through the sphere) is reported lost (valid = 0) and holds its last position.
     Before the first frame (t = 0, or set_features) every feature is invalid (valid = 0,
     features 0, ever_lost 0), so that a controller wired to it commands nothing until it
     has measured. Outputs depend on the state only: the sensor breaks the algebraic loop.
@@ -139,7 +165,8 @@ class PinholeFeatureSensor(LeafSystem):
     """
 
     def __init__(self, points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
-                 period_s: float = 1.0 / FRAME_RATE_HZ, noise_px: float = 0.0, seed: int = 0):
+                 period_s: float = 1.0 / FRAME_RATE_HZ, noise_px: float = 0.0, seed: int = 0,
+                 spheres_W: np.ndarray | None = None):
         """Args:
             points_W: (n, 3) object points in W.
             K: (3, 3) true intrinsics, pixels.
@@ -147,9 +174,12 @@ class PinholeFeatureSensor(LeafSystem):
             period_s: frame period, seconds (first frame at t = 0).
             noise_px: half-width of uniform noise added to every coordinate of every frame.
             seed: seed of the noise.
+            spheres_W: (m, 4) sphere obstacles (center in W and radius, meters) that hide the
+                points behind them; None for none.
         """
         super().__init__()
         self._points = np.asarray(points_W, float)
+        self._spheres = np.zeros((0, 4)) if spheres_W is None else np.asarray(spheres_W, float).reshape(-1, 4)
         self._K = np.asarray(K, float)
         self._size = tuple(image_size)
         self._noise = float(noise_px)
@@ -176,13 +206,15 @@ class PinholeFeatureSensor(LeafSystem):
     def measure(self, X_WC: RigidTransform, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(n, 2) projections (pixels) and (n,) visibility from camera pose X_WC.
 
+        A point is visible in front of the camera, inside the image and not hidden by a sphere.
         The noise of a frame is a function of (seed, t) only, so that runs repeat exactly.
         """
         p, depth = project(self._K, X_WC.rotation().matrix(), X_WC.translation(), self._points)
         if self._noise > 0:
             rng = np.random.default_rng([self._seed, int(round(t * 1e6))])
             p = p + rng.uniform(-self._noise, self._noise, p.shape)
-        return p, visible(p, depth, self._size)
+        hidden = occluded(X_WC.translation(), self._points, self._spheres)
+        return p, visible(p, depth, self._size) & ~hidden
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         p, seen = self.measure(self.get_input_port().Eval(context), context.get_time())
