@@ -6,7 +6,12 @@ from hypothesis import given, settings, strategies as st
 from pydrake.common.value import AbstractValue
 from pydrake.systems.sensors import ImageRgba8U
 
-from vsplan.systems.features import DotFeatureTracker, associate_nearest, dark_blob_centroids
+from vsplan.systems.features import (
+    DotFeatureTracker,
+    associate_optimal,
+    dark_blob_centroids,
+    inter_frame_motion,
+)
 
 SHIFT = 4  # cv2 sub-pixel drawing: coordinates in 1/16 px
 
@@ -33,7 +38,7 @@ def test_centroids_of_drawn_discs(centers, radius):
         return  # overlapping discs are one blob by design
     found = dark_blob_centroids(_draw(centers, radius))
     assert len(found) == len(centers)
-    features, ok = associate_nearest(centers, found, gate_px=3.0)
+    features, ok = associate_optimal(centers, found, gate_px=3.0)
     assert ok.all()
     assert np.max(np.linalg.norm(features - centers, axis=1)) < 0.15
 
@@ -50,10 +55,10 @@ def test_large_dark_regions_and_slivers_are_not_dots():
 def test_association_is_order_free_and_gated(perm, jitter):
     tracked = np.array([[100, 100], [200, 120], [300, 140], [400, 160], [500, 180]], float)
     moved = tracked + np.array(jitter).reshape(5, 2)
-    features, ok = associate_nearest(tracked, moved[perm], gate_px=10.0)
+    features, ok = associate_optimal(tracked, moved[perm], gate_px=10.0)
     assert ok.all()
     np.testing.assert_allclose(features, moved)
-    features, ok = associate_nearest(tracked, moved[perm][:3] + [50.0, 0.0], gate_px=10.0)
+    features, ok = associate_optimal(tracked, moved[perm][:3] + [50.0, 0.0], gate_px=10.0)
     assert not ok.any()
     np.testing.assert_allclose(features, tracked)
 
@@ -83,3 +88,68 @@ def test_tracker_follows_dots_and_signals_a_lost_one():
     frame(moved + [8.0, -6.0])       # and comes back: re-acquired, still recorded as lost once
     np.testing.assert_array_equal(tracker.GetOutputPort("valid").Eval(context), [1, 1, 1])
     np.testing.assert_array_equal(tracker.GetOutputPort("ever_lost").Eval(context), [0, 0, 1])
+
+
+#: Nine dots like a die face pattern, pixels.
+GRID = np.array([[u, v] for v in (150.0, 230.0, 310.0) for u in (200.0, 320.0, 440.0)])
+
+
+def _moved(points):
+    """A 3 % zoom about (320, 240) and a shift of (4, -2) px: one frame of an approach."""
+    return (points - [320.0, 240.0]) * 1.03 + [320.0, 240.0] + [4.0, -2.0]
+
+
+def test_optimal_association_beats_greedy_nearest():
+    # Greedy nearest would give blob 0 (distance 1) to feature 1 and leave feature 0 (4 px from
+    # blob 0, 12 px from blob 1) outside a 10 px gate; the assignment keeps both.
+    predicted = np.array([[0.0, 0.0], [5.0, 0.0]])
+    blobs = np.array([[4.0, 0.0], [12.0, 0.0]])
+    features, ok = associate_optimal(predicted, blobs, gate_px=10.0)
+    assert ok.all()
+    np.testing.assert_allclose(features, blobs)
+
+
+def test_a_swap_of_two_dots_is_inconsistent_with_the_motion_of_the_others():
+    current = _moved(GRID)
+    swapped = current.copy()
+    swapped[[0, 1]] = swapped[[1, 0]]
+    motion, bad = inter_frame_motion(GRID, swapped, np.ones(9, bool), tol_px=6.0)
+    np.testing.assert_array_equal(np.flatnonzero(bad), [0, 1])
+    # The motion of the seven others is the zoom and shift (exact: it is affine).
+    np.testing.assert_allclose(GRID @ motion[:, :2].T + motion[:, 2], current, atol=1e-6)
+    _, bad = inter_frame_motion(GRID, current, np.ones(9, bool), tol_px=6.0)
+    assert not bad.any()
+
+
+def _tracker_frame(tracker, context, points):
+    image = ImageRgba8U(640, 480)
+    image.mutable_data[:] = _draw(points)
+    tracker.get_input_port().FixValue(context, AbstractValue.Make(image))
+    values = context.get_mutable_discrete_state()
+    tracker.CalcForcedDiscreteVariableUpdate(context, values)
+    context.SetDiscreteState(values)
+
+
+def test_tracker_refuses_a_swap_and_reacquires_the_dots():
+    """A wrong velocity for dots 0 and 1 predicts each at the other's place: the assignment takes
+    the swapped blobs, the consistency check refuses them (lost, not tracked), and they are
+    re-acquired at their true places in the next frame."""
+    tracker = DotFeatureTracker(GRID, (640, 480), period_s=0.1, gate_px=60.0)
+    context = tracker.CreateDefaultContext()
+    previous = GRID.copy()
+    previous[0] -= GRID[1] - GRID[0]      # velocity of dot 0 toward dot 1, and back
+    previous[1] -= GRID[0] - GRID[1]
+    tracker.set_features(context, GRID, previous)
+    current = _moved(GRID)
+    _tracker_frame(tracker, context, current)
+    valid = tracker.GetOutputPort("valid").Eval(context)
+    np.testing.assert_array_equal(valid, [0, 0, 1, 1, 1, 1, 1, 1, 1])
+    got = tracker.GetOutputPort("features").Eval(context).reshape(-1, 2)
+    # Refused features follow the others' motion: where they really are, not swapped.
+    np.testing.assert_allclose(got, current, atol=0.2)
+    _tracker_frame(tracker, context, _moved(current))
+    np.testing.assert_array_equal(tracker.GetOutputPort("valid").Eval(context), np.ones(9))
+    got = tracker.GetOutputPort("features").Eval(context).reshape(-1, 2)
+    np.testing.assert_allclose(got, _moved(current), atol=0.2)
+    np.testing.assert_array_equal(tracker.GetOutputPort("ever_lost").Eval(context),
+                                  [1, 1, 0, 0, 0, 0, 0, 0, 0])

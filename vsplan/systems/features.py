@@ -14,6 +14,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
+from scipy.optimize import linear_sum_assignment
 
 #: Offset from OpenCV pixel indices to Drake/planner pixel coordinates, pixels.
 PIXEL_CENTER_OFFSET = 0.5
@@ -21,6 +22,11 @@ PIXEL_CENTER_OFFSET = 0.5
 FRAME_RATE_HZ = 30.0
 #: Default association gate of the tracker, pixels.
 GATE_PX = 25.0
+#: Default largest distance of a feature from the motion of the others, pixels (a swap of two
+#: dots is farther: their distance apart).
+CONSISTENCY_PX = 6.0
+#: Cost of a pair outside the gate, in gates beyond its distance (such pairs are dropped).
+GATE_COST_FACTOR = 1e3
 
 
 @dataclass(frozen=True)
@@ -81,12 +87,13 @@ def _blob_centroid(darkness: np.ndarray, labels: np.ndarray, stat: np.ndarray, k
     return mu + PIXEL_CENTER_OFFSET
 
 
-def associate_nearest(predicted_px: np.ndarray, candidates_px: np.ndarray,
+def associate_optimal(predicted_px: np.ndarray, candidates_px: np.ndarray,
                       gate_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Greedy global-nearest-neighbor association of blobs to tracked features.
+    """Optimal association of blobs to tracked features, with a gate.
 
-    Pairs are taken in order of increasing distance; each candidate serves at most one feature;
-    pairs farther than `gate_px` are refused.
+    The assignment minimizes the sum of distances between the predictions and their blobs
+    (scipy.optimize.linear_sum_assignment) over the pairs closer than `gate_px`; each blob
+    serves at most one feature, and a feature with no blob inside its gate is not associated.
 
     Args:
         predicted_px: (n, 2) predicted feature positions, pixels.
@@ -100,28 +107,59 @@ def associate_nearest(predicted_px: np.ndarray, candidates_px: np.ndarray,
     n = len(predicted_px)
     features = np.array(predicted_px, float).reshape(n, 2)
     found = np.zeros(n, bool)
+    candidates_px = np.asarray(candidates_px, float).reshape(-1, 2)
     if len(candidates_px) == 0 or n == 0:
         return features, found
     dist = np.linalg.norm(features[:, None, :] - candidates_px[None, :, :], axis=2)
-    used = np.zeros(len(candidates_px), bool)
-    for flat in np.argsort(dist, axis=None):
-        i, j = np.unravel_index(flat, dist.shape)
-        if dist[i, j] > gate_px:
-            break
-        if not found[i] and not used[j]:
-            features[i], found[i], used[j] = candidates_px[j], True, True
+    outside = dist > gate_px
+    rows, cols = linear_sum_assignment(np.where(outside, GATE_COST_FACTOR * gate_px + dist, dist))
+    keep = ~outside[rows, cols]
+    features[rows[keep]] = candidates_px[cols[keep]]
+    found[rows[keep]] = True
     return features, found
+
+
+def inter_frame_motion(previous_px: np.ndarray, current_px: np.ndarray, found: np.ndarray,
+                       tol_px: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """The image motion between two frames and the features that do not follow it.
+
+    Fits a 2D affine map previous -> current to the associated features (RANSAC,
+    cv2.estimateAffine2D, inlier threshold tol_px). Between two frames at 30 Hz the dots move
+    nearly affinely; a feature whose association is more than tol_px off the motion of the others
+    (two dots swapped, a blob of another dot taken) is *inconsistent*.
+
+    Args:
+        previous_px: (n, 2) feature positions of the previous frame, pixels.
+        current_px: (n, 2) associated positions in this frame, pixels.
+        found: (n,) bool, the features associated in both frames.
+        tol_px: largest accepted residual, pixels.
+
+    Returns:
+        A (2, 3) affine map (None with fewer than 4 associated features: nothing to check) and
+        (n,) bool, the inconsistent features.
+    """
+    bad = np.zeros(len(found), bool)
+    if int(np.sum(found)) < 4:
+        return None, bad
+    src = np.asarray(previous_px, np.float64)[found]
+    dst = np.asarray(current_px, np.float64)[found]
+    A, _ = cv2.estimateAffine2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=tol_px)
+    if A is None:
+        return None, bad
+    residual = np.linalg.norm(src @ A[:, :2].T + A[:, 2] - dst, axis=1)
+    bad[np.flatnonzero(found)] = residual > tol_px
+    return A, bad
 
 
 def label_blobs(candidates_px: np.ndarray, expected_px: np.ndarray,
                 gate_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Gives each expected point the nearest blob: the correspondence of a taught view.
+    """Gives each expected point its blob (optimal assignment within the gate): the correspondence of a taught view.
 
     The paper assumes the correspondences between the views are known; the simulator labels the
     blobs of a taught image with the nearest (true) projection, then uses only the measured
-    centroids. Same semantics as associate_nearest.
+    centroids. Same semantics as associate_optimal.
     """
-    return associate_nearest(expected_px, candidates_px, gate_px)
+    return associate_optimal(expected_px, candidates_px, gate_px)
 
 
 class DotFeatureTracker(LeafSystem):
@@ -129,9 +167,13 @@ class DotFeatureTracker(LeafSystem):
 
     Every `period` seconds the color image is read (this is when a connected RgbdSensor
     renders), dark blobs are detected (dark_blob_centroids) and associated to the tracked features
-    by global nearest neighbor around a constant-velocity prediction (associate_nearest). A
-    feature with no blob inside the gate is *lost*: its valid flag drops to 0 for that frame and
-    its position holds the prediction; it is re-acquired when a blob comes back inside the gate.
+    optimally around a constant-velocity prediction, with a gate (associate_optimal). The
+    associations are then checked for geometric consistency (inter_frame_motion): a feature
+    whose blob does not follow the affine motion of the others by `consistency_px` (two dots
+    swapped, a neighbor's blob taken) is refused, not tracked. A feature with no blob inside the
+    gate, or a refused one, is *lost*: its valid flag drops to 0 for that frame and its position
+    moves with the others (the fitted motion; the prediction when there is none), so that it is
+    re-acquired when its blob comes back inside the gate.
     Outputs depend only on the state (no direct feedthrough), so the tracker closes loops. A
     forced discrete update (CalcForcedDiscreteVariableUpdate) processes one frame on demand.
 
@@ -156,7 +198,8 @@ class DotFeatureTracker(LeafSystem):
 
     def __init__(self, initial_features_px: np.ndarray, image_size: tuple[int, int],
                  period_s: float = 1.0 / FRAME_RATE_HZ, gate_px: float = GATE_PX,
-                 blob_params: BlobParams = BlobParams()):
+                 blob_params: BlobParams = BlobParams(),
+                 consistency_px: float = CONSISTENCY_PX):
         """Args:
             initial_features_px: (n, 2) features of the first view, pixels (the taught initial
                 image), which fix the order of the features.
@@ -164,11 +207,14 @@ class DotFeatureTracker(LeafSystem):
             period_s: frame period, seconds (first frame at t = 0).
             gate_px: association gate, pixels.
             blob_params: dot detector parameters.
+            consistency_px: largest distance of an association from the motion of the
+                others, pixels (inter_frame_motion).
         """
         super().__init__()
         p0 = np.asarray(initial_features_px, float).reshape(-1, 2)
         self._n = len(p0)
         self._gate = float(gate_px)
+        self._consistency = float(consistency_px)
         self._blob = blob_params
         width, height = image_size
         self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
@@ -189,11 +235,14 @@ class DotFeatureTracker(LeafSystem):
         """Number of tracked features n."""
         return self._n
 
-    def set_features(self, context: Context, features_px: np.ndarray) -> None:
-        """Resets the tracked features (and the velocity prediction) to (n, 2) pixels."""
+    def set_features(self, context: Context, features_px: np.ndarray,
+                     previous_px: np.ndarray | None = None) -> None:
+        """Resets the tracked features to (n, 2) pixels, all valid; the velocity prediction is
+        features - previous_px (zero by default)."""
         flat = np.asarray(features_px, float).ravel()
         context.SetDiscreteState(self._features, flat)
-        context.SetDiscreteState(self._previous, flat)
+        context.SetDiscreteState(self._previous, flat if previous_px is None
+                                 else np.asarray(previous_px, float).ravel())
         context.SetDiscreteState(self._valid, np.ones(self._n))
         context.SetDiscreteState(self._ever_lost, np.zeros(self._n))
 
@@ -204,7 +253,15 @@ class DotFeatureTracker(LeafSystem):
         predicted = current + np.where(valid[:, None], current - previous, 0.0)
         image = self.get_input_port().Eval(context)
         blobs = dark_blob_centroids(image.data, self._blob)
-        features, found = associate_nearest(predicted, blobs, self._gate)
+        features, found = associate_optimal(predicted, blobs, self._gate)
+        motion, inconsistent = inter_frame_motion(current, features, found & valid,
+                                                  self._consistency)
+        found &= ~inconsistent
+        if motion is not None:  # the features not measured move with the others
+            moved = current @ motion[:, :2].T + motion[:, 2]
+            features = np.where(found[:, None], features, moved)
+        else:
+            features = np.where(found[:, None], features, predicted)
         ever = np.maximum(context.get_discrete_state(self._ever_lost).value(), ~found)
         discrete_state.set_value(self._previous, current.ravel())
         discrete_state.set_value(self._features, features.ravel())
