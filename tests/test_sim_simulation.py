@@ -96,18 +96,21 @@ def test_rendered_arm_follows_the_fig2_plan(tmp_path):
     assert np.max(error) < 1.0
 
 
-def test_arm_without_camera_link_points_is_refused_before_moving(tmp_path):
-    """Planning for the camera center alone: the housing would pass through the sphere; the arm
-    check sees it on the joint path and the run is refused before anything moves."""
+def test_arm_without_camera_link_points_is_replanned_with_them(tmp_path):
+    """Planning for the camera center alone: the housing would pass through the sphere. The arm
+    check sees it on the joint path before anything moves, and the run is planned again with the
+    points of the camera-rigid links; that plan passes and is executed (0.5 s of it here)."""
     summary = simulate(_scenario("fig2", robot__camera_link_points=False,
-                                 controller__tracking_time_s=4.0, duration_s=6.0), tmp_path)
-    problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
-    assert "camera_points" not in problem["planner"]
+                                 controller__tracking_time_s=4.0, duration_s=0.5), tmp_path)
+    first = summary["replans"][0]
+    assert first["change"] == "points of the camera-rigid links" and first["plan_status"] == "certified"
+    assert len(summary["replans"]) == 1
     check = summary["arm_check"]
-    assert not check["ok"] and check["certified_links"] == []
-    assert check["link"] in ("camera_link", "wrist_3_link") and check["min_clearance_m"] < 0.0
-    assert not summary["executed"] and not summary["success"]
-    assert summary["reason"].startswith("refused before moving: ")
+    assert check["ok"] and check["certified_links"] == ["wrist_3_link", "camera_link"]
+    assert check["min_clearance_m"] >= 0.02 - 1e-3
+    assert summary["executed"] and summary["frames"] > 0
+    problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
+    assert len(problem["planner"]["camera_points"]) == 40
 
 
 def test_camera_link_points_only_reach_arm_problems_with_scale_and_obstacles():

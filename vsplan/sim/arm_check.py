@@ -161,6 +161,10 @@ class ArmCollisionModel:
                     worst[kind] = (d, link, other, k)
         return worst
 
+    def camera_rigid_links(self) -> set[str]:
+        """Names of the bodies welded to the camera frame (they move rigidly with it)."""
+        return {b.name() for b in self.plant.GetBodiesWeldedTo(self.frame_C.body())}
+
     def camera_pose(self, q: np.ndarray) -> RigidTransform:
         """X_WC at joint positions q."""
         self.plant.SetPositions(self.plant_context, q)
@@ -282,7 +286,7 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
 
 
 def _link_groups(model: ArmCollisionModel) -> tuple[list[str], list[str]]:
-    welded = {b.name() for b in model.plant.GetBodiesWeldedTo(model.frame_C.body())}
+    welded = model.camera_rigid_links()
     links = list(dict.fromkeys(link for link, *_ in LINK_CAPSULES))
     return [k for k in links if k in welded], [k for k in links if k not in welded]
 

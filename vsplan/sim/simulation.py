@@ -31,6 +31,7 @@ from vsplan.problem import planner_options, problem_from_dict
 from vsplan.scene_problem import add_view_noise, problem_from_views
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
+from vsplan.sim.replan import Replanning, covers_camera_links, plan_around_arm
 from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
 from vsplan.sim.scenario import (
     ResolvedScenario,
@@ -84,21 +85,38 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     plan = plan_trajectory(problem_from_dict(problem, name=spec.name))
     planning_time = time.perf_counter() - t_plan
     _check_plan(plan, spec.controller.reference, run_uncertified)
+    arm = check_arm_run(resolved, station, initial, plan, problem)
+    attempts = []
+    if arm is not None and not arm.ok and plan.certified:
+        around = _plan_around_arm(resolved, station, initial, plan, problem, arm)
+        plan, arm, problem, attempts = around.plan, around.check, around.problem, around.attempts
+        planning_time = time.perf_counter() - t_plan
     trajectory = make_reference_trajectory(plan, spec.controller.reference, initial.features_px,
                                            desired.features_px)
-    arm = check_arm_run(resolved, station, initial, plan, problem)
     if arm is not None and not arm.ok:
-        summary = refused_summary(resolved, plan, arm)
+        summary = refused_summary(resolved, plan, arm, len(attempts))
         log = None
     else:
         raw, wall = _run(resolved, station, initial, trajectory, plan)
         log = make_log(resolved, raw, trajectory, plan)
         summary = make_summary(resolved, log, plan, wall)
     summary["arm_check"] = None if arm is None else arm.to_dict()
+    summary["replans"] = attempts
     summary["planning_time_s"] = planning_time
     summary["total_wall_time_s"] = time.perf_counter() - start
     _write(make_output_folder(out), summary, log, problem, plan)
     return summary
+
+
+def _plan_around_arm(r: ResolvedScenario, station: StationConfig, initial: TaughtView, plan,
+                     problem: dict, arm: ArmCheck) -> Replanning:
+    """Replans around what the arm check found (replan.plan_around_arm), metric plans only."""
+    if plan.units != "m" or r.spec.controller.reference != "plan":
+        return Replanning(plan, arm, problem)
+    model = ArmCollisionModel(station.arm.X_WBase(), r.obstacles_W)
+    return plan_around_arm(
+        problem, plan, arm, model, lambda p: plan_trajectory(problem_from_dict(p, name=r.spec.name)),
+        lambda p, q: check_arm_run(r, station, initial, p, q))
 
 
 def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView, plan,
@@ -118,7 +136,7 @@ def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: T
         clearance = 0.0  # a normalized plan's clearance is not in meters
     return check_arm_plan(path, station.arm.X_WBase(), r.X_WC_desired, initial.q, r.obstacles_W,
                           clearance, r.spec.controller.tracking_time_s,
-                          camera_points=_guards_camera_links(r))
+                          camera_points=covers_camera_links(problem))
 
 
 def _output_folder(out_dir: str | Path) -> Path:
@@ -300,12 +318,14 @@ def _judged(summary: dict, r: ResolvedScenario, lost: np.ndarray) -> dict:
     return summary
 
 
-def refused_summary(r: ResolvedScenario, plan, arm: ArmCheck) -> dict:
+def refused_summary(r: ResolvedScenario, plan, arm: ArmCheck, replans: int = 0) -> dict:
     """The summary of an arm run refused before moving: the camera stays at its initial pose
-    (its final errors are the initial ones); `reason` is the arm check's."""
+    (its final errors are the initial ones); `reason` is the arm check's (of the last of
+    `replans` new plans)."""
     X_DC0 = r.X_WC_desired.inverse().multiply(r.X_WC_initial).GetAsMatrix4()[None]
     trans, rot = pose_errors(X_DC0)
-    reason = f"refused before moving: {arm.reason}"
+    reason = f"refused before moving: {arm.reason}" + (
+        f" (the last of {replans} new plans, see replans)" if replans else "")
     return {**_run_header(r, plan), "final_translation_error_m": float(trans[0]),
             "final_rotation_error_deg": float(rot[0]), "window_translation_error_m": None,
             "window_rotation_error_deg": None, "min_image_margin_px": None,
