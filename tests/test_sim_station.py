@@ -88,17 +88,24 @@ def test_inverse_kinematics_round_trip():
 
 
 def test_arm_clearance_of_capsules():
-    from vsplan.sim.arm import arm_obstacle_clearance
+    from vsplan.examples import Sphere
+    from vsplan.sim.arm_check import ArmCollisionModel
 
-    scene, _, _, _, arm_plant = _station()
+    scene, config, _, _, arm_plant = _station()
     q = solve_camera_ik(arm_plant, scene.X_WC_initial)
     X = camera_pose_W(arm_plant, q)
-    # A sphere 0.1 m in front of the camera is clear of the arm (everything is behind the lens)...
-    ahead = X.multiply(np.array([0.0, 0.0, 0.1]))
-    assert arm_obstacle_clearance(arm_plant, q[None], ahead[None], [0.03])[0] > 0.03
+
+    def closest(center):
+        model = ArmCollisionModel(config.arm.X_WBase(), [Sphere(tuple(center), 0.03)], table=False)
+        return model.closest(q[None])["obstacle"]
+
+    # A sphere 0.1 m in front of the camera is clear of the arm (everything is behind the lens):
+    # the camera housing's capsule ends 4 mm behind the lens with radius 40 mm, so the gap is
+    # 0.1 + 0.004 - 0.04 - 0.03 = 34 mm...
+    d, link, obstacle, _ = closest(X.multiply(np.array([0.0, 0.0, 0.1])))
+    assert d == pytest.approx(0.034, abs=1e-6) and link == "camera_link" and obstacle == 0
     # ...a sphere 0.1 m behind it touches the wrist.
-    behind = X.multiply(np.array([0.0, 0.0, -0.1]))
-    assert arm_obstacle_clearance(arm_plant, q[None], behind[None], [0.03])[0] < 0.0
+    assert closest(X.multiply(np.array([0.0, 0.0, -0.1])))[0] < 0.0
 
 
 def test_camera_rigid_capsules_are_the_housing_and_wrist_3():

@@ -221,35 +221,3 @@ def camera_link_points(plant: MultibodyPlant | None = None, directions: int = 20
     points = np.vstack([end + ball_polytope(r, directions)
                         for _, a, b, r in capsules for end in (a, b)])
     return points[np.sort(ConvexHull(points).vertices)]
-
-
-def _segment_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Distances from points p (m, 3) to the segment [a, b]."""
-    d = b - a
-    s = np.clip((p - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(a + s[:, None] * d - p, axis=1)
-
-
-def arm_obstacle_clearance(plant: MultibodyPlant, q_samples: np.ndarray, centers_W: np.ndarray,
-                           radii: np.ndarray) -> np.ndarray:
-    """Smallest distance between the arm (LINK_CAPSULES) and sphere obstacles, per sample.
-
-    Args:
-        plant: the arm plant of make_arm_plant.
-        q_samples: (N, 6) joint positions, radians.
-        centers_W: (m, 3) sphere centers in W, meters.
-        radii: (m,) sphere radii, meters.
-
-    Returns:
-        (N,) clearances, meters (negative: the arm enters an obstacle).
-    """
-    context = plant.CreateDefaultContext()
-    centers_W, radii = np.asarray(centers_W, float).reshape(-1, 3), np.asarray(radii, float)
-    out = np.full(len(q_samples), np.inf)
-    for k, q in enumerate(q_samples):
-        plant.SetPositions(context, q)
-        for link, a, b, r in LINK_CAPSULES:
-            X = plant.GetFrameByName(link).CalcPoseInWorld(context)
-            d = _segment_distance(X.multiply(np.array(a)), X.multiply(np.array(b)), centers_W)
-            out[k] = min(out[k], float(np.min(d - radii - r)))
-    return out
