@@ -85,3 +85,14 @@ def test_joint_speeds_follow_the_quintic_timing_law():
     speed = joint_speeds(np.tile(a[:, None], (1, 6)), a, 2.0)
     assert speed[50, 0] == pytest.approx(30.0 / 16.0 / 2.0, rel=1e-3)
     assert speed[0, 0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_cli_refuses_the_wrist_plan_with_the_reason_and_a_failed_exit_code(tmp_path, capsys):
+    from vsplan.cli import main
+
+    path = tmp_path / "wrist.yaml"
+    path.write_text(yaml.safe_dump(_fig2(obstacles=[{"center": WRIST_OBSTACLE, "radius": 0.04}])))
+    assert main(["simulate", str(path), "-o", str(tmp_path / "out")]) == 1
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last.startswith("result       FAILED (refused before moving: ")
+    assert " enters obstacle 0 by " in last and " at a = " in last
