@@ -4,9 +4,12 @@ simulate() validates everything that can be checked before simulating (scenario 
 poses, complete taught views, plan certification) and raises VsplanError with one line for bad
 input. Output files in out_dir:
 
-* summary.json: success, final_translation_error_m, final_rotation_error_deg,
+* summary.json: success and its reason, final_translation_error_m, final_rotation_error_deg,
   min_image_margin_px, min_obstacle_clearance_m, min_arm_obstacle_clearance_m (arm runs),
-  features_lost, sim_time_s, wall_time_s, plan_status and more (docs/simulation.md).
+  features_lost, arm_check and replans (arm runs), executed, sim_time_s, wall_time_s,
+  plan_status and more (docs/simulation.md). An arm run whose plan fails the whole-arm check
+  (sim/arm_check.py), also after replanning around it (sim/replan.py), is not executed: its
+  summary says why and there is no log.npz.
 * log.npz: t (N), X_DC (N, 4, 4) true camera pose in F_des, points_px (N, n, 2) true projections,
   features_px (N, n, 2) measured, points_D (n, 3) true points in F_des, K_true (3, 3),
   obstacles (m, 4) center and radius in F_des; plus valid (N, n), reference_px (N, n, 2),
@@ -375,5 +378,6 @@ def format_summary(summary: dict, out_dir: str | Path) -> str:
         f"features     {summary['features_lost']} lost in {summary['frames_with_lost_features']} "
         f"of {summary['frames']} frames",
         f"time         {summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s",
+        *([f"arm check    {summary['arm_check']['reason']}"] if summary.get("arm_check") else []),
         tail,
     ])
