@@ -9,7 +9,12 @@ import yaml
 from vsplan.plans import load_plan
 from vsplan.sim.arm import make_arm_plant, solve_camera_ik
 from vsplan.sim.arm_check import check_arm_plan, corrected_path, joint_speeds
-from vsplan.sim.scenario import make_station_config, resolve, scenario_from_dict, shipped_scenarios
+from vsplan.sim.scenario import (
+    make_station_config,
+    resolve,
+    scenario_from_dict,
+    shipped_scenarios,
+)
 from vsplan.sim.simulation import simulate
 
 #: Where the Fig. 2 arm's wrist passes halfway along its plan (W, meters): an obstacle there is

@@ -2,7 +2,8 @@
 
 import cv2
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydrake.common.value import AbstractValue
 from pydrake.systems.sensors import ImageRgba8U
 

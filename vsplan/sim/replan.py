@@ -19,8 +19,8 @@ Every attempt is recorded (what changed, the plan's status, the check's sentence
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.spatial import ConvexHull

@@ -34,8 +34,8 @@ from vsplan.problem import planner_options, problem_from_dict
 from vsplan.scene_problem import add_view_noise, problem_from_views
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
-from vsplan.sim.replan import Replanning, covers_camera_links, plan_around_arm
 from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
+from vsplan.sim.replan import Replanning, covers_camera_links, plan_around_arm
 from vsplan.sim.scenario import (
     ResolvedScenario,
     Scenario,
