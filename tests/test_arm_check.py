@@ -65,8 +65,9 @@ def test_the_same_plan_is_feasible_without_the_obstacle(wrist_run):
     assert check.ok and check.min_clearance_m is None, check.reason
     assert check.certified_links == ["wrist_3_link", "camera_link"]
     assert "wrist_2_link" in check.verified_links and "camera_link" not in check.verified_links
-    # The table is 29 mm under the upper arm's shoulder capsule (joint at 89 mm, radius 60 mm).
-    assert check.min_table_clearance_m == pytest.approx(0.089159 - 0.06, abs=1e-4)
+    # The table is 39 mm under the upper arm's end at the shoulder-lift axis (89 mm high,
+    # capsule radius 50 mm); the joint housings at a constant height are not checked against it.
+    assert check.min_table_clearance_m == pytest.approx(0.089159 - 0.05, abs=1e-4)
     # Continuous from q0; the joint path ends where the camera is the desired one.
     np.testing.assert_allclose(check.q[0], q0, atol=1e-5)
     assert np.max(np.abs(np.diff(check.q, axis=0))) < 0.05

@@ -44,8 +44,10 @@ SAMPLES = 401
 MIN_SINGULAR_VALUE = 0.02
 #: Largest accepted pose error of the inverse kinematics at a sample, meters and radians.
 IK_TOLERANCE = 1e-6
-#: Links whose height above the table never changes (they turn about the vertical base axis).
-FIXED_HEIGHT_LINKS = ("base_link", "shoulder_link")
+#: Indices in arm.LINK_CAPSULES of the capsules whose height above the table never changes: the
+#: shoulder (it turns about the vertical base axis) and the upper arm's joint housing (centered on
+#: the horizontal shoulder-lift axis). They are not checked against the table.
+FIXED_HEIGHT_CAPSULES = (0, 1)
 #: Name of the table's collision geometry.
 TABLE = "table"
 
@@ -107,7 +109,7 @@ class ArmCollisionModel:
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         add_arm(plant, X_WBase)
-        self.link_of = {}
+        self.link_of, fixed_height = {}, []
         for k, (link, a, b, r) in enumerate(LINK_CAPSULES):
             a, b = np.asarray(a, float), np.asarray(b, float)
             X_LG = RigidTransform(RotationMatrix.MakeFromOneVector(b - a, 2), (a + b) / 2)
@@ -115,7 +117,9 @@ class ArmCollisionModel:
                                                   Capsule(r, float(np.linalg.norm(b - a))),
                                                   f"{link}_capsule{k}", CoulombFriction())
             self.link_of[gid] = link
-        self.obstacle_of = {}
+            if k in FIXED_HEIGHT_CAPSULES:
+                fixed_height.append(gid)
+        self.obstacle_of, table_set = {}, GeometrySet()
         for i, s in enumerate(obstacles_W):
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(np.asarray(s.center)),
                                                   Sphere(s.radius), f"obstacle{i}", CoulombFriction())
@@ -124,13 +128,13 @@ class ArmCollisionModel:
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.01]),
                                                   Box(3.0, 3.0, 0.02), TABLE, CoulombFriction())
             self.obstacle_of[gid] = TABLE
+            table_set = GeometrySet(gid)
         plant.Finalize()
         arm_set = GeometrySet(list(self.link_of))
-        fixed = GeometrySet([g for g, link in self.link_of.items() if link in FIXED_HEIGHT_LINKS])
         world = GeometrySet(list(self.obstacle_of))
         scene_graph.collision_filter_manager().Apply(
             CollisionFilterDeclaration().ExcludeWithin(arm_set).ExcludeWithin(world)
-            .ExcludeBetween(fixed, world))
+            .ExcludeBetween(GeometrySet(fixed_height), table_set))
         self.plant, self.scene_graph = plant, scene_graph
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
