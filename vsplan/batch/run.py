@@ -7,8 +7,9 @@ its load (everything else is a deterministic function of the config and the run 
 
 Outcomes, and the `failure_kind` (with `failure_index`) a run that did not succeed gets:
     success        closed loop ran and met the scenario's success criteria
-    failed         closed loop ran and missed them: `obstacle_touched` (camera center),
-                   `arm_touched`, `features_lost` or `goal_missed`, the first that applies
+    failed         closed loop ran (or was refused before moving) and missed them:
+                   `refused_before_moving` (whole-arm check), `obstacle_touched` (camera
+                   center), `arm_touched`, `features_lost` or `goal_missed`, the first that applies
     certified      planning only, the plan is certified
     not_certified  the plan is infeasible; no closed loop: the kind of the plan's first failed
                    check (`visibility`, `depth`, `obstacle`, `workspace`, with its point,
@@ -239,15 +240,18 @@ def loop_columns(summary: dict) -> dict:
     row = {k: summary.get(k) for k in keys}
     row.update(closed_loop=True, success=bool(summary["success"]), sim_wall_s=summary.get("wall_time_s"))
     row["outcome"] = "success" if row["success"] else "failed"
-    row["reason"] = "" if row["success"] else failure_reason(summary)
+    row["reason"] = "" if row["success"] else summary["reason"]
     row["failure_kind"] = None if row["success"] else loop_failure(summary)
     return row
 
 
 def loop_failure(summary: dict) -> str:
     """The failure_kind of a closed loop that missed its success criteria: the first of
-    obstacle_touched (camera center), arm_touched, features_lost, goal_missed that applies."""
+    refused_before_moving (the whole-arm check refused the plan), obstacle_touched (camera
+    center), arm_touched, features_lost, goal_missed that applies."""
     touched = lambda key: summary.get(key) is not None and summary[key] < 0.0
+    if not summary.get("executed", True):
+        return "refused_before_moving"
     if touched("min_obstacle_clearance_m"):
         return "obstacle_touched"
     if touched("min_arm_obstacle_clearance_m"):
@@ -256,17 +260,3 @@ def loop_failure(summary: dict) -> str:
         return "features_lost"
     return "goal_missed"
 
-
-def failure_reason(summary: dict) -> str:
-    """Why a closed-loop run missed its success criteria, in one line."""
-    parts = [f"final error {1e3 * summary['final_translation_error_m']:.1f} mm, "
-             f"{summary['final_rotation_error_deg']:.2f} deg"]
-    if summary.get("features_lost"):
-        parts.append(f"{summary['features_lost']} feature(s) lost")
-    clearance = summary.get("min_obstacle_clearance_m")
-    if clearance is not None and clearance < 0:
-        parts.append(f"obstacle touched ({1e3 * clearance:.1f} mm)")
-    arm = summary.get("min_arm_obstacle_clearance_m")
-    if arm is not None and arm < 0:
-        parts.append(f"arm touched an obstacle ({1e3 * arm:.1f} mm)")
-    return "; ".join(parts)
