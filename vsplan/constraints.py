@@ -12,6 +12,7 @@ vsplan.polynomials'.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,11 +57,29 @@ class PolynomialFamily:
 
 
 def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
-    """(3, 3, 3) coefficients [k, m, n] of E(r(a)) for linear r(a) (degree 2 in a, eq. 18)."""
-    r0, r1 = np.asarray(rotation_coefficients, float)
-    E0, Eh, E1 = euler_matrix(r0 + np.array([0.0, 0.5, 1.0])[:, None] * r1)  # a = 0, 1/2, 1
-    e2 = 2.0 * (E1 - 2.0 * Eh + E0)
-    return np.stack([E0, E1 - E0 - e2, e2])
+    """(2 gamma + 1, 3, 3) coefficients [k, m, n] of E(r(a)) for r(a) of degree gamma (eq. 18, 23).
+
+    E is a quadratic form in r, so the coefficient of a^k is sum_{i + j = k} B(r_i, r_j) with
+    the bilinear form B(u, v) = (E(u + v) - E(u - v)) / 4. For gamma = 1 the three values at
+    a = 0, 1/2, 1 give the same coefficients.
+    """
+    r = np.asarray(rotation_coefficients, float)
+    if r.shape[0] == 2:
+        r0, r1 = r
+        E0, Eh, E1 = euler_matrix(r0 + np.array([0.0, 0.5, 1.0])[:, None] * r1)  # a = 0, 1/2, 1
+        e2 = 2.0 * (E1 - 2.0 * Eh + E0)
+        return np.stack([E0, E1 - E0 - e2, e2])
+    bilinear = 0.25 * (euler_matrix(r[:, None] + r[None, :]) - euler_matrix(r[:, None] - r[None, :]))
+    out = np.zeros((2 * r.shape[0] - 1, 3, 3))
+    for i in range(r.shape[0]):
+        out[i:i + r.shape[0]] += bilinear[i]
+    return out
+
+
+def squared_norm_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
+    """(2 gamma + 1,) coefficients of ||r(a)||^2 (the denominator of eq. 17)."""
+    r = np.asarray(rotation_coefficients, float)
+    return product(r, r).sum(axis=1)
 
 
 @dataclass(frozen=True)
@@ -70,7 +89,7 @@ class TrajectoryData:
     Attributes:
         C0: (delta + 1, 3) translation coefficients of the straight line (x = 0).
         M: (3 (delta + 1), n_x) linear map from x to the translation coefficients (row-major).
-        rotation: (2, 4) coefficients of r(a).
+        rotation: (gamma + 1, 4) coefficients of r(a).
     """
 
     C0: np.ndarray
@@ -90,8 +109,8 @@ def camera_frame_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.nda
                              ) -> tuple[np.ndarray, np.ndarray]:
     """f_i(a; x) = K E(r(a))'(q_i - t(a; x)) of eq. 29, as offset (n, D + 1, 3) and gain (D + 1, 3, n_x).
 
-    The gain is shared by all points because q_i enters only the offset. D = delta + 2, pixels
-    times problem units.
+    The gain is shared by all points because q_i enters only the offset. D = delta + 2 gamma,
+    pixels times problem units.
     """
     A = np.einsum("jm,knm->kjn", K, rotation_polynomial(traj.rotation))  # K E(r(a))', (3, 3, 3)
     t_offset = product(A, traj.C0[:, None, :]).sum(axis=2)  # K E' t, (D + 1, 3)
@@ -177,9 +196,9 @@ def depth_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,
                       min_depth: float) -> PolynomialFamily:
     """f_i3(a) - d_min ||r(a)||^2 >= 0: depth f_i3 / ||r||^2 of every point at least d_min (eq. 32)."""
     f_offset, f_gain = camera_frame_polynomials(traj, K, points)
-    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = squared_norm_polynomial(traj.rotation)
     offset = f_offset[:, :, 2].copy()
-    offset[:, :3] -= min_depth * r_norm2
+    offset[:, :r_norm2.size] -= min_depth * r_norm2
     gain = np.broadcast_to(f_gain[:, 2], (len(points), *f_gain[:, 2].shape)).copy()
     labels = [f"depth of point {i} >= {min_depth:g}" for i in range(len(points))]
     return PolynomialFamily(offset, gain, labels, "depth")
@@ -205,17 +224,19 @@ def workspace_polynomials(traj: TrajectoryData, workspace: list, backoff: float)
 def body_halfspace_polynomial(traj: TrajectoryData, direction: np.ndarray, body_point_C: np.ndarray,
                               center: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """n'(P(a) - c) - rho, times ||r(a)||^2 > 0, for a point P(a) = t(a) + R(a) o rigidly attached
-    to the camera (o in the camera frame): offset (delta + 3,) and gain (delta + 3, n_x).
+    to the camera (o in the camera frame): offset (delta + 2 gamma + 1,) and gain
+    (delta + 2 gamma + 1, n_x).
 
     With R(a) = E(r(a)) / ||r(a)||^2 (eq. 17) the product is the polynomial
     n'(t(a) - c) ||r||^2 + n'E(r(a)) o - rho ||r||^2, affine in x.
     """
     n = np.asarray(direction, float)
-    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = squared_norm_polynomial(traj.rotation)
     base_offset, base_gain = halfspace_polynomial(traj, n, center, 0.0)
     offset = product(base_offset, r_norm2)
-    offset[:3] += np.einsum("kmn,m,n->k", rotation_polynomial(traj.rotation), n, np.asarray(body_point_C, float))
-    offset[:3] -= radius * r_norm2
+    offset[:r_norm2.size] += np.einsum("kmn,m,n->k", rotation_polynomial(traj.rotation), n,
+                                       np.asarray(body_point_C, float))
+    offset[:r_norm2.size] -= radius * r_norm2
     gain = product(base_gain, r_norm2[:, None])
     return offset, gain
 
@@ -262,15 +283,15 @@ def squared_distance_polynomials(traj: TrajectoryData, center: np.ndarray, body_
         body_points_C: (m, 3) points o_j in the camera frame.
 
     Returns:
-        (2 delta + 1,) coefficients for the center and (m, 2 delta + 5) for the points, problem
-        units squared.
+        (2 delta + 1,) coefficients for the center and (m, 2 delta + 4 gamma + 1) for the points,
+        problem units squared.
     """
     rel = traj.C0.copy()
     rel[0] -= np.asarray(center, float)
-    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = squared_norm_polynomial(traj.rotation)
     points = np.reshape(body_points_C, (-1, 3))
     scaled = np.repeat(product(rel, r_norm2[:, None])[None], len(points), axis=0)  # (t - c) ||r||^2
-    scaled[:, :3] += np.einsum("kmn,jn->jkm", rotation_polynomial(traj.rotation), points)
+    scaled[:, :r_norm2.size] += np.einsum("kmn,jn->jkm", rotation_polynomial(traj.rotation), points)
     return product(rel, rel).sum(axis=1), product(scaled, scaled, axis=1).sum(axis=2)
 
 
@@ -285,7 +306,7 @@ def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance:
     """
     if traj.n_free:
         raise ValueError("fixed_obstacle_polynomials needs a trajectory without free coefficients")
-    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = squared_norm_polynomial(traj.rotation)
     r_norm4 = product(r_norm2, r_norm2)
     rows = []
     for k, ob in enumerate(obstacles):
@@ -297,6 +318,42 @@ def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance:
     width = max((h.size for h, _ in rows), default=1)
     rows = [((np.pad(h, (0, width - h.size)), np.zeros((width, 0))), name) for h, name in rows]
     return _stack(rows, traj, "obstacle")
+
+
+def linearized_families(build: Callable[[np.ndarray], list[PolynomialFamily]],
+                        rotation_of: Callable[[np.ndarray], np.ndarray], x0: np.ndarray,
+                        y0: np.ndarray, step: float = 1e-2) -> list[PolynomialFamily]:
+    """Families h(a; x, y) affine in x, linearized in the free rotation coefficients y at (x0, y0).
+
+    With gamma >= 2 every family is polynomial in y (E(r) is quadratic in r, eq. 18, times the
+    translation), so h(x, y) ~ h(x, y0) + J (y - y0) with J = dh/dy at (x0, y0). Every family of
+    this module is at most quadratic in y, so the central differences that give J are exact up
+    to rounding.
+
+    Args:
+        build: the families at the rotation coefficients r (gamma + 1, 4), affine in x
+            (unnormalized), always the same members in the same order.
+        rotation_of: y -> r, the rotation family (trajectory.RotationFamily.coefficients).
+        x0, y0: the linearization point.
+        step: difference step in y (Euler-parameter units).
+
+    Returns:
+        The families over the stacked decision vector (x, y): gain (N, deg + 1, n_x + n_y).
+    """
+    base = build(rotation_of(y0))
+    columns = [[] for _ in base]
+    for j in range(y0.size):
+        e = np.zeros(y0.size)
+        e[j] = step
+        plus, minus = build(rotation_of(y0 + e)), build(rotation_of(y0 - e))
+        for k in range(len(base)):
+            columns[k].append((plus[k].coefficients(x0) - minus[k].coefficients(x0)) / (2.0 * step))
+    out = []
+    for family, cols in zip(base, columns):
+        J = np.stack(cols, axis=2) if cols else np.zeros((*family.offset.shape, 0))
+        out.append(PolynomialFamily(family.offset - J @ y0, np.concatenate([family.gain, J], axis=2),
+                                    family.labels, family.kind))
+    return out
 
 
 def _stack(rows: list, traj: TrajectoryData, kind: str) -> PolynomialFamily:

@@ -214,6 +214,25 @@ def planar_scene(rotation_only: bool) -> Scene:
     return Scene(points, X_ini, X_des, scale_points=None)
 
 
+def corner_turn_scene() -> Scene:
+    """Zero parallax with the target in an image corner: the initial camera is the desired one
+    turned by 0.9 pi about its optical axis, and five points on the table are seen near the
+    top-left corner of the desired image (around (100, 80) px, 272 px from the principal point).
+
+    The straight rotation (gamma = 1: about the optical axis) sweeps them on circles around the
+    principal point whose radius exceeds the image half-height, so they leave the image (by about
+    30 px); a freed rotation can tilt them toward the center, turn, and tilt back.
+    """
+    X_des = RigidTransform(RotationMatrix.MakeXRotation(np.pi), np.array([0.0, 0.0, 0.5]))
+    pixels = np.array([[100.0, 80.0], [88.0, 70.0], [112.0, 70.0], [88.0, 90.0], [112.0, 92.0]])
+    rays = np.column_stack([pixels, np.ones(len(pixels))]) @ np.linalg.inv(K_PAPER).T
+    points = X_des.multiply((0.5 * rays).T).T  # depth 0.5 m: on the table z = 0
+    X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)),
+                           X_des.translation())
+    return Scene(points, X_ini, X_des, scale_points=None,
+                 planner={"rotation_degree": 2, "margin_px": 5.0})
+
+
 def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
     """A random 3D point cloud seen from two random cameras, for property tests and benchmarks.
 

@@ -203,10 +203,10 @@ def plan_from_dict(d: Any) -> Plan:
     if len(size) != 2:
         raise VsplanError("plan key 'image_size' must be two positive integers [width, height]")
     size = tuple(integer(v, f"image_size[{i}]", 1, 100_000) for i, v in enumerate(size))
-    if R.shape[0] != 2 or np.linalg.norm(R[0]) == 0 or np.linalg.norm(R.sum(axis=0)) == 0 \
+    if R.shape[0] < 2 or np.linalg.norm(R[0]) == 0 or np.linalg.norm(R.sum(axis=0)) == 0 \
             or R[0] @ R.sum(axis=0) < 0:
-        raise VsplanError("plan key 'rotation' must be two 4-vectors with non-zero Euler parameters "
-                          "at a = 0 and a = 1 and a non-negative dot product between them")
+        raise VsplanError("plan key 'rotation' must be gamma + 1 >= 2 4-vectors with non-zero Euler "
+                          "parameters at a = 0 and a = 1 and a non-negative dot product between them")
     checks = [{"index": None} | mapping(c, f"checks[{i}]") for i, c in enumerate(sequence(d.get("checks"), "checks"))]
     failed = [i for i, c in enumerate(checks) if c.get("passed") != True]  # noqa: E712 (numpy bool too)
     if status == "certified" and failed:

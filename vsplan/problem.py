@@ -28,6 +28,8 @@ OBJECTIVES = ("shortest", "feasibility")
 ESTIMATORS = ("auto", "essential", "homography")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
+#: Highest rotation degree accepted (gamma of eq. 23; E(r(a)) has degree 2 gamma).
+MAX_ROTATION_DEGREE = 6
 #: Highest number of separating-plane refinements accepted (each is one convex program).
 MAX_ITERATIONS = 100
 
@@ -56,7 +58,10 @@ class PlannerOptions:
 
     Attributes:
         translation_degree: delta, degree of t(a) (eq. 16), >= 1.
-        rotation_degree: gamma, degree of r(a) (eq. 23); only 1 is supported for now.
+        rotation_degree: gamma, degree of r(a) (eq. 23): 1 (the straight line in Euler
+            parameters, eq. 26), 2..MAX_ROTATION_DEGREE (the rotation freed, certified sequential
+            convex programs), or "auto" (gamma = 1 first, the rotation freed to 2, then 3, only
+            when gamma = 1 is not certified).
         margin_px: required distance of every image point to the screen border, pixels.
         min_depth: required depth of every point along the optical axis, problem units.
         objective: "shortest" (minimize int ||t'(a)||^2 da) or "feasibility" (as in the paper).
@@ -75,7 +80,7 @@ class PlannerOptions:
     """
 
     translation_degree: int = 2
-    rotation_degree: int = 1
+    rotation_degree: int | str = 1
     margin_px: float = 5.0
     min_depth: float = 0.01
     objective: str = "shortest"
@@ -282,7 +287,9 @@ def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
     kwargs = {}
     for key, v in e.items():
         default, path = getattr(defaults, key), f"{where}.{key}"
-        if key == "camera_points":
+        if key == "rotation_degree":
+            kwargs[key] = rotation_degree(v, path)
+        elif key == "camera_points":
             points = _array(v, path, (None, 3)) if v else np.zeros((0, 3))
             kwargs[key] = tuple(_floats(q) for q in points)
         elif isinstance(default, str):
@@ -296,15 +303,25 @@ def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
     return options
 
 
+def rotation_degree(value: Any, path: str) -> int | str:
+    """A rotation degree gamma in 1..MAX_ROTATION_DEGREE or "auto".
+
+    Raises:
+        VsplanError: naming `path`.
+    """
+    if isinstance(value, str):
+        if string(value, path).lower() == "auto":
+            return "auto"
+        raise VsplanError(f"'{path}' must be an integer between 1 and {MAX_ROTATION_DEGREE} or 'auto' "
+                          f"(got {excerpt(value)})")
+    return integer(value, path, 1, MAX_ROTATION_DEGREE)
+
+
 def _check_planner(o: PlannerOptions) -> None:
     if not 1 <= o.translation_degree <= MAX_TRANSLATION_DEGREE:
         raise VsplanError(f"'planner.translation_degree' must be between 1 and {MAX_TRANSLATION_DEGREE} "
                           f"(got {o.translation_degree})")
-    if o.rotation_degree < 1:
-        raise VsplanError(f"'planner.rotation_degree' must be at least 1 (got {o.rotation_degree})")
-    if o.rotation_degree > 1:
-        raise VsplanError("'planner.rotation_degree' > 1 is not supported yet (the rotation is the "
-                          "straight line gamma = 1 in Euler parameters)")
+    rotation_degree(o.rotation_degree, "planner.rotation_degree")
     if o.solver not in SOLVERS:
         raise VsplanError(f"unknown solver '{o.solver}' in 'planner.solver' (expected one of {', '.join(SOLVERS)})")
     if o.objective not in OBJECTIVES:

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfspace_polynomial,
-                                image_corrections, image_numerators, squared_distance_polynomials)
+                                image_corrections, image_numerators, squared_distance_polynomials,
+                                squared_norm_polynomial)
 from vsplan.polynomials import evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
 
@@ -24,7 +25,7 @@ class Check:
 
     Attributes:
         name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
-        kind: "visibility", "depth", "workspace" or "obstacle".
+        kind: "visibility", "depth", "workspace", "obstacle" or "rotation" (gamma >= 2 only).
         value: the exact minimum on [0, 1] (pixels for visibility, problem units otherwise).
         at: the abscissa a where it is attained.
         required: the smallest acceptable value.
@@ -92,7 +93,7 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
         problem: the validated problem (K_hat, screen, views, workspace, obstacles, margins).
         points_D: (n, 3) estimated object points in F_des.
         translation: (delta + 1, 3) coefficients of t(a).
-        rotation: (2, 4) coefficients of r(a).
+        rotation: (gamma + 1, 4) coefficients of r(a).
     """
     traj = TrajectoryData(np.asarray(translation, float), np.zeros((translation.size, 0)),
                           np.asarray(rotation, float))
@@ -102,13 +103,28 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
         checks += _visibility_checks(traj, problem, points_D)
     checks += _workspace_checks(traj, problem)
     checks += _obstacle_checks(traj, problem, o.obstacle_clearance)
-    return Verification(checks)
+    return Verification(checks + _rotation_checks(traj))
+
+
+#: Smallest ||r(a)||^2 accepted for a freed rotation, relative to the end points' (R(a) of eq. 17
+#: needs r(a) != 0; with gamma = 1 and xi_ini . xi_des >= 0 it cannot vanish).
+MIN_ROTATION_NORM2 = 1e-3
+
+
+def _rotation_checks(traj) -> list[Check]:
+    """For gamma >= 2: the smallest ||r(a)||^2 over [0, 1] divided by the larger end value."""
+    if traj.rotation.shape[0] <= 2:
+        return []
+    norm2 = squared_norm_polynomial(traj.rotation)
+    value, at = minima(norm2 / max(norm2[0], norm2.sum()))
+    return [Check("rotation norm ||r(a)||^2 (relative)", "rotation", float(value), float(at),
+                  MIN_ROTATION_NORM2)]
 
 
 def _depth_checks(traj, problem, points) -> list[Check]:
     """Depth f_i3 / ||r||^2 of every point along the optical axis, problem units."""
     f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
-    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = squared_norm_polynomial(traj.rotation)
     values, at = rational_minima(f[:, :, 2], r_norm2[None], axis=1)
     return [Check(f"depth of point {i}", "depth", float(values[i]), float(at[i]),
                   problem.planner.min_depth, i) for i in range(len(points))]
@@ -154,7 +170,7 @@ def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
     """
     out = []
     points = np.reshape(problem.planner.camera_points, (-1, 3))
-    r_norm2 = product(traj.rotation, traj.rotation).sum(axis=1)
+    r_norm2 = squared_norm_polynomial(traj.rotation)
     for k, ob in enumerate(problem.obstacles):
         center, numerators = squared_distance_polynomials(traj, ob.center, points)
         value, at = minima(center)

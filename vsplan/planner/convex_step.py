@@ -28,7 +28,8 @@ BERNSTEIN_DEGREE = 24
 COMFORT = 0.05
 
 
-def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarray) -> Step:
+def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarray,
+               objective=None) -> Step:
     """One convex step, with an active set: every constraint gets a certificate.
 
     Members whose Bernstein coefficients are comfortably positive at the reference x_ref start
@@ -41,10 +42,12 @@ def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarra
         run: the planning run (problem, trajectory family, solver, timings).
         families: constraint polynomials, affine in x, each to be non-negative on [0, 1].
         x_ref: decision vector of the reference trajectory that chooses the first active set.
+        objective: (prog, x, run) -> cost variable or None, adding the cost and any extra
+            constraints (default `add_objective`; the rotation's sequential programs pass theirs).
     """
     active = [~comfortable(fam, x_ref) for fam in families]
     while True:
-        step = solve_program(run, [fam.subset(mask) for fam, mask in zip(families, active)])
+        step = solve_program(run, [fam.subset(mask) for fam, mask in zip(families, active)], objective)
         if step.status != "solved":
             return step
         joined = [~mask & ~bernstein_certified(fam.coefficients(step.x), bernstein_degree(fam))
@@ -70,7 +73,7 @@ def bernstein_degree(family: PolynomialFamily) -> int:
     return max(BERNSTEIN_DEGREE, family.degree + family.degree % 2)
 
 
-def solve_program(run: Planning, families: list[PolynomialFamily]) -> Step:
+def solve_program(run: Planning, families: list[PolynomialFamily], objective=None) -> Step:
     """Build and solve one SDP: an SOS certificate for every member of the families, the
     pointwise workspace half-spaces and the objective. Counts the step and times it."""
     t0 = time.perf_counter()
@@ -79,7 +82,7 @@ def solve_program(run: Planning, families: list[PolynomialFamily]) -> Step:
     for fam in families:
         add_nonnegative_on_unit_interval(prog, x, fam)
     add_pointwise_workspace(prog, x, run)
-    cost = add_objective(prog, x, run)
+    cost = (objective or add_objective)(prog, x, run)
     run.timer.build += time.perf_counter() - t0
     if prog.num_vars() == 0:  # nothing to decide or certify by SDP (solvers may crash on it)
         return Step("solved", "no SDP needed", np.zeros(0), 0.0)

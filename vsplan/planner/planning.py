@@ -15,20 +15,20 @@ from dataclasses import asdict
 import numpy as np
 
 from vsplan.certificates import normalize
-from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
-                                fixed_obstacle_polynomials, visibility_polynomials,
-                                workspace_polynomials)
+from vsplan.constraints import PolynomialFamily, TrajectoryData, fixed_obstacle_polynomials
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
+from vsplan.planner.families import constraint_families
+from vsplan.planner.rotation_scp import freed_rotation
 from vsplan.planner.separation import (BENDS, OBSTACLE_PIECES, initial_separation,
                                        obstacle_families, reaimed_normals)
 from vsplan.planner.solvers import make_solver
-from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS, Planning, Step
+from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
 from vsplan.plans import Plan
 from vsplan.problem import Problem
-from vsplan.trajectory import TranslationFamily, linear_rotation_coefficients
+from vsplan.trajectory import TranslationFamily, line_decision_vector, linear_rotation_coefficients
 from vsplan.verification import Verification
 
 #: (status, reason, decision vector, verification of its trajectory): how a run ends.
@@ -57,6 +57,8 @@ def plan(problem: Problem) -> Plan:
         outcome = certify_fixed(run)
     else:
         outcome = optimize(run)
+    if problem.planner.rotation_degree != 1 and failure is None:
+        run, outcome = freed_rotation(run, outcome)
     return make_plan(run, *outcome, time.perf_counter() - start)
 
 
@@ -84,24 +86,12 @@ def trajectory_family(problem: Problem, est: Estimate) -> tuple[TranslationFamil
 def straight_line(family: TranslationFamily) -> np.ndarray:
     """The decision vector of the straight line t_ini + a (t_des - t_ini) in the family (it is
     a member of every degree: c_1 = t_des - t_ini, the higher coefficients zero)."""
-    C0, M = family.basis()
-    line = np.zeros_like(C0)
-    line[0], line[1] = family.t_ini, family.t_des - family.t_ini
-    if family.n_free == 0:
-        return np.zeros(0)
-    return np.linalg.lstsq(M, (line - C0).reshape(-1), rcond=None)[0]
+    return line_decision_vector(family)
 
 
 def fixed_families(run: Planning) -> list[PolynomialFamily]:
     """Visibility, depth and workspace families (they do not change between convex steps)."""
-    p, o, est = run.problem, run.problem.planner, run.est
-    families = [
-        visibility_polynomials(run.traj, p.intrinsics, est.points_D, p.points_initial,
-                               p.points_desired, p.screen, o.margin_px + BACKOFF_PX),
-        depth_polynomials(run.traj, p.intrinsics, est.points_D, o.min_depth + BACKOFF_UNITS),
-        workspace_polynomials(run.traj, list(p.workspace), BACKOFF_UNITS),
-    ]
-    return [normalize(f) for f in families if len(f)]
+    return [normalize(f) for f in constraint_families(run.problem, run.est, run.traj) if len(f)]
 
 
 def certify_fixed(run: Planning) -> Outcome:
@@ -208,5 +198,6 @@ def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verificati
         checks=[c.to_dict() for c in verification.checks],
         timings_ms=run.timer.as_ms(total),
         solver={"name": p.planner.solver, "steps": run.steps, "certificates": run.certificates},
-        planner=asdict(p.planner) | {"translation_degree": run.family.degree},
+        planner=asdict(p.planner) | {"translation_degree": run.family.degree,
+                                     "rotation_degree": run.traj.rotation.shape[0] - 1},
     )
