@@ -66,7 +66,7 @@ def edit(d, path, value):
     (("image_size",), [640, 1e300], "'image_size[1]' must be an integer"),
     (("image_size",), [640, 10**9], "'image_size[1]' must be an integer <= 100000"),
     (("planner",), {"rotation_degree": 7}, "rotation_degree"),
-    (("planner",), {"rotation_degree": "free"}, "or .auto."),
+    (("planner",), {"rotation_degree": "free"}, "or 'auto'"),
     (("planner",), {"solver": "gurobi"}, "unknown solver 'gurobi'"),
     (("planner",), {"speed": 3}, "unknown key 'planner.speed'"),
     (("planner",), {"margin": 3}, "unknown key 'planner.margin' (did you mean 'margin_px'?)"),

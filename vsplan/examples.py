@@ -214,23 +214,58 @@ def planar_scene(rotation_only: bool) -> Scene:
     return Scene(points, X_ini, X_des, scale_points=None)
 
 
-def corner_turn_scene() -> Scene:
+#: Pixels of the corner target in the desired view of `corner_turn_scene` (about 290 px from
+#: the principal point of K_PAPER, more than the image half-height of 240 px).
+CORNER_PIXELS = np.array([[85.0, 65.0], [73.0, 55.0], [97.0, 55.0], [73.0, 75.0], [97.0, 77.0]])
+
+
+def corner_turn_scene(corner_shift_px: float = 0.0) -> Scene:
     """Zero parallax with the target in an image corner: the initial camera is the desired one
-    turned by 0.9 pi about its optical axis, and five points on the table are seen near the
-    top-left corner of the desired image (around (100, 80) px, 272 px from the principal point).
+    (0.5 m above the table, looking down) turned by 0.9 pi about its optical axis, and five
+    points on the table are seen near the top-left corner of the desired image (CORNER_PIXELS,
+    moved by `corner_shift_px` toward the corner along both axes).
 
     The straight rotation (gamma = 1: about the optical axis) sweeps them on circles around the
-    principal point whose radius exceeds the image half-height, so they leave the image (by about
-    30 px); a freed rotation can tilt them toward the center, turn, and tilt back.
+    principal point whose radius exceeds the image half-height, so they leave the image (by
+    11 px, 16 px short of the 5 px margin, at every translation degree: with zero parallax the
+    translation is held); a freed rotation (gamma = 2) tilts them toward the center, turns, and
+    tilts back.
     """
-    X_des = RigidTransform(RotationMatrix.MakeXRotation(np.pi), np.array([0.0, 0.0, 0.5]))
-    pixels = np.array([[100.0, 80.0], [88.0, 70.0], [112.0, 70.0], [88.0, 90.0], [112.0, 92.0]])
+    position = np.array([0.0, 0.0, 0.5])
+    X_des = RigidTransform(RotationMatrix(look_at(position, np.zeros(3), up=(1.0, 0.0, 0.0))), position)
+    pixels = CORNER_PIXELS - corner_shift_px
     rays = np.column_stack([pixels, np.ones(len(pixels))]) @ np.linalg.inv(K_PAPER).T
     points = X_des.multiply((0.5 * rays).T).T  # depth 0.5 m: on the table z = 0
-    X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)),
-                           X_des.translation())
-    return Scene(points, X_ini, X_des, scale_points=None,
-                 planner={"rotation_degree": 2, "margin_px": 5.0})
+    X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)), position)
+    return Scene(points, X_ini, X_des, scale_points=None, planner={"rotation_degree": 2})
+
+
+#: Camera displacement (W, meters) from the desired to the initial pose of `corner_reach_scene`,
+#: and the half-width of its workspace box around that segment.
+CORNER_REACH_SHIFT_M = (0.03, -0.02, 0.01)
+CORNER_REACH_BOX_M = 0.004
+
+
+def corner_reach_scene() -> Scene:
+    """The corner turn with translation in a tight workspace: the target 12 px deeper in the
+    corner, the initial camera 3.7 cm away from the desired one, and the camera kept within a
+    box 4 mm wider than that segment on every side (a wrist that can turn but barely move).
+
+    The straight rotation leaves the target 32 px short of the 5 px margin, and 4 mm of
+    translation moves the image by about 3 px: gamma = 1 is not certified at any translation
+    degree up to 6 (Clarabel proves it infeasible for delta <= 5; at delta = 6 it stops on a
+    numerical error and CSDP proves infeasibility), while gamma = 2 (with delta = 2) is.
+    """
+    base = corner_turn_scene(12.0)
+    t_ini = base.X_WC_desired.translation() + np.array(CORNER_REACH_SHIFT_M)
+    t_des = base.X_WC_desired.translation()
+    low = np.minimum(t_ini, t_des) - CORNER_REACH_BOX_M
+    high = np.maximum(t_ini, t_des) + CORNER_REACH_BOX_M
+    workspace = [(tuple(e), tuple(low), 0.0) for e in np.eye(3)] + \
+        [(tuple(-e), tuple(high), 0.0) for e in np.eye(3)]
+    return Scene(base.points_W, RigidTransform(base.X_WC_initial.rotation(), t_ini), base.X_WC_desired,
+                 workspace_W=workspace, scale_points=(0, 1),
+                 planner={"rotation_degree": "auto", "translation_degree": 2})
 
 
 def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
@@ -252,7 +287,7 @@ def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
 
 
 #: Names of the example problems shipped in vsplan/data.
-SHIPPED_EXAMPLES = ("fig1", "fig3")
+SHIPPED_EXAMPLES = ("fig1", "fig3", "corner_turn", "corner_reach")
 
 
 def example_path(name: str) -> Path:
@@ -262,14 +297,21 @@ def example_path(name: str) -> Path:
 
 def shipped_problems() -> dict[str, dict]:
     """The example problem files shipped in vsplan/data, by name, each with a `description`."""
-    fig1 = fig1_scene().to_problem()
-    fig1["name"] = "fig1"
-    fig3 = fig3_scene().to_problem()
-    fig3["name"] = "fig3"
+    fig1, fig3, turn, reach = (scene().to_problem() | {"name": name} for name, scene in (
+        ("fig1", fig1_scene), ("fig3", fig3_scene), ("corner_turn", corner_turn_scene),
+        ("corner_reach", corner_reach_scene)))
     return {
         "fig1": {"description": "Paper Fig. 1: three dice (faces 2, 3, 4), K of eq. 37, one sphere "
                                 "between the initial and desired cameras. Degree 1 is not certified, "
                                 "degree 2 is (1 cm from the sphere).", **fig1},
         "fig3": {"description": "Paper Fig. 3: the Fig. 1 views with three obstacles. Degree 2 is "
                                 "not certified, degree 3 is (1 cm from every sphere).", **fig3},
+        "corner_turn": {"description": "Zero parallax: a 0.9 pi turn about the optical axis with the "
+                                       "target in the top-left corner. The straight rotation (gamma = 1) "
+                                       "leaves the image; the freed rotation gamma = 2 is certified.",
+                        **turn},
+        "corner_reach": {"description": "The corner turn with a 3.7 cm translation inside a box 4 mm "
+                                        "wider than the segment. gamma = 1 is not certified up to "
+                                        "translation degree 6; rotation_degree auto frees the rotation "
+                                        "to gamma = 2, which is certified.", **reach},
     }

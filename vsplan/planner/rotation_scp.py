@@ -299,18 +299,16 @@ Outcome = tuple[str, str, np.ndarray, Verification]
 
 def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
     """The run and outcome of `planner.rotation_degree` (an integer gamma >= 2 or "auto") after
-    the gamma = 1 outcome: unchanged for auto when gamma = 1 is certified (the reason says so)
-    or when gamma = 1 ended in an error; otherwise the certified sequential programs, from the
-    gamma = 1 trajectory when it is certified.
+    the gamma = 1 outcome: unchanged for auto when gamma = 1 is certified (the reason says so);
+    otherwise the certified sequential programs, from the gamma = 1 trajectory when it is
+    certified.
 
     Returns:
-        (the run the plan is made from, its outcome); the gamma = 1 run and outcome, the reason
-        extended, when no freed rotation was certified.
+        (the run the plan is made from, its outcome); the gamma = 1 run and outcome (its status
+        kept, the reason extended) when no freed rotation was certified.
     """
     status, reason, x, verification = outcome
     setting = run.problem.planner.rotation_degree
-    if status == "error":
-        return run, outcome
     if setting == "auto" and status == "certified":
         return run, (status, reason + "; rotation_degree auto: gamma = 1 is certified, so the "
                      "rotation stays the straight line in Euler parameters", x, verification)
@@ -333,7 +331,7 @@ def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
                          f"{degree}{why}; {rot.steps} convex programs, {accepted} accepted sequential "
                          "steps)", final.x, final.verification)
         tried.append(str(degree))
-    return run, ("infeasible", f"{reason}; with the rotation freed to degree {' and '.join(tried)} no "
+    return run, (status, f"{reason}; with the rotation freed to degree {' and '.join(tried)} no "
                  "trajectory was certified either (sequential convex programs)", x, verification)
 
 
