@@ -50,6 +50,11 @@ MIN_TRUST_RADIUS = 1e-2
 ROTATION_WEIGHT = 0.1
 #: Relative cost decrease below which an accepted step ends the run.
 COST_TOLERANCE = 1e-4
+#: The `detail` of the first iterate when it is the certified gamma = 1 trajectory.
+START = "the certified gamma = 1 trajectory"
+#: Smallest normalized slack (`_merit`) accepted for a certified iterate: the solver's own
+#: accuracy on the coefficient-matching equalities (the SDP asks for the backoff on top).
+MERIT_TOLERANCE = 1e-6
 #: The guard keeps r(a) . r_k(a) >= NORM_GUARD ||r_k(a)||^2 (r_k the current rotation).
 NORM_GUARD = 0.5
 
@@ -63,10 +68,13 @@ class RotationPlanning(Planning):
         rotation_family: r(a; y) of degree gamma with exact end points (eq. 25).
         iterates: the accepted iterates (z, verification, cost), in order; each one passed the
             exact verification once the restoration phase is over (`certified` True).
+        separation: the obstacles' (normals, breaks) the last certified iterate satisfies (None
+            without obstacles).
     """
 
     rotation_family: RotationFamily | None = None
     iterates: list = field(default_factory=list)
+    separation: tuple | None = None
 
     @property
     def n_x(self) -> int:
@@ -124,8 +132,9 @@ def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None) -> tup
     separation = _separation(rot, z)
     verification = rot.check(z)
     best, merit = None, _merit(rot, z, separation)
-    if certified and verification.passed:
-        best = Step("solved", "gamma = 1 start", z, _cost(rot, z), verification)
+    if certified and verification.passed and merit >= -MERIT_TOLERANCE:
+        best = Step("solved", START, z, _cost(rot, z), verification)
+        rot.separation = separation
         rot.iterates.append(best)
     radius, last = TRUST_RADIUS, None
     for _ in range(SCP_ITERATIONS):
@@ -140,7 +149,7 @@ def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None) -> tup
             continue
         z_new = last.x[:z.size]
         merit_new = _merit(rot, z_new, separation)
-        certified = last.certified and merit_new >= 0.0
+        certified = last.certified and merit_new >= -MERIT_TOLERANCE
         if restoring:
             better = certified or merit_new > merit
         else:
@@ -153,7 +162,7 @@ def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None) -> tup
         z, merit = z_new, merit_new
         last.x, last.cost = z, _cost(rot, z)
         if certified:
-            best = last
+            best, rot.separation = last, separation
         rot.iterates.append(last)
         radius *= TRUST_GROWTH
         separation = _separation(rot, z, separation)
@@ -321,10 +330,10 @@ def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
             return rot, ("error", f"the solver stopped at the time limit of {run.solver.time_limit_s:g} s "
                          f"(planner.time_limit_s) with the rotation freed to degree {degree}: nothing "
                          "is certified", x, verification)
-        final = _certify(rot, step.x, _separation(rot, step.x)) if step is not None and step.certified else None
+        final = _certify(rot, step.x, rot.separation) if step is not None and step.certified else None
         if final is not None and final.certified:
             rot.certificates = final.certificates
-            accepted = len(rot.iterates) - (start is not None)
+            accepted = sum(it.detail != START for it in rot.iterates)
             return rot, ("certified", f"every constraint has a certificate ({final.certificates['sos']} SOS "
                          f"from the SDP, {final.certificates['bernstein']} Bernstein) and the independent "
                          f"check passed (translation degree {run.family.degree}, rotation freed to degree "

@@ -1,0 +1,177 @@
+"""The freed rotation (gamma >= 2): exact end points, the kernel of E(r(a)), the linearization, and
+certified sequential convex programs on the shipped corner examples."""
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+from numpy.polynomial import polynomial as P
+
+from vsplan.constraints import (PolynomialFamily, TrajectoryData, linearized_families,
+                                rotation_polynomial, visibility_polynomials)
+from vsplan.examples import corner_reach_scene, corner_turn_scene, example_path, random_scene
+from vsplan.geometry import aligned_euler_parameters, euler_matrix, project, rotation_from_euler_parameters
+from vsplan.plans import load_plan
+from vsplan.planner import plan
+from vsplan.planner.planning import start_planning
+from vsplan.planner.rotation_scp import START, free_rotation
+from vsplan.problem import load_problem, problem_from_dict, with_planner
+from vsplan.trajectory import RotationFamily
+
+DENSE = np.linspace(0.0, 1.0, 4001)
+
+
+@pytest.fixture(scope="module")
+def corner_turn():
+    return load_problem(example_path("corner_turn"))
+
+
+@pytest.fixture(scope="module")
+def corner_reach():
+    return load_problem(example_path("corner_reach"))
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+@given(st.integers(1, 6), st.integers(0, 2 ** 31 - 1))
+def test_boundary_conditions_hold_exactly_for_every_degree(degree, seed):
+    rng = np.random.default_rng(seed)
+    xi_ini, xi_des = _unit(rng.normal(size=4)), _unit(rng.normal(size=4))
+    family = RotationFamily(xi_ini, xi_des, degree)
+    r = family.coefficients(rng.normal(size=family.n_free) * 3.0)
+    assert r.shape == (degree + 1, 4)
+    np.testing.assert_array_equal(r[0], xi_ini)
+    np.testing.assert_allclose(r.sum(axis=0), xi_des, rtol=0, atol=1e-14)
+
+
+@given(st.integers(1, 4), st.integers(0, 2 ** 31 - 1))
+def test_rotation_polynomial_is_E_of_r_at_every_abscissa(degree, seed):
+    r = np.random.default_rng(seed).normal(size=(degree + 1, 4))
+    E = rotation_polynomial(r)
+    assert E.shape == (2 * degree + 1, 3, 3)
+    for a in (0.0, 0.3, 0.77, 1.0):
+        np.testing.assert_allclose(P.polyval(a, E), euler_matrix(P.polyval(a, r)),
+                                   atol=1e-12 * np.abs(r).max() ** 2)
+
+
+def test_linearized_families_are_exact_at_the_point_and_first_order_off_it(corner_turn):
+    run = start_planning(corner_turn)
+    family = RotationFamily(run.traj.rotation[0], run.traj.rotation.sum(axis=0), 2)
+    est, p = run.est, corner_turn
+
+    def build(r):
+        traj = TrajectoryData(run.traj.C0, run.traj.M, r)
+        return [visibility_polynomials(traj, p.intrinsics, est.points_D, p.points_initial,
+                                       p.points_desired, p.screen, 5.0)]
+
+    y0 = np.random.default_rng(1).normal(size=family.n_free) * 0.1
+    (lin,) = linearized_families(build, family.coefficients, np.zeros(0), y0)
+    exact = lambda y: build(family.coefficients(y))[0].offset
+    np.testing.assert_allclose(lin.coefficients(y0), exact(y0), atol=1e-9 * np.abs(exact(y0)).max())
+    d = np.random.default_rng(2).normal(size=family.n_free)
+    errors = [np.abs(lin.coefficients(y0 + h * d) - exact(y0 + h * d)).max() for h in (1e-2, 1e-3)]
+    assert errors[1] < errors[0] / 50  # quadratic remainder: 100 times smaller for h / 10
+
+
+def _independent_margins(problem, points_D, translation, rotation):
+    """Smallest image margin (px) and depth on DENSE, from the projection of eq. 3 and the
+    eq. 28 corrections, without the constraint polynomials."""
+    t = P.polyval(DENSE, translation).T
+    R = rotation_from_euler_parameters(P.polyval(DENSE, rotation).T)
+    raw = np.array([project(problem.intrinsics, Rk, tk, points_D)[0] for Rk, tk in zip(R, t)])
+    depth = np.einsum("kni,ki->kn", points_D[None] - t[:, None], R[:, :, 2])
+    p = raw + (1 - DENSE)[:, None, None] * (problem.points_initial - raw[0]) \
+        + DENSE[:, None, None] * (problem.points_desired - raw[-1])
+    (u0, u1), (v0, v1) = problem.screen
+    margin = np.minimum.reduce([p[..., 0] - u0, u1 - p[..., 0], p[..., 1] - v0, v1 - p[..., 1]])
+    return margin.min(), depth.min(), t
+
+
+@pytest.mark.parametrize("name,degree", [("corner_turn", 2), ("corner_turn", 3), ("corner_reach", 2)])
+def test_every_accepted_iterate_is_certified_on_a_dense_grid(name, degree):
+    problem = load_problem(example_path(name))
+    run = start_planning(problem)
+    best, rot = free_rotation(run, degree, None)
+    assert best is not None and best.certified
+    certified = [it for it in rot.iterates if it.verification.passed]
+    assert certified and certified[-1] is best
+    for it in certified:
+        margin, depth, t = _independent_margins(problem, run.est.points_D, rot.coefficients(it.x), rot.rotation(it.x))
+        assert margin >= problem.planner.margin_px - 1e-6
+        assert depth >= problem.planner.min_depth
+        for h in problem.workspace:
+            assert ((t - np.asarray(h.origin)) @ np.asarray(h.direction)).min() >= h.distance - 1e-9
+    costs = [it.cost for it in certified]
+    assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))  # certified iterates never get worse
+
+
+def test_corner_turn_straight_rotation_fails_and_the_freed_rotation_is_certified(corner_turn, tmp_path):
+    straight = plan(with_planner(corner_turn, rotation_degree=1))
+    assert straight.status == "infeasible" and "visibility" in straight.reason
+    assert straight.margins["min_image_margin_px"] < 0  # a point leaves the image
+    assert np.allclose(straight.translation, 0.0)  # zero parallax: the translation is held
+    freed = plan(corner_turn)  # the shipped file asks for rotation_degree 2
+    assert freed.status == "certified"
+    assert freed.rotation.shape == (3, 4) and freed.planner["rotation_degree"] == 2
+    assert freed.margins["min_image_margin_px"] >= 5.0
+    assert "rotation freed to degree 2 because gamma = 1 was not certified" in freed.reason
+    np.testing.assert_allclose(freed.rotation_at(0.0), straight.rotation_at(0.0), atol=1e-12)
+    np.testing.assert_allclose(freed.rotation_at(1.0), np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(freed.image_points(np.array([0.0, 1.0])),
+                               [corner_turn.points_initial, corner_turn.points_desired], atol=1e-9)
+    freed.save(tmp_path / "plan.json")
+    assert load_plan(tmp_path / "plan.json") == freed
+
+
+def test_corner_reach_gamma_one_fails_at_every_degree_and_auto_frees_the_rotation(corner_reach):
+    for delta in range(1, 6):  # delta = 6: Clarabel stops on a numerical error (examples docstring)
+        line = plan(with_planner(corner_reach, rotation_degree=1, translation_degree=delta))
+        assert line.status == "infeasible", delta
+    auto = plan(corner_reach)  # rotation_degree auto, translation degree 2
+    assert auto.status == "certified" and auto.rotation.shape == (3, 4)
+    assert "because gamma = 1 was not certified" in auto.reason
+    assert auto.margins["min_workspace_slack"] >= 0.0
+
+
+def test_auto_keeps_a_certified_gamma_one_plan(fig1_problem, fig1_plan):
+    auto = plan(with_planner(fig1_problem, rotation_degree="auto"))
+    assert auto.status == fig1_plan.status == "certified"
+    np.testing.assert_array_equal(auto.translation, fig1_plan.translation)
+    np.testing.assert_array_equal(auto.rotation, fig1_plan.rotation)
+    assert auto.margins == fig1_plan.margins
+    assert auto.reason.startswith(fig1_plan.reason) and "gamma = 1 is certified" in auto.reason
+
+
+@pytest.mark.parametrize("seed", [3, 7, 11])
+def test_auto_never_worsens_random_problems(seed):
+    problem = problem_from_dict(random_scene(8, seed).to_problem())
+    one = plan(problem)
+    auto = plan(with_planner(problem, rotation_degree="auto"))
+    if one.certified:
+        np.testing.assert_array_equal(auto.translation, one.translation)
+        np.testing.assert_array_equal(auto.rotation, one.rotation)
+    assert auto.certified or not one.certified
+
+
+def test_gamma_one_results_unchanged(fig1_problem, fig1_plan):
+    """The numbers of the fig1 plan before the rotation could be freed (same solver, same data)."""
+    assert fig1_plan.margins["min_image_margin_px"] == pytest.approx(21.03328797676386, abs=1e-9)
+    assert float(np.abs(fig1_plan.translation).sum()) == pytest.approx(1.4419690204573217, abs=1e-12)
+    assert fig1_plan.rotation.shape == (2, 4) and fig1_plan.planner["rotation_degree"] == 1
+    xi_ini, xi_des = aligned_euler_parameters(fig1_plan.rotation_at(0.0), np.eye(3))
+    np.testing.assert_allclose(fig1_plan.rotation, [xi_ini, xi_des - xi_ini], atol=1e-12)
+
+
+def test_freed_rotation_from_a_certified_start_keeps_obstacles_and_never_costs_more(fig1_problem):
+    run = start_planning(with_planner(fig1_problem, rotation_degree=2))
+    from vsplan.planner.planning import optimize
+    status, _, x, _ = optimize(run)
+    assert status == "certified"
+    best, rot = free_rotation(run, 2, x)
+    assert best.certified and best.verification.worst("obstacle").value >= 0.01
+    freed = plan(with_planner(fig1_problem, rotation_degree=2))
+    assert freed.status == "certified" and freed.rotation.shape == (3, 4)
+    assert freed.margins["min_obstacle_clearance"] >= 0.01
+    assert all(it.detail != START or it is rot.iterates[0] for it in rot.iterates)
