@@ -1,7 +1,9 @@
 """Planner benchmark: estimate / build / solve / verify on the Fig. 1 problem and on a grid of
-n points x translation degree, against the straightforward Drake formulation.
+n points x translation degree, against the straightforward Drake formulation; with --rotation,
+the freed rotation (gamma >= 2) on the shipped corner examples and a grid of corner turns.
 
     python scripts/benchmark_planner.py [--quick] [--out docs/benchmark_planner.json]
+    python scripts/benchmark_planner.py --rotation [--out docs/benchmark_rotation.json]
 
 "vsplan" is `vsplan.plan` end to end (medians after one warm-up run). "straightforward" builds
 the same constraint polynomials as symbolic `Polynomial`s and adds one `NewSosPolynomial` (u)
@@ -23,12 +25,14 @@ from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Polynomial, Variables
 from tqdm import tqdm
 
-from vsplan.examples import fig1_scene, random_scene
+from vsplan.errors import VsplanError
+from vsplan.examples import corner_reach_scene, corner_turn_scene, example_path, fig1_scene, random_scene
 from vsplan.planner import plan
 from vsplan.planner.convex_step import add_objective
-from vsplan.planner.planning import fixed_families, start_planning
+from vsplan.planner.planning import fixed_families, optimize, start_planning
 from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, obstacle_families
-from vsplan.problem import problem_from_dict, with_planner
+from vsplan.planner.rotation_scp import START, free_rotation
+from vsplan.problem import load_problem, problem_from_dict, with_planner
 
 
 def vsplan_timings(problem, reps: int) -> dict:
@@ -87,11 +91,70 @@ def grid_problem(n: int, degree: int):
     return with_planner(problem_from_dict(scene.to_problem(), name=f"random-{n}"), translation_degree=degree)
 
 
+def rotation_row(name: str, problem, degree: int) -> dict:
+    """One freed-rotation case: gamma = 1 status, then plan() with rotation_degree = degree end to
+    end (programs solved, total and per program) and the accepted sequential steps."""
+    one = plan(with_planner(problem, rotation_degree=1))
+    t0 = time.perf_counter()
+    freed = plan(with_planner(problem, rotation_degree=degree))
+    total = time.perf_counter() - t0
+    run = start_planning(problem)  # the accepted steps of the same path as plan()'s
+    status, _, x, _ = optimize(run)
+    _, rot = free_rotation(run, degree, x if status == "certified" else None)
+    return {"case": name, "gamma_1": one.status, "gamma": degree, "status": freed.status,
+            "programs": freed.solver["steps"], "accepted": sum(it.detail != START for it in rot.iterates),
+            "total_ms": 1e3 * total, "per_program_ms": 1e3 * total / max(1, freed.solver["steps"])}
+
+
+def rotation_cases() -> list[tuple[str, object]]:
+    """The shipped corner examples, a grid of corner turns (turn angle x target shift) and eight
+    random corner reaches (the camera displaced 1-2 cm in a random direction, the target up to 20 px nearer the center, translation degree
+    2); cases whose views leave the image are skipped (and said so)."""
+    cases = [(name, load_problem(example_path(name))) for name in ("corner_turn", "corner_reach")]
+    for turn in (0.5, 0.6, 0.7, 0.8, 0.9):
+        for shift in (-40.0, -30.0, -20.0, -10.0, 0.0):
+            name = f"turn {turn:g} pi, target {-shift:g} px nearer the center"
+            try:
+                cases.append((name, problem_from_dict(corner_turn_scene(shift, turn * np.pi).to_problem())))
+            except VsplanError as exc:
+                print(f"skipped {name}: {exc}")
+    rng = np.random.default_rng(0)
+    for k in range(12):  # random 1-2 cm camera displacements in a box 4 mm wider than the segment
+        shift = rng.normal(size=3)
+        shift *= rng.uniform(0.01, 0.02) / np.linalg.norm(shift)
+        corner = rng.uniform(-20.0, 0.0)
+        name = f"reach {k}: {np.round(100 * shift, 1).tolist()} cm, target {-corner:.0f} px in"
+        try:
+            cases.append((name, problem_from_dict(corner_reach_scene(tuple(shift), corner_shift_px=corner).to_problem())))
+        except VsplanError as exc:
+            print(f"skipped {name}: {exc}")
+    return cases
+
+
+def rotation_benchmark(out: Path | None) -> None:
+    rows = [rotation_row(name, problem, degree) for name, problem in tqdm(rotation_cases(), desc="rotation")
+            for degree in (2, 3)]
+    head = f"{'case':<44}{'gamma=1':>12}{'gamma':>6}{'status':>12}{'programs':>9}{'accepted':>9}{'total':>9}{'/prog':>8}"
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(f"{r['case']:<44}{r['gamma_1']:>12}{r['gamma']:>6}{r['status']:>12}{r['programs']:>9}"
+              f"{r['accepted']:>9}{r['total_ms']:>9.0f}{r['per_program_ms']:>8.1f}")
+    print("times in ms (one run each); programs = convex programs solved, gamma = 1 ones included; "
+          "accepted = accepted sequential steps (the certified gamma = 1 start not counted)")
+    if out:
+        out.write_text(json.dumps(rows, indent=2) + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, no 144-point straightforward run")
+    parser.add_argument("--rotation", action="store_true", help="the freed-rotation benchmark instead")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     args = parser.parse_args()
+    if args.rotation:
+        rotation_benchmark(args.out)
+        return
     reps = 5 if args.quick else 21
     cases = [("fig1 (9 points, degree 2, 1 sphere)", problem_from_dict(fig1_scene().to_problem()))]
     d = fig1_scene().to_problem()

@@ -175,3 +175,12 @@ def test_freed_rotation_from_a_certified_start_keeps_obstacles_and_never_costs_m
     assert freed.status == "certified" and freed.rotation.shape == (3, 4)
     assert freed.margins["min_obstacle_clearance"] >= 0.01
     assert all(it.detail != START or it is rot.iterates[0] for it in rot.iterates)
+
+
+def test_corner_turn_is_tracked_in_closed_loop_by_the_free_camera(tmp_path):
+    from vsplan.sim.simulation import simulate
+    summary = simulate("corner_turn", tmp_path)
+    assert summary["plan_status"] == "certified" and summary["success"]
+    assert summary["final_translation_error_m"] < 0.005
+    assert summary["final_rotation_error_deg"] < 0.5
+    assert summary["features_lost"] == 0 and summary["min_image_margin_px"] > 0.0

@@ -219,11 +219,11 @@ def planar_scene(rotation_only: bool) -> Scene:
 CORNER_PIXELS = np.array([[85.0, 65.0], [73.0, 55.0], [97.0, 55.0], [73.0, 75.0], [97.0, 77.0]])
 
 
-def corner_turn_scene(corner_shift_px: float = 0.0) -> Scene:
+def corner_turn_scene(corner_shift_px: float = 0.0, turn_rad: float = 0.9 * np.pi) -> Scene:
     """Zero parallax with the target in an image corner: the initial camera is the desired one
-    (0.5 m above the table, looking down) turned by 0.9 pi about its optical axis, and five
-    points on the table are seen near the top-left corner of the desired image (CORNER_PIXELS,
-    moved by `corner_shift_px` toward the corner along both axes).
+    (0.5 m above the table, looking down) turned by `turn_rad` (0.9 pi) about its optical axis,
+    and five points on the table are seen near the top-left corner of the desired image
+    (CORNER_PIXELS, moved by `corner_shift_px` toward the corner along both axes).
 
     The straight rotation (gamma = 1: about the optical axis) sweeps them on circles around the
     principal point whose radius exceeds the image half-height, so they leave the image (by
@@ -236,7 +236,7 @@ def corner_turn_scene(corner_shift_px: float = 0.0) -> Scene:
     pixels = CORNER_PIXELS - corner_shift_px
     rays = np.column_stack([pixels, np.ones(len(pixels))]) @ np.linalg.inv(K_PAPER).T
     points = X_des.multiply((0.5 * rays).T).T  # depth 0.5 m: on the table z = 0
-    X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(0.9 * np.pi)), position)
+    X_ini = RigidTransform(X_des.rotation().multiply(RotationMatrix.MakeZRotation(turn_rad)), position)
     return Scene(points, X_ini, X_des, scale_points=None, planner={"rotation_degree": 2})
 
 
@@ -246,7 +246,8 @@ CORNER_REACH_SHIFT_M = (0.03, -0.02, 0.01)
 CORNER_REACH_BOX_M = 0.004
 
 
-def corner_reach_scene() -> Scene:
+def corner_reach_scene(shift_m: tuple = CORNER_REACH_SHIFT_M, box_m: float = CORNER_REACH_BOX_M,
+                       corner_shift_px: float = 12.0) -> Scene:
     """The corner turn with translation in a tight workspace: the target 12 px deeper in the
     corner, the initial camera 3.7 cm away from the desired one, and the camera kept within a
     box 4 mm wider than that segment on every side (a wrist that can turn but barely move).
@@ -255,12 +256,17 @@ def corner_reach_scene() -> Scene:
     translation moves the image by about 3 px: gamma = 1 is not certified at any translation
     degree up to 6 (Clarabel proves it infeasible for delta <= 5; at delta = 6 it stops on a
     numerical error and CSDP proves infeasibility), while gamma = 2 (with delta = 2) is.
+
+    Args:
+        shift_m: the initial camera center minus the desired one, W, meters.
+        box_m: how much wider than the segment the workspace box is on every side, meters.
+        corner_shift_px: the target's shift toward the corner (`corner_turn_scene`), pixels.
     """
-    base = corner_turn_scene(12.0)
-    t_ini = base.X_WC_desired.translation() + np.array(CORNER_REACH_SHIFT_M)
+    base = corner_turn_scene(corner_shift_px)
+    t_ini = base.X_WC_desired.translation() + np.array(shift_m, float)
     t_des = base.X_WC_desired.translation()
-    low = np.minimum(t_ini, t_des) - CORNER_REACH_BOX_M
-    high = np.maximum(t_ini, t_des) + CORNER_REACH_BOX_M
+    low = np.minimum(t_ini, t_des) - box_m
+    high = np.maximum(t_ini, t_des) + box_m
     workspace = [(tuple(e), tuple(low), 0.0) for e in np.eye(3)] + \
         [(tuple(-e), tuple(high), 0.0) for e in np.eye(3)]
     return Scene(base.points_W, RigidTransform(base.X_WC_initial.rotation(), t_ini), base.X_WC_desired,

@@ -340,6 +340,7 @@ def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
                          f"{degree}{why}; {rot.steps} convex programs, {accepted} accepted sequential "
                          "steps)", final.x, final.verification)
         tried.append(str(degree))
+        run.steps = rot.steps
     return run, (status, f"{reason}; with the rotation freed to degree {' and '.join(tried)} no "
                  "trajectory was certified either (sequential convex programs)", x, verification)
 
