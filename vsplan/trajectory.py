@@ -106,6 +106,14 @@ def path_energy_matrix(degree: int) -> np.ndarray:
     return G
 
 
+def path_energy_factor(degree: int, dim: int = 3) -> np.ndarray:
+    """L with ||L c||^2 = int_0^1 ||c'(a)||^2 da for the stacked coefficients c ((degree + 1) dim,
+    row-major) of a curve in `dim` dimensions: the square root of `path_energy_matrix`."""
+    w, V = np.linalg.eigh(np.kron(path_energy_matrix(degree), np.eye(dim)))
+    keep = w > 1e-12 * w.max()
+    return (V[:, keep] * np.sqrt(w[keep])).T
+
+
 def path_length(coefficients: np.ndarray, samples: int = 2001) -> float:
     """Arc length of t(a) over [0, 1], units of t (composite Simpson rule on ||t'(a)||)."""
     a = np.linspace(0.0, 1.0, samples)

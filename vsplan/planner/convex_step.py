@@ -19,7 +19,7 @@ from vsplan.constraints import PolynomialFamily, halfspace_polynomial
 from vsplan.polynomials import bernstein_coefficients
 from vsplan.planner.solvers import read_result
 from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
-from vsplan.trajectory import path_energy_matrix
+from vsplan.trajectory import path_energy_factor
 
 #: Degree of the Bernstein test for constraints kept outside the SDP (even), and the fraction
 #: of its largest Bernstein coefficient that its smallest must exceed at the reference
@@ -119,10 +119,7 @@ def add_objective(prog: MathematicalProgram, x: np.ndarray, run: Planning):
     """
     if run.problem.planner.objective == "feasibility" or x.size == 0:
         return None
-    G = np.kron(path_energy_matrix(run.family.degree), np.eye(3))
-    w, V = np.linalg.eigh(G)
-    keep = w > 1e-12 * w.max()
-    L = (V[:, keep] * np.sqrt(w[keep])).T
+    L = path_energy_factor(run.family.degree)
     s = prog.NewContinuousVariables(1, "s")[0]
     A = np.zeros((1 + L.shape[0], 1 + x.size))
     A[0, 0] = 1.0

@@ -35,7 +35,7 @@ from vsplan.planner.families import constraint_families
 from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, reaimed_normals
 from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
 from vsplan.polynomials import product
-from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_matrix
+from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_factor, path_energy_matrix
 from vsplan.verification import Verification, verify
 
 #: Most sequential convex programs of one run (accepted or rejected).
@@ -276,15 +276,11 @@ def _objective(z: np.ndarray, radius: float, restoring: bool):
 def _length_cone(prog: MathematicalProgram, v: np.ndarray, degree: int, C0: np.ndarray,
                  M: np.ndarray, weight: float):
     """s >= sqrt(int_0^1 ||c'(a)||^2 da) for c = C0 + M v (a Lorentz cone), cost weight * s."""
-    G = np.kron(path_energy_matrix(degree), np.eye(C0.shape[1]))
-    w, V = np.linalg.eigh(G)
-    keep = w > 1e-12 * w.max()
-    L = (V[:, keep] * np.sqrt(w[keep])).T
+    L = path_energy_factor(degree, C0.shape[1])
     s = prog.NewContinuousVariables(1, "s")[0]
-    A = np.zeros((1 + L.shape[0], 1 + v.size))
-    A[0, 0] = 1.0
-    A[1:, 1:] = L @ M
-    prog.AddLorentzConeConstraint(A, np.concatenate([[0.0], L @ C0.reshape(-1)]), np.concatenate([[s], v]))
+    prog.AddLorentzConeConstraint(np.block([[np.ones((1, 1)), np.zeros((1, v.size))],
+                                            [np.zeros((L.shape[0], 1)), L @ M]]),
+                                  np.concatenate([[0.0], L @ C0.reshape(-1)]), np.concatenate([[s], v]))
     prog.AddLinearCost([weight], 0.0, [s])
     return s
 
