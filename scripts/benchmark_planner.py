@@ -22,16 +22,21 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
+from scipy.optimize import minimize
 from pydrake.symbolic import Polynomial, Variables
 from tqdm import tqdm
 
+from vsplan.constraints import TrajectoryData, camera_frame_polynomials, image_corrections, image_numerators
 from vsplan.errors import VsplanError
 from vsplan.examples import corner_reach_scene, corner_turn_scene, example_path, fig1_scene, random_scene
 from vsplan.planner import plan
 from vsplan.planner.convex_step import add_objective
 from vsplan.planner.planning import fixed_families, optimize, start_planning
 from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, obstacle_families
-from vsplan.planner.rotation_scp import START, free_rotation
+from vsplan.planner.rotation_scp import ROTATION_WEIGHT, START, free_rotation
+from vsplan.polynomials import evaluate
+from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_matrix
+from vsplan.verification import verify
 from vsplan.problem import load_problem, problem_from_dict, with_planner
 
 
@@ -131,17 +136,74 @@ def rotation_cases() -> list[tuple[str, object]]:
     return cases
 
 
+#: Abscissae at which the NLP baseline imposes the constraints.
+NLP_SAMPLES = np.linspace(0.0, 1.0, 41)
+
+
+def sampled_slacks(problem, points_D, translation, rotation) -> np.ndarray:
+    """Image margins minus margin_px (px) and depths minus min_depth at NLP_SAMPLES, and the
+    workspace slacks there: the sampled constraints of the NLP baseline (>= 0 wanted)."""
+    traj = TrajectoryData(translation, np.zeros((translation.size, 0)), rotation)
+    f, _ = camera_frame_polynomials(traj, problem.intrinsics, points_D)
+    g = image_numerators(f, image_corrections(f, problem.points_initial, problem.points_desired))
+    fa, ga = evaluate(f, NLP_SAMPLES, axis=1), evaluate(g, NLP_SAMPLES, axis=1)  # (K, n, 3), (K, n, 2)
+    p = ga / fa[..., 2:3]
+    screen = problem.screen
+    o = problem.planner
+    margins = np.concatenate([(p - screen[:, 0]).ravel(), (screen[:, 1] - p).ravel()]) - o.margin_px
+    r = evaluate(rotation, NLP_SAMPLES)
+    depths = (fa[..., 2] / np.sum(r * r, axis=1)[:, None]).ravel() - o.min_depth
+    t = evaluate(translation, NLP_SAMPLES)
+    work = [(t - np.asarray(h.origin)) @ np.asarray(h.direction) - h.distance for h in problem.workspace]
+    return np.concatenate([margins / 100.0, depths, *work])
+
+
+def energy(degree: int, coefficients: np.ndarray) -> float:
+    """int_0^1 ||c'(a)||^2 da of a polynomial curve (trajectory.path_energy_matrix)."""
+    return float(np.einsum("kl,kd,ld->", path_energy_matrix(degree), coefficients, coefficients))
+
+
+def nlp_baseline(problem, degree: int) -> dict:
+    """One non-convex NLP on sampled constraints (scipy SLSQP, finite-difference gradients) over
+    the same (x, y) with the same objective, from the straight line; success = the exact
+    verification of its answer passes."""
+    run = start_planning(problem)
+    family = RotationFamily(run.traj.rotation[0], run.traj.rotation.sum(axis=0), degree)
+    n_x = run.family.n_free
+    z0 = np.concatenate([line_decision_vector(run.family), line_decision_vector(family)])
+
+    def parts(z):
+        return run.family.coefficients(z[:n_x]), family.coefficients(z[n_x:])
+
+    def cost(z):  # the planner's path energies (squared lengths: smooth where a length is zero)
+        t, r = parts(z)
+        return energy(run.family.degree, t) + ROTATION_WEIGHT * energy(degree, r)
+
+    t0 = time.perf_counter()
+    result = minimize(cost, z0, method="SLSQP", options={"maxiter": 200},
+                      constraints=[{"type": "ineq", "fun": lambda z: sampled_slacks(problem, run.est.points_D, *parts(z))}])
+    elapsed = time.perf_counter() - t0
+    check = verify(problem, run.est.points_D, *parts(result.x))
+    worst = check.worst("visibility")
+    return {"nlp_success": bool(check.passed), "nlp_ms": 1e3 * elapsed, "nlp_iterations": int(result.nit),
+            "nlp_min_image_margin_px": None if worst is None else worst.value, "nlp_message": result.message}
+
+
 def rotation_benchmark(out: Path | None) -> None:
-    rows = [rotation_row(name, problem, degree) for name, problem in tqdm(rotation_cases(), desc="rotation")
-            for degree in (2, 3)]
-    head = f"{'case':<44}{'gamma=1':>12}{'gamma':>6}{'status':>12}{'programs':>9}{'accepted':>9}{'total':>9}{'/prog':>8}"
+    rows = [rotation_row(name, problem, degree) | nlp_baseline(problem, degree)
+            for name, problem in tqdm(rotation_cases(), desc="rotation") for degree in (2, 3)]
+    head = (f"{'case':<44}{'gamma=1':>12}{'gamma':>6}{'status':>12}{'programs':>9}{'accepted':>9}{'total':>9}"
+            f"{'/prog':>8} | {'nlp ok':>7}{'nlp it':>7}{'nlp ms':>8}{'nlp px':>8}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['case']:<44}{r['gamma_1']:>12}{r['gamma']:>6}{r['status']:>12}{r['programs']:>9}"
-              f"{r['accepted']:>9}{r['total_ms']:>9.0f}{r['per_program_ms']:>8.1f}")
+              f"{r['accepted']:>9}{r['total_ms']:>9.0f}{r['per_program_ms']:>8.1f} | {str(r['nlp_success']):>7}"
+              f"{r['nlp_iterations']:>7}{r['nlp_ms']:>8.0f}{r['nlp_min_image_margin_px'] or float('nan'):>8.2f}")
     print("times in ms (one run each); programs = convex programs solved, gamma = 1 ones included; "
-          "accepted = accepted sequential steps (the certified gamma = 1 start not counted)")
+          "accepted = accepted sequential steps (the certified gamma = 1 start not counted); nlp = one "
+          "SLSQP on constraints sampled at 41 abscissae, ok = its answer passes the exact verification, "
+          "px = its exact smallest image margin")
     if out:
         out.write_text(json.dumps(rows, indent=2) + "\n")
 
