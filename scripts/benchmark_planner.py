@@ -198,7 +198,7 @@ def rotation_benchmark(out: Path | None) -> None:
     print("-" * len(head))
     for r in rows:
         print(f"{r['case']:<44}{r['gamma_1']:>12}{r['gamma']:>6}{r['status']:>12}{r['programs']:>9}"
-              f"{r['accepted']:>9}{r['total_ms']:>9.0f}{r['per_program_ms']:>8.1f} | {str(r['nlp_success']):>7}"
+              f"{r['accepted']:>9}{r['total_ms']:>9.0f}{r['per_program_ms']:>8.1f} | {r['nlp_success']!s:>7}"
               f"{r['nlp_iterations']:>7}{r['nlp_ms']:>8.0f}{r['nlp_min_image_margin_px'] or float('nan'):>8.2f}")
     print("times in ms (one run each); programs = convex programs solved, gamma = 1 ones included; "
           "accepted = accepted sequential steps (the certified gamma = 1 start not counted); nlp = one "

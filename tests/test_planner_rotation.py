@@ -1,14 +1,15 @@
 """The freed rotation (gamma >= 2): exact end points, the kernel of E(r(a)), the linearization, and
 certified sequential convex programs on the shipped corner examples."""
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 from numpy.polynomial import polynomial as P
 
-from vsplan.constraints import (PolynomialFamily, TrajectoryData, linearized_families,
-                                rotation_polynomial, visibility_polynomials)
-from vsplan.examples import corner_reach_scene, corner_turn_scene, example_path, random_scene
+from vsplan.constraints import TrajectoryData, linearized_families, rotation_polynomial, visibility_polynomials
+from vsplan.examples import example_path, random_scene
 from vsplan.geometry import aligned_euler_parameters, euler_matrix, project, rotation_from_euler_parameters
 from vsplan.plans import load_plan
 from vsplan.planner import plan
@@ -104,7 +105,7 @@ def test_every_accepted_iterate_is_certified_on_a_dense_grid(name, degree):
         for h in problem.workspace:
             assert ((t - np.asarray(h.origin)) @ np.asarray(h.direction)).min() >= h.distance - 1e-9
     costs = [it.cost for it in certified]
-    assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))  # certified iterates never get worse
+    assert all(b <= a + 1e-9 for a, b in pairwise(costs))  # certified iterates never get worse
 
 
 def test_corner_turn_straight_rotation_fails_and_the_freed_rotation_is_certified(corner_turn, tmp_path):
@@ -184,3 +185,17 @@ def test_corner_turn_is_tracked_in_closed_loop_by_the_free_camera(tmp_path):
     assert summary["final_translation_error_m"] < 0.005
     assert summary["final_rotation_error_deg"] < 0.5
     assert summary["features_lost"] == 0 and summary["min_image_margin_px"] > 0.0
+
+
+def test_auto_keeps_the_status_and_says_what_it_tried_when_nothing_is_certified(fig1_problem):
+    # The straight translation through the sphere: no rotation can move the camera center.
+    auto = plan(with_planner(fig1_problem, translation_degree=1, rotation_degree="auto"))
+    assert auto.status == "infeasible" and "obstacle 0" in auto.reason
+    assert "rotation freed to degree 2 and 3 no trajectory was certified" in auto.reason
+    assert auto.rotation.shape == (2, 4) and auto.planner["rotation_degree"] == 1
+    assert auto.solver["steps"] > 1  # the sequential programs are counted
+
+
+def test_feasibility_objective_stops_at_the_first_certified_iterate(corner_turn):
+    freed = plan(with_planner(corner_turn, objective="feasibility"))
+    assert freed.status == "certified" and "1 accepted sequential steps" in freed.reason

@@ -323,22 +323,26 @@ def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
     for degree in (AUTO_DEGREES if setting == "auto" else (setting,)):
         step, rot = free_rotation(run, degree, start)
         if step is not None and step.timed_out:
-            return rot, ("error", f"the solver stopped at the time limit of {run.solver.time_limit_s:g} s "
-                         f"(planner.time_limit_s) with the rotation freed to degree {degree}: nothing "
-                         "is certified", x, verification)
+            limit = (f"the solver stopped at the time limit of {run.solver.time_limit_s:g} s "
+                     f"(planner.time_limit_s) with the rotation freed to degree {degree}: nothing "
+                     "is certified")
+            run.steps = rot.steps
+            return run, ("error", limit, x, verification)
         final = _certify(rot, step.x, rot.separation) if step is not None and step.certified else None
         if final is not None and final.certified:
             rot.certificates = final.certificates
             accepted = sum(it.detail != START for it in rot.iterates)
-            return rot, ("certified", f"every constraint has a certificate ({final.certificates['sos']} SOS "
-                         f"from the SDP, {final.certificates['bernstein']} Bernstein) and the independent "
-                         f"check passed (translation degree {run.family.degree}, rotation freed to degree "
+            certified = (f"every constraint has a certificate ({final.certificates['sos']} SOS from the "
+                         f"SDP, {final.certificates['bernstein']} Bernstein) and the independent check "
+                         f"passed (translation degree {run.family.degree}, rotation freed to degree "
                          f"{degree}{why}; {rot.steps} convex programs, {accepted} accepted sequential "
-                         "steps)", final.x, final.verification)
+                         "steps)")
+            return rot, ("certified", certified, final.x, final.verification)
         tried.append(str(degree))
         run.steps = rot.steps
-    return run, (status, f"{reason}; with the rotation freed to degree {' and '.join(tried)} no "
-                 "trajectory was certified either (sequential convex programs)", x, verification)
+    failed = (f"{reason}; with the rotation freed to degree {' and '.join(tried)} no trajectory was "
+              "certified either (sequential convex programs)")
+    return run, (status, failed, x, verification)
 
 
 def _certify(rot: RotationPlanning, z: np.ndarray, separation) -> Step:
