@@ -199,3 +199,13 @@ def test_auto_keeps_the_status_and_says_what_it_tried_when_nothing_is_certified(
 def test_feasibility_objective_stops_at_the_first_certified_iterate(corner_turn):
     freed = plan(with_planner(corner_turn, objective="feasibility"))
     assert freed.status == "certified" and "1 accepted sequential steps" in freed.reason
+
+
+def test_rotation_degree_accepts_auto_and_round_trips(corner_reach, tmp_path):
+    from vsplan.problem import save_problem
+    assert corner_reach.planner.rotation_degree == "auto"
+    d = corner_reach.to_dict()
+    d["planner"]["rotation_degree"] = "Auto"
+    assert problem_from_dict(d).planner.rotation_degree == "auto"
+    save_problem(corner_reach, tmp_path / "p.yaml")
+    assert load_problem(tmp_path / "p.yaml").planner == corner_reach.planner
