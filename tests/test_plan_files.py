@@ -88,7 +88,11 @@ def moved_initial_position(d, offset, also_t_ini):
      "'translation' does not start at the estimated initial position 'estimation.t_ini' (off by 5)"),
     (lambda d: moved_initial_position(d, 5.0, True), "image trajectory does not describe its camera path"),
     (lambda d: (moved_initial_position(d, 5.0, False), d["estimation"].pop("t_ini")),
-     "image trajectory does not describe its camera path"),
+     "'estimation.t_ini' is required in a plan file that carries 'problem'"),
+    (lambda d: (moved_initial_position(d, 1e-3, True), d["estimation"].update(reprojection_rms_px=1e6)),
+     "'estimation.reprojection_rms_px' (1e+06 px) is not the RMS of the file's own end residuals"),
+    (lambda d: d["estimation"].update(reprojection_rms_px=0.5),
+     "'estimation.reprojection_rms_px' (0.5 px) is not the RMS"),
     (lambda d: d["points"][4].__setitem__(2, -d["points"][4][2]), "'points[4]' lies behind the"),
     (lambda d: d.update(intrinsics=[[0, 0, 0], [0, 0, 0], [0, 0, 0]]), "plan key 'intrinsics' must be"),
     (lambda d: d["intrinsics"][0].__setitem__(0, -800.0), "'intrinsics' must have positive focal lengths"),
@@ -135,11 +139,15 @@ def test_relabelled_plan_with_forged_checks_fails_verification(capsys, tmp_path,
 
 
 def test_eq28_tolerance_accepts_estimation_noise_and_refuses_a_small_move(tmp_path, fig1_plan):
-    """Moving t(0) (and t_ini) by 1 mm sideways stays within the correction tolerance; 5 cm does not."""
+    """Moving t(0) (and t_ini) by 1 mm sideways stays within the correction tolerance; 5 cm does not.
+    (The recorded RMS follows the move, as it would for an estimate that far off.)"""
     for offset, accepted in ((1e-3, True), (5e-2, False)):
         d = plan_dict(fig1_plan)
         moved_initial_position(d, offset, True)
+        w = np.concatenate([plan_from_dict({**d, "estimation": {**d["estimation"], "reprojection_rms_px": None}})
+                            .image_corrections(a) for a in (0.0, 1.0)]) if accepted else None
         if accepted:
+            d["estimation"]["reprojection_rms_px"] = float(np.sqrt(np.mean(np.sum(w ** 2, axis=1))))
             assert plan_from_dict(d).translation[0] == pytest.approx(d["translation"][0])
         else:
             # fig1 is noise-free (RMS 0) in a 640 x 480 image: 1 % of the 800 px diagonal
@@ -195,3 +203,15 @@ def test_plan_to_stdout(capsys, tmp_path):
     assert back.certified and digest_status(json.loads(out)) == "match"
     assert "wrote        standard output" in err and "status       CERTIFIED" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_plan_file_without_its_digest_does_not_verify(capsys, tmp_path, fig1_plan):
+    """Removing the digest (and loosening the recorded margin) must not pass as certified."""
+    d = plan_dict(fig1_plan)
+    d.pop("digest")
+    d["problem"]["planner"]["margin_px"] = 1.0
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(d))
+    code, out, _ = verify(capsys, path)
+    assert code == 1
+    assert "the file carries no digest" in out.splitlines()[-1]

@@ -12,8 +12,14 @@ Checked on load (plans.plan_from_dict calls check_consistency), with these toler
   trajectory no longer describes the camera path;
 - the recorded `problem` valid and agreeing with the plan's intrinsics, image size and views.
 
+- the recorded `estimation.reprojection_rms_px` equal to the RMS of those end residuals (so the
+  tolerance above cannot be widened by editing it); `estimation.t_ini`, `xi_ini` required when
+  the file carries `problem`.
+
 The digest is "sha256:" and the SHA-256 of the canonical JSON of the plan-file dictionary without
-its `digest` (keys sorted, no spaces): a hand edit changes it.
+its `digest` (keys sorted, no spaces): an edit that does not also recompute it is visible. It is
+not a signature: it detects accidental and hand edits, not deliberate tampering (anyone can
+recompute an unkeyed hash); `vsplan verify` re-runs the verification either way.
 """
 
 from __future__ import annotations
@@ -42,6 +48,12 @@ ENDPOINT_TOLERANCE = 1e-6
 CORRECTION_RMS_FACTOR = 10.0
 CORRECTION_FLOOR_PX = 5.0
 CORRECTION_DIAGONAL = 0.01
+#: The recorded `estimation.reprojection_rms_px` must equal the RMS of the file's own end
+#: residuals (its views minus the projections of its points from the end poses, the quantity the
+#: estimator reports) to RMS_RELATIVE_TOLERANCE relative plus RMS_ABSOLUTE_TOLERANCE_PX, so that
+#: the tolerance above cannot be widened by editing the recorded RMS.
+RMS_RELATIVE_TOLERANCE = 1e-3
+RMS_ABSOLUTE_TOLERANCE_PX = 1e-3
 
 
 def check_consistency(plan: Plan) -> None:
@@ -71,12 +83,18 @@ def check_consistency(plan: Plan) -> None:
     if worst > allowed:
         raise VsplanError(f"plan's image trajectory does not describe its camera path: the eq. 28 correction "
                           f"at an end is {worst:.3g} px (allowed {allowed:.3g} px)")
+    _check_recorded_rms(plan)
     if plan.problem:
         _check_problem(plan)
 
 
 def _check_initial_pose(plan: Plan, scale: float) -> None:
     est = plan.estimation
+    if plan.problem:
+        for key in ("t_ini", "xi_ini"):
+            if key not in est:
+                raise VsplanError(f"plan key 'estimation.{key}' is required in a plan file that carries "
+                                  "'problem' (the estimated initial pose the trajectory starts from)")
     if "t_ini" in est:
         t_ini = np.array(numbers(est["t_ini"], "estimation.t_ini", (3,)))
         if np.linalg.norm(plan.translation[0] - t_ini) > ENDPOINT_TOLERANCE * scale:
@@ -99,12 +117,31 @@ def _parallel(r: np.ndarray, xi: np.ndarray) -> bool:
 
 def _largest_correction(plan: Plan) -> tuple[float, float]:
     """(largest eq. 28 correction at a = 0 or 1, the largest accepted), pixels."""
-    worst = float(max(np.abs(plan.image_corrections(0.0)).max(), np.abs(plan.image_corrections(1.0)).max()))
-    rms = plan.estimation.get("reprojection_rms_px", 0.0)
-    rms = number(rms, "estimation.reprojection_rms_px", 0.0) if rms is not None else 0.0
+    worst = float(np.abs(_end_residuals(plan)).max())
+    rms = _recorded_rms(plan)
     diagonal = float(np.hypot(*plan.image_size))
     factor = max(CORRECTION_RMS_FACTOR, np.sqrt(2 * len(plan.points_D)))
     return worst, factor * rms + max(CORRECTION_FLOOR_PX, CORRECTION_DIAGONAL * diagonal)
+
+
+def _end_residuals(plan: Plan) -> np.ndarray:
+    """(2n, 2) eq. 28 corrections at a = 0 and a = 1: the views minus the end projections, px."""
+    return np.concatenate([plan.image_corrections(0.0), plan.image_corrections(1.0)])
+
+
+def _recorded_rms(plan: Plan) -> float:
+    rms = plan.estimation.get("reprojection_rms_px", 0.0)
+    return number(rms, "estimation.reprojection_rms_px", 0.0) if rms is not None else 0.0
+
+
+def _check_recorded_rms(plan: Plan) -> None:
+    """The recorded reprojection RMS is the RMS of the file's own end residuals."""
+    if plan.estimation.get("reprojection_rms_px") is None:
+        return
+    rms, residual_rms = _recorded_rms(plan), float(np.sqrt(np.mean(np.sum(_end_residuals(plan) ** 2, axis=1))))
+    if abs(rms - residual_rms) > RMS_RELATIVE_TOLERANCE * max(rms, residual_rms) + RMS_ABSOLUTE_TOLERANCE_PX:
+        raise VsplanError(f"plan key 'estimation.reprojection_rms_px' ({rms:.4g} px) is not the RMS of the "
+                          f"file's own end residuals ({residual_rms:.4g} px)")
 
 
 def _check_problem(plan: Plan) -> None:

@@ -43,6 +43,9 @@ class PlanAudit:
         out += self.disagreements[:1]
         if self.digest == "mismatch":
             out.append("the file was edited after it was written (its digest does not match)")
+        elif self.digest == "absent":
+            out.append("the file carries no digest (plan files that record 'problem' are written with "
+                       "one: it was removed or the file was written by hand)")
         return out
 
     @property
