@@ -82,13 +82,18 @@ def test_collinear_points_are_refused():
         estimate(problem_from_dict(d))
 
 
-def test_ambiguous_poses_are_reported():
-    from vsplan.estimation import pose_ambiguity
-    R = np.eye(3)
-    t1, t2 = np.array([1.0, 0, 0]), np.array([0.0, 0, 1.0])
-    assert "90 deg away" in pose_ambiguity([(R, t1, 1.0), (R, t2, 1.2)], 9)
-    assert pose_ambiguity([(R, t1, 1.0), (R, t2, 3.0)], 9) is None       # clearly worse
-    assert pose_ambiguity([(R, t1, 1.0), (R, t1 * 1.0, 1.0)], 9) is None  # the same pose
+def test_pose_differences_and_the_rejection_threshold():
+    from scipy.stats import chi2
+
+    from vsplan.estimation.ambiguity import difference, rejection_threshold_px2
+    R, z = np.eye(3), np.ones(4)
+    diff = difference(R, np.array([1.0, 0, 0]), z, R, np.array([0.0, 0, 2.0]), 0.5 * z)
+    assert diff.direction_deg == pytest.approx(90) and diff.depth_ratio == pytest.approx(0.5)
+    assert diff.distinct() and not difference(R, np.ones(3), z, R, np.ones(3), 1.01 * z).distinct()
+    # 9 points: 4 degrees of freedom; the best fit (2 px^2) is below the stated noise (1 px)
+    assert rejection_threshold_px2(1.0, 2.0, 9) == pytest.approx(chi2.ppf(0.99, 4))
+    # a best fit worse than the noise widens the test
+    assert rejection_threshold_px2(1.0, 40.0, 9) == pytest.approx(10 * chi2.ppf(0.99, 4))
 
 
 def shuffled_fig1(seed: int):
@@ -98,14 +103,14 @@ def shuffled_fig1(seed: int):
 
 
 def test_wrong_correspondences_get_warning_codes():
-    """Desired points in the wrong order: the estimate exists but fits badly (seed 4), and with
-    seed 15 a second pose fits almost as badly as the best."""
+    """Desired points in the wrong order: the estimate exists but fits badly, and a fit that bad
+    (the test's noise is widened to it) cannot single out a pose."""
     from vsplan.estimation import POOR_FIT_PX
     poor = estimate(shuffled_fig1(4))
-    assert poor.warnings == ["poor_fit"] and poor.reprojection_rms_px > POOR_FIT_PX
-    ambiguous = estimate(shuffled_fig1(15))
-    assert ambiguous.warnings == ["ambiguous_pose", "poor_fit"]
-    assert len(ambiguous.assumptions) == 2
+    assert poor.warnings == ["ambiguous_pose", "poor_fit"] and poor.reprojection_rms_px > POOR_FIT_PX
+    assert len(poor.assumptions) == 2 and poor.ambiguity == poor.assumptions[0]
+    with pytest.raises(VsplanError, match="no pose puts every point in front"):
+        estimate(shuffled_fig1(15))
 
 
 def test_exact_views_have_no_warnings():
@@ -130,3 +135,81 @@ def test_estimation_is_deterministic():
     second = estimate(problem)
     np.testing.assert_array_equal(first.R_ini, second.R_ini)
     np.testing.assert_array_equal(first.points_D, second.points_D)
+
+
+def pose_is_right(est, scene, tol_deg=1e-2):
+    X = scene.X_DC_initial()
+    t = X.translation() / np.linalg.norm(X.translation())
+    return (rotation_error_deg(est.R_ini, X.rotation().matrix()) < tol_deg
+            and np.degrees(np.arccos(np.clip(est.t_ini @ t, -1, 1))) < tol_deg)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 100_000))
+def test_five_exact_points_never_give_a_wrong_pose_silently(seed):
+    """Five noise-free points have up to ten exact essential-matrix solutions: the estimate is
+    either the true pose or says that the pose is ambiguous."""
+    scene = random_scene(5, seed)
+    scene.scale_points = None
+    try:
+        est = estimate(problem_from_dict(scene.to_problem()))
+    except VsplanError:
+        return  # a refusal is not a wrong pose
+    assert est.ambiguity is not None or pose_is_right(est, scene)
+
+
+def test_ambiguity_fires_at_the_papers_noise_and_not_on_exact_or_wide_views():
+    """Fig. 1 with 1 px noise and the coarse K_hat: the nine dots do not pin the depth (issue 8's
+    measurement: wrong branches at depth ratio 0.35-0.9). Noise-free, or forty points in a wide
+    view at 0.5 px, the pose is singled out and right."""
+    noisy = estimate(problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=3)))
+    assert noisy.ambiguity is not None and "depth ratio" in noisy.ambiguity
+    assert noisy.warnings[0] == "ambiguous_pose"
+    exact = estimate(problem_from_dict(fig1_scene().to_problem()))
+    assert exact.ambiguity is None and exact.warnings == []
+    scene = random_scene(40, 7)
+    scene.scale_points = None
+    wide = estimate(problem_from_dict(scene.to_problem(noise_px=0.5, seed=1)))
+    assert wide.ambiguity is None and pose_is_right(wide, scene, tol_deg=2.0)
+
+
+def test_constructed_bas_relief_case_is_ambiguous():
+    """A narrow view (the random cloud shrunk to a 9 cm box, seen from 0.8 m): rotation and
+    translation trade off against the relief (bas-relief), so 0.5 px of noise leaves the depth
+    undetermined; the same cloud at full size is not ambiguous."""
+    from dataclasses import replace
+    scene = replace(random_scene(9, 11), scale_points=None)
+    narrow = replace(scene, points_W=scene.points_W * 0.3)
+    assert estimate(problem_from_dict(narrow.to_problem(noise_px=0.5, seed=2))).ambiguity is not None
+    assert estimate(problem_from_dict(scene.to_problem(noise_px=0.5, seed=2))).ambiguity is None
+
+
+def test_model_points_give_metric_pose_within_the_noise():
+    """With the dots' model, PnP in each view and the joint refinement recover the pose in
+    meters: 1 px of noise on nine points 0.3-0.4 m away moves the center by a few millimeters."""
+    scene = fig1_scene()
+    d = scene.to_problem(noise_px=1.0, seed=5)
+    d["model_points"] = scene.points_W.tolist()
+    est = estimate(problem_from_dict(d))
+    X = scene.X_DC_initial()
+    assert est.method == "model" and est.units == "m" and est.ambiguity is None
+    assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 1.0
+    assert np.linalg.norm(est.t_ini - X.translation()) < 0.01
+    np.testing.assert_allclose(est.points_D, scene.points_D(), atol=0.005)
+    exact = scene.to_problem() | {"model_points": scene.points_W.tolist()}
+    est = estimate(problem_from_dict(exact))
+    np.testing.assert_allclose(est.t_ini, X.translation(), atol=1e-7)
+
+
+def test_model_points_may_leave_points_unknown():
+    scene = fig1_scene()
+    model = scene.points_W.tolist()
+    model[2] = model[7] = None
+    est = estimate(problem_from_dict(scene.to_problem() | {"model_points": model}))
+    np.testing.assert_allclose(est.points_D, scene.points_D(), atol=1e-6)
+    with pytest.raises(VsplanError, match="at least 4"):
+        estimate(problem_from_dict(scene.to_problem() | {"model_points": [None] * 6 + model[:3]}))
+    with pytest.raises(VsplanError, match="one row per image point"):
+        problem_from_dict(scene.to_problem() | {"model_points": model[:3]})
+    with pytest.raises(VsplanError, match="noise_px"):
+        problem_from_dict(scene.to_problem() | {"noise_px": -1})

@@ -18,7 +18,7 @@ from vsplan.errors import VsplanError
 from vsplan.examples import SHIPPED_EXAMPLES, example_path
 from vsplan.fileformat import check_output_file, check_output_folder, integer, one_line, write_bytes
 
-EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
+EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR, EXIT_AMBIGUOUS = 0, 1, 2, 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -101,7 +101,8 @@ def _plan_command(args: argparse.Namespace) -> int:
         write_bytes(figure, image, inputs=[source, output])
     if not args.quiet:
         print(summary(result, problem, output, args.figure))
-    return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
+    return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED,
+            "ambiguous": EXIT_AMBIGUOUS}.get(result.status, EXIT_ERROR)
 
 
 def _figure_path(path: Path, inputs: list[Path]) -> Path:

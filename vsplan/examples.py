@@ -147,7 +147,8 @@ class Scene:
         return problem_from_views(self.points_W, self.X_WC_desired, p_ini, p_des,
                                   self.K if K_hat is None else K_hat, self.image_size,
                                   obstacles_W=self.obstacles_W, workspace_D=self.workspace_D(),
-                                  scale_points=self.scale_points, planner=self.planner)
+                                  scale_points=self.scale_points, planner=self.planner,
+                                  noise_px=noise_px)
 
     def workspace_D(self) -> list[dict]:
         """The workspace half-spaces in F_des, as problem-file entries (meters)."""

@@ -28,7 +28,7 @@ from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.polynomials import derivative, evaluate
 
 FORMAT = 1
-STATUSES = ("certified", "infeasible", "error")
+STATUSES = ("certified", "infeasible", "error", "ambiguous")
 #: Round-off accepted beyond either end of the abscissa range [0, 1].
 ABSCISSA_TOLERANCE = 1e-12
 

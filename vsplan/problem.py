@@ -25,7 +25,9 @@ from vsplan.fileformat import (
 FORMAT = 1
 SOLVERS = ("clarabel", "scs", "csdp", "mosek")
 OBJECTIVES = ("shortest", "feasibility")
-ESTIMATORS = ("auto", "essential", "homography")
+ESTIMATORS = ("auto", "essential", "homography", "model")
+#: What the planner does when the data fit more than one distinct pose (docs/method.md).
+ON_AMBIGUITY = ("refuse", "best")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
 #: Highest number of separating-plane refinements accepted (each is one convex program).
@@ -64,8 +66,11 @@ class PlannerOptions:
         obstacle_clearance: extra distance kept from every sphere surface, problem units (1 cm
             in meters; 1 % of ||t_ini|| in the normalized unit).
         max_iterations: separating-plane refinements for obstacles (sequential convex steps).
-        estimator: "auto" (essential matrix or homography, chosen from the data), "essential"
-            or "homography".
+        estimator: "auto" (PnP on the model points when the problem has them, else the
+            essential matrix or homography, chosen from the data), "essential", "homography" or
+            "model".
+        on_ambiguity: "refuse" (an ambiguous estimate ends the plan as "ambiguous") or "best"
+            (plan for the best-fitting pose anyway; the reason and warnings say so).
         homography_threshold_px: auto chooses the homography when it explains every point to
             within this RMS transfer error, pixels.
         camera_points: points rigidly attached to the camera (camera frame C, problem units),
@@ -83,6 +88,7 @@ class PlannerOptions:
     obstacle_clearance: float = 0.01
     max_iterations: int = 8
     estimator: str = "auto"
+    on_ambiguity: str = "refuse"
     homography_threshold_px: float = 2.0
     camera_points: tuple[tuple[float, float, float], ...] = ()
     time_limit_s: float = 60.0
@@ -102,6 +108,8 @@ class Problem:
     obstacles: tuple[Obstacle, ...] = ()
     planner: PlannerOptions = field(default_factory=PlannerOptions)
     name: str = "problem"
+    noise_px: float = 1.0
+    model_points: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -125,11 +133,14 @@ class Problem:
         }
         if self.scale is not None:
             d["scale"] = dict(self.scale)
+        d["noise_px"] = self.noise_px
+        if self.model_points is not None:
+            d["model_points"] = [None if np.isnan(q).any() else q.tolist() for q in self.model_points]
         return d
 
 
 _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
-             "points_desired", "scale", "workspace", "obstacles", "planner"}
+             "points_desired", "scale", "workspace", "obstacles", "planner", "noise_px", "model_points"}
 _REQUIRED = ("intrinsics", "image_size", "points_initial", "points_desired")
 #: Largest image side accepted, pixels.
 MAX_IMAGE_SIDE = 100_000
@@ -186,6 +197,8 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         obstacles=tuple(_obstacle(e, k) for k, e in enumerate(sequence(data.get("obstacles"), "obstacles"))),
         planner=planner_options(data.get("planner")),
         name=string(data.get("name", name), "name"),
+        noise_px=number(data.get("noise_px", 1.0), "noise_px", 0.0, 1000.0),
+        model_points=_model_points(data.get("model_points"), len(p_ini)),
     )
 
 
@@ -242,6 +255,20 @@ def _scale(value: Any, n: int) -> dict | None:
     if i == j:
         raise VsplanError(f"'scale.points' must be two different point indices in 0..{n - 1}")
     return {"points": [i, j], "distance": number(value["distance"], "scale.distance", positive=True)}
+
+
+def _model_points(value: Any, n: int) -> np.ndarray | None:
+    """(n, 3) model points in the object frame, meters; NaN rows for the points not modeled."""
+    if value is None:
+        return None
+    rows = sequence(value, "model_points")
+    if len(rows) != n:
+        raise VsplanError(f"'model_points' must have one row per image point ({n}), got {len(rows)}")
+    model = np.full((n, 3), np.nan)
+    for i, row in enumerate(rows):
+        if row is not None:
+            model[i] = _array(row, f"model_points[{i}]", (3,))
+    return model
 
 
 def _halfspace(value: Any, k: int) -> Halfspace:
@@ -319,6 +346,8 @@ def _check_planner(o: PlannerOptions) -> None:
     if not 1 <= o.max_iterations <= MAX_ITERATIONS:
         raise VsplanError(f"'planner.max_iterations' must be between 1 and {MAX_ITERATIONS} "
                           f"(got {o.max_iterations})")
+    if o.on_ambiguity not in ON_AMBIGUITY:
+        raise VsplanError(f"unknown choice '{o.on_ambiguity}' in 'planner.on_ambiguity' (expected one of {', '.join(ON_AMBIGUITY)})")
     if o.homography_threshold_px <= 0:
         raise VsplanError("'planner.homography_threshold_px' must be positive")
     if o.time_limit_s <= 0:

@@ -57,7 +57,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
                        image_size: Sequence[int], *, obstacles_W: Sequence = (),
                        workspace_D: Sequence[dict] = (),
                        scale_points: tuple[int, int] | None = None,
-                       planner: dict | None = None, name: str | None = None) -> dict:
+                       planner: dict | None = None, name: str | None = None,
+                       noise_px: float | None = None, model: bool = False) -> dict:
     """A problem dictionary (the problem-file schema, docs/formats.md) as the planner receives it.
 
     Args:
@@ -71,14 +72,19 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
         scale_points: indices (i, j) of two points of known distance (CAD), or None.
         planner: planner options of the problem file.
         name: the problem's name, or None for none.
+        noise_px: half-width of the uniform noise added to the views, pixels: the problem's
+            `noise_px` is its standard deviation, noise_px / sqrt(3) (None: the file's default).
+        model: give the planner the object points as `model_points` (the object frame is W;
+            a known object, the paper's CAD model).
 
     Returns:
         The problem dictionary (points rounded to 1e-6 px, intrinsics and centers to 1e-9).
 
     Raises:
-        VsplanError: obstacles or a workspace without a scale (meters in a normalized problem).
+        VsplanError: obstacles or a workspace without a scale or a model (meters in a
+            normalized problem).
     """
-    if scale_points is None and (len(obstacles_W) or len(workspace_D)):
+    if scale_points is None and not model and (len(obstacles_W) or len(workspace_D)):
         raise VsplanError("obstacles and workspace are in meters but there is no CAD scale (two "
                           "object points of known distance), so the problem would be in normalized "
                           "units: give the scale points or drop the obstacles and workspace")
@@ -100,4 +106,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
         problem["scale"] = scale_entry(points_W, scale_points)
     if planner:
         problem["planner"] = dict(planner)
+    if noise_px is not None:
+        problem["noise_px"] = round(float(noise_px) / np.sqrt(3.0), 9)
+    if model:
+        problem["model_points"] = np.round(np.asarray(points_W, float), 9).tolist()
     return problem

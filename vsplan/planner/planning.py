@@ -40,7 +40,8 @@ def plan(problem: Problem) -> Plan:
 
     Returns:
         A Plan whose status is "certified" only if an SDP solved accurately and the independent
-        verification of the extracted trajectory passed; "infeasible" when no trajectory of the
+        verification of the extracted trajectory passed; "ambiguous" when the data fit several
+        distinct poses within the noise (unless planner.on_ambiguity is "best"); "infeasible" when no trajectory of the
         family was found (the reason names a constraint); "error" when the solver failed or
         stopped at the time limit (`planner.time_limit_s`).
 
@@ -51,12 +52,19 @@ def plan(problem: Problem) -> Plan:
     run = start_planning(problem)
     x_line = straight_line(run.family)
     failure = endpoint_failure(problem, run.est, run.traj)
-    if failure is not None:
+    refuse = run.est.ambiguity is not None and problem.planner.on_ambiguity == "refuse"
+    if refuse:
+        outcome = ("ambiguous", f"{run.est.ambiguity}: nothing is certified "
+                   "(planner.on_ambiguity: best plans for the best-fitting pose)", x_line, run.check(x_line))
+    elif failure is not None:
         outcome = "infeasible", failure, x_line, run.check(x_line)
     elif run.family.n_free == 0:
         outcome = certify_fixed(run)
     else:
         outcome = optimize(run)
+    if run.est.ambiguity is not None and not refuse:
+        outcome = (outcome[0], "planned for the best-fitting of several poses (planner.on_ambiguity: "
+                   f"best; {run.est.ambiguity}): {outcome[1]}", *outcome[2:])
     return make_plan(run, *outcome, time.perf_counter() - start)
 
 

@@ -78,6 +78,8 @@ class TargetSpec:
         normal: (3,) normal of the explicit discs (toward the cameras).
         disc_radius: radius of the explicit discs, meters.
         scale_points: indices of two points whose distance is known (CAD), or [] for no scale.
+        model: hand the planner the object's points as its model (`model_points`, meters):
+            the target is a known object, so the pose of each view comes from PnP.
     """
 
     dice: str = ""
@@ -85,6 +87,7 @@ class TargetSpec:
     normal: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
     disc_radius: float = DOT_RADIUS_M
     scale_points: list[int] = field(default_factory=lambda: [0, 1])
+    model: bool = False
 
 
 @dataclass

@@ -141,7 +141,9 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
     try:
         return problem_from_views(r.points_W, r.X_WC_desired, p_ini, p_des, r.K_hat, r.image_size,
                                   obstacles_W=r.obstacles_W, workspace_D=r.spec.workspace,
-                                  scale_points=r.scale_points, planner=planner, name=r.spec.name)
+                                  scale_points=r.scale_points, planner=planner, name=r.spec.name,
+                                  noise_px=r.spec.camera.noise_px,
+                                  model=bool(r.spec.target and r.spec.target.model))
     except VsplanError as error:
         raise VsplanError(f"{error} (scenario key 'target.scale_points')") from None
 

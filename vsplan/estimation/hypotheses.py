@@ -1,0 +1,271 @@
+"""Two-view pose hypotheses and their refinement by bundle adjustment (paper §3.3).
+
+Every pose is (R, t) with x_ini = R x_des + t, ||t|| = 1, in the desired camera frame. The
+starts are every physically distinct solution the data suggest: all essential matrices of
+OpenCV's normalized eight-point, five-point RANSAC (two thresholds) and LMedS estimators (the
+five-point solver returns up to ten per sample), each with its four decompositions (so the
+twisted-pair partner too), every homography decomposition, and, for the best refined poses,
+their bas-relief partners (the relief reflected about its median depth) and depth-stretched
+variants (relief x 0.5 and x 2, whole depth x 0.5 and x 2), posed by PnP. Each start is refined
+by minimizing the pixel reprojection error of all points in both views; refined poses that keep
+every point in front of both cameras are kept, the same minimum reached twice only once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+#: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
+RANSAC_SEED = 0
+#: Refined poses closer than this (rotation and translation direction, degrees) and with depths
+#: within DUPLICATE_DEPTH (relative) are the same minimum.
+DUPLICATE_DEG = 0.05
+DUPLICATE_DEPTH = 1e-3
+#: Relief and whole-depth factors of the partner starts built from a refined pose.
+RELIEF_FACTORS = (-1.0, 0.5, 2.0)
+DEPTH_FACTORS = (0.5, 2.0)
+#: Number of best refined poses whose partners are tried.
+PARTNER_SOURCES = 2
+#: Residual evaluations allowed per refinement (a start drifting to infinite depth stops there).
+MAX_EVALUATIONS = 200
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A refined pose: x_ini = R x_des + t (||t|| = 1), depths along the desired rays.
+
+    Attributes:
+        R: (3, 3) rotation from the desired to the initial camera frame.
+        t: (3,) unit translation, desired to initial camera frame.
+        X: (n, 3) object points in the desired camera frame F_des (normalized unit).
+        cost: sum of squared pixel reprojection errors in both views, px^2.
+        jacobian: (4n, 3n + 5) Jacobian of the residuals (px) with respect to (rotation,
+            translation-direction offsets (plane orthogonal to t, basis `t_basis`), log depths,
+            ray offsets) at the refined pose, for the covariance.
+        t_basis: (3, 2) orthonormal basis of the plane orthogonal to t.
+        source: where the start came from ("essential", "homography", "partner").
+    """
+
+    R: np.ndarray
+    t: np.ndarray
+    X: np.ndarray
+    cost: float
+    jacobian: np.ndarray
+    source: str
+    t_basis: np.ndarray
+
+    @property
+    def depths(self) -> np.ndarray:
+        """(n,) depths of the points along the desired optical axis."""
+        return self.X[:, 2]
+
+
+def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
+                       sources: tuple[str, ...], H_norm: np.ndarray | None) -> list[Candidate]:
+    """All distinct refined poses, best (smallest cost) first.
+
+    Args:
+        x_des, x_ini: (n, 2) normalized image coordinates K_hat^-1 p of both views.
+        K: (3, 3) K_hat (its focal lengths turn normalized residuals into pixels).
+        sources: "essential" and/or "homography": which starts to use.
+        H_norm: (3, 3) homography x_ini ~ H x_des in normalized coordinates, or None.
+    """
+    starts = []
+    if "essential" in sources:
+        starts += [(R, t, "essential") for R, t in essential_starts(x_des, x_ini)]
+    if "homography" in sources and H_norm is not None:
+        starts += [(R, t, "homography") for R, t in homography_starts(H_norm)]
+    found = _refine_all(starts, x_des, x_ini, K, [])
+    for c in list(found[:PARTNER_SOURCES]):
+        _refine_all([(R, t, "partner") for R, t in partner_starts(c, x_des, x_ini)],
+                    x_des, x_ini, K, found)
+    return sorted(found, key=lambda c: c.cost)
+
+
+def _refine_all(starts, x_des, x_ini, K, found: list[Candidate]) -> list[Candidate]:
+    tried: list[tuple[np.ndarray, np.ndarray]] = []
+    for R, t, source in starts:
+        if any(_same_pose(R, t, R2, t2, 1e-3) for R2, t2 in tried):
+            continue
+        tried.append((R, t))
+        c = bundle_adjust(R, t, x_des, x_ini, K, source)
+        if c is not None and not any(_same_minimum(c, other) for other in found):
+            found.append(c)
+        found.sort(key=lambda c: c.cost)
+    return found
+
+
+def _same_pose(R1, t1, R2, t2, tol_deg: float) -> bool:
+    angle = np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1.0, 1.0)))
+    direction = np.degrees(np.arccos(np.clip(t1 @ t2, -1.0, 1.0)))
+    return angle < tol_deg and direction < tol_deg
+
+
+def _same_minimum(a: Candidate, b: Candidate) -> bool:
+    return (_same_pose(a.R, a.t, b.R, b.t, DUPLICATE_DEG)
+            and np.max(np.abs(np.log(a.depths / b.depths))) < DUPLICATE_DEPTH)
+
+
+def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
+    """(R, t) of every essential-matrix solution and each of its four decompositions."""
+    for E in essential_matrices(x_des, x_ini):
+        R1, R2, t = cv2.decomposeEssentialMat(E)
+        t = t.ravel() / np.linalg.norm(t)
+        for R in (R1, R2):
+            for sign in (1.0, -1.0):
+                yield R, sign * t
+
+
+def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
+    """Essential matrices of the normalized eight-point estimate (n >= 8), five-point RANSAC
+    (thresholds 1 and 4 px at unit focal length 1/1000) and LMedS, every solution of each."""
+    found = []
+    if len(x_des) >= 8:
+        F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
+        if F is not None and F.shape == (3, 3) and np.all(np.isfinite(F)):
+            U, _, Vt = np.linalg.svd(F)
+            found.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
+    for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.LMEDS, 1e-3)):
+        cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
+        E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
+                                    threshold=threshold, maxIters=1000)
+        if E is None:
+            continue
+        found += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3) if np.all(np.isfinite(E[k:k + 3]))]
+    return found
+
+
+def homography_starts(H_norm: np.ndarray):
+    """(R, t) of every decomposition of the normalized homography with a non-zero translation."""
+    _, rotations, translations, _ = cv2.decomposeHomographyMat(H_norm, np.eye(3))
+    for R, t in zip(rotations, translations):
+        t = t.ravel()
+        if np.linalg.norm(t) > 1e-9:
+            yield R, t / np.linalg.norm(t)
+
+
+def partner_starts(c: Candidate, x_des: np.ndarray, x_ini: np.ndarray):
+    """Poses, by PnP, of the candidate's structure with its relief reflected (bas-relief
+    partner) or stretched, and with its whole depth scaled."""
+    X = c.X
+    mid = np.median(c.depths)
+    variants = [mid + f * (c.depths - mid) for f in RELIEF_FACTORS] + [f * c.depths for f in DEPTH_FACTORS]
+    for depths in variants:
+        if np.any(depths <= 1e-6 * mid):
+            continue
+        pose = pnp(X / c.depths[:, None] * depths[:, None], x_ini)
+        if pose is not None and np.linalg.norm(pose[1]) > 1e-9:
+            yield pose[0], pose[1] / np.linalg.norm(pose[1])
+
+
+def pnp(X: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(R, t) with x ~ R X + t (normalized coordinates) by OpenCV's SQPnP, or None."""
+    if len(X) < 3:
+        return None
+    ok, rvec, tvec = cv2.solvePnP(np.ascontiguousarray(X, float), np.ascontiguousarray(x, float),
+                                  np.eye(3), None, flags=cv2.SOLVEPNP_SQPNP)
+    if not ok:
+        return None
+    return cv2.Rodrigues(rvec)[0], tvec.ravel()
+
+
+def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray,
+                  K: np.ndarray, source: str) -> Candidate | None:
+    """Refine (R, t, depths) by least squares on the pixel reprojection error of both views.
+
+    Returns:
+        The refined Candidate, or None when a point ends behind a camera (or at infinity).
+    """
+    depths = _depths(R, t, x_des, x_ini)
+    if depths is None:
+        return None
+
+    n = len(x_des)
+    model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t)
+    x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), np.zeros(2), np.log(depths), np.zeros(2 * n)])
+    result = least_squares(model.residuals, x0, jac=model.jacobian, method="lm", xtol=1e-12,
+                           ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS)
+    Rk, tk, X = model.unpack(result.x)
+    depth_ini = (X @ Rk.T + tk)[:, 2]
+    if np.any(depth_ini <= 0) or not np.all(np.isfinite(result.x)) or np.any(X[:, 2] > 1e5):
+        return None
+    return Candidate(Rk, tk, X, float(np.sum(result.fun ** 2)), model.jacobian(result.x, left=True), source,
+                     np.linalg.svd(tk.reshape(1, 3))[2][1:].T)
+
+
+class _TwoViewResiduals:
+    """Pixel residuals of both views and their Jacobian, parameters (rotation vector of R,
+    translation offset from t0 in the plane orthogonal to it (then normalized to unit length),
+    log depths, desired-ray offsets): 3n + 5, as many as the problem has unknowns."""
+
+    def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray):
+        self.x_des, self.x_ini, self.f, self.t0, self.n = x_des, x_ini, f, t0, len(x_des)
+        self.basis = np.linalg.svd(t0.reshape(1, 3))[2][1:].T  # (3, 2), orthogonal to t0
+
+    def unpack(self, params):
+        n = self.n
+        tt = self.t0 + self.basis @ params[3:5]
+        d = np.exp(np.clip(params[5:5 + n], -12.0, 12.0))
+        rays = np.column_stack([self.x_des + params[5 + n:].reshape(n, 2), np.ones(n)])
+        return cv2.Rodrigues(params[:3])[0], tt / np.linalg.norm(tt), rays * d[:, None]
+
+    def residuals(self, params):
+        R, t, X = self.unpack(params)
+        Y = X @ R.T + t
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = ((Y[:, :2] / Y[:, 2:3] - self.x_ini) * self.f).ravel()
+        offsets = (params[5 + self.n:].reshape(self.n, 2) * self.f).ravel()
+        return np.concatenate([np.where(np.isfinite(r), r, 1e6), offsets])
+
+    def jacobian(self, params, left: bool = False):
+        """(4n, 3n + 5) Jacobian; with `left`, the rotation columns are with respect to a left
+        perturbation exp([w]x) R (radians in the initial camera frame) instead."""
+        n, f = self.n, self.f
+        dR = cv2.Rodrigues(params[:3])[1].reshape(3, 3, 3)  # dR/dw_i, row-major
+        R, t, X = self.unpack(params)
+        tt = self.t0 + self.basis @ params[3:5]
+        Y = X @ R.T + t
+        z = np.where(np.abs(Y[:, 2]) > 1e-12, Y[:, 2], 1e-12)
+        dproj = np.zeros((n, 2, 3))  # d(pixel residual)/dY
+        dproj[:, 0, 0], dproj[:, 1, 1] = f[0] / z, f[1] / z
+        dproj[:, :, 2] = -f * Y[:, :2] / z[:, None] ** 2
+        J = np.zeros((4 * n, 3 * n + 5))
+        rows = J[:2 * n].reshape(n, 2, 3 * n + 5)
+        if left:
+            RX = X @ R.T
+            skew = np.zeros((n, 3, 3))
+            skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -RX[:, 2], RX[:, 1], -RX[:, 0]
+            rows[:, :, 0:3] = -dproj @ (skew - skew.transpose(0, 2, 1))
+        else:
+            rows[:, :, 0:3] = np.einsum("kab,ibc,kc->kai", dproj, dR, X)
+        rows[:, :, 3:5] = dproj @ ((np.eye(3) - np.outer(t, t)) / np.linalg.norm(tt) @ self.basis)
+        RX = X @ R.T
+        k = np.arange(n)
+        rows[k, :, 5 + k] = np.einsum("kab,kb->ka", dproj, RX)
+        dray = np.einsum("kab,bc->kac", dproj, R[:, :2]) * X[:, 2, None, None]
+        rows[k, :, 5 + n + 2 * k] = dray[:, :, 0]
+        rows[k, :, 6 + n + 2 * k] = dray[:, :, 1]
+        J[2 * n + 2 * k, 5 + n + 2 * k] = f[0]
+        J[2 * n + 2 * k + 1, 6 + n + 2 * k] = f[1]
+        return J
+
+
+def _depths(R, t, x_des, x_ini) -> np.ndarray | None:
+    """Depths along the desired rays by linear triangulation; those behind replaced by the
+    median depth magnitude (a start only). None when fewer than half of the points lie in
+    front of both cameras (a start no refinement would rescue)."""
+    X = cv2.triangulatePoints(np.hstack([np.eye(3), np.zeros((3, 1))]), np.hstack([R, t.reshape(3, 1)]),
+                              x_des.T.astype(float), x_ini.T.astype(float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depths = X[2] / X[3]
+    if not np.all(np.isfinite(depths)):
+        return None
+    scale = np.median(np.abs(depths))
+    depth_ini = (np.column_stack([x_des, np.ones(len(x_des))]) * depths[:, None]) @ R.T + t
+    if scale <= 0 or np.mean((depths > 0) & (depth_ini[:, 2] > 0)) < 0.5:
+        return None
+    return np.where(depths > 1e-3 * scale, depths, scale)
