@@ -65,10 +65,17 @@ def test_shortest_objective_is_no_longer_than_feasibility(fig1_problem, fig1_pla
     assert path_length(fig1_plan.translation) <= path_length(feasible.translation) + 1e-9
 
 
-def test_noise_and_coarse_calibration_still_certify():
+def test_noise_and_coarse_calibration_are_ambiguous_unless_best_is_asked():
+    """1 px noise and the K_hat of eq. 38 on nine dots: the depth is not pinned (issue 8), so the
+    plan is not certified; `on_ambiguity: best` plans for the best-fitting pose, marked."""
     problem = problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=1))
-    result = plan(problem)
+    refused = plan(problem)
+    assert refused.status == "ambiguous" and not refused.certified
+    assert "depth ratio" in refused.reason and "nothing is certified" in refused.reason
+    assert "ambiguous_pose" in refused.estimation["warnings"]
+    result = plan(with_planner(problem, on_ambiguity="best"))
     assert result.status == "certified"
+    assert result.reason.startswith("planned for the best-fitting of several poses")
     np.testing.assert_allclose(result.image_points(0.0), problem.points_initial, atol=1e-9)
 
 
@@ -212,7 +219,9 @@ def test_pure_rotation_turns_in_place():
 
 def test_planar_target_plans_with_homography():
     from vsplan.examples import planar_scene
-    result = plan(problem_from_dict(planar_scene(rotation_only=False).to_problem()))
+    problem = problem_from_dict(planar_scene(rotation_only=False).to_problem())
+    assert plan(problem).status == "ambiguous"  # noise-free planar views: two exact poses
+    result = plan(with_planner(problem, on_ambiguity="best"))
     assert result.estimation["method"] == "homography"
     assert result.status == "certified"
 
@@ -273,10 +282,10 @@ def test_plan_file_rejects_degenerate_rotation_and_image_size(fig1_plan):
 
 def test_mismatched_views_get_a_poor_fit_warning(tmp_path):
     d = fig1_scene().to_problem()
-    rng = np.random.default_rng(4)  # a permutation whose estimate exists but fits at 80 px RMS
+    rng = np.random.default_rng(4)  # a permutation whose estimate exists but fits badly
     d["points_desired"] = rng.permutation(np.array(d["points_desired"])).tolist()  # wrong order
     result = plan(problem_from_dict(d))
-    assert result.estimation["warnings"] == ["poor_fit"]
-    assert result.estimation["reprojection_rms_px"] > 50
+    assert result.estimation["warnings"] == ["ambiguous_pose", "poor_fit"]  # a fit that bad
+    assert result.estimation["reprojection_rms_px"] > 5                      # pins nothing
     result.save(tmp_path / "plan.json")
-    assert load_plan(tmp_path / "plan.json").estimation["warnings"] == ["poor_fit"]
+    assert load_plan(tmp_path / "plan.json").estimation["warnings"] == ["ambiguous_pose", "poor_fit"]

@@ -166,7 +166,8 @@ def test_bad_arm_setups_fail_before_simulating(tmp_path, changes, match):
 
 
 def test_uncertified_plan_is_refused_unless_asked(tmp_path):
-    data = _scenario("fig2_free", planner={"translation_degree": 1, "obstacle_clearance": 0.02})
+    data = _scenario("fig2_free", planner={"translation_degree": 1, "obstacle_clearance": 0.02,
+                                           "on_ambiguity": "best"})
     with pytest.raises(VsplanError, match="not certified") as info:
         simulate(data, tmp_path)
     assert "\n" not in str(info.value)

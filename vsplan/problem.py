@@ -133,7 +133,7 @@ class Problem:
         }
         if self.scale is not None:
             d["scale"] = dict(self.scale)
-        d["noise_px"] = self.noise_px
+        d["noise_px"] = float(self.noise_px)
         if self.model_points is not None:
             d["model_points"] = [None if np.isnan(q).any() else q.tolist() for q in self.model_points]
         return d

@@ -107,7 +107,7 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
     if planner:
         problem["planner"] = dict(planner)
     if noise_px is not None:
-        problem["noise_px"] = round(float(noise_px) / np.sqrt(3.0), 9)
+        problem["noise_px"] = round(float(noise_px) / 3.0 ** 0.5, 9)
     if model:
         problem["model_points"] = np.round(np.asarray(points_W, float), 9).tolist()
     return problem

@@ -10,6 +10,8 @@ Outcomes, and the `failure_kind` (with `failure_index`) a run that did not succe
     failed         closed loop ran and missed them: `obstacle_touched` (camera center),
                    `arm_touched`, `features_lost` or `goal_missed`, the first that applies
     certified      planning only, the plan is certified
+    ambiguous      the views fit several distinct poses (plan status `ambiguous`); no closed
+                   loop: `ambiguous_pose`
     not_certified  the plan is infeasible; no closed loop: the kind of the plan's first failed
                    check (`visibility`, `depth`, `obstacle`, `workspace`, with its point,
                    obstacle or half-space index), or `no_certificate` when every check passed
@@ -32,7 +34,7 @@ import numpy as np
 from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.errors import VsplanError
 
-OUTCOMES = ("success", "failed", "certified", "not_certified", "error")
+OUTCOMES = ("success", "failed", "certified", "not_certified", "ambiguous", "error")
 #: failure_kind of a run whose worker process died (Dask's KilledWorker).
 KILLED = "killed"
 
@@ -150,9 +152,12 @@ def run_one(config: BatchConfig, index: int, runs_dir: str | None = None) -> dic
         raise refusal
     row.update(plan_columns(plan, resolved))
     row["closed_loop"] = False
-    row["outcome"] = "certified" if plan.certified else "not_certified"
+    row["outcome"] = ("certified" if plan.certified else
+                      "ambiguous" if plan.status == "ambiguous" else "not_certified")
     row["reason"] = "" if plan.certified else one_line(plan.reason)
-    if not plan.certified:
+    if plan.status == "ambiguous":
+        row["failure_kind"] = "ambiguous_pose"
+    elif not plan.certified:
         row["failure_kind"], row["failure_index"] = plan_failure(plan.checks)
     return row
 

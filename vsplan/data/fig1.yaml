@@ -33,4 +33,5 @@ scale:
   points: [0, 1]
   distance: 0.04525483399593905
 planner: {translation_degree: 2, obstacle_clearance: 0.01}
+noise_px: 0.0
 name: fig1

@@ -67,7 +67,7 @@ def estimate_two_view(problem: Problem) -> Estimate:
     if not found:
         raise VsplanError("no pose puts every point in front of both cameras: the two views do not "
                           "fit one rigid scene seen through K_hat (points in a different order, a "
-                          "moving object, or K_hat far off)")
+                          "moving object, K_hat far off, or more noise than noise_px)")
     best = found[0]
     R_ini, t_ini, points, units = _in_problem_units(problem, best)
     rms = reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des)

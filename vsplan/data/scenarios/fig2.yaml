@@ -24,6 +24,7 @@ camera:
 planner:
   translation_degree: 2
   obstacle_clearance: 0.02
+  on_ambiguity: best      # as in the paper, plan for the estimate; the plan says it is ambiguous (docs/method.md)
 robot:
   mode: arm
 controller:
