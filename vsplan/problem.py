@@ -110,6 +110,7 @@ class Problem:
     name: str = "problem"
     noise_px: float = 1.0
     model_points: np.ndarray | None = None
+    units: str | None = None
 
     @property
     def n_points(self) -> int:
@@ -134,13 +135,20 @@ class Problem:
         if self.scale is not None:
             d["scale"] = dict(self.scale)
         d["noise_px"] = float(self.noise_px)
+        if self.units is not None:
+            d["units"] = self.units
         if self.model_points is not None:
             d["model_points"] = [None if np.isnan(q).any() else q.tolist() for q in self.model_points]
         return d
 
 
 _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
-             "points_desired", "scale", "workspace", "obstacles", "planner", "noise_px", "model_points"}
+             "points_desired", "scale", "workspace", "obstacles", "planner", "noise_px", "model_points",
+             "units"}
+#: Values of the problem's `units`: meters (needs `scale` or `model_points`) or ||t_ini|| = 1.
+UNITS = ("m", "normalized")
+#: Tolerance on the norm of a workspace direction (it must be a unit vector).
+UNIT_DIRECTION_TOL = 1e-6
 _REQUIRED = ("intrinsics", "image_size", "points_initial", "points_desired")
 #: Largest image side accepted, pixels.
 MAX_IMAGE_SIDE = 100_000
@@ -190,7 +198,7 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         if outside.size:
             i = outside[0]
             raise VsplanError(f"'{key}[{i}]' at ({p[i, 0]:g}, {p[i, 1]:g}) px lies outside the {w}x{h} image")
-    return Problem(
+    problem = Problem(
         intrinsics=K, image_size=(w, h), points_initial=p_ini, points_desired=p_des, screen=screen,
         scale=_scale(data.get("scale"), len(p_ini)),
         workspace=tuple(_halfspace(e, k) for k, e in enumerate(sequence(data.get("workspace"), "workspace"))),
@@ -199,7 +207,30 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         name=string(data.get("name", name), "name"),
         noise_px=number(data.get("noise_px", 1.0), "noise_px", 0.0, 1000.0),
         model_points=_model_points(data.get("model_points"), len(p_ini)),
+        units=None if data.get("units") is None else string(data["units"], "units").lower(),
     )
+    _check_units(problem)
+    return problem
+
+
+def _check_units(p: Problem) -> None:
+    """Lengths cannot be read in the wrong unit: a problem without `scale` or `model_points`
+    is in the normalized unit ||t_ini|| = 1, so obstacles, a workspace or camera points in it
+    must be declared `units: normalized`; a declared unit must match the problem."""
+    metric = p.scale is not None or p.model_points is not None
+    if p.units is not None and p.units not in UNITS:
+        raise VsplanError(f"unknown 'units' '{p.units}' (expected one of {', '.join(UNITS)})")
+    if p.units == "m" and not metric:
+        raise VsplanError("'units' is m but the problem has neither 'scale' nor 'model_points': its "
+                          "lengths would be in the normalized unit ||t_ini|| = 1")
+    if p.units == "normalized" and metric:
+        raise VsplanError("'units' is normalized but 'scale' or 'model_points' make the problem metric (m)")
+    lengths = [key for key, v in (("obstacles", p.obstacles), ("workspace", p.workspace),
+                                  ("planner.camera_points", p.planner.camera_points)) if v]
+    if lengths and not metric and p.units is None:
+        raise VsplanError(f"'{lengths[0]}' given without 'scale' or 'model_points': the problem is in "
+                          "the normalized unit ||t_ini|| = 1, not meters; declare 'units: normalized' "
+                          "if its lengths are in that unit")
 
 
 def _array(value: Any, key: str, shape: tuple) -> np.ndarray:
@@ -278,6 +309,9 @@ def _halfspace(value: Any, k: int) -> Halfspace:
     d = _array(e["direction"], f"{key}.direction", (3,))
     if np.linalg.norm(d) < 1e-9:
         raise VsplanError(f"'{key}.direction' must be non-zero")
+    if abs(np.linalg.norm(d) - 1.0) > UNIT_DIRECTION_TOL:
+        raise VsplanError(f"'{key}.direction' must be a unit vector (norm {np.linalg.norm(d):.6g}): the "
+                          "constraint is d'(t(a) - o) >= w with ||d|| = 1 (divide d and w by the norm)")
     at = e.get("at")
     if at is not None:
         at = number(at, f"{key}.at", 0.0, 1.0)
