@@ -70,7 +70,7 @@ def test_too_few_points_for_the_essential_matrix():
     d = fig1_scene().to_problem()
     d["points_initial"], d["points_desired"] = d["points_initial"][:4], d["points_desired"][:4]
     d["planner"] = {"estimator": "essential"}
-    del d["scale"]
+    del d["scale"], d["obstacles"]
     with pytest.raises(VsplanError, match="at least 5 points"):
         estimate(problem_from_dict(d))
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
 
 from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (CONFIDENCE, confidence_difference, difference,
@@ -51,7 +52,8 @@ def estimate_two_view(problem: Problem) -> Estimate:
     H, h_rms = _homography(p_des, p_ini)
     threshold = problem.planner.homography_threshold_px
     R_rot, rot_rms = _pure_rotation(K, m_des, m_ini, p_ini)
-    if choice == "auto" and _rotation_suffices(rot_rms, h_rms, n, threshold):
+    if choice == "auto" and _rotation_suffices(rot_rms, h_rms, n, threshold) \
+            and _rotation_within_noise(rot_rms, n, problem.noise_px):
         est = _rotation_estimate(R_rot, m_des, rot_rms, h_rms, threshold)
         if problem.scale is not None:
             est.assumptions.append("'scale' is not used: with zero parallax one known distance "
@@ -189,6 +191,14 @@ def _rotation_suffices(rot_rms: float, h_rms: float, n: int, threshold: float,
         return False
     ratio = (2 * n - 3) / max(2 * n - 8, 1)
     return rot_rms ** 2 <= 2 * ratio * h_rms ** 2 + floor_px ** 2
+
+
+def _rotation_within_noise(rot_rms: float, n: int, noise_px: float, floor_px: float = 0.05) -> bool:
+    """Zero parallax only when the rotation's residual is noise: with noise sigma in both views
+    each of its 2n residuals has variance 2 sigma^2, so n rot_rms^2 must stay below
+    2 sigma^2 chi^2_0.99(2n - 3) (sigma at least `floor_px`, for round-off on exact data)."""
+    sigma2 = max(noise_px, floor_px) ** 2
+    return n * rot_rms ** 2 <= 2 * sigma2 * chi2.ppf(CONFIDENCE, 2 * n - 3)
 
 
 def _rotation_estimate(R: np.ndarray, m_des: np.ndarray, rms: float, h_rms: float,
