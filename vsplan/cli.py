@@ -24,6 +24,7 @@ from vsplan.fileformat import check_output_file, check_output_folder, integer, o
 EXIT_CERTIFIED = 0
 EXIT_NOT_CERTIFIED = 1
 EXIT_ERROR = 2
+EXIT_AMBIGUOUS = 3
 EXIT_INTERRUPTED = 130
 #: `-o -`: the plan goes to standard output.
 STDOUT = "-"
@@ -123,7 +124,8 @@ def _plan_command(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(summary(result, problem, "standard output" if to_stdout else output, args.figure),
               file=sys.stderr if to_stdout else sys.stdout)
-    return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED}.get(result.status, EXIT_ERROR)
+    return {"certified": EXIT_CERTIFIED, "infeasible": EXIT_NOT_CERTIFIED,
+            "ambiguous": EXIT_AMBIGUOUS}.get(result.status, EXIT_ERROR)
 
 
 def _verify_command(args: argparse.Namespace) -> int:

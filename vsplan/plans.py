@@ -38,7 +38,7 @@ from vsplan.problem import MAX_POINTS
 from vsplan.problem import _intrinsics as intrinsics_matrix
 
 FORMAT = 1
-STATUSES = ("certified", "infeasible", "error")
+STATUSES = ("certified", "infeasible", "error", "ambiguous")
 #: Round-off accepted beyond either end of the abscissa range [0, 1].
 ABSCISSA_TOLERANCE = 1e-12
 class EditedPlanWarning(UserWarning):

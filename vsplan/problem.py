@@ -25,7 +25,9 @@ from vsplan.fileformat import (
 FORMAT = 1
 SOLVERS = ("clarabel", "scs", "csdp", "mosek")
 OBJECTIVES = ("shortest", "feasibility")
-ESTIMATORS = ("auto", "essential", "homography")
+ESTIMATORS = ("auto", "essential", "homography", "model")
+#: What the planner does when the data fit more than one distinct pose (docs/method.md).
+ON_AMBIGUITY = ("refuse", "best")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
 #: Highest rotation degree accepted (gamma of eq. 23; E(r(a)) has degree 2 gamma).
@@ -69,8 +71,11 @@ class PlannerOptions:
         obstacle_clearance: extra distance kept from every sphere surface, problem units (1 cm
             in meters; 1 % of ||t_ini|| in the normalized unit).
         max_iterations: separating-plane refinements for obstacles (sequential convex steps).
-        estimator: "auto" (essential matrix or homography, chosen from the data), "essential"
-            or "homography".
+        estimator: "auto" (PnP on the model points when the problem has them, else the
+            essential matrix or homography, chosen from the data), "essential", "homography" or
+            "model".
+        on_ambiguity: "refuse" (an ambiguous estimate ends the plan as "ambiguous") or "best"
+            (plan for the best-fitting pose anyway; the reason and warnings say so).
         homography_threshold_px: auto chooses the homography when it explains every point to
             within this RMS transfer error, pixels.
         camera_points: points rigidly attached to the camera (camera frame C, problem units),
@@ -88,6 +93,7 @@ class PlannerOptions:
     obstacle_clearance: float = 0.01
     max_iterations: int = 8
     estimator: str = "auto"
+    on_ambiguity: str = "refuse"
     homography_threshold_px: float = 2.0
     camera_points: tuple[tuple[float, float, float], ...] = ()
     time_limit_s: float = 60.0
@@ -107,6 +113,9 @@ class Problem:
     obstacles: tuple[Obstacle, ...] = ()
     planner: PlannerOptions = field(default_factory=PlannerOptions)
     name: str = "problem"
+    noise_px: float = 1.0
+    model_points: np.ndarray | None = None
+    units: str | None = None
 
     @property
     def n_points(self) -> int:
@@ -130,11 +139,21 @@ class Problem:
         }
         if self.scale is not None:
             d["scale"] = dict(self.scale)
+        d["noise_px"] = float(self.noise_px)
+        if self.units is not None:
+            d["units"] = self.units
+        if self.model_points is not None:
+            d["model_points"] = [None if np.isnan(q).any() else q.tolist() for q in self.model_points]
         return d
 
 
 _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
-             "points_desired", "scale", "workspace", "obstacles", "planner"}
+             "points_desired", "scale", "workspace", "obstacles", "planner", "noise_px", "model_points",
+             "units"}
+#: Values of the problem's `units`: meters (needs `scale` or `model_points`) or ||t_ini|| = 1.
+UNITS = ("m", "normalized")
+#: Tolerance on the norm of a workspace direction (it must be a unit vector).
+UNIT_DIRECTION_TOL = 1e-6
 _REQUIRED = ("intrinsics", "image_size", "points_initial", "points_desired")
 #: Largest image side accepted, pixels.
 MAX_IMAGE_SIDE = 100_000
@@ -186,14 +205,39 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         if outside.size:
             i = outside[0]
             raise VsplanError(f"'{key}[{i}]' at ({p[i, 0]:g}, {p[i, 1]:g}) px lies outside the {w}x{h} image")
-    return Problem(
+    problem = Problem(
         intrinsics=K, image_size=(w, h), points_initial=p_ini, points_desired=p_des, screen=screen,
         scale=_scale(data.get("scale"), len(p_ini)),
         workspace=tuple(_halfspace(e, k) for k, e in enumerate(sequence(data.get("workspace"), "workspace"))),
         obstacles=tuple(_obstacle(e, k) for k, e in enumerate(sequence(data.get("obstacles"), "obstacles"))),
         planner=planner_options(data.get("planner")),
         name=string(data.get("name", name), "name"),
+        noise_px=number(data.get("noise_px", 1.0), "noise_px", 0.0, 1000.0),
+        model_points=_model_points(data.get("model_points"), len(p_ini)),
+        units=None if data.get("units") is None else string(data["units"], "units").lower(),
     )
+    _check_units(problem)
+    return problem
+
+
+def _check_units(p: Problem) -> None:
+    """Lengths cannot be read in the wrong unit: a problem without `scale` or `model_points`
+    is in the normalized unit ||t_ini|| = 1, so obstacles, a workspace or camera points in it
+    must be declared `units: normalized`; a declared unit must match the problem."""
+    metric = p.scale is not None or p.model_points is not None
+    if p.units is not None and p.units not in UNITS:
+        raise VsplanError(f"unknown 'units' '{p.units}' (expected one of {', '.join(UNITS)})")
+    if p.units == "m" and not metric:
+        raise VsplanError("'units' is m but the problem has neither 'scale' nor 'model_points': its "
+                          "lengths would be in the normalized unit ||t_ini|| = 1")
+    if p.units == "normalized" and metric:
+        raise VsplanError("'units' is normalized but 'scale' or 'model_points' make the problem metric (m)")
+    lengths = [key for key, v in (("obstacles", p.obstacles), ("workspace", p.workspace),
+                                  ("planner.camera_points", p.planner.camera_points)) if v]
+    if lengths and not metric and p.units is None:
+        raise VsplanError(f"'{lengths[0]}' given without 'scale' or 'model_points': the problem is in "
+                          "the normalized unit ||t_ini|| = 1, not meters; declare 'units: normalized' "
+                          "if its lengths are in that unit")
 
 
 def _array(value: Any, key: str, shape: tuple) -> np.ndarray:
@@ -253,6 +297,20 @@ def _scale(value: Any, n: int) -> dict | None:
     return {"points": [i, j], "distance": number(value["distance"], "scale.distance", positive=True)}
 
 
+def _model_points(value: Any, n: int) -> np.ndarray | None:
+    """(n, 3) model points in the object frame, meters; NaN rows for the points not modeled."""
+    if value is None:
+        return None
+    rows = sequence(value, "model_points")
+    if len(rows) != n:
+        raise VsplanError(f"'model_points' must have one row per image point ({n}), got {len(rows)}")
+    model = np.full((n, 3), np.nan)
+    for i, row in enumerate(rows):
+        if row is not None:
+            model[i] = _array(row, f"model_points[{i}]", (3,))
+    return model
+
+
 def _halfspace(value: Any, k: int) -> Halfspace:
     key = f"workspace[{k}]"
     e = check_keys(mapping(value, key), key, {"direction", "origin", "distance", "at"},
@@ -260,6 +318,9 @@ def _halfspace(value: Any, k: int) -> Halfspace:
     d = _array(e["direction"], f"{key}.direction", (3,))
     if np.linalg.norm(d) < 1e-9:
         raise VsplanError(f"'{key}.direction' must be non-zero")
+    if abs(np.linalg.norm(d) - 1.0) > UNIT_DIRECTION_TOL:
+        raise VsplanError(f"'{key}.direction' must be a unit vector (norm {np.linalg.norm(d):.6g}): the "
+                          "constraint is d'(t(a) - o) >= w with ||d|| = 1 (divide d and w by the norm)")
     at = e.get("at")
     if at is not None:
         at = number(at, f"{key}.at", 0.0, 1.0)
@@ -340,6 +401,8 @@ def _check_planner(o: PlannerOptions) -> None:
     if not 1 <= o.max_iterations <= MAX_ITERATIONS:
         raise VsplanError(f"'planner.max_iterations' must be between 1 and {MAX_ITERATIONS} "
                           f"(got {o.max_iterations})")
+    if o.on_ambiguity not in ON_AMBIGUITY:
+        raise VsplanError(f"unknown choice '{o.on_ambiguity}' in 'planner.on_ambiguity' (expected one of {', '.join(ON_AMBIGUITY)})")
     if o.homography_threshold_px <= 0:
         raise VsplanError("'planner.homography_threshold_px' must be positive")
     if o.time_limit_s <= 0:
