@@ -42,4 +42,5 @@ scale:
   points: [0, 1]
   distance: 0.022422706745122856
 planner: {rotation_degree: auto, translation_degree: 2}
+noise_px: 0.0
 name: corner_reach

@@ -20,4 +20,5 @@ points_desired:
 - [97.0, 77.0]
 obstacles: []
 planner: {rotation_degree: 2}
+noise_px: 0.0
 name: corner_turn
