@@ -96,6 +96,8 @@ class Scene:
         workspace_W: half-spaces (direction, origin, distance) in W: d'(t - o) >= w for every a.
         scale_points: indices (i, j) of two object points whose distance is known (CAD), or None.
         planner: planner options for the problem file.
+        model: the target is a known object: the problem carries its points as `model_points`
+            (the estimate is then model-based, in meters).
     """
 
     points_W: np.ndarray
@@ -107,6 +109,7 @@ class Scene:
     workspace_W: list[tuple] = field(default_factory=list)
     scale_points: tuple[int, int] | None = (0, 1)
     planner: dict = field(default_factory=dict)
+    model: bool = False
 
     def X_DW(self) -> RigidTransform:
         """Pose of W in F_des."""
@@ -148,7 +151,7 @@ class Scene:
                                   self.K if K_hat is None else K_hat, self.image_size,
                                   obstacles_W=self.obstacles_W, workspace_D=self.workspace_D(),
                                   scale_points=self.scale_points, planner=self.planner,
-                                  noise_px=noise_px)
+                                  noise_px=noise_px, model=self.model)
 
     def workspace_D(self) -> list[dict]:
         """The workspace half-spaces in F_des, as problem-file entries (meters)."""
@@ -252,11 +255,13 @@ def corner_reach_scene(shift_m: tuple = CORNER_REACH_SHIFT_M, box_m: float = COR
     """The corner turn with translation in a tight workspace: the target 12 px deeper in the
     corner, the initial camera 3.7 cm away from the desired one, and the camera kept within a
     box 4 mm wider than that segment on every side (a wrist that can turn but barely move).
+    The five dots are a known object (`model_points`): from five points alone the two views
+    admit several exact poses (the five-point problem), which vsplan reports as `ambiguous`.
 
     The straight rotation leaves the target 32 px short of the 5 px margin, and 4 mm of
     translation moves the image by about 3 px: gamma = 1 is not certified at any translation
-    degree up to 6 (Clarabel proves it infeasible for delta <= 5; at delta = 6 it stops on a
-    numerical error and CSDP proves infeasibility), while gamma = 2 (with delta = 2) is.
+    degree up to 6 (Clarabel proves it infeasible for delta <= 4; at delta = 5 and 6 it stops on
+    a numerical error and CSDP proves infeasibility), while gamma = 2 (with delta = 2) is.
 
     Args:
         shift_m: the initial camera center minus the desired one, W, meters.
@@ -271,7 +276,7 @@ def corner_reach_scene(shift_m: tuple = CORNER_REACH_SHIFT_M, box_m: float = COR
     workspace = [(tuple(e), tuple(low), 0.0) for e in np.eye(3)] + \
         [(tuple(-e), tuple(high), 0.0) for e in np.eye(3)]
     return Scene(base.points_W, RigidTransform(base.X_WC_initial.rotation(), t_ini), base.X_WC_desired,
-                 workspace_W=workspace, scale_points=(0, 1),
+                 workspace_W=workspace, scale_points=(0, 1), model=True,
                  planner={"rotation_degree": "auto", "translation_degree": 2})
 
 

@@ -43,4 +43,10 @@ scale:
   distance: 0.022422706745122856
 planner: {rotation_degree: auto, translation_degree: 2}
 noise_px: 0.0
+model_points:
+- [0.311666667, 0.30875, 0.0]
+- [0.328333333, 0.32375, 0.0]
+- [0.328333333, 0.29375, 0.0]
+- [0.295, 0.32375, 0.0]
+- [0.291666667, 0.29375, 0.0]
 name: corner_reach
