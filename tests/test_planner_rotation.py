@@ -8,13 +8,17 @@ import pytest
 from hypothesis import given, strategies as st
 from numpy.polynomial import polynomial as P
 
-from vsplan.constraints import TrajectoryData, linearized_families, rotation_polynomial, visibility_polynomials
+from vsplan.constraints import (TrajectoryData, linearized_families, rotation_polynomial, visibility_polynomials,
+                                workspace_polynomials)
 from vsplan.examples import example_path, random_scene
 from vsplan.geometry import aligned_euler_parameters, euler_matrix, project, rotation_from_euler_parameters
 from vsplan.plans import load_plan
 from vsplan.planner import plan
-from vsplan.planner.planning import start_planning
-from vsplan.planner.rotation_scp import START, free_rotation
+from vsplan.planner.families import fixed_trajectory_families
+from vsplan.planner.planning import optimize, start_planning
+from vsplan.planner.rotation_scp import START, free_rotation, freed_rotation
+from vsplan.planner.separation import initial_separation
+from vsplan.planner.solvers import make_solver
 from vsplan.problem import load_problem, problem_from_dict, with_planner
 from vsplan.trajectory import RotationFamily
 
@@ -76,6 +80,19 @@ def test_linearized_families_are_exact_at_the_point_and_first_order_off_it(corne
     assert errors[1] < errors[0] / 50  # quadratic remainder: 100 times smaller for h / 10
 
 
+def test_rotation_independent_families_are_passed_through_with_a_zero_rotation_gain(corner_reach):
+    run = start_planning(corner_reach)
+    family = RotationFamily(run.traj.rotation[0], run.traj.rotation.sum(axis=0), 3)
+    workspace = workspace_polynomials(run.traj, list(corner_reach.workspace), 0.0)
+    built = []
+    (lin,) = linearized_families(lambda r: built.append(r) or [], family.coefficients,
+                                 np.zeros(run.family.n_free), np.zeros(family.n_free), independent=[workspace])
+    assert len(built) == 1 + 2 * family.n_free  # the build callback never sees the workspace
+    np.testing.assert_array_equal(lin.gain[:, :, :run.family.n_free], workspace.gain)
+    np.testing.assert_array_equal(lin.gain[:, :, run.family.n_free:], 0.0)
+    np.testing.assert_array_equal(lin.offset, workspace.offset)
+
+
 def _independent_margins(problem, points_D, translation, rotation):
     """Smallest image margin (px) and depth on DENSE, from the projection of eq. 3 and the
     eq. 28 corrections, without the constraint polynomials."""
@@ -99,6 +116,10 @@ def test_every_accepted_iterate_is_certified_on_a_dense_grid(name, degree):
     certified = [it for it in rot.iterates if it.verification.passed]
     assert certified and certified[-1] is best
     for it in certified:
+        # the certificates are those of the iterate's own exact polynomials, one per member
+        traj = TrajectoryData(rot.coefficients(it.x), np.zeros((rot.coefficients(it.x).size, 0)), rot.rotation(it.x))
+        members = sum(len(f) for f in fixed_trajectory_families(problem, run.est, traj))
+        assert it.certificates["sos"] + it.certificates["bernstein"] == members
         margin, depth, t = _independent_margins(problem, run.est.points_D, rot.coefficients(it.x), rot.rotation(it.x))
         assert margin >= problem.planner.margin_px - 1e-6
         assert depth >= problem.planner.min_depth
@@ -165,17 +186,58 @@ def test_gamma_one_results_unchanged(fig1_problem, fig1_plan):
     np.testing.assert_allclose(fig1_plan.rotation, [xi_ini, xi_des - xi_ini], atol=1e-12)
 
 
-def test_freed_rotation_from_a_certified_start_keeps_obstacles_and_never_costs_more(fig1_problem):
+def test_freed_rotation_starts_from_the_certified_gamma_one_plan_and_its_planes(fig1_problem, fig1_plan):
     run = start_planning(with_planner(fig1_problem, rotation_degree=2))
-    from vsplan.planner.planning import optimize
-    status, _, x, _ = optimize(run)
-    assert status == "certified"
-    best, rot = free_rotation(run, 2, x)
+    status, _, x, verification = optimize(run)
+    assert status == "certified" and run.separation is not None
+    best, rot = free_rotation(run, 2, x, verification)
+    assert rot.iterates[0].detail == START and rot.iterates[0].verification is verification
     assert best.certified and best.verification.worst("obstacle").value >= 0.01
     freed = plan(with_planner(fig1_problem, rotation_degree=2))
-    assert freed.status == "certified" and freed.rotation.shape == (3, 4)
-    assert freed.margins["min_obstacle_clearance"] >= 0.01
-    assert all(it.detail != START or it is rot.iterates[0] for it in rot.iterates)
+    assert freed.status == "certified" and freed.margins["min_obstacle_clearance"] >= 0.01
+    # gamma = 1 is the optimum of its planes here: the certified gamma = 1 plan is kept, and said so
+    assert "rotation freed to degree 2 did not improve it, so the gamma = 1 plan is kept" in freed.reason
+    np.testing.assert_array_equal(freed.translation, fig1_plan.translation)
+    assert freed.rotation.shape == (2, 4)
+
+
+def test_a_time_out_keeps_the_certified_gamma_one_plan(fig1_problem):
+    run = start_planning(with_planner(fig1_problem, rotation_degree=2))
+    outcome = optimize(run)
+    run.solver = make_solver("clarabel", 1e-9)  # every freed-rotation program hits the limit
+    kept, (status, reason, x, verification) = freed_rotation(run, outcome)
+    assert status == "certified" and kept is run
+    np.testing.assert_array_equal(x, outcome[2])
+    assert verification is outcome[3]
+    assert "time limit" in reason and "the gamma = 1 plan is kept" in reason
+
+
+def _zero_parallax_with_obstacle(base, center, radius, camera_points):
+    d = base.to_dict()
+    d["obstacles"] = [{"center": [float(c) for c in center], "radius": radius}]
+    d["planner"]["camera_points"] = camera_points
+    return problem_from_dict(d)
+
+
+def test_zero_parallax_planes_are_finite(corner_turn):
+    run = start_planning(_zero_parallax_with_obstacle(corner_turn, [0.5, 0.0, 0.0], 0.1, []))
+    assert run.family.n_free == 0 and np.allclose(run.family.t_ini, 0.0)
+    normals, breaks = initial_separation(run, 16, 0)
+    np.testing.assert_allclose(normals[0], np.tile([-1.0, 0.0, 0.0], (16, 1)))
+    assert initial_separation(run, 16, 1) is None
+
+
+def test_zero_parallax_corner_turn_keeps_a_swept_camera_point_out_of_a_sphere(corner_turn):
+    straight = plan(with_planner(corner_turn, rotation_degree=1))
+    o = np.array([0.3, 0.0, 0.0])  # a camera point 0.3 from the optical axis
+    on_sweep = straight.rotation_at(0.5) @ o  # the straight turn sweeps it through this center
+    away = plan(_zero_parallax_with_obstacle(corner_turn, [0.5, 0.0, 0.0], 0.1, []))
+    assert away.status == "certified" and away.margins["min_obstacle_clearance"] >= 0.4 - 1e-9
+    swept = plan(_zero_parallax_with_obstacle(corner_turn, on_sweep, 0.05, [o.tolist()]))
+    assert swept.status == "certified" and swept.rotation.shape == (3, 4)
+    points = np.array([swept.rotation_at(a) @ o for a in DENSE])
+    assert np.linalg.norm(points - on_sweep, axis=1).min() >= 0.05
+    assert swept.margins["min_image_margin_px"] >= 5.0
 
 
 def test_corner_turn_is_tracked_in_closed_loop_by_the_free_camera(tmp_path):

@@ -322,23 +322,29 @@ def fixed_obstacle_polynomials(traj: TrajectoryData, obstacles: list, clearance:
 
 def linearized_families(build: Callable[[np.ndarray], list[PolynomialFamily]],
                         rotation_of: Callable[[np.ndarray], np.ndarray], x0: np.ndarray,
-                        y0: np.ndarray, step: float = 1e-2) -> list[PolynomialFamily]:
+                        y0: np.ndarray, step: float = 1e-2,
+                        independent: list[PolynomialFamily] = ()) -> list[PolynomialFamily]:
     """Families h(a; x, y) affine in x, linearized in the free rotation coefficients y at (x0, y0).
 
     With gamma >= 2 every family is polynomial in y (E(r) is quadratic in r, eq. 18, times the
-    translation), so h(x, y) ~ h(x, y0) + J (y - y0) with J = dh/dy at (x0, y0). Every family of
-    this module is at most quadratic in y, so the central differences that give J are exact up
-    to rounding.
+    translation), so h(x, y) ~ h(x, y0) + J (y - y0) with J = dh/dy at (x0, y0) from central
+    differences. They are exact up to rounding for the families at most quadratic in y
+    (visibility, depth, half-spaces); for the exact obstacle distances of the camera points
+    (quartic in y, `fixed_obstacle_polynomials`) J carries an O(step^2) error, which changes the
+    model of the step, not what is certified.
 
     Args:
-        build: the families at the rotation coefficients r (gamma + 1, 4), affine in x
-            (unnormalized), always the same members in the same order.
+        build: the families that depend on the rotation, at the rotation coefficients r
+            (gamma + 1, 4), affine in x (unnormalized), always the same members in the same order.
         rotation_of: y -> r, the rotation family (trajectory.RotationFamily.coefficients).
         x0, y0: the linearization point.
         step: difference step in y (Euler-parameter units).
+        independent: families that do not depend on the rotation (workspace, half-spaces of the
+            camera center alone), built once by the caller and returned with a zero gain in y.
 
     Returns:
-        The families over the stacked decision vector (x, y): gain (N, deg + 1, n_x + n_y).
+        The linearized families, then the independent ones, over the stacked decision vector
+        (x, y): gain (N, deg + 1, n_x + n_y).
     """
     base = build(rotation_of(y0))
     columns = [[] for _ in base]
@@ -352,6 +358,10 @@ def linearized_families(build: Callable[[np.ndarray], list[PolynomialFamily]],
     for family, cols in zip(base, columns):
         J = np.stack(cols, axis=2) if cols else np.zeros((*family.offset.shape, 0))
         out.append(PolynomialFamily(family.offset - J @ y0, np.concatenate([family.gain, J], axis=2),
+                                    family.labels, family.kind))
+    for family in independent:
+        zero = np.zeros((*family.offset.shape, y0.size))
+        out.append(PolynomialFamily(family.offset, np.concatenate([family.gain, zero], axis=2),
                                     family.labels, family.kind))
     return out
 

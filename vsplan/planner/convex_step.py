@@ -124,12 +124,24 @@ def add_objective(prog: MathematicalProgram, x: np.ndarray, run: Planning):
     """
     if run.problem.planner.objective == "feasibility" or x.size == 0:
         return None
-    L = path_energy_factor(run.family.degree)
+    return add_path_length(prog, x, run.family.degree, run.traj.C0, run.traj.M)
+
+
+def add_path_length(prog: MathematicalProgram, x: np.ndarray, degree: int, C0: np.ndarray,
+                    M: np.ndarray, weight: float = 1.0):
+    """A variable s >= sqrt(int_0^1 ||c'(a)||^2 da) (a Lorentz cone) with the cost weight * s,
+    for the curve c of degree `degree` with stacked coefficients C0 + M x ((degree + 1, dim)
+    and ((degree + 1) dim, n_x), row-major), e.g. t(a) (dim 3) or r(a) (dim 4).
+
+    Returns:
+        The variable s.
+    """
+    L = path_energy_factor(degree, C0.shape[1])
     s = prog.NewContinuousVariables(1, "s")[0]
     A = np.zeros((1 + L.shape[0], 1 + x.size))
     A[0, 0] = 1.0
-    A[1:, 1:] = L @ run.traj.M
-    b = np.concatenate([[0.0], L @ run.traj.C0.reshape(-1)])
+    A[1:, 1:] = L @ M
+    b = np.concatenate([[0.0], L @ C0.reshape(-1)])
     prog.AddLorentzConeConstraint(A, b, np.concatenate([[s], x]))
-    prog.AddLinearCost([1.0], 0.0, [s])
+    prog.AddLinearCost([weight], 0.0, [s])
     return s

@@ -15,26 +15,22 @@ from dataclasses import asdict
 import numpy as np
 
 from vsplan.certificates import normalize
-from vsplan.constraints import PolynomialFamily, TrajectoryData, fixed_obstacle_polynomials
+from vsplan.constraints import PolynomialFamily, TrajectoryData
 from vsplan.errors import drake_guard
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
-from vsplan.planner.families import constraint_families
+from vsplan.planner.families import constraint_families, fixed_trajectory_families
 from vsplan.planner.rotation_scp import freed_rotation
 from vsplan.planner.separation import (BENDS, OBSTACLE_PIECES, initial_separation,
                                        obstacle_families, reaimed_normals)
 from vsplan.planner.solvers import make_solver
-from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
+from vsplan.planner.state import Outcome, Planning, Step, decreases
 from vsplan.plans import Plan
 from vsplan.problem import Problem
 from vsplan.trajectory import TranslationFamily, line_decision_vector, linear_rotation_coefficients
 from vsplan.verification import Verification
-
-#: (status, reason, decision vector, verification of its trajectory): how a run ends.
-Outcome = tuple[str, str, np.ndarray, Verification]
-
 
 @drake_guard("planning")
 def plan(problem: Problem) -> Plan:
@@ -53,7 +49,7 @@ def plan(problem: Problem) -> Plan:
     """
     start = time.perf_counter()
     run = start_planning(problem)
-    x_line = straight_line(run.family)
+    x_line = line_decision_vector(run.family)
     failure = endpoint_failure(problem, run.est, run.traj)
     if failure is not None:
         outcome = "infeasible", failure, x_line, run.check(x_line)
@@ -87,12 +83,6 @@ def trajectory_family(problem: Problem, est: Estimate) -> tuple[TranslationFamil
     return family, TrajectoryData(C0, M, linear_rotation_coefficients(xi_ini, xi_des))
 
 
-def straight_line(family: TranslationFamily) -> np.ndarray:
-    """The decision vector of the straight line t_ini + a (t_des - t_ini) in the family (it is
-    a member of every degree: c_1 = t_des - t_ini, the higher coefficients zero)."""
-    return line_decision_vector(family)
-
-
 def fixed_families(run: Planning) -> list[PolynomialFamily]:
     """Visibility, depth and workspace families (they do not change between convex steps)."""
     return [normalize(f) for f in constraint_families(run.problem, run.est, run.traj) if len(f)]
@@ -101,12 +91,7 @@ def fixed_families(run: Planning) -> list[PolynomialFamily]:
 def certify_fixed(run: Planning) -> Outcome:
     """A trajectory without free coefficients (degree 1, or a pure rotation): certify each
     constraint polynomial as it is, obstacles included (their exact distance polynomials)."""
-    o = run.problem.planner
-    obstacles = fixed_obstacle_polynomials(run.traj, list(run.problem.obstacles),
-                                           o.obstacle_clearance + BACKOFF_UNITS,
-                                           np.reshape(o.camera_points, (-1, 3)))
-    families = fixed_families(run) + ([normalize(obstacles)] if len(obstacles) else [])
-    step = solve_step(run, families, np.zeros(0))
+    step = solve_step(run, fixed_trajectory_families(run.problem, run.est, run.traj), np.zeros(0))
     if step.certified or step.status == "error":
         return conclude(run, step)
     verification = run.check(np.zeros(0))
@@ -145,9 +130,9 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks), x_ref)
         if not last.certified:
             break
-        improved = best is None or last.cost < best.cost - 1e-4 * max(1e-9, abs(best.cost))
+        improved = best is None or decreases(last.cost, best.cost)
         if best is None or last.cost <= best.cost:
-            best = last
+            best, run.separation = last, (normals, breaks)
         if not improved or run.problem.planner.objective == "feasibility":
             break
         x_ref = last.x
@@ -165,7 +150,7 @@ def conclude(run: Planning, step: Step) -> Outcome:
                 f"the SDP, {step.certificates['bernstein']} Bernstein) and the independent check "
                 f"passed (translation degree {family.degree}, {run.steps} convex "
                 f"program{'s' * (run.steps != 1)})", step.x, step.verification)
-    x_line = straight_line(family)
+    x_line = line_decision_vector(family)
     line = run.check(x_line)
     if step.status == "solved":
         return ("error", "the solver's solution failed the independent check: "

@@ -3,20 +3,23 @@
 With r(a) = sum_k r_k a^k of degree gamma, r(0) = xi(R_ini) and r(1) = xi(R_des) exactly
 (`trajectory.RotationFamily`), every constraint is polynomial in a but no longer affine in the
 free coefficients: E(r(a)) is quadratic in the free rotation vectors y, times the translation.
-Each iteration linearizes every family in y around the current trajectory
-(`constraints.linearized_family`; exactly affine in the translation x), bounds the step by a
-trust region on (x, y), solves the SOS program of the step with the planner's active set
-(`convex_step.solve_step`) and accepts the new trajectory only when the exact verification
-(`vsplan.verification.verify`) of the new (x, y) passes and every exact constraint polynomial,
-with the program's backoff, is non-negative on [0, 1] (so that its certificate exists);
-otherwise the trust region shrinks. So
-every accepted iterate is a certified plan and the method can stop at any time.
+Each iteration linearizes every family that depends on y around the current trajectory
+(`constraints.linearized_families`; exactly affine in the translation x), bounds the step by a
+trust region on (x, y) and solves the SOS program of the step with the planner's active set
+(`convex_step.solve_step`). A new trajectory is accepted as certified only when its own exact
+constraint polynomials, fixed at the new (x, y), get SOS or Bernstein certificates in a program
+without decision variables (as a trajectory without free coefficients is certified,
+`families.fixed_trajectory_families`: obstacles by their exact distance polynomials) and the
+exact verification (`vsplan.verification.verify`) of that trajectory passes; otherwise the
+trust region shrinks. So every accepted certified iterate is a certified plan, with its
+certificate counts, and the method can stop at any time (a time-out keeps the last one).
 
-It starts from the best certified gamma = 1 trajectory (written in degree gamma) when there is
-one; otherwise a feasibility-restoration phase first maximizes the smallest normalized slack s
-(every member h_i(a) - s >= 0) and accepts a step when the exact smallest slack grows, until the
-verification passes. A guard r_k(a) . r(a) >= ||r_k(a)||^2 / 2 (affine in y, so exact) keeps
-r(a) away from zero.
+It starts from the certified gamma = 1 trajectory (written in degree gamma), and its separating
+planes, when there is one; otherwise a feasibility-restoration phase first maximizes the
+smallest normalized slack s (every member h_i(a) - s >= 0) and accepts a step when the exact
+smallest slack grows, until a step is certified. A guard r_k(a) . r(a) >= ||r_k(a)||^2 / 2
+(affine in y, so exact) keeps r(a) away from zero. Without translation freedom (zero parallax:
+t fixed) the obstacles enter the steps by their exact distance polynomials instead of planes.
 """
 
 from __future__ import annotations
@@ -29,13 +32,14 @@ from pydrake.solvers import MathematicalProgram
 
 from vsplan.certificates import normalize, polynomial_minima
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, linearized_families,
-                                obstacle_halfspace_polynomials, squared_norm_polynomial)
-from vsplan.planner.convex_step import solve_step
-from vsplan.planner.families import constraint_families
+                                obstacle_halfspace_polynomials, squared_norm_polynomial,
+                                workspace_polynomials)
+from vsplan.planner.convex_step import add_path_length, solve_step
+from vsplan.planner.families import exact_obstacle_family, fixed_trajectory_families, image_families
 from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, reaimed_normals
-from vsplan.planner.state import BACKOFF_UNITS, Planning, Step
+from vsplan.planner.state import BACKOFF_UNITS, FixedPlanning, Outcome, Planning, Step, decreases
 from vsplan.polynomials import product
-from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_factor, path_energy_matrix
+from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_matrix
 from vsplan.verification import Verification, verify
 
 #: Most sequential convex programs of one run (accepted or rejected).
@@ -48,13 +52,8 @@ MIN_TRUST_RADIUS = 1e-2
 #: Weight of the rotation's path length int ||r'(a)||^2 (square root) against the translation's
 #: in the `shortest` objective, problem units per Euler-parameter unit.
 ROTATION_WEIGHT = 0.1
-#: Relative cost decrease below which an accepted step ends the run.
-COST_TOLERANCE = 1e-4
 #: The `detail` of the first iterate when it is the certified gamma = 1 trajectory.
 START = "the certified gamma = 1 trajectory"
-#: Smallest normalized slack (`_merit`) accepted for a certified iterate: the solver's own
-#: accuracy on the coefficient-matching equalities (the SDP asks for the backoff on top).
-MERIT_TOLERANCE = 1e-6
 #: The guard keeps r(a) . r_k(a) >= NORM_GUARD ||r_k(a)||^2 (r_k the current rotation).
 NORM_GUARD = 0.5
 
@@ -66,15 +65,15 @@ class RotationPlanning(Planning):
 
     Attributes:
         rotation_family: r(a; y) of degree gamma with exact end points (eq. 25).
-        iterates: the accepted iterates (z, verification, cost), in order; each one passed the
-            exact verification once the restoration phase is over (`certified` True).
-        separation: the obstacles' (normals, breaks) the last certified iterate satisfies (None
-            without obstacles).
+        iterates: the accepted iterates (z, verification, cost), in order; once the
+            restoration phase is over each one is certified exactly (`certified` True, its
+            `certificates` those of its own constraint polynomials).
+        timed_out: a program stopped at the solver's time limit, which ended the run.
     """
 
     rotation_family: RotationFamily | None = None
     iterates: list = field(default_factory=list)
-    separation: tuple | None = None
+    timed_out: bool = False
 
     @property
     def n_x(self) -> int:
@@ -108,62 +107,66 @@ class RotationPlanning(Planning):
                                    self.rotation(z))
 
 
-def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None) -> tuple[Step | None, RotationPlanning]:
+def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None,
+                  start_check: Verification | None = None) -> tuple[Step | None, RotationPlanning]:
     """Certified sequential convex programs with the rotation freed to degree gamma.
 
     Args:
-        run: the gamma = 1 run (problem, estimate, translation family, solver, timer).
+        run: the gamma = 1 run (problem, estimate, translation family, solver, timer; its
+            `separation` and `certificates` those of the certified gamma = 1 step).
         degree: gamma >= 2.
         x_start: translation decision vector of a certified gamma = 1 trajectory, or None
             (restore feasibility from the straight line first).
+        start_check: the verification of that trajectory (checked again when None).
 
     Returns:
-        (the last accepted certified step, or else the last program solved (None if none); the
-        rotation run, whose `traj` holds the rotation of that step's trajectory (or of the last
-        restoration iterate) and whose `steps` counts every program solved, gamma = 1 ones
-        included).
+        (the last accepted certified step (the gamma = 1 start, detail START, when no step
+        improved on it), or else the last program solved (None if none); the rotation run,
+        whose `traj` holds the rotation of that step's trajectory (or of the last restoration
+        iterate) and whose `steps` counts every program solved, gamma = 1 ones included).
     """
     r = run.traj.rotation
     rot = RotationPlanning(run.problem, run.est, run.family, run.traj, run.solver, run.timer,
                            run.steps, rotation_family=RotationFamily(r[0], r.sum(axis=0), degree))
-    certified = x_start is not None
-    x0 = x_start if certified else line_decision_vector(run.family)
+    x0 = line_decision_vector(run.family) if x_start is None else x_start
     z = np.concatenate([x0, line_decision_vector(rot.rotation_family)])
-    separation = _separation(rot, z)
-    verification = rot.check(z)
-    best, merit = None, _merit(rot, z, separation)
-    if certified and verification.passed and merit >= -MERIT_TOLERANCE:
-        best = Step("solved", START, z, _cost(rot, z), verification)
+    best = None
+    if x_start is not None:
+        separation = run.separation if _uses_planes(rot) else None
+        best = Step("solved", START, z, _cost(rot, z), start_check or rot.check(z), dict(run.certificates))
         rot.separation = separation
         rot.iterates.append(best)
+    separation = _separation(rot, z) if best is None else rot.separation
+    merit = _merit(rot, z, separation)
     radius, last = TRUST_RADIUS, None
     for _ in range(SCP_ITERATIONS):
         if radius < MIN_TRUST_RADIUS:
             break
         restoring = best is None
         last = _solve(rot, z, separation, radius, restoring)
+        if not last.timed_out and last.status == "solved":
+            z_new, cost = last.x[:z.size], _cost(rot, last.x[:z.size])
+            if not restoring and last.certified and not decreases(cost, best.cost):
+                break  # certified without a useful decrease: converged
+            exact = certify(rot, z_new) if last.certified else None
+            last = exact if exact is not None and exact.timed_out else last
         if last.timed_out:
+            rot.timed_out = True
             break
         if last.status != "solved":
             radius *= 0.5
             continue
-        z_new = last.x[:z.size]
-        merit_new = _merit(rot, z_new, separation)
-        certified = last.certified and merit_new >= -MERIT_TOLERANCE
-        if restoring:
-            better = certified or merit_new > merit
-        else:
-            better = certified and _cost(rot, z_new) < best.cost - _tolerance(best)
-        if not better:
-            if certified:
-                break  # certified without a useful decrease: converged
+        certified = exact is not None and exact.certified
+        merit_new = _merit(rot, z_new, separation) if restoring else merit
+        if not (certified or (restoring and merit_new > merit)):
             radius *= 0.5
             continue
         z, merit = z_new, merit_new
-        last.x, last.cost = z, _cost(rot, z)
+        accepted = exact if certified else last
+        accepted.x, accepted.cost = z, cost
         if certified:
-            best, rot.separation = last, separation
-        rot.iterates.append(last)
+            best, rot.separation = accepted, separation
+        rot.iterates.append(accepted)
         radius *= TRUST_GROWTH
         separation = _separation(rot, z, separation)
         if best is not None and rot.problem.planner.objective == "feasibility":
@@ -172,14 +175,29 @@ def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None) -> tup
     return best or last, rot
 
 
-def _tolerance(best: Step) -> float:
-    return COST_TOLERANCE * max(1e-9, abs(best.cost))
+def certify(rot: RotationPlanning, z: np.ndarray) -> Step:
+    """The certificate of the trajectory of z itself: every constraint polynomial fixed at z
+    (obstacles by their exact distance polynomials), certified in a program without decision
+    variables, and the exact verification of that trajectory (`solve_step`, once)."""
+    C = rot.coefficients(z)
+    fixed = FixedPlanning(rot.problem, rot.est, rot.family, TrajectoryData(C, np.zeros((C.size, 0)), rot.rotation(z)),
+                          rot.solver, rot.timer, rot.steps)
+    step = solve_step(fixed, fixed_trajectory_families(rot.problem, rot.est, fixed.traj), np.zeros(0))
+    rot.steps = fixed.steps
+    step.x = z
+    return step
+
+
+def _uses_planes(rot: RotationPlanning) -> bool:
+    """Obstacles enter the steps through separating planes when the translation is free; with
+    no translation freedom through their exact distance polynomials."""
+    return bool(rot.problem.obstacles) and rot.n_x > 0
 
 
 def _separation(rot: RotationPlanning, z: np.ndarray, previous=None):
     """(normals, breaks) of the obstacles' separating half-spaces, aimed at the trajectory of z
-    where it satisfies them (`separation.reaimed_normals`), or None without obstacles."""
-    if not rot.problem.obstacles:
+    where it satisfies them (`separation.reaimed_normals`), or None without planes."""
+    if not _uses_planes(rot):
         return None
     if previous is None:
         previous = initial_separation(rot, OBSTACLE_PIECES[0], 0)
@@ -188,27 +206,49 @@ def _separation(rot: RotationPlanning, z: np.ndarray, previous=None):
     return reaimed_normals(rot, z, normals, breaks), breaks
 
 
-def _families(rot: RotationPlanning, rotation: np.ndarray, separation) -> list[PolynomialFamily]:
-    """Every constraint family at the rotation coefficients `rotation`, affine in x, unnormalized."""
+def _rotation_families(rot: RotationPlanning, rotation: np.ndarray, separation) -> list[PolynomialFamily]:
+    """The constraint families that depend on the rotation, at the rotation coefficients
+    `rotation`, affine in x, unnormalized: visibility, depth and obstacles (the planes' only
+    with camera points)."""
     C0, M = rot.family.basis()
     traj = TrajectoryData(C0, M, rotation)
-    families = constraint_families(rot.problem, rot.est, traj)
-    if separation is not None:
-        o = rot.problem.planner
-        for k, ob in enumerate(rot.problem.obstacles):
-            families.append(obstacle_halfspace_polynomials(
-                traj, k, np.asarray(ob.center), ob.radius + o.obstacle_clearance + BACKOFF_UNITS,
-                separation[0][k], separation[1][k], np.reshape(o.camera_points, (-1, 3))))
+    families = image_families(rot.problem, rot.est, traj)
+    camera_points = np.reshape(rot.problem.planner.camera_points, (-1, 3))
+    if rot.problem.obstacles and separation is None:
+        families.append(exact_obstacle_family(rot.problem, traj))
+    elif rot.problem.obstacles and len(camera_points):
+        families += _planes(rot, traj, separation)
     return families
+
+
+def _fixed_families(rot: RotationPlanning, separation) -> list[PolynomialFamily]:
+    """The constraint families that do not depend on the rotation: workspace and, without
+    camera points, the camera center's separating planes."""
+    C0, M = rot.family.basis()
+    traj = TrajectoryData(C0, M, rot.traj.rotation)
+    families = [workspace_polynomials(traj, list(rot.problem.workspace), BACKOFF_UNITS)]
+    if separation is not None and not len(np.reshape(rot.problem.planner.camera_points, (-1, 3))):
+        families += _planes(rot, traj, separation)
+    return families
+
+
+def _planes(rot: RotationPlanning, traj: TrajectoryData, separation) -> list[PolynomialFamily]:
+    o = rot.problem.planner
+    return [obstacle_halfspace_polynomials(traj, k, np.asarray(ob.center),
+                                           ob.radius + o.obstacle_clearance + BACKOFF_UNITS,
+                                           separation[0][k], separation[1][k],
+                                           np.reshape(o.camera_points, (-1, 3)))
+            for k, ob in enumerate(rot.problem.obstacles)]
 
 
 def _merit(rot: RotationPlanning, z: np.ndarray, separation) -> float:
     """The exact smallest slack of the trajectory of z: the least minimum on [0, 1] of every
-    constraint polynomial, each divided by its largest coefficient."""
+    constraint polynomial of the steps, each divided by its largest coefficient."""
     x = z[:rot.n_x]
+    families = _rotation_families(rot, rot.rotation(z), separation) + _fixed_families(rot, separation)
     values = [polynomial_minima(normalize(PolynomialFamily(f.coefficients(x), f.gain[:, :, :0],
                                                            f.labels, f.kind)).offset)[0]
-              for f in _families(rot, rot.rotation(z), separation) if len(f)]
+              for f in families if len(f)]
     return float(min(v.min() for v in values))
 
 
@@ -216,8 +256,9 @@ def _solve(rot: RotationPlanning, z: np.ndarray, separation, radius: float, rest
     """One sequential convex program at z: linearized families (plus the slack while restoring),
     the norm guard, the trust region and the objective."""
     x0, y0 = z[:rot.n_x], z[rot.n_x:]
-    linear = linearized_families(lambda r: _families(rot, r, separation),
-                                 rot.rotation_family.coefficients, x0, y0)
+    linear = linearized_families(lambda r: _rotation_families(rot, r, separation),
+                                 rot.rotation_family.coefficients, x0, y0,
+                                 independent=_fixed_families(rot, separation))
     families = [normalize(f) for f in linear if len(f)] + [_norm_guard(rot, rot.rotation(z))]
     if restoring:
         families = [_with_slack(f, f.kind != "rotation") for f in families]
@@ -264,7 +305,7 @@ def _objective(z: np.ndarray, radius: float, restoring: bool):
         parts = [(run.family.degree, C0, np.hstack([M, np.zeros((M.shape[0], run.n_y))]), 1.0),
                  (run.rotation_family.degree, R0, np.hstack([np.zeros((N.shape[0], run.n_x)), N]),
                   ROTATION_WEIGHT)]
-        costs = [_length_cone(prog, v, *part) for part in parts]
+        costs = [add_path_length(prog, v, *part) for part in parts]
         total = prog.NewContinuousVariables(1, "cost")[0]
         prog.AddLinearEqualityConstraint(np.array([[1.0, -1.0, -ROTATION_WEIGHT]]), [0.0],
                                          np.array([total, *costs]))
@@ -273,21 +314,9 @@ def _objective(z: np.ndarray, radius: float, restoring: bool):
     return add
 
 
-def _length_cone(prog: MathematicalProgram, v: np.ndarray, degree: int, C0: np.ndarray,
-                 M: np.ndarray, weight: float):
-    """s >= sqrt(int_0^1 ||c'(a)||^2 da) for c = C0 + M v (a Lorentz cone), cost weight * s."""
-    L = path_energy_factor(degree, C0.shape[1])
-    s = prog.NewContinuousVariables(1, "s")[0]
-    prog.AddLorentzConeConstraint(np.block([[np.ones((1, 1)), np.zeros((1, v.size))],
-                                            [np.zeros((L.shape[0], 1)), L @ M]]),
-                                  np.concatenate([[0.0], L @ C0.reshape(-1)]), np.concatenate([[s], v]))
-    prog.AddLinearCost([weight], 0.0, [s])
-    return s
-
-
 def _cost(rot: RotationPlanning, z: np.ndarray) -> float:
     """The `shortest` objective at z: path length of t plus ROTATION_WEIGHT times that of r
-    (root of the path energy, as `_length_cone`)."""
+    (root of the path energy, as `convex_step.add_path_length`)."""
     def length(degree: int, coefficients: np.ndarray) -> float:
         G = path_energy_matrix(degree)
         return float(np.sqrt(max(np.einsum("kl,kd,ld->", G, coefficients, coefficients), 0.0)))
@@ -298,10 +327,6 @@ def _cost(rot: RotationPlanning, z: np.ndarray) -> float:
 #: Rotation degrees `rotation_degree: auto` tries, in order, when gamma = 1 is not certified.
 AUTO_DEGREES = (2, 3)
 
-#: (status, reason, decision vector, verification): how a run ends (planning.Outcome).
-Outcome = tuple[str, str, np.ndarray, Verification]
-
-
 def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
     """The run and outcome of `planner.rotation_degree` (an integer gamma >= 2 or "auto") after
     the gamma = 1 outcome: unchanged for auto when gamma = 1 is certified (the reason says so);
@@ -310,7 +335,9 @@ def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
 
     Returns:
         (the run the plan is made from, its outcome); the gamma = 1 run and outcome (its status
-        kept, the reason extended) when no freed rotation was certified.
+        kept, the reason extended) when no freed rotation improved on a certified gamma = 1
+        plan or none was certified; "error" when the solver stopped at the time limit before
+        anything was certified.
     """
     status, reason, x, verification = outcome
     setting = run.problem.planner.rotation_degree
@@ -321,37 +348,26 @@ def freed_rotation(run: Planning, outcome: Outcome) -> tuple[Planning, Outcome]:
     start = x if status == "certified" else None
     tried = []
     for degree in (AUTO_DEGREES if setting == "auto" else (setting,)):
-        step, rot = free_rotation(run, degree, start)
-        if step is not None and step.timed_out:
-            limit = (f"the solver stopped at the time limit of {run.solver.time_limit_s:g} s "
-                     f"(planner.time_limit_s) with the rotation freed to degree {degree}: nothing "
-                     "is certified")
-            run.steps = rot.steps
-            return run, ("error", limit, x, verification)
-        final = _certify(rot, step.x, rot.separation) if step is not None and step.certified else None
-        if final is not None and final.certified:
-            rot.certificates = final.certificates
+        step, rot = free_rotation(run, degree, start, verification if start is not None else None)
+        run.steps = rot.steps
+        limit = (f"the solver stopped at the time limit of {run.solver.time_limit_s:g} s "
+                 f"(planner.time_limit_s) with the rotation freed to degree {degree}")
+        if step is not None and step.certified and step.detail != START:
+            rot.certificates = step.certificates
             accepted = sum(it.detail != START for it in rot.iterates)
-            certified = (f"every constraint has a certificate ({final.certificates['sos']} SOS from the "
-                         f"SDP, {final.certificates['bernstein']} Bernstein) and the independent check "
+            stopped = f"; {limit}, so the last certified iterate is kept" if rot.timed_out else ""
+            certified = (f"every constraint has a certificate ({step.certificates['sos']} SOS from the "
+                         f"SDP, {step.certificates['bernstein']} Bernstein) and the independent check "
                          f"passed (translation degree {run.family.degree}, rotation freed to degree "
                          f"{degree}{why}; {rot.steps} convex programs, {accepted} accepted sequential "
-                         "steps)")
-            return rot, ("certified", certified, final.x, final.verification)
+                         f"steps{stopped})")
+            return rot, ("certified", certified, step.x, step.verification)
+        if status == "certified":
+            kept = limit if rot.timed_out else f"the rotation freed to degree {degree} did not improve it"
+            return run, (status, f"{reason}; {kept}, so the gamma = 1 plan is kept", x, verification)
+        if rot.timed_out:
+            return run, ("error", f"{limit}: nothing is certified", x, verification)
         tried.append(str(degree))
-        run.steps = rot.steps
     failed = (f"{reason}; with the rotation freed to degree {' and '.join(tried)} no trajectory was "
               "certified either (sequential convex programs)")
     return run, (status, failed, x, verification)
-
-
-def _certify(rot: RotationPlanning, z: np.ndarray, separation) -> Step:
-    """The certificate of the trajectory of z itself: the program of `_solve` with a zero trust
-    radius, where every linearized family equals the exact polynomial (SOS or Bernstein
-    certificates of the exact constraints, then the exact verification)."""
-    step = _solve(rot, z, separation, 0.0, restoring=False)
-    if step.status == "solved":
-        step.x = z
-        step.verification = rot.check(z)
-    rot.linearize_at(z, slack=False)
-    return step

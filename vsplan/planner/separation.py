@@ -55,13 +55,22 @@ def initial_separation(run: Planning, pieces: int, bend: int):
     through b to +d: n = cos(phi) d + sin(phi) b with phi = atan2(beta + rho, alpha). `bend`
     selects b: 0 the natural side, 1 its opposite, 2 and 3 the two sides at right angles.
 
+    Without a line (t_ini = t_des, zero parallax) every normal points from the center to t_ini,
+    and there is only the natural bend.
+
     Returns:
         (normals, breaks): per obstacle, (pieces, 3) normals and (pieces + 1,) breaks; None for
         bends beyond the natural one when no sphere lies near the line (nothing to choose).
     """
     t_ini, t_des = run.family.t_ini, run.family.t_des
-    d = (t_des - t_ini) / np.linalg.norm(t_des - t_ini)
     breaks = np.linspace(0.0, 1.0, pieces + 1)
+    length = np.linalg.norm(t_des - t_ini)
+    if length == 0.0:
+        if bend > 0:
+            return None
+        normals = [np.tile(point_normal(t_ini, np.asarray(ob.center)), (pieces, 1)) for ob in run.problem.obstacles]
+        return normals, [breaks] * len(normals)
+    d = (t_des - t_ini) / length
     mid = 0.5 * (breaks[:-1] + breaks[1:])
     line = t_ini + np.outer(mid, t_des - t_ini)
     normals, any_near = [], False
@@ -78,6 +87,13 @@ def initial_separation(run: Planning, pieces: int, bend: int):
     if bend > 0 and not any_near:
         return None
     return normals, [breaks] * len(normals)
+
+
+def point_normal(point: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """The unit vector from the center to the point (any unit vector if they coincide)."""
+    w = np.asarray(point, float) - center
+    norm = np.linalg.norm(w)
+    return w / norm if norm > 0.0 else np.array([0.0, -1.0, 0.0])
 
 
 def detour_side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np.ndarray:

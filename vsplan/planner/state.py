@@ -18,6 +18,16 @@ from vsplan.verification import Verification, verify
 #: extracted trajectory passes against the user's own numbers (pixels / problem units).
 BACKOFF_PX = 1e-3
 BACKOFF_UNITS = 1e-6
+#: Relative cost decrease below which a certified step does not count as an improvement.
+COST_TOLERANCE = 1e-4
+
+#: (status, reason, decision vector, verification of its trajectory): how a run ends.
+Outcome = tuple[str, str, np.ndarray, Verification]
+
+
+def decreases(cost: float, best_cost: float) -> bool:
+    """Whether `cost` improves on `best_cost` by more than COST_TOLERANCE of it (relative)."""
+    return cost < best_cost - COST_TOLERANCE * max(1e-9, abs(best_cost))
 
 
 @dataclass
@@ -76,6 +86,9 @@ class Planning:
         timer: time spent per phase.
         steps: convex programs solved so far.
         certificates: certificate counts of the concluding step.
+        separation: the obstacles' separating planes (normals, breaks) of the best certified
+            step (None without obstacles, without a certified step, or without free
+            coefficients, where the exact distance polynomials are certified instead).
     """
 
     problem: Problem
@@ -86,6 +99,7 @@ class Planning:
     timer: Timer = field(default_factory=Timer)
     steps: int = 0
     certificates: dict = field(default_factory=dict)
+    separation: tuple | None = None
 
     def coefficients(self, x: np.ndarray) -> np.ndarray:
         """(delta + 1, 3) coefficients of t(a) for the decision vector x."""
@@ -97,3 +111,12 @@ class Planning:
         v = verify(self.problem, self.est.points_D, self.coefficients(x), self.traj.rotation)
         self.timer.verify += time.perf_counter() - t0
         return v
+
+
+@dataclass
+class FixedPlanning(Planning):
+    """A run whose trajectory has no free coefficients: `traj.C0` (delta + 1, 3) is t(a) and
+    `traj.rotation` is r(a), whatever the decision vector (of size zero)."""
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        return self.traj.C0.copy()
