@@ -32,6 +32,7 @@ from vsplan.problem import Problem
 from vsplan.trajectory import TranslationFamily, line_decision_vector, linear_rotation_coefficients
 from vsplan.verification import Verification
 
+
 @drake_guard("planning")
 def plan(problem: Problem) -> Plan:
     """Plan a certified camera trajectory for a validated problem.

@@ -69,6 +69,8 @@ class RotationPlanning(Planning):
             restoration phase is over each one is certified exactly (`certified` True, its
             `certificates` those of its own constraint polynomials).
         timed_out: a program stopped at the solver's time limit, which ended the run.
+        separation (from Planning): the planes the last certified iterate's step was solved
+            with (None without planes).
     """
 
     rotation_family: RotationFamily | None = None
@@ -131,13 +133,12 @@ def free_rotation(run: Planning, degree: int, x_start: np.ndarray | None,
     x0 = line_decision_vector(run.family) if x_start is None else x_start
     z = np.concatenate([x0, line_decision_vector(rot.rotation_family)])
     best = None
-    if x_start is not None:
-        separation = run.separation if _uses_planes(rot) else None
+    if x_start is not None:  # certified with gamma = 1 (and its planes, when it has some)
         best = Step("solved", START, z, _cost(rot, z), start_check or rot.check(z), dict(run.certificates))
-        rot.separation = separation
         rot.iterates.append(best)
-    separation = _separation(rot, z) if best is None else rot.separation
-    merit = _merit(rot, z, separation)
+    separation = _separation(rot, z) if best is None or run.separation is None else run.separation
+    rot.separation = separation if best is not None else None
+    merit = _merit(rot, z, separation) if best is None else None  # only while restoring
     radius, last = TRUST_RADIUS, None
     for _ in range(SCP_ITERATIONS):
         if radius < MIN_TRUST_RADIUS:
