@@ -217,6 +217,7 @@ def _zero_parallax_with_obstacle(base, center, radius, camera_points):
     d = base.to_dict()
     d["obstacles"] = [{"center": [float(c) for c in center], "radius": radius}]
     d["planner"]["camera_points"] = camera_points
+    d["units"] = "normalized"  # zero parallax: points at unit depth, lengths in that unit
     return problem_from_dict(d)
 
 
