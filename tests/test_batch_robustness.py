@@ -1,4 +1,4 @@
-"""A batch that never hangs and never computes a run twice (issue 12): runs that kill their worker
+"""A batch that never hangs and never computes a run twice: runs that kill their worker
 on a 1-worker cluster, a second writer refused by the folder lock, a damaged results.csv, a run
 that raises SystemExit (Drake's DRAKE_DEMAND) in the client process."""
 

@@ -1,4 +1,4 @@
-"""Hostile and broken inputs (issue 12): every one is exit 2, one line on stderr naming the
+"""Hostile and broken inputs: every one is exit 2, one line on stderr naming the
 problem, and nothing written. The files are generated here (no large fixtures)."""
 
 import json
@@ -53,7 +53,7 @@ def plan_args(problem, tmp_path):
 # ------------------------------------------------------------------ hostile files
 
 def alias_bomb() -> str:
-    """A ~1 kB YAML whose `name` expands to 10**9 strings (issue 12: 43 s and 0.9 GB before)."""
+    """A ~1 kB YAML whose `name` expands to 10**9 strings (43 s and 0.9 GB before the reader refused aliases)."""
     lines = ['l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
     for level in range(1, 9):
         lines.append(f"l{level}: &l{level} [" + ", ".join([f"*l{level - 1}"] * 10) + "]")

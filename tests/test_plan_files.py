@@ -1,4 +1,4 @@
-"""Plan files that check themselves (issue 12): semantic corruptions are refused on load with one
+"""Plan files that check themselves: semantic corruptions are refused on load with one
 line naming the key, `vsplan verify` re-runs the verification from the file alone (0 holds,
 1 does not, 2 bad file), and the digest makes hand edits visible."""
 

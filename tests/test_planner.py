@@ -66,7 +66,7 @@ def test_shortest_objective_is_no_longer_than_feasibility(fig1_problem, fig1_pla
 
 
 def test_noise_and_coarse_calibration_are_ambiguous_unless_best_is_asked():
-    """1 px noise and the K_hat of eq. 38 on nine dots: the depth is not pinned (issue 8), so the
+    """1 px noise and the K_hat of eq. 38 on nine dots: the depth is not pinned, so the
     plan is not certified; `on_ambiguity: best` plans for the best-fitting pose, marked."""
     problem = problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=1))
     refused = plan(problem)

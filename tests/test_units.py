@@ -1,4 +1,4 @@
-"""Units that cannot be mixed (issue 8, item 3): a problem's lengths are read in one unit only,
+"""Units that cannot be mixed: a problem's lengths are read in one unit only,
 and a workspace direction means what docs/formats.md says (d'(t(a) - o) >= w, ||d|| = 1)."""
 
 import numpy as np
@@ -11,7 +11,7 @@ from vsplan.problem import problem_from_dict
 
 
 def normalized_fig1_with_obstacle() -> dict:
-    """Issue 8's case: no CAD distance, but an obstacle written in meters."""
+    """The case found on an unseen scenario: no CAD distance, but an obstacle written in meters."""
     d = fig1_scene().to_problem()
     del d["scale"]
     assert d["obstacles"]
