@@ -200,21 +200,41 @@ def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.nda
 class _TwoViewResiduals:
     """Pixel residuals of both views and their Jacobian, parameters (rotation vector of R,
     translation offset from t0 in the plane orthogonal to it (then normalized to unit length),
-    log depths, desired-ray offsets): 3n + 5, as many as the problem has unknowns."""
+    log depths, desired-ray offsets): 3n + 5, as many as the problem has unknowns.
+
+    The pose and points of the last parameters are kept: least squares asks for the Jacobian
+    at the point whose residuals it has just evaluated."""
 
     def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray):
         self.x_des, self.x_ini, self.f, self.t0, self.n = x_des, x_ini, f, t0, len(x_des)
         self.basis = np.linalg.svd(t0.reshape(1, 3))[2][1:].T  # (3, 2), orthogonal to t0
+        n = self.n
+        self._rays = np.ones((n, 3))
+        self._k = np.arange(n)
+        self._template = np.zeros((4 * n, 3 * n + 5))  # the ray-offset rows are constant
+        self._template[2 * n + 2 * self._k, 5 + n + 2 * self._k] = f[0]
+        self._template[2 * n + 2 * self._k + 1, 6 + n + 2 * self._k] = f[1]
+        self._key, self._state = None, None
+
+    def _evaluate(self, params):
+        """(R, dR/dw (3, 3, 3), unnormalized t, unit t, X) at the parameters (cached)."""
+        key = params.tobytes()
+        if key != self._key:
+            n = self.n
+            R, dR = cv2.Rodrigues(params[:3])
+            tt = self.t0 + self.basis @ params[3:5]
+            d = np.exp(np.clip(params[5:5 + n], -12.0, 12.0))
+            rays = self._rays.copy()
+            rays[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
+            self._key, self._state = key, (R, dR.reshape(3, 3, 3), tt, tt / np.linalg.norm(tt), rays * d[:, None])
+        return self._state
 
     def unpack(self, params):
-        n = self.n
-        tt = self.t0 + self.basis @ params[3:5]
-        d = np.exp(np.clip(params[5:5 + n], -12.0, 12.0))
-        rays = np.column_stack([self.x_des + params[5 + n:].reshape(n, 2), np.ones(n)])
-        return cv2.Rodrigues(params[:3])[0], tt / np.linalg.norm(tt), rays * d[:, None]
+        R, _, _, t, X = self._evaluate(params)
+        return R, t, X
 
     def residuals(self, params):
-        R, t, X = self.unpack(params)
+        R, _, _, t, X = self._evaluate(params)
         Y = X @ R.T + t
         with np.errstate(divide="ignore", invalid="ignore"):
             r = ((Y[:, :2] / Y[:, 2:3] - self.x_ini) * self.f).ravel()
@@ -224,33 +244,27 @@ class _TwoViewResiduals:
     def jacobian(self, params, left: bool = False):
         """(4n, 3n + 5) Jacobian; with `left`, the rotation columns are with respect to a left
         perturbation exp([w]x) R (radians in the initial camera frame) instead."""
-        n, f = self.n, self.f
-        dR = cv2.Rodrigues(params[:3])[1].reshape(3, 3, 3)  # dR/dw_i, row-major
-        R, t, X = self.unpack(params)
-        tt = self.t0 + self.basis @ params[3:5]
-        Y = X @ R.T + t
+        n, f, k = self.n, self.f, self._k
+        R, dR, tt, t, X = self._evaluate(params)
+        RX = X @ R.T
+        Y = RX + t
         z = np.where(np.abs(Y[:, 2]) > 1e-12, Y[:, 2], 1e-12)
         dproj = np.zeros((n, 2, 3))  # d(pixel residual)/dY
         dproj[:, 0, 0], dproj[:, 1, 1] = f[0] / z, f[1] / z
         dproj[:, :, 2] = -f * Y[:, :2] / z[:, None] ** 2
-        J = np.zeros((4 * n, 3 * n + 5))
+        J = self._template.copy()
         rows = J[:2 * n].reshape(n, 2, 3 * n + 5)
         if left:
-            RX = X @ R.T
             skew = np.zeros((n, 3, 3))
             skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -RX[:, 2], RX[:, 1], -RX[:, 0]
             rows[:, :, 0:3] = -dproj @ (skew - skew.transpose(0, 2, 1))
-        else:
-            rows[:, :, 0:3] = np.einsum("kab,ibc,kc->kai", dproj, dR, X)
+        else:  # column i: dproj (dR/dw_i) X
+            rows[:, :, 0:3] = dproj @ (X @ dR.reshape(9, 3).T).reshape(n, 3, 3).transpose(0, 2, 1)
         rows[:, :, 3:5] = dproj @ ((np.eye(3) - np.outer(t, t)) / np.linalg.norm(tt) @ self.basis)
-        RX = X @ R.T
-        k = np.arange(n)
-        rows[k, :, 5 + k] = np.einsum("kab,kb->ka", dproj, RX)
-        dray = np.einsum("kab,bc->kac", dproj, R[:, :2]) * X[:, 2, None, None]
+        rows[k, :, 5 + k] = (dproj @ RX[:, :, None])[:, :, 0]
+        dray = (dproj @ R[:, :2]) * X[:, 2, None, None]
         rows[k, :, 5 + n + 2 * k] = dray[:, :, 0]
         rows[k, :, 6 + n + 2 * k] = dray[:, :, 1]
-        J[2 * n + 2 * k, 5 + n + 2 * k] = f[0]
-        J[2 * n + 2 * k + 1, 6 + n + 2 * k] = f[1]
         return J
 
 
