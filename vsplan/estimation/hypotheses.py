@@ -25,13 +25,25 @@ RANSAC_SEED = 0
 #: within DUPLICATE_DEPTH (relative) are the same minimum.
 DUPLICATE_DEG = 0.05
 DUPLICATE_DEPTH = 1e-3
+#: Eight-point estimate taken as the data's only essential matrix (essential_matrices): Sampson
+#: distance (normalized units: 1e-6 is 1e-3 px at a focal length of 1000) and the ratio of the
+#: eight-point system's ninth singular value to its eighth.
+EXACT_EPIPOLAR = 1e-6
+EXACT_NULL_SPACE = 1e-6
 #: Relief and whole-depth factors of the partner starts built from a refined pose.
 RELIEF_FACTORS = (-1.0, 0.5, 2.0)
 DEPTH_FACTORS = (0.5, 2.0)
 #: Number of best refined poses whose partners are tried.
 PARTNER_SOURCES = 2
-#: Residual evaluations allowed per refinement (a start drifting to infinite depth stops there).
+#: Residual evaluations allowed per refinement.
 MAX_EVALUATIONS = 200
+#: Log depths are clipped to +-LOG_DEPTH_MAX (depth e^12 = 1.6e5 times the baseline): beyond the
+#: clip the residuals no longer depend on that depth, so an accepted iterate there has lost the
+#: point to infinity. Such a refinement stops at once and gives no candidate: run to the end it
+#: would be refused all the same (a depth above 1e5), since nothing in the cost draws the point
+#: back from where the cost is flat in it (the saved sweep of scripts/benchmark_estimation.py
+#: gives the same verdicts either way).
+LOG_DEPTH_MAX = 12.0
 
 
 @dataclass(frozen=True)
@@ -122,13 +134,23 @@ def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
 
 def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
     """Essential matrices of the normalized eight-point estimate (n >= 8), five-point RANSAC
-    (thresholds 1 and 4 px at unit focal length 1/1000) and LMedS, every solution of each."""
+    (thresholds 1 and 4 px at unit focal length 1/1000) and LMedS, every solution of each.
+
+    When the eight-point estimate is the only essential matrix of the data (every point on its
+    epipolar lines to round-off, EXACT_EPIPOLAR, and the linear system of n >= 9 points has a
+    null space of dimension one to round-off, EXACT_NULL_SPACE) the sampling estimators are not
+    run: every sample's solutions include that matrix and every point is its inlier, so each
+    would return it again (or a matrix within round-off of it), whose starts are skipped as the
+    same start or refine to the same minima.
+    """
     found = []
     if len(x_des) >= 8:
         F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
         if F is not None and F.shape == (3, 3) and np.all(np.isfinite(F)):
             U, _, Vt = np.linalg.svd(F)
             found.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
+            if _unique_and_exact(found[0], x_des, x_ini):
+                return found
     for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.LMEDS, 1e-3)):
         cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
@@ -137,6 +159,21 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             continue
         found += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3) if np.all(np.isfinite(E[k:k + 3]))]
     return found
+
+
+def _unique_and_exact(E: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray) -> bool:
+    """Whether E fits every correspondence (Sampson distance below EXACT_EPIPOLAR, normalized
+    units) and no other matrix does (n >= 9, the eight-point system's ninth singular value
+    below EXACT_NULL_SPACE times its eighth)."""
+    if len(x_des) < 9:
+        return False
+    a = np.column_stack([x_des, np.ones(len(x_des))])
+    b = np.column_stack([x_ini, np.ones(len(x_ini))])
+    A = (b[:, :, None] * a[:, None, :]).reshape(len(a), 9)
+    s = np.linalg.svd(A, compute_uv=False)
+    Ea, Etb = a @ E.T, b @ E
+    sampson = np.sum(b * Ea, axis=1) ** 2 / (Ea[:, 0] ** 2 + Ea[:, 1] ** 2 + Etb[:, 0] ** 2 + Etb[:, 1] ** 2)
+    return bool(s[8] < EXACT_NULL_SPACE * s[7] and np.all(np.sqrt(sampson) < EXACT_EPIPOLAR))
 
 
 def homography_starts(H_norm: np.ndarray):
@@ -187,14 +224,21 @@ def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.nda
     n = len(x_des)
     model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t)
     x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), np.zeros(2), np.log(depths), np.zeros(2 * n)])
-    result = least_squares(model.residuals, x0, jac=model.jacobian, method="lm", xtol=1e-12,
-                           ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS)
+    try:
+        result = least_squares(model.residuals, x0, jac=model.jacobian, method="lm", xtol=1e-12,
+                               ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS)
+    except _AtInfinity:
+        return None
     Rk, tk, X = model.unpack(result.x)
     depth_ini = (X @ Rk.T + tk)[:, 2]
     if np.any(depth_ini <= 0) or not np.all(np.isfinite(result.x)) or np.any(X[:, 2] > 1e5):
         return None
     return Candidate(Rk, tk, X, float(np.sum(result.fun ** 2)), model.jacobian(result.x, left=True), source,
                      np.linalg.svd(tk.reshape(1, 3))[2][1:].T)
+
+
+class _AtInfinity(Exception):
+    """An accepted iterate put a point beyond the largest depth (log depth above LOG_DEPTH_MAX)."""
 
 
 class _TwoViewResiduals:
@@ -223,7 +267,7 @@ class _TwoViewResiduals:
             n = self.n
             R, dR = cv2.Rodrigues(params[:3])
             tt = self.t0 + self.basis @ params[3:5]
-            d = np.exp(np.clip(params[5:5 + n], -12.0, 12.0))
+            d = np.exp(np.clip(params[5:5 + n], -LOG_DEPTH_MAX, LOG_DEPTH_MAX))
             rays = self._rays.copy()
             rays[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
             self._key, self._state = key, (R, dR.reshape(3, 3, 3), tt, tt / np.linalg.norm(tt), rays * d[:, None])
@@ -245,6 +289,8 @@ class _TwoViewResiduals:
         """(4n, 3n + 5) Jacobian; with `left`, the rotation columns are with respect to a left
         perturbation exp([w]x) R (radians in the initial camera frame) instead."""
         n, f, k = self.n, self.f, self._k
+        if not left and np.any(params[5:5 + n] > LOG_DEPTH_MAX):
+            raise _AtInfinity  # least squares asks for the Jacobian at accepted iterates only
         R, dR, tt, t, X = self._evaluate(params)
         RX = X @ R.T
         Y = RX + t
