@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import leastsq
 
 #: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
 RANSAC_SEED = 0
@@ -104,7 +104,7 @@ def _refine_all(starts, x_des, x_ini, K, found: list[Candidate]) -> list[Candida
         if any(_same_pose(R, t, R2, t2, 1e-3) for R2, t2 in tried):
             continue
         tried.append((R, t))
-        c = bundle_adjust(R, t, x_des, x_ini, K, source)
+        c = bundle_adjust(R, t, x_des, x_ini, K, source, known=found)
         if c is not None and not any(_same_minimum(c, other) for other in found):
             found.append(c)
         found.sort(key=lambda c: c.cost)
@@ -118,8 +118,13 @@ def _same_pose(R1, t1, R2, t2, tol_deg: float) -> bool:
 
 
 def _same_minimum(a: Candidate, b: Candidate) -> bool:
-    return (_same_pose(a.R, a.t, b.R, b.t, DUPLICATE_DEG)
-            and np.max(np.abs(np.log(a.depths / b.depths))) < DUPLICATE_DEPTH)
+    return _near_minimum(a.R, a.t, a.depths, b)
+
+
+def _near_minimum(R, t, depths, c: Candidate) -> bool:
+    """Whether the pose (R, t) and depths are within the duplicate tolerances of candidate c."""
+    return (np.max(np.abs(np.log(depths / c.depths))) < DUPLICATE_DEPTH
+            and _same_pose(R, t, c.R, c.t, DUPLICATE_DEG))
 
 
 def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
@@ -211,34 +216,45 @@ def pnp(X: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray,
-                  K: np.ndarray, source: str) -> Candidate | None:
+                  K: np.ndarray, source: str, known: list[Candidate] = ()) -> Candidate | None:
     """Refine (R, t, depths) by least squares on the pixel reprojection error of both views.
 
+    Args:
+        known: minima already found. A refinement whose accepted iterate comes within the
+            duplicate tolerances (DUPLICATE_DEG, DUPLICATE_DEPTH) of one of them stops there:
+            it has entered that converged minimum's neighborhood, where the descent ends in the
+            minimum itself, which would then be dropped as the same minimum.
+
     Returns:
-        The refined Candidate, or None when a point ends behind a camera (or at infinity).
+        The refined Candidate, or None when a point ends behind a camera (or at infinity) or the
+        refinement reaches a known minimum.
     """
     depths = _depths(R, t, x_des, x_ini)
     if depths is None:
         return None
 
     n = len(x_des)
-    model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t)
+    model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t, known)
     x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), np.zeros(2), np.log(depths), np.zeros(2 * n)])
-    try:
-        result = least_squares(model.residuals, x0, jac=model.jacobian, method="lm", xtol=1e-12,
-                               ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS)
-    except _AtInfinity:
+    try:  # MINPACK's lmder as scipy's least_squares(method="lm") calls it, without its wrappers
+        x, _, info, _, _ = leastsq(model.residuals, x0, Dfun=model.jacobian, full_output=True,
+                                   ftol=1e-12, xtol=1e-12, gtol=1e-12, maxfev=MAX_EVALUATIONS)
+    except (_AtInfinity, _KnownMinimum):
         return None
-    Rk, tk, X = model.unpack(result.x)
+    Rk, tk, X = model.unpack(x)
     depth_ini = (X @ Rk.T + tk)[:, 2]
-    if np.any(depth_ini <= 0) or not np.all(np.isfinite(result.x)) or np.any(X[:, 2] > 1e5):
+    if np.any(depth_ini <= 0) or not np.all(np.isfinite(x)) or np.any(X[:, 2] > 1e5):
         return None
-    return Candidate(Rk, tk, X, float(np.sum(result.fun ** 2)), model.jacobian(result.x, left=True), source,
+    return Candidate(Rk, tk, X, float(np.sum(info["fvec"] ** 2)), model.jacobian(x, left=True), source,
                      np.linalg.svd(tk.reshape(1, 3))[2][1:].T)
 
 
 class _AtInfinity(Exception):
     """An accepted iterate put a point beyond the largest depth (log depth above LOG_DEPTH_MAX)."""
+
+
+class _KnownMinimum(Exception):
+    """An accepted iterate came within the duplicate tolerances of a minimum already found."""
 
 
 class _TwoViewResiduals:
@@ -249,8 +265,10 @@ class _TwoViewResiduals:
     The pose and points of the last parameters are kept: least squares asks for the Jacobian
     at the point whose residuals it has just evaluated."""
 
-    def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray):
+    def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray,
+                 known: list[Candidate] = ()):
         self.x_des, self.x_ini, self.f, self.t0, self.n = x_des, x_ini, f, t0, len(x_des)
+        self.known = known
         self.basis = np.linalg.svd(t0.reshape(1, 3))[2][1:].T  # (3, 2), orthogonal to t0
         n = self.n
         self._rays = np.ones((n, 3))
@@ -292,6 +310,8 @@ class _TwoViewResiduals:
         if not left and np.any(params[5:5 + n] > LOG_DEPTH_MAX):
             raise _AtInfinity  # least squares asks for the Jacobian at accepted iterates only
         R, dR, tt, t, X = self._evaluate(params)
+        if not left and any(_near_minimum(R, t, X[:, 2], c) for c in self.known):
+            raise _KnownMinimum
         RX = X @ R.T
         Y = RX + t
         z = np.where(np.abs(Y[:, 2]) > 1e-12, Y[:, 2], 1e-12)
