@@ -212,3 +212,38 @@ def test_model_points_may_leave_points_unknown():
         problem_from_dict(scene.to_problem() | {"model_points": model[:3]})
     with pytest.raises(VsplanError, match="noise_px"):
         problem_from_dict(scene.to_problem() | {"noise_px": -1})
+
+
+def normalized_views(problem):
+    from vsplan.estimation import normalized_coordinates
+    K = problem.intrinsics
+    return (normalized_coordinates(K, problem.points_desired)[:, :2],
+            normalized_coordinates(K, problem.points_initial)[:, :2])
+
+
+def test_exact_views_need_only_the_eight_point_matrix():
+    """Nine exact points have one essential matrix: the sampling estimators are skipped, and it is
+    the true one; with noise every estimator is asked."""
+    from vsplan.estimation.hypotheses import essential_matrices
+    scene = fig1_scene()
+    exact = essential_matrices(*normalized_views(problem_from_dict(scene.to_problem())))
+    X = scene.X_DC_initial().inverse()  # x_ini = R x_des + t
+    t = X.translation() / np.linalg.norm(X.translation())
+    E_true = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ X.rotation().matrix()
+    assert len(exact) == 1
+    E = exact[0] / np.linalg.norm(exact[0]) * np.sign(exact[0].ravel() @ E_true.ravel())
+    np.testing.assert_allclose(E, E_true / np.linalg.norm(E_true), atol=1e-5)  # pixels rounded
+    noisy = essential_matrices(*normalized_views(problem_from_dict(scene.to_problem(noise_px=1.0, seed=2))))
+    assert len(noisy) >= 4
+
+
+def test_refinement_stops_at_a_known_minimum():
+    from vsplan.estimation.hypotheses import bundle_adjust
+    scene = fig1_scene()
+    problem = problem_from_dict(scene.to_problem(noise_px=1.0, seed=2))
+    x_des, x_ini = normalized_views(problem)
+    X = scene.X_DC_initial().inverse()
+    R, t = X.rotation().matrix(), X.translation() / np.linalg.norm(X.translation())
+    first = bundle_adjust(R, t, x_des, x_ini, problem.intrinsics, "essential")
+    assert first is not None and rotation_error_deg(first.R, R) < 2.0
+    assert bundle_adjust(R, t, x_des, x_ini, problem.intrinsics, "essential", known=[first]) is None
