@@ -112,9 +112,8 @@ def _refine_all(starts, x_des, x_ini, K, found: list[Candidate]) -> list[Candida
 
 
 def _same_pose(R1, t1, R2, t2, tol_deg: float) -> bool:
-    angle = np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1.0, 1.0)))
-    direction = np.degrees(np.arccos(np.clip(t1 @ t2, -1.0, 1.0)))
-    return angle < tol_deg and direction < tol_deg
+    cos_tol = np.cos(np.radians(tol_deg))  # angles below tol_deg: cosines above cos_tol
+    return float(t1 @ t2) > cos_tol and (float(np.sum(R1 * R2)) - 1) / 2 > cos_tol
 
 
 def _same_minimum(a: Candidate, b: Candidate) -> bool:
@@ -285,7 +284,7 @@ class _TwoViewResiduals:
             n = self.n
             R, dR = cv2.Rodrigues(params[:3])
             tt = self.t0 + self.basis @ params[3:5]
-            d = np.exp(np.clip(params[5:5 + n], -LOG_DEPTH_MAX, LOG_DEPTH_MAX))
+            d = np.exp(np.minimum(np.maximum(params[5:5 + n], -LOG_DEPTH_MAX), LOG_DEPTH_MAX))
             rays = self._rays.copy()
             rays[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
             self._key, self._state = key, (R, dR.reshape(3, 3, 3), tt, tt / np.linalg.norm(tt), rays * d[:, None])
