@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import leastsq
 
 #: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
 RANSAC_SEED = 0
@@ -25,13 +25,25 @@ RANSAC_SEED = 0
 #: within DUPLICATE_DEPTH (relative) are the same minimum.
 DUPLICATE_DEG = 0.05
 DUPLICATE_DEPTH = 1e-3
+#: Eight-point estimate taken as the data's only essential matrix (essential_matrices): Sampson
+#: distance (normalized units: 1e-6 is 1e-3 px at a focal length of 1000) and the ratio of the
+#: eight-point system's ninth singular value to its eighth.
+EXACT_EPIPOLAR = 1e-6
+EXACT_NULL_SPACE = 1e-6
 #: Relief and whole-depth factors of the partner starts built from a refined pose.
 RELIEF_FACTORS = (-1.0, 0.5, 2.0)
 DEPTH_FACTORS = (0.5, 2.0)
 #: Number of best refined poses whose partners are tried.
 PARTNER_SOURCES = 2
-#: Residual evaluations allowed per refinement (a start drifting to infinite depth stops there).
+#: Residual evaluations allowed per refinement.
 MAX_EVALUATIONS = 200
+#: Log depths are clipped to +-LOG_DEPTH_MAX (depth e^12 = 1.6e5 times the baseline): beyond the
+#: clip the residuals no longer depend on that depth, so an accepted iterate there has lost the
+#: point to infinity. Such a refinement stops at once and gives no candidate: run to the end it
+#: would be refused all the same (a depth above 1e5), since nothing in the cost draws the point
+#: back from where the cost is flat in it (the saved sweep of scripts/benchmark_estimation.py
+#: gives the same verdicts either way).
+LOG_DEPTH_MAX = 12.0
 
 
 @dataclass(frozen=True)
@@ -92,7 +104,7 @@ def _refine_all(starts, x_des, x_ini, K, found: list[Candidate]) -> list[Candida
         if any(_same_pose(R, t, R2, t2, 1e-3) for R2, t2 in tried):
             continue
         tried.append((R, t))
-        c = bundle_adjust(R, t, x_des, x_ini, K, source)
+        c = bundle_adjust(R, t, x_des, x_ini, K, source, known=found)
         if c is not None and not any(_same_minimum(c, other) for other in found):
             found.append(c)
         found.sort(key=lambda c: c.cost)
@@ -100,14 +112,18 @@ def _refine_all(starts, x_des, x_ini, K, found: list[Candidate]) -> list[Candida
 
 
 def _same_pose(R1, t1, R2, t2, tol_deg: float) -> bool:
-    angle = np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1.0, 1.0)))
-    direction = np.degrees(np.arccos(np.clip(t1 @ t2, -1.0, 1.0)))
-    return angle < tol_deg and direction < tol_deg
+    cos_tol = np.cos(np.radians(tol_deg))  # angles below tol_deg: cosines above cos_tol
+    return float(t1 @ t2) > cos_tol and (float(np.sum(R1 * R2)) - 1) / 2 > cos_tol
 
 
 def _same_minimum(a: Candidate, b: Candidate) -> bool:
-    return (_same_pose(a.R, a.t, b.R, b.t, DUPLICATE_DEG)
-            and np.max(np.abs(np.log(a.depths / b.depths))) < DUPLICATE_DEPTH)
+    return _near_minimum(a.R, a.t, a.depths, b)
+
+
+def _near_minimum(R, t, depths, c: Candidate) -> bool:
+    """Whether the pose (R, t) and depths are within the duplicate tolerances of candidate c."""
+    return (np.max(np.abs(np.log(depths / c.depths))) < DUPLICATE_DEPTH
+            and _same_pose(R, t, c.R, c.t, DUPLICATE_DEG))
 
 
 def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
@@ -122,13 +138,23 @@ def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
 
 def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
     """Essential matrices of the normalized eight-point estimate (n >= 8), five-point RANSAC
-    (thresholds 1 and 4 px at unit focal length 1/1000) and LMedS, every solution of each."""
+    (thresholds 1 and 4 px at unit focal length 1/1000) and LMedS, every solution of each.
+
+    When the eight-point estimate is the only essential matrix of the data (every point on its
+    epipolar lines to round-off, EXACT_EPIPOLAR, and the linear system of n >= 9 points has a
+    null space of dimension one to round-off, EXACT_NULL_SPACE) the sampling estimators are not
+    run: every sample's solutions include that matrix and every point is its inlier, so each
+    would return it again (or a matrix within round-off of it), whose starts are skipped as the
+    same start or refine to the same minima.
+    """
     found = []
     if len(x_des) >= 8:
         F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
         if F is not None and F.shape == (3, 3) and np.all(np.isfinite(F)):
             U, _, Vt = np.linalg.svd(F)
             found.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
+            if _unique_and_exact(found[0], x_des, x_ini):
+                return found
     for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.LMEDS, 1e-3)):
         cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
@@ -137,6 +163,21 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             continue
         found += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3) if np.all(np.isfinite(E[k:k + 3]))]
     return found
+
+
+def _unique_and_exact(E: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray) -> bool:
+    """Whether E fits every correspondence (Sampson distance below EXACT_EPIPOLAR, normalized
+    units) and no other matrix does (n >= 9, the eight-point system's ninth singular value
+    below EXACT_NULL_SPACE times its eighth)."""
+    if len(x_des) < 9:
+        return False
+    a = np.column_stack([x_des, np.ones(len(x_des))])
+    b = np.column_stack([x_ini, np.ones(len(x_ini))])
+    A = (b[:, :, None] * a[:, None, :]).reshape(len(a), 9)
+    s = np.linalg.svd(A, compute_uv=False)
+    Ea, Etb = a @ E.T, b @ E
+    sampson = np.sum(b * Ea, axis=1) ** 2 / (Ea[:, 0] ** 2 + Ea[:, 1] ** 2 + Etb[:, 0] ** 2 + Etb[:, 1] ** 2)
+    return bool(s[8] < EXACT_NULL_SPACE * s[7] and np.all(np.sqrt(sampson) < EXACT_EPIPOLAR))
 
 
 def homography_starts(H_norm: np.ndarray):
@@ -174,47 +215,87 @@ def pnp(X: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray,
-                  K: np.ndarray, source: str) -> Candidate | None:
+                  K: np.ndarray, source: str, known: list[Candidate] = ()) -> Candidate | None:
     """Refine (R, t, depths) by least squares on the pixel reprojection error of both views.
 
+    Args:
+        known: minima already found. A refinement whose accepted iterate comes within the
+            duplicate tolerances (DUPLICATE_DEG, DUPLICATE_DEPTH) of one of them stops there:
+            it has entered that converged minimum's neighborhood, where the descent ends in the
+            minimum itself, which would then be dropped as the same minimum.
+
     Returns:
-        The refined Candidate, or None when a point ends behind a camera (or at infinity).
+        The refined Candidate, or None when a point ends behind a camera (or at infinity) or the
+        refinement reaches a known minimum.
     """
     depths = _depths(R, t, x_des, x_ini)
     if depths is None:
         return None
 
     n = len(x_des)
-    model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t)
+    model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t, known)
     x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), np.zeros(2), np.log(depths), np.zeros(2 * n)])
-    result = least_squares(model.residuals, x0, jac=model.jacobian, method="lm", xtol=1e-12,
-                           ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS)
-    Rk, tk, X = model.unpack(result.x)
-    depth_ini = (X @ Rk.T + tk)[:, 2]
-    if np.any(depth_ini <= 0) or not np.all(np.isfinite(result.x)) or np.any(X[:, 2] > 1e5):
+    try:  # MINPACK's lmder as scipy's least_squares(method="lm") calls it, without its wrappers
+        x, _, info, _, _ = leastsq(model.residuals, x0, Dfun=model.jacobian, full_output=True,
+                                   ftol=1e-12, xtol=1e-12, gtol=1e-12, maxfev=MAX_EVALUATIONS)
+    except (_AtInfinity, _KnownMinimum):
         return None
-    return Candidate(Rk, tk, X, float(np.sum(result.fun ** 2)), model.jacobian(result.x, left=True), source,
+    Rk, tk, X = model.unpack(x)
+    depth_ini = (X @ Rk.T + tk)[:, 2]
+    if np.any(depth_ini <= 0) or not np.all(np.isfinite(x)) or np.any(X[:, 2] > 1e5):
+        return None
+    return Candidate(Rk, tk, X, float(np.sum(info["fvec"] ** 2)), model.jacobian(x, left=True), source,
                      np.linalg.svd(tk.reshape(1, 3))[2][1:].T)
+
+
+class _AtInfinity(Exception):
+    """An accepted iterate put a point beyond the largest depth (log depth above LOG_DEPTH_MAX)."""
+
+
+class _KnownMinimum(Exception):
+    """An accepted iterate came within the duplicate tolerances of a minimum already found."""
 
 
 class _TwoViewResiduals:
     """Pixel residuals of both views and their Jacobian, parameters (rotation vector of R,
     translation offset from t0 in the plane orthogonal to it (then normalized to unit length),
-    log depths, desired-ray offsets): 3n + 5, as many as the problem has unknowns."""
+    log depths, desired-ray offsets): 3n + 5, as many as the problem has unknowns.
 
-    def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray):
+    The pose and points of the last parameters are kept: least squares asks for the Jacobian
+    at the point whose residuals it has just evaluated."""
+
+    def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray,
+                 known: list[Candidate] = ()):
         self.x_des, self.x_ini, self.f, self.t0, self.n = x_des, x_ini, f, t0, len(x_des)
+        self.known = known
         self.basis = np.linalg.svd(t0.reshape(1, 3))[2][1:].T  # (3, 2), orthogonal to t0
+        n = self.n
+        self._rays = np.ones((n, 3))
+        self._k = np.arange(n)
+        self._template = np.zeros((4 * n, 3 * n + 5))  # the ray-offset rows are constant
+        self._template[2 * n + 2 * self._k, 5 + n + 2 * self._k] = f[0]
+        self._template[2 * n + 2 * self._k + 1, 6 + n + 2 * self._k] = f[1]
+        self._key, self._state = None, None
+
+    def _evaluate(self, params):
+        """(R, dR/dw (3, 3, 3), unnormalized t, unit t, X) at the parameters (cached)."""
+        key = params.tobytes()
+        if key != self._key:
+            n = self.n
+            R, dR = cv2.Rodrigues(params[:3])
+            tt = self.t0 + self.basis @ params[3:5]
+            d = np.exp(np.minimum(np.maximum(params[5:5 + n], -LOG_DEPTH_MAX), LOG_DEPTH_MAX))
+            rays = self._rays.copy()
+            rays[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
+            self._key, self._state = key, (R, dR.reshape(3, 3, 3), tt, tt / np.linalg.norm(tt), rays * d[:, None])
+        return self._state
 
     def unpack(self, params):
-        n = self.n
-        tt = self.t0 + self.basis @ params[3:5]
-        d = np.exp(np.clip(params[5:5 + n], -12.0, 12.0))
-        rays = np.column_stack([self.x_des + params[5 + n:].reshape(n, 2), np.ones(n)])
-        return cv2.Rodrigues(params[:3])[0], tt / np.linalg.norm(tt), rays * d[:, None]
+        R, _, _, t, X = self._evaluate(params)
+        return R, t, X
 
     def residuals(self, params):
-        R, t, X = self.unpack(params)
+        R, _, _, t, X = self._evaluate(params)
         Y = X @ R.T + t
         with np.errstate(divide="ignore", invalid="ignore"):
             r = ((Y[:, :2] / Y[:, 2:3] - self.x_ini) * self.f).ravel()
@@ -224,33 +305,31 @@ class _TwoViewResiduals:
     def jacobian(self, params, left: bool = False):
         """(4n, 3n + 5) Jacobian; with `left`, the rotation columns are with respect to a left
         perturbation exp([w]x) R (radians in the initial camera frame) instead."""
-        n, f = self.n, self.f
-        dR = cv2.Rodrigues(params[:3])[1].reshape(3, 3, 3)  # dR/dw_i, row-major
-        R, t, X = self.unpack(params)
-        tt = self.t0 + self.basis @ params[3:5]
-        Y = X @ R.T + t
+        n, f, k = self.n, self.f, self._k
+        if not left and np.any(params[5:5 + n] > LOG_DEPTH_MAX):
+            raise _AtInfinity  # least squares asks for the Jacobian at accepted iterates only
+        R, dR, tt, t, X = self._evaluate(params)
+        if not left and any(_near_minimum(R, t, X[:, 2], c) for c in self.known):
+            raise _KnownMinimum
+        RX = X @ R.T
+        Y = RX + t
         z = np.where(np.abs(Y[:, 2]) > 1e-12, Y[:, 2], 1e-12)
         dproj = np.zeros((n, 2, 3))  # d(pixel residual)/dY
         dproj[:, 0, 0], dproj[:, 1, 1] = f[0] / z, f[1] / z
         dproj[:, :, 2] = -f * Y[:, :2] / z[:, None] ** 2
-        J = np.zeros((4 * n, 3 * n + 5))
+        J = self._template.copy()
         rows = J[:2 * n].reshape(n, 2, 3 * n + 5)
         if left:
-            RX = X @ R.T
             skew = np.zeros((n, 3, 3))
             skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -RX[:, 2], RX[:, 1], -RX[:, 0]
             rows[:, :, 0:3] = -dproj @ (skew - skew.transpose(0, 2, 1))
-        else:
-            rows[:, :, 0:3] = np.einsum("kab,ibc,kc->kai", dproj, dR, X)
+        else:  # column i: dproj (dR/dw_i) X
+            rows[:, :, 0:3] = dproj @ (X @ dR.reshape(9, 3).T).reshape(n, 3, 3).transpose(0, 2, 1)
         rows[:, :, 3:5] = dproj @ ((np.eye(3) - np.outer(t, t)) / np.linalg.norm(tt) @ self.basis)
-        RX = X @ R.T
-        k = np.arange(n)
-        rows[k, :, 5 + k] = np.einsum("kab,kb->ka", dproj, RX)
-        dray = np.einsum("kab,bc->kac", dproj, R[:, :2]) * X[:, 2, None, None]
+        rows[k, :, 5 + k] = (dproj @ RX[:, :, None])[:, :, 0]
+        dray = (dproj @ R[:, :2]) * X[:, 2, None, None]
         rows[k, :, 5 + n + 2 * k] = dray[:, :, 0]
         rows[k, :, 6 + n + 2 * k] = dray[:, :, 1]
-        J[2 * n + 2 * k, 5 + n + 2 * k] = f[0]
-        J[2 * n + 2 * k + 1, 6 + n + 2 * k] = f[1]
         return J
 
 
