@@ -159,7 +159,7 @@ def test_five_exact_points_never_give_a_wrong_pose_silently(seed):
 
 
 def test_ambiguity_fires_at_the_papers_noise_and_not_on_exact_or_wide_views():
-    """Fig. 1 with 1 px noise and the coarse K_hat: the nine dots do not pin the depth (issue 8's
+    """Fig. 1 with 1 px noise and the coarse K_hat: the nine dots do not pin the depth (the
     measurement: wrong branches at depth ratio 0.35-0.9). Noise-free, or forty points in a wide
     view at 0.5 px, the pose is singled out and right."""
     noisy = estimate(problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=3)))
