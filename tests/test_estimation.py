@@ -247,3 +247,21 @@ def test_refinement_stops_at_a_known_minimum():
     first = bundle_adjust(R, t, x_des, x_ini, problem.intrinsics, "essential")
     assert first is not None and rotation_error_deg(first.R, R) < 2.0
     assert bundle_adjust(R, t, x_des, x_ini, problem.intrinsics, "essential", known=[first]) is None
+
+
+def test_schur_complement_step_equals_the_dense_normal_equations_solve():
+    from vsplan.estimation.bundle import BlockArrow, schur_step
+    rng = np.random.default_rng(3)
+    n, shared = 6, 5
+    k = np.arange(n)
+    structure = BlockArrow(shared, np.column_stack([2 * k, 2 * k + 1, 2 * n + 2 * k, 2 * n + 2 * k + 1]),
+                           np.column_stack([shared + k, shared + n + 2 * k, shared + n + 2 * k + 1]))
+    J = np.zeros((4 * n, shared + 3 * n))
+    J[:, :shared] = rng.normal(size=(4 * n, shared))
+    J[structure.rows[:, :, None], structure.cols[:, None, :]] = rng.normal(size=(n, 4, 3))
+    r = rng.normal(size=4 * n)
+    damping = rng.uniform(0.1, 1.0, size=shared + 3 * n)
+    dense = np.linalg.solve(J.T @ J + np.diag(damping), -J.T @ r)
+    dp, dq = schur_step(*structure.blocks(J, r), damping[:shared], damping[structure.cols])
+    np.testing.assert_allclose(dp, dense[:shared], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(dq, dense[structure.cols], rtol=1e-10, atol=1e-12)

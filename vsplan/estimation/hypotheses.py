@@ -19,6 +19,8 @@ import cv2
 import numpy as np
 from scipy.optimize import leastsq
 
+from vsplan.estimation.bundle import BlockArrow, levenberg_marquardt
+
 #: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
 RANSAC_SEED = 0
 #: Refined poses closer than this (rotation and translation direction, degrees) and with depths
@@ -37,6 +39,13 @@ DEPTH_FACTORS = (0.5, 2.0)
 PARTNER_SOURCES = 2
 #: Residual evaluations allowed per refinement.
 MAX_EVALUATIONS = 200
+#: Relative tolerance of the refinement's stopping tests (MINPACK's ftol, xtol and gtol).
+TOLERANCE = 1e-12
+#: From this many points on, refinements use the Schur-complement Levenberg-Marquardt
+#: (vsplan.estimation.bundle, O(n) per step) instead of MINPACK's dense lmder (O(n^3) per step),
+#: which is faster below it (median estimate() on random scenes, lmder against Schur: 25 against
+#: 32 ms at 16 points, 31 against 33 ms at 20, 71 against 60 ms at 24).
+SCHUR_MIN_POINTS = 20
 #: Log depths are clipped to +-LOG_DEPTH_MAX (depth e^12 = 1.6e5 times the baseline): beyond the
 #: clip the residuals no longer depend on that depth, so an accepted iterate there has lost the
 #: point to infinity. Such a refinement stops at once and gives no candidate: run to the end it
@@ -235,17 +244,27 @@ def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.nda
     n = len(x_des)
     model = _TwoViewResiduals(x_des, x_ini, np.array([K[0, 0], K[1, 1]]), t, known)
     x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), np.zeros(2), np.log(depths), np.zeros(2 * n)])
-    try:  # MINPACK's lmder as scipy's least_squares(method="lm") calls it, without its wrappers
-        x, _, info, _, _ = leastsq(model.residuals, x0, Dfun=model.jacobian, full_output=True,
-                                   ftol=1e-12, xtol=1e-12, gtol=1e-12, maxfev=MAX_EVALUATIONS)
+    try:
+        x, r = _least_squares(model, x0)
     except (_AtInfinity, _KnownMinimum):
         return None
     Rk, tk, X = model.unpack(x)
     depth_ini = (X @ Rk.T + tk)[:, 2]
     if np.any(depth_ini <= 0) or not np.all(np.isfinite(x)) or np.any(X[:, 2] > 1e5):
         return None
-    return Candidate(Rk, tk, X, float(np.sum(info["fvec"] ** 2)), model.jacobian(x, left=True), source,
+    return Candidate(Rk, tk, X, float(r @ r), model.jacobian(x, left=True), source,
                      np.linalg.svd(tk.reshape(1, 3))[2][1:].T)
+
+
+def _least_squares(model: _TwoViewResiduals, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x, residuals) minimizing the model's residuals from x0: MINPACK's dense lmder below
+    SCHUR_MIN_POINTS points, the Schur-complement Levenberg-Marquardt from there on."""
+    if model.n < SCHUR_MIN_POINTS:  # lmder as scipy's least_squares(method="lm") calls it
+        x, _, info, _, _ = leastsq(model.residuals, x0, Dfun=model.jacobian, full_output=True,
+                                   ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE, maxfev=MAX_EVALUATIONS)
+        return x, info["fvec"]
+    return levenberg_marquardt(model.residuals, model.jacobian, x0, model.structure(), ftol=TOLERANCE,
+                               xtol=TOLERANCE, gtol=TOLERANCE, max_evaluations=MAX_EVALUATIONS)
 
 
 class _AtInfinity(Exception):
@@ -289,6 +308,13 @@ class _TwoViewResiduals:
             rays[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
             self._key, self._state = key, (R, dR.reshape(3, 3, 3), tt, tt / np.linalg.norm(tt), rays * d[:, None])
         return self._state
+
+    def structure(self) -> BlockArrow:
+        """Each point's rows (initial-view pixels, ray offsets) and columns (log depth, ray
+        offsets) of the Jacobian after the five pose columns."""
+        n, k = self.n, self._k
+        rows = np.column_stack([2 * k, 2 * k + 1, 2 * n + 2 * k, 2 * n + 2 * k + 1])
+        return BlockArrow(5, rows, np.column_stack([5 + k, 5 + n + 2 * k, 6 + n + 2 * k]))
 
     def unpack(self, params):
         R, _, _, t, X = self._evaluate(params)
