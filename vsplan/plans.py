@@ -35,7 +35,7 @@ from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.plan_integrity import check_consistency, content_digest, digest_status, json_value
 from vsplan.polynomials import derivative, evaluate
 from vsplan.problem import MAX_POINTS
-from vsplan.problem import _intrinsics as intrinsics_matrix
+from vsplan.problem import intrinsics_matrix
 
 FORMAT = 1
 STATUSES = ("certified", "infeasible", "error", "ambiguous")

@@ -193,7 +193,7 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         raise VsplanError("the problem must be a mapping of keys (intrinsics, image_size, ...)")
     check_keys(data, "", _TOP_KEYS, _REQUIRED)
     check_format(data, FORMAT, "problem", required=False)
-    K = _intrinsics(data["intrinsics"])
+    K = intrinsics_matrix(data["intrinsics"])
     w, h = _image_size(data["image_size"])
     p_ini = _points(data["points_initial"], "points_initial")
     p_des = _points(data["points_desired"], "points_desired")
@@ -245,7 +245,12 @@ def _array(value: Any, key: str, shape: tuple) -> np.ndarray:
                                                                       for s in shape])
 
 
-def _intrinsics(value: Any) -> np.ndarray:
+def intrinsics_matrix(value: Any) -> np.ndarray:
+    """K̂ validated (3 x 3, upper triangular, K[2][2] = 1, positive focal lengths), pixels.
+
+    Raises:
+        VsplanError: one line naming the key 'intrinsics'.
+    """
     K = _array(value, "intrinsics", (3, 3))
     if not (np.allclose(K[1:, 0], 0) and K[2, 1] == 0 and K[2, 2] == 1):
         raise VsplanError("'intrinsics' must be upper triangular with K[2][2] = 1")
