@@ -33,14 +33,19 @@ def fig2_free(tmp_path_factory):
     return simulate("fig2_free", out), out
 
 
-def test_fig2_free_camera_reaches_the_goal_around_the_obstacle(fig2_free):
-    summary, out = fig2_free
-    assert SUMMARY_KEYS <= set(summary)
+def assert_reached_goal_clear_of_obstacles(summary):
+    """A certified plan, success, within 5 mm / 0.5 deg, no feature lost, the camera center clear."""
     assert summary["plan_status"] == "certified" and summary["success"]
     assert summary["final_translation_error_m"] < 0.005
     assert summary["final_rotation_error_deg"] < 0.5
     assert summary["features_lost"] == 0
     assert summary["min_obstacle_clearance_m"] > 0.0
+
+
+def test_fig2_free_camera_reaches_the_goal_around_the_obstacle(fig2_free):
+    summary, out = fig2_free
+    assert SUMMARY_KEYS <= set(summary)
+    assert_reached_goal_clear_of_obstacles(summary)
     assert summary["min_image_margin_px"] > 5.0
     assert json.loads((out / "summary.json").read_text()) == summary
 
@@ -81,11 +86,7 @@ def test_rotation_plan_turns_in_place_and_classic_ibvs_retreats(tmp_path):
 def test_rendered_arm_follows_the_fig2_plan(tmp_path):
     """The paper's Fig. 2 with the arm and rendered images, sped up (4 s tracking, 7.5 s total: the last second must be within tolerance)."""
     summary = simulate(_scenario("fig2", controller__tracking_time_s=4.0, duration_s=7.5), tmp_path)
-    assert summary["plan_status"] == "certified" and summary["success"]
-    assert summary["final_translation_error_m"] < 0.005
-    assert summary["final_rotation_error_deg"] < 0.5
-    assert summary["features_lost"] == 0
-    assert summary["min_obstacle_clearance_m"] > 0.0
+    assert_reached_goal_clear_of_obstacles(summary)
     # The whole arm stays out of the obstacle: the housing and wrist 3 were planned around.
     assert summary["min_arm_obstacle_clearance_m"] > 0.0
     problem = yaml.safe_load((tmp_path / "problem.yaml").read_text())
