@@ -56,6 +56,13 @@ class PolynomialFamily:
         return self.offset + self.gain @ np.asarray(x, float)
 
 
+def concatenated(families: list[PolynomialFamily]) -> PolynomialFamily:
+    """The members of families of one kind and degree, stacked in order."""
+    return PolynomialFamily(np.concatenate([f.offset for f in families]),
+                            np.concatenate([f.gain for f in families]),
+                            [label for f in families for label in f.labels], families[0].kind)
+
+
 def rotation_polynomial(rotation_coefficients: np.ndarray) -> np.ndarray:
     """(2 gamma + 1, 3, 3) coefficients [k, m, n] of E(r(a)) for r(a) of degree gamma (eq. 18, 23).
 
@@ -168,28 +175,48 @@ def image_numerators(f: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 def visibility_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,
                            p_ini: np.ndarray, p_des: np.ndarray,
-                           screen: np.ndarray, margin_px: float) -> PolynomialFamily:
-    """g_ij - s_lo_j f_i3 >= 0 and s_hi_j f_i3 - g_ij >= 0 (eq. 30-32 with the errata of docs/method.md).
+                           screen: np.ndarray, margin_px: float,
+                           widening: np.ndarray | None = None) -> PolynomialFamily:
+    """g_ij - (s_lo_j + m(a)) f_i3 >= 0 and (s_hi_j - m(a)) f_i3 - g_ij >= 0 (eq. 30-32 with the
+    errata of docs/method.md), m(a) = margin_px + widening(a).
 
     Args:
         screen: (2, 2) [[u_min, u_max], [v_min, v_max]] pixels; the margin is folded in.
         margin_px: required distance to the screen border, pixels.
+        widening: power-basis coefficients of an extra margin along a, pixels (vsplan.robust's
+            mid-path widening), or None.
     """
     f_offset, f_gain = camera_frame_polynomials(traj, K, points)
     w = image_corrections(f_offset, p_ini, p_des)
+    n = len(points)
     g_offset = image_numerators(f_offset, w)  # (n, D + 2, 2)
-    g_gain = image_numerators(np.broadcast_to(f_gain, (len(points), *f_gain.shape)), w)
-    f3_offset = np.pad(f_offset[:, :, 2], ((0, 0), (0, 1)))
-    f3_gain = np.pad(f_gain[:, 2], ((0, 1), (0, 0)))
-    offsets, gains, labels = [], [], []
-    for i in range(len(points)):
-        for j, axis in enumerate("uv"):
-            lo, hi = screen[j, 0] + margin_px, screen[j, 1] - margin_px
-            offsets += [g_offset[i, :, j] - lo * f3_offset[i], hi * f3_offset[i] - g_offset[i, :, j]]
-            gains += [g_gain[i, :, j] - lo * f3_gain, hi * f3_gain - g_gain[i, :, j]]
-            labels += [f"visibility of point {i}: {axis} >= {screen[j, 0]:g} + {margin_px:g} px",
-                       f"visibility of point {i}: {axis} <= {screen[j, 1]:g} - {margin_px:g} px"]
-    return PolynomialFamily(np.array(offsets), np.array(gains), labels, "visibility")
+    g_gain = image_numerators(np.broadcast_to(f_gain, (n, *f_gain.shape)), w)  # (n, D + 2, 2, n_x)
+    extra = np.zeros(1) if widening is None else np.asarray(widening, float)
+    length = max(g_offset.shape[1], f_offset.shape[1] + extra.size - 1)
+    lo = screen[:, 0] + margin_px  # (2,) per axis
+    hi = screen[:, 1] - margin_px
+    m3_offset = _pad_to(product(extra[None], f_offset[:, :, 2], axis=1), length, axis=1)  # (n, L)
+    m3_gain = _pad_to(product(extra[:, None], f_gain[:, 2]), length, axis=0)  # (L, n_x)
+    g_offset, g_gain = _pad_to(g_offset, length, 1), _pad_to(g_gain, length, 1)
+    f3_offset, f3_gain = _pad_to(f_offset[:, :, 2], length, 1), _pad_to(f_gain[:, 2], length, 0)
+    # members [point, axis, lower/upper]: g - lo f3 - m f3 and hi f3 - g - m f3
+    offset = np.stack([g_offset - lo * f3_offset[:, :, None], hi * f3_offset[:, :, None] - g_offset], axis=-1)
+    offset = offset - m3_offset[:, :, None, None]
+    gain = np.stack([g_gain - lo[:, None] * f3_gain[:, None, :], hi[:, None] * f3_gain[:, None, :] - g_gain], axis=-1)
+    gain = gain - m3_gain[:, None, :, None]
+    offsets = offset.transpose(0, 2, 3, 1).reshape(4 * n, length)
+    gains = gain.transpose(0, 2, 4, 1, 3).reshape(4 * n, length, -1)
+    labels = [f"visibility of point {i}: {axis} {op} {screen[j, k]:g} {sign} {margin_px:g} px"
+              for i in range(n) for j, axis in enumerate("uv")
+              for k, op, sign in ((0, ">=", "+"), (1, "<=", "-"))]
+    return PolynomialFamily(offsets, gains, labels, "visibility")
+
+
+def _pad_to(c: np.ndarray, length: int, axis: int) -> np.ndarray:
+    """c with zero coefficients appended along `axis` (powers) up to `length`."""
+    pad = [(0, 0)] * c.ndim
+    pad[axis] = (0, length - c.shape[axis])
+    return np.pad(c, pad)
 
 
 def depth_polynomials(traj: TrajectoryData, K: np.ndarray, points: np.ndarray,

@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vsplan.errors import VsplanError
+from vsplan.estimation.uncertainty import Uncertainty, estimate_uncertainty
 from vsplan.plans import Plan, read_plan_file
-from vsplan.problem import problem_from_dict
+from vsplan.problem import Problem, problem_from_dict
 from vsplan.verification import Verification, verify
 
 #: Relative difference accepted between a recorded check's minimum and the re-run one.
@@ -64,8 +65,18 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
     if not plan.problem:
         raise VsplanError(f"{path}: the plan file predates the 'problem' key, so it cannot be verified "
                           "from the file alone (plan again to write one that can)")
-    verification = verify(problem_from_dict(plan.problem), plan.points_D, plan.translation, plan.rotation)
+    problem = problem_from_dict(plan.problem)
+    uncertainty = recomputed_uncertainty(plan, problem)
+    verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty)
     return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))
+
+
+def recomputed_uncertainty(plan: Plan, problem: Problem) -> Uncertainty:
+    """The estimate's uncertainty recomputed from the file's problem and its recorded estimate
+    (t(0), R(0), the points), not read from the file (so that editing it cannot weaken the
+    robust checks, vsplan.robust)."""
+    method = str(plan.estimation.get("method", ""))
+    return estimate_uncertainty(problem, method, plan.rotation_at(0.0), plan.translation[0], plan.points_D)
 
 
 def disagreements(recorded: list[dict], verification: Verification) -> list[str]:

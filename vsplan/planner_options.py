@@ -16,6 +16,8 @@ OBJECTIVES = ("shortest", "feasibility")
 ESTIMATORS = ("auto", "essential", "homography", "model")
 #: What the planner does when the data fit more than one distinct pose (docs/method.md).
 ON_AMBIGUITY = ("refuse", "best")
+#: How the estimate's uncertainty enters the certificate (docs/method.md, vsplan.robust).
+UNCERTAINTY = ("robust", "nominal")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
 #: Highest rotation degree accepted (gamma of eq. 23; E(r(a)) has degree 2 gamma).
@@ -52,6 +54,9 @@ class PlannerOptions:
             e.g. the corners of its housing, that must stay out of the obstacles too.
         time_limit_s: wall-time limit of every solve, seconds (the solver's own option; CSDP
             has none); a solve stopped by it ends the plan as an error.
+        uncertainty: "robust" (the metric margins hold at both ends of the estimate's scale
+            range and the image margin is widened mid-path by its image bound, vsplan.robust)
+            or "nominal" (the margins hold for the estimate itself, as in the paper).
     """
 
     translation_degree: int = 2
@@ -67,6 +72,7 @@ class PlannerOptions:
     homography_threshold_px: float = 2.0
     camera_points: tuple[tuple[float, float, float], ...] = ()
     time_limit_s: float = 60.0
+    uncertainty: str = "robust"
 
 
 def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
@@ -134,6 +140,8 @@ def check_planner(o: PlannerOptions) -> None:
                           f"(got {o.max_iterations})")
     if o.on_ambiguity not in ON_AMBIGUITY:
         raise VsplanError(f"unknown choice '{o.on_ambiguity}' in 'planner.on_ambiguity' (expected one of {', '.join(ON_AMBIGUITY)})")
+    if o.uncertainty not in UNCERTAINTY:
+        raise VsplanError(f"unknown choice '{o.uncertainty}' in 'planner.uncertainty' (expected one of {', '.join(UNCERTAINTY)})")
     if o.homography_threshold_px <= 0:
         raise VsplanError("'planner.homography_threshold_px' must be positive")
     if o.time_limit_s <= 0:

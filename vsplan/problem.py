@@ -64,6 +64,7 @@ class Problem:
     noise_px: float = 1.0
     model_points: np.ndarray | None = None
     units: str | None = None
+    calibration_uncertainty: tuple[float, float] = (0.0, 0.0)
 
     @property
     def n_points(self) -> int:
@@ -90,6 +91,8 @@ class Problem:
         d["noise_px"] = float(self.noise_px)
         if self.units is not None:
             d["units"] = self.units
+        if any(self.calibration_uncertainty):
+            d["calibration_uncertainty"] = dict(zip(CALIBRATION_KEYS, self.calibration_uncertainty))
         if self.model_points is not None:
             d["model_points"] = [None if np.isnan(q).any() else q.tolist() for q in self.model_points]
         return d
@@ -97,7 +100,10 @@ class Problem:
 
 _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
              "points_desired", "scale", "workspace", "obstacles", "planner", "noise_px", "model_points",
-             "units"}
+             "units", "calibration_uncertainty"}
+#: Keys of `calibration_uncertainty`: the relative error of each focal length and the error of
+#: each principal-point coordinate (pixels) that K_hat may have (vsplan.estimation.uncertainty).
+CALIBRATION_KEYS = ("focal_rel", "principal_px")
 #: Values of the problem's `units`: meters (needs `scale` or `model_points`) or ||t_ini|| = 1.
 UNITS = ("m", "normalized")
 #: Tolerance on the norm of a workspace direction (it must be a unit vector).
@@ -163,6 +169,7 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         noise_px=number(data.get("noise_px", 1.0), "noise_px", 0.0, 1000.0),
         model_points=_model_points(data.get("model_points"), len(p_ini)),
         units=None if data.get("units") is None else string(data["units"], "units").lower(),
+        calibration_uncertainty=_calibration(data.get("calibration_uncertainty")),
     )
     _check_units(problem)
     return problem
@@ -248,6 +255,15 @@ def _scale(value: Any, n: int) -> dict | None:
     if i == j:
         raise VsplanError(f"'scale.points' must be two different point indices in 0..{n - 1}")
     return {"points": [i, j], "distance": number(value["distance"], "scale.distance", positive=True)}
+
+
+def _calibration(value: Any) -> tuple[float, float]:
+    """(focal_rel, principal_px) of `calibration_uncertainty`, both optional (default 0)."""
+    if value is None:
+        return 0.0, 0.0
+    e = check_keys(mapping(value, "calibration_uncertainty"), "calibration_uncertainty", set(CALIBRATION_KEYS))
+    return (number(e.get("focal_rel", 0.0), "calibration_uncertainty.focal_rel", 0.0, 0.5),
+            number(e.get("principal_px", 0.0), "calibration_uncertainty.principal_px", 0.0, 10000.0))
 
 
 def _model_points(value: Any, n: int) -> np.ndarray | None:

@@ -58,7 +58,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
                        workspace_D: Sequence[dict] = (),
                        scale_points: tuple[int, int] | None = None,
                        planner: dict | None = None, name: str | None = None,
-                       noise_px: float | None = None, model: bool = False) -> dict:
+                       noise_px: float | None = None, model: bool = False,
+                       calibration_uncertainty: dict | None = None) -> dict:
     """A problem dictionary (the problem-file schema, docs/formats.md) as the planner receives it.
 
     Args:
@@ -76,6 +77,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
             `noise_px` is its standard deviation, noise_px / sqrt(3) (None: the file's default).
         model: give the planner the object points as `model_points` (the object frame is W;
             a known object, the paper's CAD model).
+        calibration_uncertainty: the problem's `calibration_uncertainty` ({focal_rel,
+            principal_px}), or None for none.
 
     Returns:
         The problem dictionary (points rounded to 1e-6 px, intrinsics and centers to 1e-9).
@@ -110,4 +113,6 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
         problem["noise_px"] = round(float(noise_px) / 3.0 ** 0.5, 9)
     if model:
         problem["model_points"] = np.round(np.asarray(points_W, float), 9).tolist()
+    if calibration_uncertainty:
+        problem["calibration_uncertainty"] = dict(calibration_uncertainty)
     return problem

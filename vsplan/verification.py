@@ -8,15 +8,17 @@ when every minimum meets its requirement.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfspace_polynomial,
                                 image_corrections, image_numerators, squared_distance_polynomials,
                                 squared_norm_polynomial)
-from vsplan.polynomials import evaluate, minima, product, rational_minima
+from vsplan.estimation.uncertainty import Uncertainty
+from vsplan.polynomials import difference, evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
+from vsplan.robust import image_widening_px, scaled_problem, verification_scales, widening_profile
 
 
 @dataclass
@@ -44,6 +46,14 @@ class Check:
     @property
     def passed(self) -> bool:
         return self.value >= self.required - 1e-9 * max(1.0, abs(self.required))
+
+    def at_scale(self, s: float, named: bool) -> "Check":
+        """This check of a problem scaled by s (vsplan.robust.scaled_problem) in true units:
+        value and requirement divided by s, the scale named when `named`."""
+        if s == 1.0 and not named:
+            return self
+        return Check(f"{self.name} at scale {s:.4g}" if named else self.name, self.kind,
+                     self.value / s, self.at, self.required / s, self.index)
 
     def describe(self) -> str:
         return f"{self.name}: {self.value:.6g} at a = {self.at:.3f} (required >= {self.required:g})"
@@ -86,24 +96,41 @@ class Verification:
 
 
 def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
-           rotation: np.ndarray) -> Verification:
+           rotation: np.ndarray, uncertainty: Uncertainty | None = None) -> Verification:
     """Check visibility, depth, workspace and obstacles of a trajectory for every a in [0, 1].
+
+    With an uncertainty and `planner.uncertainty: robust` the metric checks (depth, workspace,
+    obstacles) are repeated at scales across the scale range (vsplan.robust) and each keeps its
+    worst value, in true units; the image margins are what is left after the mid-path widening.
 
     Args:
         problem: the validated problem (K_hat, screen, views, workspace, obstacles, margins).
         points_D: (n, 3) estimated object points in F_des.
         translation: (delta + 1, 3) coefficients of t(a).
         rotation: (gamma + 1, 4) coefficients of r(a).
+        uncertainty: the estimate's uncertainty (None: the estimate is taken as exact).
     """
+    uncertainty = uncertainty or Uncertainty()
     traj = TrajectoryData(np.asarray(translation, float), np.zeros((translation.size, 0)),
                           np.asarray(rotation, float))
-    o = problem.planner
-    checks = _depth_checks(traj, problem, points_D)
-    if all(c.value > 0 for c in checks):
-        checks += _visibility_checks(traj, problem, points_D)
-    checks += _workspace_checks(traj, problem)
-    checks += _obstacle_checks(traj, problem, o.obstacle_clearance)
+    scales = verification_scales(problem, uncertainty)
+    depth = _depth_checks(traj, problem, points_D)
+    per_scale = [[c.at_scale(s, len(scales) > 1) for c in _metric_checks(traj, scaled_problem(problem, s), depth, s)]
+                 for s in scales]
+    metric = [min(group, key=lambda c: c.value - c.required) for group in zip(*per_scale)]
+    checks = [c for c in metric if c.kind == "depth"]
+    if all(c.value > 0 for c in depth):
+        checks += _visibility_checks(traj, problem, points_D, image_widening_px(problem, uncertainty))
+    checks += [c for c in metric if c.kind != "depth"]
     return Verification(checks + _rotation_checks(traj))
+
+
+def _metric_checks(traj, problem, depth: list[Check], s: float) -> list[Check]:
+    """The checks whose requirements are lengths, for the problem scaled by s
+    (vsplan.robust.scaled_problem): the depth checks of the unscaled problem (the depths do not
+    depend on s, their requirement is s d_min), the workspace and the obstacles."""
+    return ([replace(c, required=s * c.required) for c in depth] + _workspace_checks(traj, problem)
+            + _obstacle_checks(traj, problem, problem.planner.obstacle_clearance))
 
 
 #: Smallest ||r(a)||^2 accepted for a freed rotation, relative to the end points' (R(a) of eq. 17
@@ -130,22 +157,23 @@ def _depth_checks(traj, problem, points) -> list[Check]:
                   problem.planner.min_depth, i) for i in range(len(points))]
 
 
-def _visibility_checks(traj, problem, points) -> list[Check]:
-    """Distance of each corrected image point (eq. 28) to each screen border, pixels."""
+def _visibility_checks(traj, problem, points, widening_px: float = 0.0) -> list[Check]:
+    """Distance of each corrected image point (eq. 28) to each screen border, less the mid-path
+    widening (vsplan.robust.widening_profile), pixels."""
     f, _ = camera_frame_polynomials(traj, problem.intrinsics, points)
     g = image_numerators(f, image_corrections(f, problem.points_initial, problem.points_desired))
     f3 = np.pad(f[:, :, 2], ((0, 0), (0, 1)))
-    numerators, denominators, names, index = [], [], [], []
-    for i in range(len(points)):
-        for j, axis in enumerate("uv"):
-            lo, hi = problem.screen[j]
-            numerators += [g[i, :, j] - lo * f3[i], hi * f3[i] - g[i, :, j]]
-            denominators += [f3[i], f3[i]]
-            names += [f"visibility of point {i} ({axis} - {lo:g})", f"visibility of point {i} ({hi:g} - {axis})"]
-            index += [i, i]
-    values, at = rational_minima(np.array(numerators), np.array(denominators), axis=1)
-    return [Check(name, "visibility", float(v), float(a), problem.planner.margin_px, i)
-            for name, v, a, i in zip(names, values, at, index)]
+    lo, hi = problem.screen[:, 0], problem.screen[:, 1]
+    # [point, axis, side]: the distance to the lower and to the upper border, times f3
+    numerators = np.stack([g - lo * f3[:, :, None], hi * f3[:, :, None] - g], axis=-1)
+    if widening_px > 0:
+        widened = product(widening_profile(widening_px)[None], f[:, :, 2], axis=1)[:, :, None, None]
+        numerators = difference(numerators, widened, axis=1)
+    values, at = rational_minima(numerators, f3[:, :, None, None], axis=1)
+    return [Check(f"visibility of point {i} ({axis} - {lo[j]:g})" if k == 0 else
+                  f"visibility of point {i} ({hi[j]:g} - {axis})", "visibility", float(values[i, j, k]),
+                  float(at[i, j, k]), problem.planner.margin_px, i)
+            for i in range(len(points)) for j, axis in enumerate("uv") for k in range(2)]
 
 
 def _workspace_checks(traj, problem) -> list[Check]:

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from vsplan.errors import VsplanError
+from vsplan.estimation.uncertainty import estimate_uncertainty
 from vsplan.estimation.result import POOR_FIT, POOR_FIT_PX, Estimate, reprojection_rms
 from vsplan.geometry import project
 from vsplan.problem import Problem
@@ -53,7 +54,9 @@ def estimate_with_model(problem: Problem) -> Estimate:
         codes.append(POOR_FIT)
         notes.append(f"poor fit: the model reprojects at {rms:.1f} px RMS (> {POOR_FIT_PX:g} px): "
                      "the model, the point order or K_hat may be wrong")
-    return Estimate(R_ini, t_ini, points_D, "model", why, "m", rms, float("nan"), notes, codes)
+    uncertainty = estimate_uncertainty(problem, "model", R_ini, t_ini, points_D)
+    return Estimate(R_ini, t_ini, points_D, "model", why, "m", rms, float("nan"), notes, codes,
+                    uncertainty=uncertainty)
 
 
 def _pnp(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> tuple[np.ndarray, np.ndarray]:

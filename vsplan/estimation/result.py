@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vsplan.estimation.uncertainty import Uncertainty
 from vsplan.geometry import project
 
 #: Warning codes of `Estimate.warnings` (each also explained in words in `assumptions`).
@@ -40,6 +41,8 @@ class Estimate:
             poses that explain the data within the noise differ (the planner's `ambiguous`
             verdict, docs/method.md).
         candidates: number of distinct refined pose hypotheses compared.
+        uncertainty: the linearized 99 % uncertainty of the estimate (scale range, rotation,
+            direction, image bound; vsplan.estimation.uncertainty).
     """
 
     R_ini: np.ndarray
@@ -54,6 +57,7 @@ class Estimate:
     warnings: list[str] = field(default_factory=list)
     ambiguity: str | None = None
     candidates: int = 1
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
 
 
 def reprojection_rms(K: np.ndarray, R_ini: np.ndarray, t_ini: np.ndarray, points: np.ndarray,

@@ -9,15 +9,20 @@ from vsplan.constraints import TrajectoryData
 from vsplan.estimation import Estimate
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
+from vsplan.robust import certified_scales, scaled_problem
 from vsplan.trajectory import evaluate
 
 
 def endpoint_failure(problem: Problem, est: Estimate, traj: TrajectoryData) -> str | None:
-    """The first constraint that already fails at a = 0 or a = 1, described, or None."""
+    """The first constraint that already fails at a = 0 or a = 1, described, or None; the metric
+    ones at every certified scale (vsplan.robust)."""
+    scales = certified_scales(problem, est.uncertainty)
     for name, a in (("a = 0 (initial view)", 0.0), ("a = 1 (desired view)", 1.0)):
-        failure = failure_at(problem, est, traj, a)
-        if failure:
-            return f"{failure} already fails at {name}"
+        for s in scales:
+            failure = failure_at(scaled_problem(problem, s), est, traj, a)
+            if failure:
+                where = f" (the problem as seen at scale {s:.4g} of the estimate's range)" if len(scales) > 1 else ""
+                return f"{failure} already fails at {name}{where}"
     return None
 
 

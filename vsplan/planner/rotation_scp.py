@@ -31,12 +31,12 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from vsplan.certificates import normalize, polynomial_minima
-from vsplan.constraints import (PolynomialFamily, TrajectoryData, linearized_families,
-                                obstacle_halfspace_polynomials, squared_norm_polynomial,
-                                workspace_polynomials)
+from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated, linearized_families,
+                                squared_norm_polynomial, workspace_polynomials)
 from vsplan.planner.convex_step import add_path_length, solve_step
-from vsplan.planner.families import exact_obstacle_family, fixed_trajectory_families, image_families
-from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, reaimed_normals
+from vsplan.planner.families import (exact_obstacle_family, fixed_trajectory_families, image_families,
+                                     labeled, scaled_problems)
+from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, obstacle_family, reaimed_normals
 from vsplan.planner.state import BACKOFF_UNITS, FixedPlanning, Outcome, Planning, Step, decreases
 from vsplan.polynomials import product
 from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_matrix
@@ -96,7 +96,7 @@ class RotationPlanning(Planning):
     def check(self, z: np.ndarray) -> Verification:
         """The exact verification of the trajectory (x, y) of z (timed)."""
         t0 = time.perf_counter()
-        v = verify(self.problem, self.est.points_D, self.coefficients(z), self.rotation(z))
+        v = verify(self.problem, self.est.points_D, self.coefficients(z), self.rotation(z), self.est.uncertainty)
         self.timer.verify += time.perf_counter() - t0
         return v
 
@@ -216,7 +216,7 @@ def _rotation_families(rot: RotationPlanning, rotation: np.ndarray, separation) 
     families = image_families(rot.problem, rot.est, traj)
     camera_points = np.reshape(rot.problem.planner.camera_points, (-1, 3))
     if rot.problem.obstacles and separation is None:
-        families.append(exact_obstacle_family(rot.problem, traj))
+        families.append(exact_obstacle_family(rot.problem, rot.est, traj))
     elif rot.problem.obstacles and len(camera_points):
         families += _planes(rot, traj, separation)
     return families
@@ -227,19 +227,17 @@ def _fixed_families(rot: RotationPlanning, separation) -> list[PolynomialFamily]
     camera points, the camera center's separating planes."""
     C0, M = rot.family.basis()
     traj = TrajectoryData(C0, M, rot.traj.rotation)
-    families = [workspace_polynomials(traj, list(rot.problem.workspace), BACKOFF_UNITS)]
+    families = [labeled(workspace_polynomials(traj, list(q.workspace), BACKOFF_UNITS), s, count)
+                for s, q, count in scaled_problems(rot.problem, rot.est)]
     if separation is not None and not len(np.reshape(rot.problem.planner.camera_points, (-1, 3))):
         families += _planes(rot, traj, separation)
     return families
 
 
 def _planes(rot: RotationPlanning, traj: TrajectoryData, separation) -> list[PolynomialFamily]:
-    o = rot.problem.planner
-    return [obstacle_halfspace_polynomials(traj, k, np.asarray(ob.center),
-                                           ob.radius + o.obstacle_clearance + BACKOFF_UNITS,
-                                           separation[0][k], separation[1][k],
-                                           np.reshape(o.camera_points, (-1, 3)))
-            for k, ob in enumerate(rot.problem.obstacles)]
+    return [concatenated([labeled(obstacle_family(q, traj, k, separation[0][k], separation[1][k]), s, count)
+                          for s, q, count in scaled_problems(rot.problem, rot.est)])
+            for k in range(len(rot.problem.obstacles))]
 
 
 def _merit(rot: RotationPlanning, z: np.ndarray, separation) -> float:

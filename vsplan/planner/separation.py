@@ -13,8 +13,11 @@ from __future__ import annotations
 import numpy as np
 
 from vsplan.certificates import normalize, polynomial_minima
-from vsplan.constraints import PolynomialFamily, obstacle_halfspace_polynomials
+from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated,
+                                obstacle_halfspace_polynomials)
+from vsplan.planner.families import labeled, scaled_problems
 from vsplan.planner.state import BACKOFF_UNITS, Planning
+from vsplan.problem import Problem
 from vsplan.trajectory import evaluate
 
 #: Sub-interval counts tried for the separating half-spaces of each obstacle.
@@ -26,25 +29,36 @@ BENDS = 4
 def obstacle_families(run: Planning, normals: list[np.ndarray], breaks: list[np.ndarray]
                       ) -> list[PolynomialFamily]:
     """One normalized family per obstacle: its half-spaces on every sub-interval, kept at the
-    planner's clearance (plus the backoff) from the sphere."""
-    clearance = run.problem.planner.obstacle_clearance + BACKOFF_UNITS
-    return [normalize(obstacle_family(run, k, ob.radius + clearance, normals[k], breaks[k]))
-            for k, ob in enumerate(run.problem.obstacles)]
+    planner's clearance (plus the backoff) from the sphere, at every certified scale
+    (vsplan.robust: the same planes for the sphere as the estimate sees it at each end)."""
+    return [normalize(robust_obstacle_family(run, k, normals[k], breaks[k]))
+            for k in range(len(run.problem.obstacles))]
 
 
-def obstacle_family(run: Planning, k: int, radius: float, normals: np.ndarray,
-                    breaks: np.ndarray) -> PolynomialFamily:
-    """Half-spaces of obstacle k for the camera center and the planner's camera points.
+def robust_obstacle_family(run: Planning, k: int, normals: np.ndarray, breaks: np.ndarray,
+                           backoff: float = BACKOFF_UNITS) -> PolynomialFamily:
+    """Obstacle k's half-spaces (`obstacle_family`) at every certified scale, stacked."""
+    return concatenated([labeled(obstacle_family(q, run.traj, k, normals, breaks, backoff), s, count)
+                         for s, q, count in scaled_problems(run.problem, run.est)])
+
+
+def obstacle_family(problem: Problem, traj: TrajectoryData, k: int, normals: np.ndarray,
+                    breaks: np.ndarray, backoff: float = BACKOFF_UNITS) -> PolynomialFamily:
+    """Half-spaces of obstacle k for the camera center and the planner's camera points, at the
+    radius plus the planner's clearance plus `backoff`.
 
     Args:
-        run: the planning run.
+        problem: the problem (possibly scaled, vsplan.robust.scaled_problem).
+        traj: the trajectory family.
         k: obstacle index.
-        radius: sphere radius plus the clearance kept, problem units.
         normals: (pieces, 3) unit normals, one per sub-interval, F_des.
         breaks: (pieces + 1,) sub-interval ends in [0, 1].
+        backoff: extra distance, problem units.
     """
-    return obstacle_halfspace_polynomials(run.traj, k, np.asarray(run.problem.obstacles[k].center), radius,
-                                          normals, breaks, np.reshape(run.problem.planner.camera_points, (-1, 3)))
+    ob = problem.obstacles[k]
+    return obstacle_halfspace_polynomials(traj, k, np.asarray(ob.center),
+                                          ob.radius + problem.planner.obstacle_clearance + backoff,
+                                          normals, breaks, np.reshape(problem.planner.camera_points, (-1, 3)))
 
 
 def initial_separation(run: Planning, pieces: int, bend: int):
@@ -89,6 +103,11 @@ def initial_separation(run: Planning, pieces: int, bend: int):
     return normals, [breaks] * len(normals)
 
 
+def family_width(run: Planning) -> int:
+    """Members per sub-interval of an obstacle family: the camera center and its camera points."""
+    return 1 + len(run.problem.planner.camera_points)
+
+
 def point_normal(point: np.ndarray, center: np.ndarray) -> np.ndarray:
     """The unit vector from the center to the point (any unit vector if they coincide)."""
     w = np.asarray(point, float) - center
@@ -117,7 +136,6 @@ def reaimed_normals(run: Planning, x: np.ndarray, normals: list[np.ndarray],
     points) satisfies the re-aimed half-space on the whole sub-interval, so that it stays
     feasible and the cost cannot increase."""
     C = run.coefficients(x)
-    radius_extra = run.problem.planner.obstacle_clearance
     new = []
     for k, ob in enumerate(run.problem.obstacles):
         rel = C.copy()
@@ -126,8 +144,9 @@ def reaimed_normals(run: Planning, x: np.ndarray, normals: list[np.ndarray],
         samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
         candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
         candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
-        family = obstacle_family(run, k, ob.radius + radius_extra, candidates, breaks[k])
-        slack = polynomial_minima(family.coefficients(x))[0].reshape(len(lo), -1)
+        family = robust_obstacle_family(run, k, candidates, breaks[k], backoff=0.0)
+        slack = polynomial_minima(family.coefficients(x))[0].reshape(-1, len(lo), family_width(run))
+        slack = slack.transpose(1, 0, 2).reshape(len(lo), -1)
         keep = slack.min(axis=1) >= BACKOFF_UNITS  # ||r(a)||^2 <= 1, so this covers the backoff
         new.append(np.where(keep[:, None], candidates, normals[k]))
     return new

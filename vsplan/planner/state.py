@@ -108,7 +108,7 @@ class Planning:
     def check(self, x: np.ndarray) -> Verification:
         """Independent verification of the trajectory of x (timed)."""
         t0 = time.perf_counter()
-        v = verify(self.problem, self.est.points_D, self.coefficients(x), self.traj.rotation)
+        v = verify(self.problem, self.est.points_D, self.coefficients(x), self.traj.rotation, self.est.uncertainty)
         self.timer.verify += time.perf_counter() - t0
         return v
 

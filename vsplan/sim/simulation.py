@@ -193,7 +193,8 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
                                   obstacles_W=r.obstacles_W, workspace_D=r.spec.workspace,
                                   scale_points=r.scale_points, planner=planner, name=r.spec.name,
                                   noise_px=r.spec.camera.noise_px,
-                                  model=bool(r.spec.target and r.spec.target.model))
+                                  model=bool(r.spec.target and r.spec.target.model),
+                                  calibration_uncertainty=r.spec.camera.K_hat_uncertainty)
     except VsplanError as error:
         raise VsplanError(f"{error} (scenario key 'target.scale_points')") from None
 

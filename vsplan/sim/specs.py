@@ -125,6 +125,8 @@ class CameraSpec:
         measurement_noise_px: per-frame uniform noise of the free camera's features, pixels.
         frame_rate_hz: camera frames per second.
         seed: seed of all noise.
+        K_hat_uncertainty: what the planner is told of K_hat's error, the problem's
+            `calibration_uncertainty` ({focal_rel, principal_px}; empty: none).
     """
 
     K: list[list[float]] = field(default_factory=lambda: K_PAPER.tolist())
@@ -134,6 +136,7 @@ class CameraSpec:
     measurement_noise_px: float = 0.0
     frame_rate_hz: float = LoopTiming.frame_rate_hz
     seed: int = 0
+    K_hat_uncertainty: dict = field(default_factory=dict)
 
 
 @dataclass

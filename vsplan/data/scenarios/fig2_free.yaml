@@ -25,6 +25,7 @@ planner:
   translation_degree: 2
   obstacle_clearance: 0.02
   on_ambiguity: best      # as in the paper, plan for the estimate; the plan says it is ambiguous (docs/method.md)
+  uncertainty: nominal    # as in the paper, margins for the estimate itself; the model variants are robust
 robot:
   mode: free
 controller:
