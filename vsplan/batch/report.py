@@ -28,6 +28,8 @@ MARGIN_COLUMNS = [
     ("final_translation_error_m", "final translation error", "m"),
     ("final_rotation_error_deg", "final rotation error", "deg"),
     ("depth_ratio", "estimated / true depth (median over points)", ""),
+    ("true_scale", "estimated / true scale of the scene", ""),
+    ("image_widening_px", "mid-path widening of the image margin", "px"),
 ]
 TIMING_COLUMNS = [
     ("plan_total_ms", "planning", "ms"),
@@ -87,6 +89,8 @@ def summarize(config: BatchConfig, rows: list[dict], damaged_lines: list[int] | 
         "certified": rate(rows, "certified"),
         "success": rate(rows, "success") if config.closed_loop else None,
         "success_given_certified": rate(certified, "success") if config.closed_loop else None,
+        "scale_covered": (rate(metric, "scale_covered") if (metric := [r for r in rows if r.get("scale_covered")
+                                                                       is not None]) else None),
         "ambiguous_pose": {"count": len(ambiguous),
                            "success": sum(bool(r.get("success")) for r in ambiguous)},
         "margins": {c: quantiles(r.get(c) for r in (certified if c.startswith("plan_") else rows))
@@ -119,7 +123,8 @@ def markdown(summary: dict) -> str:
                   f"| success of certified runs | {pct(s['success_given_certified'])} |"]
     lines += [f"| outcomes | {', '.join(f'{k} {v}' for k, v in s['outcomes'].items() if v)} |",
               f"| ambiguous pose warned | {s['ambiguous_pose']['count']} runs, "
-              f"{s['ambiguous_pose']['success']} of them succeeded |", ""]
+              f"{s['ambiguous_pose']['success']} of them succeeded |",
+              f"| true scale inside the estimate's scale range (metric plans) | {pct(s.get('scale_covered'))} |", ""]
     lines += ["| quantity | n | min | 5 % | median | 95 % | max |", "|---|---|---|---|---|---|---|"]
     for column, label, unit in MARGIN_COLUMNS + TIMING_COLUMNS:
         q = s["margins"].get(column) or s["timings"].get(column)

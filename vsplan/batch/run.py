@@ -48,6 +48,8 @@ COLUMNS: list[tuple[str, type]] = [
     ("K_hat_cy", float),
     ("certified", bool), ("plan_status", str), ("plan_reason", str), ("estimation_method", str),
     ("ambiguous_pose", bool), ("reprojection_rms_px", float), ("depth_ratio", float),
+    ("scale_range_lo", float), ("scale_range_hi", float), ("true_scale", float),
+    ("scale_covered", bool), ("image_widening_px", float),
     ("plan_units", str), ("plan_min_image_margin_px", float), ("plan_min_depth", float),
     ("plan_min_obstacle_clearance", float), ("plan_min_workspace_slack", float),
     ("plan_steps", int),
@@ -220,12 +222,29 @@ def plan_columns(plan, resolved) -> dict:
         "ambiguous_pose": "ambiguous_pose" in (est.get("warnings") or []),
         "reprojection_rms_px": est.get("reprojection_rms_px"),
         "depth_ratio": depth_ratio(plan, resolved), "plan_units": plan.units,
+        **scale_columns(plan, resolved),
         "plan_min_image_margin_px": m.get("min_image_margin_px"), "plan_min_depth": m.get("min_depth"),
         "plan_min_obstacle_clearance": m.get("min_obstacle_clearance"),
         "plan_min_workspace_slack": m.get("min_workspace_slack"),
         "plan_steps": plan.solver.get("steps"),
         **{f"plan_{k}_ms": t.get(k) for k in ("total", "estimate", "build", "solve", "verify")},
     }
+
+
+def scale_columns(plan, resolved) -> dict:
+    """The estimate's scale range, the true scale (estimated / true RMS distance of the points
+    from the desired camera center, vsplan.estimation.uncertainty) and whether the range holds
+    it (metric plans only), and the image widening the planner used."""
+    u = plan.estimation.get("uncertainty") or {}
+    lo, hi = u.get("scale_range", (None, None))
+    out = {"scale_range_lo": lo, "scale_range_hi": hi, "true_scale": None, "scale_covered": None,
+           "image_widening_px": u.get("image_px") if plan.planner.get("uncertainty") == "robust" else 0.0}
+    if plan.units == "m" and lo is not None:
+        true_D = resolved.X_WC_desired.inverse().multiply(resolved.points_W.T).T
+        rms = lambda P: float(np.sqrt(np.mean(np.sum(np.asarray(P, float) ** 2, axis=1))))  # noqa: E731
+        out["true_scale"] = rms(plan.points_D) / rms(true_D)
+        out["scale_covered"] = bool(lo <= out["true_scale"] <= hi)
+    return out
 
 
 def depth_ratio(plan, resolved) -> float | None:
