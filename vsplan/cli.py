@@ -84,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vsplan: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader of stdout went away (`| head`): stop quietly, as the docs advise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_ERROR
     except SystemExit as exc:  # Drake's DRAKE_DEMAND ends as SystemExit: a solver failure, not an exit
         print(f"vsplan: error: solver failure: {one_line(exc.code)}", file=sys.stderr)
         return EXIT_ERROR
@@ -218,11 +221,24 @@ def summary(result, problem, output: Path, figure: str | None) -> str:
         f"             reprojection {result.estimation['reprojection_rms_px']:.3f} px RMS, units: {unit}",
     ]
     lines += [f"note         {a}" for a in result.estimation.get("assumptions", [])]
+    lines += uncertainty_lines(result.estimation.get("uncertainty"), problem.planner.uncertainty)
     lines.append(f"status       {result.status.upper()}: {result.reason}")
     lines += margin_lines(m, result.checks, unit)
     lines.append("timings ms   " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
     lines.append(f"wrote        {output}" + (f", {figure}" if figure else ""))
     return "\n".join(lines)
+
+
+def uncertainty_lines(u: dict | None, mode: str) -> list[str]:
+    """The estimate's 99 % uncertainty and how the certificate used it (nothing when the data
+    are noise-free)."""
+    if not u or (u["scale_range"][1] / u["scale_range"][0] - 1 < 1e-6 and u["image_px"] < 1e-3):
+        return []
+    lo, hi = u["scale_range"]
+    use = ("metric margins certified at both scales, image margin widened mid-path" if mode == "robust"
+           else "not used: planner.uncertainty is nominal")
+    return [f"uncertainty  99 %: scale x[{lo:.3f}, {hi:.3f}], rotation {u['rotation_deg']:.2f} deg, "
+            f"direction {u['direction_deg']:.2f} deg, image {u['image_px']:.2f} px ({use})"]
 
 
 def margin_lines(margins: dict, checks: list[dict], unit: str) -> list[str]:
