@@ -69,9 +69,10 @@ def plan_title(plan: Plan, name: str | None = None) -> str:
 def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
                compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
     """3D view in F_des: initial and desired cameras (frusta), a few lighter intermediate
-    frames, the path with arrows in the direction of travel, the points, the obstacles (solid)
-    with their clearance (wireframe), and the workspace half-spaces (translucent faces of the
-    region they allow, `drawing.draw_workspace`).
+    frames, the path with arrows in the direction of travel, the real paths t(a) / s at both ends
+    of a robust plan's scale range (thin), the points, the obstacles (solid) with their clearance
+    (wireframe), and the workspace half-spaces (translucent faces of the region they allow,
+    `drawing.draw_workspace`).
 
     Args:
         plan: the plan to draw.
@@ -89,6 +90,9 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
     ax.plot(*points.T, "k.", ms=6, label="object points $\\hat q_i$")
     ax.plot(*path.T, color=PATH_COLOR, lw=2, label=f"planned path ({plan.status})")
     draw_direction(ax, path, PATH_COLOR)
+    for s, style in zip(certified_scale_range(plan), (":", "-.")):
+        ax.plot(*(path / s).T, style, color=PATH_COLOR, lw=1, alpha=0.8,
+                label=f"real path if the scene is {s:.3g}x the estimate's")
     for other, label in compare:
         ax.plot(*display_coordinates(other.translation_at(_SAMPLES)).T, "--", color="tab:gray", lw=1.5, label=label)
         failure = first_failure(other)
@@ -113,9 +117,28 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
     return settle_layout(ax.figure) if own else ax.figure
 
 
+def certified_scale_range(plan: Plan) -> tuple[float, ...]:
+    """(s_lo, s_hi) of a robust plan with a scale range wider than 0.1 % (the real path is
+    t(a) / s, vsplan.robust), else ()."""
+    u = plan.estimation.get("uncertainty") or {}
+    lo, hi = u.get("scale_range", (1.0, 1.0))
+    if plan.planner.get("uncertainty", "robust") != "robust" or hi / lo < 1.001:
+        return ()
+    return (lo, hi)
+
+
+def image_widening(plan: Plan) -> float:
+    """The mid-path widening of a robust plan's image margin, pixels (0 when none)."""
+    u = plan.estimation.get("uncertainty") or {}
+    if plan.planner.get("uncertainty", "robust") != "robust" or u.get("image_px", 0.0) < 1e-3:
+        return 0.0
+    return float(u["image_px"])
+
+
 def plot_image(plan: Plan, problem=None, ax=None, compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
     """Image plane: initial points "o", desired points "x", planned image trajectories numbered
-    by point index (the binding one highlighted), the screen and the screen shrunk by the margin.
+    by point index (the binding one highlighted), the screen, the screen shrunk by the margin and,
+    for a robust plan, by the margin plus its mid-path widening at a = 1/2.
 
     Args:
         plan: the plan to draw.
@@ -132,6 +155,12 @@ def plot_image(plan: Plan, problem=None, ax=None, compare: Sequence[tuple[Plan, 
     if margin:
         ax.add_patch(Rectangle((u0 + margin, v0 + margin), u1 - u0 - 2 * margin, v1 - v0 - 2 * margin,
                                fill=False, color="0.45", lw=0.8, ls="--", label=f"screen less the {margin:g} px margin"))
+    widening = image_widening(plan)
+    if widening:
+        inner = margin + widening
+        ax.add_patch(Rectangle((u0 + inner, v0 + inner), u1 - u0 - 2 * inner, v1 - v0 - 2 * inner,
+                               fill=False, color="0.45", lw=0.8, ls=":",
+                               label=f"and less the widening at a = 1/2 ({widening:.1f} px, zero at the ends)"))
     for other, label in compare:
         _draw_compared_tracks(ax, other, label)
     binding = binding_check(plan, "visibility")
