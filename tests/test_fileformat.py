@@ -14,7 +14,7 @@ from vsplan.errors import VsplanError
 from vsplan.fileformat import (
     MAX_MAGNITUDE, boolean, check_keys, check_output_file, check_output_folder, choice, excerpt,
     integer, make_output_folder, numbers, number, one_line, read_mapping, shipped_file,
-    shipped_files, string, write_text,
+    shipped_files, string, unit_vector, write_text,
 )
 from vsplan.plans import load_plan, plan_from_dict
 
@@ -64,6 +64,13 @@ def test_positive_and_integer_and_others():
         "unknown mode 'frea' in 'robot.mode' (did you mean 'free'?)"
     assert message(choice, "robot", "mode", ("arm", "free")) == \
         "unknown mode 'robot' in 'mode' (expected one of arm, free)"
+
+
+def test_unit_vector_normalizes_within_the_tolerance_and_refuses_beyond():
+    assert unit_vector([0, 0, 1 + 1e-7], "n", 1e-6) == pytest.approx([0.0, 0.0, 1.0], abs=1e-15)
+    assert message(unit_vector, [0, 0, 0], "n", 1e-6) == "'n' must be a unit vector (norm 0)"
+    assert message(unit_vector, [0, 0.6, 0.6], "v[2]", 1e-6) == "'v[2]' must be a unit vector (norm 0.848528)"
+    assert message(unit_vector, [0, 1], "n", 1e-6) == "'n' must be a list of 3 numbers (got 2 entries)"
 
 
 def test_check_keys_suggests_the_us_spelling():

@@ -26,6 +26,16 @@ def test_round_trip_yaml_and_json(tmp_path, good):
         assert back.obstacles == p.obstacles and back.planner == p.planner and back.scale == p.scale
 
 
+def test_viewing_angle_round_trip(good):
+    normals = [[0.0, 0.0, 1.0]] * 8 + [None]
+    p = problem_from_dict({**good, "viewing_angle": {"max_deg": 60, "normals": normals, "frame": "desired"}})
+    assert p.viewing_angle.max_deg == 60.0 and p.viewing_angle.frame == "desired"
+    assert np.isnan(p.viewing_angle.normals[8]).all()
+    back = problem_from_dict(p.to_dict())
+    np.testing.assert_array_equal(back.viewing_angle.normals, p.viewing_angle.normals)
+    assert problem_from_dict(good).viewing_angle is None and "viewing_angle" not in problem_from_dict(good).to_dict()
+
+
 def test_defaults(good):
     p = problem_from_dict(good)
     assert p.planner == PlannerOptions(translation_degree=2)
@@ -88,6 +98,23 @@ def edit(d, path, value):
     (("workspace",), [{"direction": [1e308, 0, 0], "origin": [0, 0, 0], "distance": 0}],
      "'workspace[0].direction[0]' must be a number <= 1e+06"),
     (("colour",), 1, "unknown key 'colour'"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [[0, 0, 1]] * 9}, "missing key 'viewing_angle.frame'"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [[0, 0, 1]] * 9, "frame": "model"},
+     "'viewing_angle.frame' is model but the problem has no 'model_points'"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [[0, 0, 1]] * 9, "frame": "camera"},
+     "unknown frame 'camera' in 'viewing_angle.frame' (expected one of desired, model)"),
+    (("viewing_angle",), {"max_deg": 90, "normals": [[0, 0, 1]] * 9, "frame": "desired"},
+     "'viewing_angle.max_deg' must be below 90 degrees"),
+    (("viewing_angle",), {"max_deg": 0, "normals": [[0, 0, 1]] * 9, "frame": "desired"},
+     "'viewing_angle.max_deg' must be positive"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [[0, 0, 1]] * 8, "frame": "desired"},
+     "'viewing_angle.normals' must have one row per image point (9), got 8"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [[0, 0, 1]] * 8 + [[0, 0, 2]], "frame": "desired"},
+     "'viewing_angle.normals[8]' must be a unit vector (norm 2)"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [[0, 0, 1]] * 8 + [[0, "1", 0]], "frame": "desired"},
+     "'viewing_angle.normals[8][1]' must be a number, not a string"),
+    (("viewing_angle",), {"max_deg": 60, "normals": [None] * 9, "frame": "desired"},
+     "'viewing_angle.normals' has no normal (every row is null)"),
 ])
 def test_bad_input_names_the_key(good, path, value, message):
     with pytest.raises(VsplanError, match=None) as info:

@@ -21,8 +21,8 @@ import yaml
 
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    check_format, check_keys, excerpt, integer, mapping, number, numbers, read_mapping, sequence,
-    string, write_text,
+    check_format, check_keys, choice, excerpt, integer, mapping, number, numbers, read_mapping,
+    sequence, string, unit_vector, write_text,
 )
 from vsplan.planner_options import PlannerOptions, check_planner, planner_options
 
@@ -48,6 +48,21 @@ class Obstacle:
 
 
 @dataclass(frozen=True)
+class ViewingAngle:
+    """Each point with a normal is seen within max_deg of it for every a (vsplan.viewing).
+
+    Attributes:
+        max_deg: largest angle between a point's surface normal and its line of sight, degrees.
+        normals: (n, 3) unit normals, NaN rows for points without one.
+        frame: "model" (the frame of `model_points`) or "desired" (F_des).
+    """
+
+    max_deg: float
+    normals: np.ndarray
+    frame: str
+
+
+@dataclass(frozen=True)
 class Problem:
     """A validated planning problem. Arrays are numpy, pixels and problem units as documented."""
 
@@ -64,6 +79,7 @@ class Problem:
     noise_px: float = 1.0
     model_points: np.ndarray | None = None
     units: str | None = None
+    viewing_angle: ViewingAngle | None = None
 
     @property
     def n_points(self) -> int:
@@ -92,12 +108,16 @@ class Problem:
             d["units"] = self.units
         if self.model_points is not None:
             d["model_points"] = [None if np.isnan(q).any() else q.tolist() for q in self.model_points]
+        if self.viewing_angle is not None:
+            v = self.viewing_angle
+            d["viewing_angle"] = {"max_deg": v.max_deg, "frame": v.frame,
+                                  "normals": [None if np.isnan(q).any() else q.tolist() for q in v.normals]}
         return d
 
 
 _TOP_KEYS = {"format", "name", "intrinsics", "image_size", "screen", "points_initial",
              "points_desired", "scale", "workspace", "obstacles", "planner", "noise_px", "model_points",
-             "units"}
+             "units", "viewing_angle"}
 #: Values of the problem's `units`: meters (needs `scale` or `model_points`) or ||t_ini|| = 1.
 UNITS = ("m", "normalized")
 #: Tolerance on the norm of a workspace direction (it must be a unit vector).
@@ -164,6 +184,7 @@ def problem_from_dict(data: Any, name: str = "problem") -> Problem:
         model_points=_model_points(data.get("model_points"), len(p_ini)),
         units=None if data.get("units") is None else string(data["units"], "units").lower(),
     )
+    problem = replace(problem, viewing_angle=_viewing_angle(data.get("viewing_angle"), problem))
     _check_units(problem)
     return problem
 
@@ -262,6 +283,35 @@ def _model_points(value: Any, n: int) -> np.ndarray | None:
         if row is not None:
             model[i] = _array(row, f"model_points[{i}]", (3,))
     return model
+
+
+#: Frames of `viewing_angle.normals`.
+VIEWING_FRAMES = ("model", "desired")
+
+
+def _viewing_angle(value: Any, p: Problem) -> ViewingAngle | None:
+    """`viewing_angle`: max_deg in (0, 90), one unit normal (or null) per point, frame."""
+    if value is None:
+        return None
+    e = check_keys(mapping(value, "viewing_angle"), "viewing_angle", {"max_deg", "normals", "frame"},
+                   {"max_deg", "normals", "frame"})
+    max_deg = number(e["max_deg"], "viewing_angle.max_deg", 0.0, 90.0, positive=True)
+    if max_deg >= 90.0:
+        raise VsplanError("'viewing_angle.max_deg' must be below 90 degrees (got 90)")
+    frame = choice(e["frame"], "viewing_angle.frame", VIEWING_FRAMES)
+    if frame == "model" and p.model_points is None:
+        raise VsplanError("'viewing_angle.frame' is model but the problem has no 'model_points'")
+    rows = sequence(e["normals"], "viewing_angle.normals")
+    if len(rows) != p.n_points:
+        raise VsplanError(f"'viewing_angle.normals' must have one row per image point ({p.n_points}), "
+                          f"got {len(rows)}")
+    normals = np.full((p.n_points, 3), np.nan)
+    for i, row in enumerate(rows):
+        if row is not None:
+            normals[i] = unit_vector(row, f"viewing_angle.normals[{i}]", UNIT_DIRECTION_TOL)
+    if np.isnan(normals).all():
+        raise VsplanError("'viewing_angle.normals' has no normal (every row is null)")
+    return ViewingAngle(max_deg, normals, frame)
 
 
 def _halfspace(value: Any, k: int) -> Halfspace:

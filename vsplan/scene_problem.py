@@ -58,7 +58,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
                        workspace_D: Sequence[dict] = (),
                        scale_points: tuple[int, int] | None = None,
                        planner: dict | None = None, name: str | None = None,
-                       noise_px: float | None = None, model: bool = False) -> dict:
+                       noise_px: float | None = None, model: bool = False,
+                       normals_W: np.ndarray | None = None, max_view_deg: float | None = None) -> dict:
     """A problem dictionary (the problem-file schema, docs/formats.md) as the planner receives it.
 
     Args:
@@ -76,6 +77,11 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
             `noise_px` is its standard deviation, noise_px / sqrt(3) (None: the file's default).
         model: give the planner the object points as `model_points` (the object frame is W;
             a known object, the paper's CAD model).
+        normals_W: (n, 3) unit surface normals of the points in W (NaN rows for none), or None:
+            with them the problem gets a `viewing_angle` of `max_view_deg` degrees, its normals
+            in the model frame W with `model`, else rotated into F_des (the user tells the
+            planner the surfaces as seen from the desired view).
+        max_view_deg: the viewing-angle limit, degrees (needed with `normals_W`).
 
     Returns:
         The problem dictionary (points rounded to 1e-6 px, intrinsics and centers to 1e-9).
@@ -110,4 +116,28 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
         problem["noise_px"] = round(float(noise_px) / 3.0 ** 0.5, 9)
     if model:
         problem["model_points"] = np.round(np.asarray(points_W, float), 9).tolist()
+    if normals_W is not None:
+        problem["viewing_angle"] = viewing_angle_entry(normals_W, X_DW, max_view_deg, model)
     return problem
+
+
+def viewing_angle_entry(normals_W: np.ndarray, X_DW: RigidTransform, max_deg: float, model: bool) -> dict:
+    """The problem file's `viewing_angle` (docs/formats.md): normals in the model frame W
+    (frame `model`) with a model, else in F_des (frame `desired`), unit to 1e-12."""
+    n = np.asarray(normals_W, float)
+    if not model:
+        n = n @ X_DW.rotation().matrix().T
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    rows = [None if np.isnan(v).any() else np.round(v, 12).tolist() for v in n]
+    return {"max_deg": float(max_deg), "frame": "model" if model else "desired", "normals": rows}
+
+
+def target_normals_W(dice: Sequence, discs_W: np.ndarray, disc_normal_W: Sequence[float]) -> np.ndarray:
+    """(n, 3) unit surface normals of a target's points in W, in the order of its points (every
+    die's dots, the face normal of its shown face; then the explicit discs, all facing
+    `disc_normal_W`)."""
+    dots = [np.tile(die.pose().rotation().multiply(np.asarray(die.face_normal_D, float)), (len(die.dot_centers_die()), 1))
+            for die in dice]
+    n = np.asarray(disc_normal_W, float)
+    discs = np.tile(n / np.linalg.norm(n), (len(discs_W), 1))
+    return np.vstack(dots + [discs]).reshape(-1, 3)

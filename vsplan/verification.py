@@ -17,6 +17,7 @@ from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfsp
                                 squared_norm_polynomial)
 from vsplan.polynomials import evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
+from vsplan.viewing import viewing_checks
 
 
 @dataclass
@@ -25,11 +26,13 @@ class Check:
 
     Attributes:
         name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
-        kind: "visibility", "depth", "workspace", "obstacle" or "rotation" (gamma >= 2 only).
-        value: the exact minimum on [0, 1] (pixels for visibility, problem units otherwise).
+        kind: "visibility", "depth", "workspace", "obstacle", "viewing" or "rotation" (gamma >= 2
+            only).
+        value: the exact minimum on [0, 1] (pixels for visibility, degrees for viewing: the
+            margin max_deg - angle, vsplan.viewing; problem units otherwise).
         at: the abscissa a where it is attained.
         required: the smallest acceptable value.
-        index: what the check is about, by kind: the object point (visibility, depth), the
+        index: what the check is about, by kind: the object point (visibility, depth, viewing), the
             obstacle (obstacle, for the camera center and for every camera point), the
             workspace half-space (workspace); None when nothing is indexed.
     """
@@ -76,7 +79,8 @@ class Verification:
         """Smallest margin of each kind, in the units of that kind (pixels or problem units)."""
         out = {}
         for kind, key in (("visibility", "min_image_margin_px"), ("depth", "min_depth"),
-                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance")):
+                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance"),
+                          ("viewing", "min_viewing_margin_deg")):
             worst = self.worst(kind)
             if worst is not None:
                 out[key] = worst.value
@@ -103,6 +107,7 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
         checks += _visibility_checks(traj, problem, points_D)
     checks += _workspace_checks(traj, problem)
     checks += _obstacle_checks(traj, problem, o.obstacle_clearance)
+    checks += viewing_checks(traj, problem, points_D)
     return Verification(checks + _rotation_checks(traj))
 
 

@@ -174,6 +174,19 @@ def numbers(value: Any, key: str, shape: tuple[int | None, ...], low: float = -M
     return [numbers(v, f"{key}[{i}]", shape[1:], low, high) for i, v in enumerate(value)]
 
 
+def unit_vector(value: Any, key: str, tolerance: float) -> list:
+    """A 3-vector of numbers of norm 1 within `tolerance`, normalized.
+
+    Raises:
+        VsplanError: naming `key`: not 3 numbers, or a norm off by more than `tolerance`.
+    """
+    v = numbers(value, key, (3,))
+    norm = math.sqrt(sum(x * x for x in v))
+    if abs(norm - 1.0) > tolerance:
+        raise VsplanError(f"'{key}' must be a unit vector (norm {norm:.6g})")
+    return [x / norm for x in v]
+
+
 def check_format(data: dict, expected: int, what: str, required: bool = True) -> None:
     """Refuse a file whose `format` is not `expected` (missing is allowed unless `required`)."""
     if "format" not in data and not required:

@@ -10,6 +10,7 @@ from vsplan.estimation import Estimate
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
 from vsplan.trajectory import evaluate
+from vsplan.viewing import trajectory_ends, viewing_failure_at
 
 
 def endpoint_failure(problem: Problem, est: Estimate, traj: TrajectoryData) -> str | None:
@@ -51,4 +52,4 @@ def failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) 
             j = int(np.argmin(clearance))
             what = "" if j == 0 else f", camera point {j - 1}"
             return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
-    return None
+    return viewing_failure_at(problem, est.points_D, t, trajectory_ends(traj.C0), BACKOFF_UNITS)

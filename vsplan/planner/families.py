@@ -12,12 +12,14 @@ from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomi
 from vsplan.estimation import Estimate
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
+from vsplan.viewing import viewing_polynomials
 
 
 def constraint_families(p: Problem, est: Estimate, traj: TrajectoryData) -> list[PolynomialFamily]:
-    """Visibility, depth and workspace families of a trajectory family, unnormalized (some may
-    be empty)."""
-    return image_families(p, est, traj) + [workspace_polynomials(traj, list(p.workspace), BACKOFF_UNITS)]
+    """Visibility, depth, workspace and viewing-angle families of a trajectory family,
+    unnormalized (some may be empty)."""
+    return image_families(p, est, traj) + [workspace_polynomials(traj, list(p.workspace), BACKOFF_UNITS),
+                                           viewing_polynomials(traj, p, est.points_D, BACKOFF_UNITS)]
 
 
 def image_families(p: Problem, est: Estimate, traj: TrajectoryData) -> list[PolynomialFamily]:

@@ -41,6 +41,7 @@ from vsplan.planner.state import BACKOFF_UNITS, FixedPlanning, Outcome, Planning
 from vsplan.polynomials import product
 from vsplan.trajectory import RotationFamily, line_decision_vector, path_energy_matrix
 from vsplan.verification import Verification, verify
+from vsplan.viewing import viewing_polynomials
 
 #: Most sequential convex programs of one run (accepted or rejected).
 SCP_ITERATIONS = 40
@@ -227,7 +228,8 @@ def _fixed_families(rot: RotationPlanning, separation) -> list[PolynomialFamily]
     camera points, the camera center's separating planes."""
     C0, M = rot.family.basis()
     traj = TrajectoryData(C0, M, rot.traj.rotation)
-    families = [workspace_polynomials(traj, list(rot.problem.workspace), BACKOFF_UNITS)]
+    families = [workspace_polynomials(traj, list(rot.problem.workspace), BACKOFF_UNITS),
+                viewing_polynomials(traj, rot.problem, rot.est.points_D, BACKOFF_UNITS)]
     if separation is not None and not len(np.reshape(rot.problem.planner.camera_points, (-1, 3))):
         families += _planes(rot, traj, separation)
     return families

@@ -1,0 +1,145 @@
+"""The viewing-angle constraint: known angles, the pyramid inside the cone, exact check against
+dense sampling, and the planner keeping a detour within the limit (vsplan.viewing)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vsplan.constraints import TrajectoryData
+from vsplan.examples import fig1_scene, paper_dice
+from vsplan.planner import plan
+from vsplan.problem import problem_from_dict
+from vsplan.scene_problem import target_normals_W, viewing_angle_entry
+from vsplan.verification import verify
+from vsplan.viewing import (ENDPOINT_SLACK_DEG, angle_deg, largest_angle, model_rotation,
+                            pyramid_faces, viewing_checks, viewing_polynomials)
+
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def test_a_camera_on_the_normal_sees_at_zero_degrees():
+    angle, _ = largest_angle(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]), np.zeros(3), Z)
+    assert angle == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_parabola_through_60_degrees_at_its_middle():
+    # t(a) = (4 tan 60 a (1 - a), 0, 1): on the normal at both ends, 60 deg from it at a = 1/2
+    k = 4.0 * np.tan(np.radians(60.0))
+    angle, at = largest_angle(np.array([[0.0, 0.0, 1.0], [k, 0.0, 0.0], [-k, 0.0, 0.0]]), np.zeros(3), Z)
+    assert angle == pytest.approx(60.0, abs=1e-9) and at == pytest.approx(0.5, abs=1e-9)
+
+
+def test_a_path_behind_the_surface_reports_more_than_90_degrees():
+    angle, at = largest_angle(np.array([[1.0, 0.0, 1.0], [0.0, 0.0, -2.0]]), np.zeros(3), Z)
+    assert angle == pytest.approx(135.0) and at == 1.0
+
+
+unit = st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: np.linalg.norm(v) > 0.1).map(
+    lambda v: np.array(v) / np.linalg.norm(v))
+
+
+@settings(max_examples=200, deadline=None)
+@given(unit, st.floats(5.0, 85.0), st.lists(unit, max_size=3), st.integers(3, 12), st.integers(0, 2 ** 31))
+def test_the_pyramid_lies_inside_the_cone_and_reaches_it_toward_the_ends(n, theta_deg, toward, faces, seed):
+    theta = np.radians(theta_deg)
+    h = pyramid_faces(n, theta, np.array(toward).reshape(-1, 3), faces)
+    assert len(h) >= faces and np.allclose(np.linalg.norm(h, axis=1), 1.0) and np.all(h @ n > 0)
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(4000, 3))
+    inside = np.all(d @ h.T >= 0, axis=1)
+    assert np.all(angle_deg(d[inside], n) <= theta_deg + 1e-7)
+    for w in toward:  # the direction at the cone's angle at w's azimuth is an edge: in the pyramid
+        side = w - (w @ n) * n
+        if np.linalg.norm(side) > 1e-6:
+            edge = np.cos(theta) * n + np.sin(theta) * side / np.linalg.norm(side)
+            assert np.min(h @ edge) >= -1e-9
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(0, 2 ** 31), st.integers(1, 4))
+def test_the_exact_largest_angle_agrees_with_4001_samples(seed, degree):
+    rng = np.random.default_rng(seed)
+    C = rng.normal(size=(degree + 1, 3))
+    C[0] += [0.0, 0.0, 3.0]  # mostly above the surface, sometimes crossing it
+    q, n = rng.normal(scale=0.3, size=3), Z
+    a = np.linspace(0.0, 1.0, 4001)
+    t = np.polynomial.polynomial.polyval(a, C).T
+    sampled = angle_deg(t - q, n).max()
+    exact, at = largest_angle(C, q, n)
+    assert exact >= sampled - 1e-9
+    assert exact - sampled < 1e-3
+    assert angle_deg(np.polynomial.polynomial.polyval(at, C) - q, n) == pytest.approx(exact, abs=1e-6)
+
+
+def fig1_problem(max_deg: float, normals_W=None) -> dict:
+    """Paper Fig. 1 with the dice's model and the dots' face normals (one sphere on the line)."""
+    scene = fig1_scene()
+    scene.model = True
+    d = scene.to_problem()
+    normals = target_normals_W(paper_dice(), np.zeros((0, 3)), Z) if normals_W is None else normals_W
+    d["viewing_angle"] = viewing_angle_entry(normals, scene.X_DW(), max_deg, True)
+    return d
+
+
+def test_model_rotation_recovers_the_desired_view():
+    scene = fig1_scene()
+    R = model_rotation(scene.points_W, scene.points_D())
+    np.testing.assert_allclose(R, scene.X_DW().rotation().matrix(), atol=1e-12)
+
+
+def test_a_detour_is_kept_within_the_limit():
+    """Fig. 1's detour around the sphere sees dot 3 at 50.0 deg (48.4 deg on the straight line and
+    at the ends), and dots 1 and 2 beyond their angles at the ends (their limits: more than 49 deg
+    there); with a 49 deg limit the planner finds another detour, within every limit."""
+    with_limit = problem_from_dict(fig1_problem(49.0))
+    free = plan(problem_from_dict({k: v for k, v in fig1_problem(49.0).items() if k != "viewing_angle"}))
+    assert free.certified
+    unconstrained = verify(with_limit, free.points_D, free.translation, free.rotation)
+    failed = [c for c in unconstrained.failures() if c.kind == "viewing"]
+    assert [c.index for c in failed] == [1, 2, 3] and failed[2].value == pytest.approx(-1.0, abs=0.1)
+    constrained = plan(with_limit)
+    assert constrained.certified, constrained.reason
+    viewing = [c for c in constrained.checks if c["kind"] == "viewing"]
+    assert len(viewing) == 9 and all(c["passed"] for c in viewing)
+    assert constrained.margins["min_viewing_margin_deg"] >= 0.0
+    assert next(c for c in viewing if c["index"] == 3)["name"] == "viewing angle of point 3 (margin to 49 deg)"
+
+
+def test_a_point_seen_from_behind_its_surface_is_refused_at_the_initial_view():
+    normals = target_normals_W(paper_dice(), np.zeros((0, 3)), Z)
+    normals[0] *= -1.0
+    result = plan(problem_from_dict(fig1_problem(60.0, normals)))
+    assert result.status == "infeasible"
+    assert result.reason.startswith("viewing angle of point 0 (")
+    assert "already fails at a = 0 (initial view)" in result.reason
+
+
+def test_a_measured_view_beyond_the_limit_raises_that_point_s_limit():
+    """Dot 0 is seen at 74 deg in Fig. 1's initial view: its limit becomes that angle plus
+    ENDPOINT_SLACK_DEG, the others keep 60 deg or their own end angles."""
+    p = problem_from_dict(fig1_problem(60.0))
+    line = np.array([[0.0, 0.0, 0.0]] * 2)
+    estimate_points = fig1_scene().points_D()
+    line[0] = fig1_scene().X_DC_initial().translation()
+    line[1] = -line[0]
+    checks = viewing_checks(TrajectoryData(line, np.zeros((6, 0)), np.array([[0, 0, 0, 1.0]] * 2)), p,
+                            estimate_points)
+    assert checks[0].value == pytest.approx(ENDPOINT_SLACK_DEG) and checks[0].at == 0.0
+    assert "margin to 74" in checks[0].name
+    assert checks[3].name == "viewing angle of point 3 (margin to 60 deg)" and checks[3].value > 11.0
+
+
+def test_the_pyramid_family_has_one_member_per_face_of_every_point():
+    p = problem_from_dict(fig1_problem(60.0))
+    C0 = np.array([fig1_scene().X_DC_initial().translation(), -fig1_scene().X_DC_initial().translation(),
+                   np.zeros(3)])
+    M = np.zeros((9, 3))
+    M[6:] = np.eye(3)  # the quadratic coefficient free
+    family = viewing_polynomials(TrajectoryData(C0, M, np.array([[0, 0, 0, 1.0]] * 2)), p,
+                                 fig1_scene().points_D(), 0.0)
+    assert family.kind == "viewing" and len(family) >= 9 * 8
+    assert family.labels[0] == "viewing angle of point 0 (face 0)"
+    # the straight line (x = 0) is inside every pyramid: the cones are convex, the ends inside
+    a = np.linspace(0, 1, 101)
+    assert np.all(np.polynomial.polynomial.polyval(a, family.coefficients(np.zeros(3)).T) > -1e-12)
