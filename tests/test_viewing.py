@@ -143,3 +143,62 @@ def test_the_pyramid_family_has_one_member_per_face_of_every_point():
     # the straight line (x = 0) is inside every pyramid: the cones are convex, the ends inside
     a = np.linspace(0, 1, 101)
     assert np.all(np.polynomial.polynomial.polyval(a, family.coefficients(np.zeros(3)).T) > -1e-12)
+
+
+# ------------------------------------------------------------------ the simulator
+
+def test_the_free_sensor_loses_a_dot_beyond_the_detector_limit():
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from vsplan.examples import K_PAPER
+    from vsplan.geometry import look_at
+    from vsplan.systems.free_camera import DOT_MAX_VIEW_ANGLE_DEG, PinholeFeatureSensor, too_oblique
+
+    points = np.zeros((2, 3))
+    normals = np.array([Z, [np.nan] * 3])
+    for angle, lost in ((DOT_MAX_VIEW_ANGLE_DEG - 1.0, False), (DOT_MAX_VIEW_ANGLE_DEG + 1.0, True)):
+        b = np.radians(angle)
+        camera = 0.5 * np.array([np.sin(b), 0.0, np.cos(b)])
+        assert list(too_oblique(camera, points, normals)) == [lost, False]
+        X = RigidTransform(RotationMatrix(look_at(camera, np.zeros(3))), camera)
+        _, seen = PinholeFeatureSensor(points, K_PAPER, (640, 480), normals_W=normals).measure(X)
+        assert list(seen) == [not lost, True]
+    assert too_oblique(np.array([0.0, 0.0, -1.0]), points[:1], Z).all()  # from behind
+
+
+def scenario_problem(name: str, **target) -> dict:
+    from vsplan.sim.scenario import load_scenario, resolve, scenario_from_dict
+    from vsplan.sim.simulation import make_problem
+    from vsplan.sim.teach import teach_free
+
+    if not target:
+        spec = load_scenario(name)
+    else:
+        data = {"format": 1, "target": {"dice": "paper", "scale_points": [0, 8], **target},
+                "cameras": {"initial": {"position": [-0.22, -0.25, 0.25], "target": [0, 0, 0.03]},
+                            "desired": {"position": [-0.40, -0.02, 0.32], "target": [0, 0, 0.03]}}}
+        spec = scenario_from_dict(data)
+    r = resolve(spec)
+    views = [teach_free(r.points_W, r.K, r.image_size, X, "view").features_px
+             for X in (r.X_WC_desired, r.X_WC_initial)]
+    return make_problem(r, *views)
+
+
+def test_the_simulator_gives_the_planner_the_dots_normals_with_the_model():
+    d = scenario_problem("fig2_free_model")
+    view = d["viewing_angle"]
+    assert view["frame"] == "model" and view["max_deg"] == 70.0
+    np.testing.assert_allclose(view["normals"][5], Z)  # a dot of the face 4 on top of its die
+    assert view["normals"][0][0] == pytest.approx(-np.cos(0.1))  # face 2, die turned by -0.1 rad
+    assert "viewing_angle" not in scenario_problem("fig2_free")
+    desired = scenario_problem("", viewing_angle="on")["viewing_angle"]
+    assert desired["frame"] == "desired"
+    assert "viewing_angle" not in scenario_problem("", model=True, viewing_angle="off")
+
+
+def test_an_unknown_viewing_setting_is_one_line():
+    from vsplan.errors import VsplanError
+
+    with pytest.raises(VsplanError, match=r"^unknown viewing_angle 'yes' in 'target.viewing_angle' "
+                                          r"\(expected auto, on, off\)$"):
+        scenario_problem("", viewing_angle="yes")

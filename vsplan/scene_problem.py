@@ -20,6 +20,9 @@ from vsplan.errors import VsplanError
 
 #: Format of the problem files written (docs/formats.md).
 PROBLEM_FORMAT = 1
+#: A scenario's `target.viewing_angle`: give the planner the points' normals with the model
+#: (`auto`), always (`on`: without a model, in F_des from the true geometry) or never (`off`).
+VIEWING_SETTINGS = ("auto", "on", "off")
 
 
 def scale_entry(points_W: np.ndarray, pair: tuple[int, int]) -> dict:
@@ -130,6 +133,14 @@ def viewing_angle_entry(normals_W: np.ndarray, X_DW: RigidTransform, max_deg: fl
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     rows = [None if np.isnan(v).any() else np.round(v, 12).tolist() for v in n]
     return {"max_deg": float(max_deg), "frame": "model" if model else "desired", "normals": rows}
+
+
+def planner_normals(target: Any, normals_W: np.ndarray) -> np.ndarray | None:
+    """The normals a scenario hands the planner, or None, by its `target.viewing_angle`
+    (VIEWING_SETTINGS; `target`: the scenario's TargetSpec, or None for the default "auto"):
+    without a model the planner cannot know the surfaces unless the scenario says so (`on`)."""
+    setting, model = ("auto", False) if target is None else (target.viewing_angle, target.model)
+    return normals_W if setting == "on" or (setting == "auto" and model) else None
 
 
 def target_normals_W(dice: Sequence, discs_W: np.ndarray, disc_normal_W: Sequence[float]) -> np.ndarray:

@@ -129,7 +129,8 @@ def AddPlannedServoLoop(builder: DiagramBuilder, trajectory: ImageTrajectory,
 def AddFreeFlyingCamera(builder: DiagramBuilder, points_W: np.ndarray, K: np.ndarray,
                         image_size: tuple[int, int], X_WC0: RigidTransform,
                         frame_period_s: float = 1.0 / FRAME_RATE_HZ, noise_px: float = 0.0,
-                        seed: int = 0, spheres_W: np.ndarray | None = None
+                        seed: int = 0, spheres_W: np.ndarray | None = None,
+                        normals_W: np.ndarray | None = None
                         ) -> tuple[FreeFlyingCamera, PinholeFeatureSensor]:
     """Adds a FreeFlyingCamera ("free_camera") and its PinholeFeatureSensor ("features").
 
@@ -146,10 +147,11 @@ def AddFreeFlyingCamera(builder: DiagramBuilder, points_W: np.ndarray, K: np.nda
         noise_px: per-frame uniform image noise half-width, pixels.
         seed: noise seed.
         spheres_W: (m, 4) sphere obstacles (center in W, radius; meters) hiding points.
+        normals_W: (n, 3) surface normals of the points in W (seen too obliquely: lost), or None.
     """
     camera = builder.AddNamedSystem("free_camera", FreeFlyingCamera(X_WC0, frame_period_s))
     sensor = builder.AddNamedSystem("features", PinholeFeatureSensor(
-        points_W, K, image_size, frame_period_s, noise_px, seed, spheres_W))
+        points_W, K, image_size, frame_period_s, noise_px, seed, spheres_W, normals_W))
     builder.Connect(camera.GetOutputPort("X_WC"), sensor.GetInputPort("X_WC"))
     return camera, sensor
 
@@ -217,7 +219,8 @@ def MakeFreeCameraServoLoop(points_W: np.ndarray, K: np.ndarray, image_size: tup
                             X_WC0: RigidTransform, trajectory: ImageTrajectory, K_hat: np.ndarray,
                             gains: ControllerGains, timing: LoopTiming,
                             noise_px: float = 0.0, seed: int = 0,
-                            spheres_W: np.ndarray | None = None) -> ServoLoop:
+                            spheres_W: np.ndarray | None = None,
+                            normals_W: np.ndarray | None = None) -> ServoLoop:
     """The free-flying camera loop (no arm, analytic projection with the true K).
 
     Args:
@@ -232,11 +235,12 @@ def MakeFreeCameraServoLoop(points_W: np.ndarray, K: np.ndarray, image_size: tup
         noise_px: per-frame uniform image noise half-width, pixels.
         seed: noise seed.
         spheres_W: (m, 4) sphere obstacles (center in W, radius; meters) hiding points.
+        normals_W: (n, 3) surface normals of the points in W (seen too obliquely: lost), or None.
     """
     builder = DiagramBuilder()
     period = 1.0 / timing.frame_rate_hz
     camera, sensor = AddFreeFlyingCamera(builder, points_W, K, image_size, X_WC0, period,
-                                         noise_px, seed, spheres_W)
+                                         noise_px, seed, spheres_W, normals_W)
     servo = AddPlannedServoLoop(builder, trajectory, sensor.GetOutputPort("features"),
                                 sensor.GetOutputPort("valid"), K_hat, gains,
                                 timing.tracking_time_s, period)

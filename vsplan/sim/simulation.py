@@ -31,7 +31,7 @@ from vsplan.fileformat import check_output_folder, make_output_folder
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import planner_options, problem_from_dict
-from vsplan.scene_problem import add_view_noise, problem_from_views
+from vsplan.scene_problem import add_view_noise, planner_normals, problem_from_views, target_normals_W
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
 from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
@@ -53,6 +53,7 @@ from vsplan.sim.servo import (
 from vsplan.sim.station import StationConfig
 from vsplan.sim.teach import ArmTeacher, TaughtView, teach_free
 from vsplan.systems.controller import ControllerGains
+from vsplan.systems.free_camera import DOT_MAX_VIEW_ANGLE_DEG
 from vsplan.systems.reference import (
     EndpointCorrectedTrajectory,
     FixedImageGoal,
@@ -176,7 +177,9 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
     with a scale (meters) and `robot.camera_link_points`, the vertices of a polytope enclosing the
     links rigid with the camera (arm.camera_link_points, camera frame) are appended to
     `planner.camera_points`, so the plan keeps the camera housing and the last wrist link out of
-    the obstacles too, not only the camera center.
+    the obstacles too, not only the camera center. The dots' surface normals, with the detector's
+    limit DOT_MAX_VIEW_ANGLE_DEG, make the problem's `viewing_angle` when `target.viewing_angle`
+    says so (scene_problem.planner_normals).
 
     Raises:
         VsplanError: obstacles or a workspace without `target.scale_points` (meters in a
@@ -193,9 +196,16 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
                                   obstacles_W=r.obstacles_W, workspace_D=r.spec.workspace,
                                   scale_points=r.scale_points, planner=planner, name=r.spec.name,
                                   noise_px=r.spec.camera.noise_px,
-                                  model=bool(r.spec.target and r.spec.target.model))
+                                  model=bool(r.spec.target and r.spec.target.model),
+                                  normals_W=planner_normals(r.spec.target, target_normals(r)),
+                                  max_view_deg=DOT_MAX_VIEW_ANGLE_DEG)
     except VsplanError as error:
         raise VsplanError(f"{error} (scenario key 'target.scale_points')") from None
+
+
+def target_normals(r: ResolvedScenario) -> np.ndarray:
+    """(n, 3) unit surface normals of the target's points in W (scene_problem.target_normals_W)."""
+    return target_normals_W(r.dice, r.discs_W, r.spec.target.normal if r.spec.target else (0.0, 0.0, 1.0))
 
 
 def _guards_camera_links(r: ResolvedScenario) -> bool:
@@ -245,7 +255,8 @@ def _run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView
         loop = MakeFreeCameraServoLoop(r.points_W, r.K, r.image_size, initial.X_WC, trajectory,
                                        plan.K_hat, _gains(r), timing,
                                        spec.camera.measurement_noise_px, spec.camera.seed,
-                                       [list(s.center) + [s.radius] for s in r.obstacles_W])
+                                       [list(s.center) + [s.radius] for s in r.obstacles_W],
+                                       target_normals(r))
         return run_servo_loop(loop, spec.duration_s, initial.features_px)
     loop = MakeArmServoLoop(station, initial.q, initial.features_px, trajectory, plan.K_hat,
                             _gains(r), timing, spec.controller.gate_px)

@@ -87,6 +87,8 @@ class TargetSpec:
         scale_points: indices of two points whose distance is known (CAD), or [] for no scale.
         model: hand the planner the object's points as its model (`model_points`, meters):
             the target is a known object, so the pose of each view comes from PnP.
+        viewing_angle: hand the planner the dots' surface normals (`viewing_angle`, limit
+            DOT_MAX_VIEW_ANGLE_DEG): "auto" with the model, "on" always, "off" never.
     """
 
     dice: str = ""
@@ -95,6 +97,7 @@ class TargetSpec:
     disc_radius: float = DOT_RADIUS_M
     scale_points: list[int] = field(default_factory=lambda: [0, 1])
     model: bool = False
+    viewing_angle: str = "auto"
 
 
 @dataclass

@@ -17,6 +17,14 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 from vsplan.geometry import project, skew
 from vsplan.systems.features import FRAME_RATE_HZ
 
+#: Largest angle between a dot's surface normal and its line of sight at which the dot detector
+#: measures it, degrees: the rendered detector (features.dark_blob_centroids) kept a die dot seen
+#: at 71 deg and lost one at 74 deg for half a second (docs/simulation.md, Fig. 2 arm seeds 0-2;
+#: a disc seen at angle b is an ellipse of axis ratio 1 / cos b, a few pixels wide there), so
+#: the analytic sensor loses a dot beyond 70 deg, and the simulator gives the planner the same
+#: limit (`viewing_angle.max_deg`, vsplan.sim.simulation.make_problem).
+DOT_MAX_VIEW_ANGLE_DEG = 70.0
+
 
 def se3_exp(V_C: np.ndarray, dt: float) -> RigidTransform:
     """X_C0C1, the motion of a frame moving with constant body twist V_C for dt seconds.
@@ -135,12 +143,23 @@ def occluded(camera_W: np.ndarray, points_W: np.ndarray, spheres_W: np.ndarray) 
     return np.any(distance < spheres_W[None, :, 3], axis=1)
 
 
+def too_oblique(camera_W: np.ndarray, points_W: np.ndarray, normals_W: np.ndarray,
+            max_deg: float = DOT_MAX_VIEW_ANGLE_DEG) -> np.ndarray:
+    """(n,) bool: point i is seen more than `max_deg` from its unit surface normal (or from
+    behind); False for NaN normals (points without a surface)."""
+    d = np.asarray(camera_W, float) - np.asarray(points_W, float).reshape(-1, 3)
+    cosine = np.einsum("nk,nk->n", d, np.asarray(normals_W, float).reshape(-1, 3))
+    with np.errstate(invalid="ignore"):
+        return cosine < np.cos(np.radians(max_deg)) * np.linalg.norm(d, axis=1)
+
+
 class PinholeFeatureSensor(LeafSystem):
     """Analytic camera: projects the true object points every `period_s` (paper eq. 3).
 
     Drop-in replacement for a renderer + DotFeatureTracker (same output ports). A point behind
-    the camera, outside the image or hidden by a sphere obstacle (its sight line from the camera
-    center passes through the sphere) is reported lost (valid = 0) and holds its last position.
+    the camera, outside the image, hidden by a sphere obstacle (its sight line from the camera
+    center passes through the sphere) or seen beyond DOT_MAX_VIEW_ANGLE_DEG from its surface
+    normal (when normals are given) is reported lost (valid = 0) and holds its last position.
     Before the first frame (t = 0, or set_features) every feature is invalid (valid = 0,
     features 0, ever_lost 0), so that a controller wired to it commands nothing until it
     has measured. Outputs depend on the state only: the sensor breaks the algebraic loop.
@@ -166,7 +185,7 @@ class PinholeFeatureSensor(LeafSystem):
 
     def __init__(self, points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
                  period_s: float = 1.0 / FRAME_RATE_HZ, noise_px: float = 0.0, seed: int = 0,
-                 spheres_W: np.ndarray | None = None):
+                 spheres_W: np.ndarray | None = None, normals_W: np.ndarray | None = None):
         """Args:
             points_W: (n, 3) object points in W.
             K: (3, 3) true intrinsics, pixels.
@@ -176,10 +195,13 @@ class PinholeFeatureSensor(LeafSystem):
             seed: seed of the noise.
             spheres_W: (m, 4) sphere obstacles (center in W and radius, meters) that hide the
                 points behind them; None for none.
+            normals_W: (n, 3) unit surface normals of the points in W (NaN rows: no surface),
+                or None for none.
         """
         super().__init__()
         self._points = np.asarray(points_W, float)
         self._spheres = np.zeros((0, 4)) if spheres_W is None else np.asarray(spheres_W, float).reshape(-1, 4)
+        self._normals = np.full(self._points.shape, np.nan) if normals_W is None else np.asarray(normals_W, float)
         self._K = np.asarray(K, float)
         self._size = tuple(image_size)
         self._noise = float(noise_px)
@@ -206,14 +228,16 @@ class PinholeFeatureSensor(LeafSystem):
     def measure(self, X_WC: RigidTransform, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(n, 2) projections (pixels) and (n,) visibility from camera pose X_WC.
 
-        A point is visible in front of the camera, inside the image and not hidden by a sphere.
+        A point is visible in front of the camera, inside the image, not hidden by a sphere and
+        within DOT_MAX_VIEW_ANGLE_DEG of its normal.
         The noise of a frame is a function of (seed, t) only, so that runs repeat exactly.
         """
         p, depth = project(self._K, X_WC.rotation().matrix(), X_WC.translation(), self._points)
         if self._noise > 0:
             rng = np.random.default_rng([self._seed, int(round(t * 1e6))])
             p = p + rng.uniform(-self._noise, self._noise, p.shape)
-        hidden = occluded(X_WC.translation(), self._points, self._spheres)
+        hidden = occluded(X_WC.translation(), self._points, self._spheres) | \
+            too_oblique(X_WC.translation(), self._points, self._normals)
         return p, visible(p, depth, self._size) & ~hidden
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
