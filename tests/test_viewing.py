@@ -12,8 +12,15 @@ from vsplan.planner import plan
 from vsplan.problem import problem_from_dict
 from vsplan.scene_problem import target_normals_W, viewing_angle_entry
 from vsplan.verification import verify
-from vsplan.viewing import (ENDPOINT_SLACK_DEG, angle_deg, largest_angle, model_rotation,
-                            pyramid_faces, viewing_checks, viewing_polynomials)
+from vsplan.viewing import (
+    ENDPOINT_SLACK_DEG,
+    angle_deg,
+    largest_angle,
+    model_rotation,
+    pyramid_faces,
+    viewing_checks,
+    viewing_polynomials,
+)
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -106,6 +113,16 @@ def test_a_detour_is_kept_within_the_limit():
     assert next(c for c in viewing if c["index"] == 3)["name"] == "viewing angle of point 3 (margin to 49 deg)"
 
 
+def test_vsplan_verify_re_runs_the_viewing_checks_from_the_plan_file(tmp_path):
+    from vsplan.plan_verification import audit_plan_file
+
+    result = plan(problem_from_dict(fig1_problem(49.0)))
+    result.save(tmp_path / "plan.json")
+    audit = audit_plan_file(tmp_path / "plan.json")
+    assert audit.holds, audit.reasons()
+    assert sum(c.kind == "viewing" for c in audit.verification.checks) == 9
+
+
 def test_a_point_seen_from_behind_its_surface_is_refused_at_the_initial_view():
     normals = target_normals_W(paper_dice(), np.zeros((0, 3)), Z)
     normals[0] *= -1.0
@@ -152,7 +169,11 @@ def test_the_free_sensor_loses_a_dot_beyond_the_detector_limit():
 
     from vsplan.examples import K_PAPER
     from vsplan.geometry import look_at
-    from vsplan.systems.free_camera import DOT_MAX_VIEW_ANGLE_DEG, PinholeFeatureSensor, too_oblique
+    from vsplan.systems.free_camera import (
+        DOT_MAX_VIEW_ANGLE_DEG,
+        PinholeFeatureSensor,
+        too_oblique,
+    )
 
     points = np.zeros((2, 3))
     normals = np.array([Z, [np.nan] * 3])

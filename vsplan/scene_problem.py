@@ -147,8 +147,8 @@ def target_normals_W(dice: Sequence, discs_W: np.ndarray, disc_normal_W: Sequenc
     """(n, 3) unit surface normals of a target's points in W, in the order of its points (every
     die's dots, the face normal of its shown face; then the explicit discs, all facing
     `disc_normal_W`)."""
-    dots = [np.tile(die.pose().rotation().multiply(np.asarray(die.face_normal_D, float)), (len(die.dot_centers_die()), 1))
-            for die in dice]
+    dots = [np.tile(die.pose().rotation().multiply(np.asarray(die.face_normal_D, float)),
+                    (len(die.dot_centers_die()), 1)) for die in dice]
     n = np.asarray(disc_normal_W, float)
     discs = np.tile(n / np.linalg.norm(n), (len(discs_W), 1))
     return np.vstack(dots + [discs]).reshape(-1, 3)

@@ -31,6 +31,8 @@ pose in the normals' direction.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -38,6 +40,9 @@ from vsplan.constraints import PolynomialFamily, TrajectoryData, halfspace_polyn
 from vsplan.errors import VsplanError
 from vsplan.polynomials import difference, evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
+
+if TYPE_CHECKING:
+    from vsplan.verification import Check
 
 #: Fewest faces of the inscribed pyramid: consecutive edges are at most 360 / PYRAMID_FACES deg
 #: apart about the normal, so the pyramid's faces are within
@@ -116,7 +121,8 @@ def pyramid_faces(normal: np.ndarray, theta: float, toward: np.ndarray | None = 
     gaps = np.diff(np.append(start, start[0] + 2 * np.pi))
     azimuths = np.concatenate([s + g * np.arange(k) / k for s, g, k in
                                zip(start, gaps, np.ceil(gaps * faces / (2 * np.pi) - 1e-9).astype(int))])
-    edges = np.cos(theta) * n + np.sin(theta) * (np.outer(np.cos(azimuths), u) + np.outer(np.sin(azimuths), v))
+    around = np.outer(np.cos(azimuths), u) + np.outer(np.sin(azimuths), v)
+    edges = np.cos(theta) * n + np.sin(theta) * around
     h = np.cross(edges, np.roll(edges, -1, axis=0))
     h /= np.linalg.norm(h, axis=1, keepdims=True)
     return h * np.sign(h @ n)[:, None]
@@ -194,10 +200,10 @@ def _cone_rows(C: np.ndarray, q: np.ndarray, n: np.ndarray, theta: float, backof
     return [(side, np.zeros((side.size, 0))), (cone, np.zeros((cone.size, 0)))]
 
 
-def viewing_checks(traj: TrajectoryData, problem: Problem, points_D: np.ndarray) -> list:
+def viewing_checks(traj: TrajectoryData, problem: Problem, points_D: np.ndarray) -> list[Check]:
     """The exact largest viewing angle over a in [0, 1] of every point with a normal, as a
     Check of kind "viewing" (index: the point): value limit - angle (degrees), required 0."""
-    from vsplan.verification import Check  # here: vsplan.verification imports this module
+    from vsplan.verification import Check
 
     out = []
     for i, q, n, limit in viewing_limits(problem, points_D, trajectory_ends(traj.C0)):

@@ -201,7 +201,8 @@ class PinholeFeatureSensor(LeafSystem):
         super().__init__()
         self._points = np.asarray(points_W, float)
         self._spheres = np.zeros((0, 4)) if spheres_W is None else np.asarray(spheres_W, float).reshape(-1, 4)
-        self._normals = np.full(self._points.shape, np.nan) if normals_W is None else np.asarray(normals_W, float)
+        self._normals = (np.full(self._points.shape, np.nan) if normals_W is None
+                         else np.asarray(normals_W, float).reshape(-1, 3))
         self._K = np.asarray(K, float)
         self._size = tuple(image_size)
         self._noise = float(noise_px)
