@@ -15,7 +15,7 @@ from vsplan.verification import verify
 from vsplan.viewing import (
     ENDPOINT_SLACK_DEG,
     angle_deg,
-    largest_angle,
+    largest_angles,
     model_rotation,
     pyramid_faces,
     viewing_checks,
@@ -23,6 +23,11 @@ from vsplan.viewing import (
 )
 
 Z = np.array([0.0, 0.0, 1.0])
+
+
+def largest_angle(C, q, n):
+    angles, at = largest_angles(C, np.array([q]), np.array([n]))
+    return float(angles[0]), float(at[0])
 
 
 def test_a_camera_on_the_normal_sees_at_zero_degrees():
@@ -159,7 +164,10 @@ def test_the_pyramid_family_has_one_member_per_face_of_every_point():
     assert family.labels[0] == "viewing angle of point 0 (face 0)"
     # the straight line (x = 0) is inside every pyramid: the cones are convex, the ends inside
     a = np.linspace(0, 1, 101)
-    assert np.all(np.polynomial.polynomial.polyval(a, family.coefficients(np.zeros(3)).T) > -1e-12)
+    values = np.polynomial.polynomial.polyval(a, family.coefficients(np.zeros(3)).T)
+    assert np.all(values > -1e-12)
+    # the end points lie inside by far more than the SDP's backoff (1e-6 m): an edge toward each
+    assert values[:, [0, -1]].min() > 1e-5
 
 
 # ------------------------------------------------------------------ the simulator

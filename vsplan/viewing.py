@@ -129,10 +129,10 @@ def pyramid_faces(normal: np.ndarray, theta: float, toward: np.ndarray | None = 
 
 
 def angle_deg(d: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Angle between `normal` and each row of d (..., 3), degrees (180 for d = 0)."""
+    """Angle between `normal` (3,) or (..., 3) and each row of d (..., 3), degrees (180 for d = 0)."""
     d = np.asarray(d, float)
     length = np.linalg.norm(d, axis=-1)
-    cosine = np.where(length > 0, d @ normal / np.where(length > 0, length, 1.0), -1.0)
+    cosine = np.where(length > 0, np.sum(d * normal, axis=-1) / np.where(length > 0, length, 1.0), -1.0)
     return np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
 
 
@@ -183,10 +183,10 @@ def viewing_polynomials(traj: TrajectoryData, problem: Problem, points_D: np.nda
             rows.append(halfspace_polynomial(traj, h, q, backoff))
             labels.append(f"viewing angle of point {i} (face {j})")
     width = max([traj.C0.shape[0]] + [r[0].size for r in rows])
-    offsets = [np.pad(o, (0, width - o.size)) for o, _ in rows]
-    gains = [np.pad(g, ((0, width - g.shape[0]), (0, 0))) for _, g in rows]
-    return PolynomialFamily(np.reshape(offsets, (len(rows), width)),
-                            np.reshape(gains, (len(rows), width, traj.n_free)), labels, "viewing")
+    offsets, gains = np.zeros((len(rows), width)), np.zeros((len(rows), width, traj.n_free))
+    for k, (offset, gain) in enumerate(rows):
+        offsets[k, :offset.size], gains[k, :gain.shape[0]] = offset, gain
+    return PolynomialFamily(offsets, gains, labels, "viewing")
 
 
 def _cone_rows(C: np.ndarray, q: np.ndarray, n: np.ndarray, theta: float, backoff: float) -> list:
@@ -203,49 +203,63 @@ def _cone_rows(C: np.ndarray, q: np.ndarray, n: np.ndarray, theta: float, backof
 def viewing_checks(traj: TrajectoryData, problem: Problem, points_D: np.ndarray) -> list[Check]:
     """The exact largest viewing angle over a in [0, 1] of every point with a normal, as a
     Check of kind "viewing" (index: the point): value limit - angle (degrees), required 0."""
+    # imported here: vsplan.verification imports this module
     from vsplan.verification import Check
 
-    out = []
-    for i, q, n, limit in viewing_limits(problem, points_D, trajectory_ends(traj.C0)):
-        angle, at = largest_angle(traj.C0, q, n)
-        out.append(Check(f"viewing angle of point {i} (margin to {limit:.4g} deg)", "viewing",
-                         float(limit - angle), float(at), 0.0, i))
-    return out
+    limits = viewing_limits(problem, points_D, trajectory_ends(traj.C0))
+    if not limits:
+        return []
+    index, q, n, limit = (np.array(v) for v in zip(*limits))
+    angles, at = largest_angles(traj.C0, q, n)
+    return [Check(f"viewing angle of point {i} (margin to {lim:.4g} deg)", "viewing", float(lim - angle),
+                  float(a), 0.0, int(i)) for i, lim, angle, a in zip(index, limit, angles, at)]
 
 
-def largest_angle(translation: np.ndarray, point: np.ndarray, normal: np.ndarray) -> tuple[float, float]:
-    """The largest angle between `normal` and t(a) - point over a in [0, 1], degrees, and where.
+def largest_angles(translation: np.ndarray, points: np.ndarray, normals: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The largest angle between n_i and t(a) - q_i over a in [0, 1] of each point, degrees,
+    and where it is attained.
 
-    Exact when n'(t(a) - q) > 0 for every a (then it is the arccos of the square root of the
-    minimum of (n'(t - q))^2 / ||t - q||^2); otherwise the angle (at least 90 deg) where
-    n'(t - q) is smallest.
+    Exact when n_i'(t(a) - q_i) > 0 for every a (then it is the arccos of the square root of
+    the minimum of (n'(t - q))^2 / ||t - q||^2); otherwise the angle (at least 90 deg) where
+    n_i'(t - q_i) is smallest.
 
     Args:
         translation: (delta + 1, 3) coefficients of t(a), F_des.
-        point, normal: (3,) q and its unit normal n, F_des.
+        points, normals: (m, 3) points q_i and their unit normals n_i, F_des.
+
+    Returns:
+        (m,) angles in degrees and (m,) abscissae.
     """
-    rel = np.array(translation, float)
-    rel[0] -= point
-    side = rel @ normal
-    lowest, at = minima(side)
-    if lowest <= 0:
-        return float(angle_deg(evaluate(rel, at), normal)), float(at)
-    cos2, at = rational_minima(product(side, side), product(rel, rel).sum(axis=1))
-    return float(np.degrees(np.arccos(np.sqrt(np.clip(cos2, 0.0, 1.0))))), float(at)
+    rel = np.repeat(np.asarray(translation, float)[None], len(points), axis=0)  # (m, D + 1, 3)
+    rel[:, 0] -= points
+    side = np.einsum("mkj,mj->mk", rel, normals)
+    lowest, at_lowest = minima(side, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):  # ||t - q|| = 0 only where n'(t - q) = 0
+        cos2, at = rational_minima(product(side, side, axis=1), product(rel, rel, axis=1).sum(axis=2), axis=1)
+    angles = np.degrees(np.arccos(np.sqrt(np.clip(cos2, 0.0, 1.0))))
+    behind = lowest <= 0
+    if behind.any():
+        t_at = np.array([evaluate(r, a) for r, a in zip(rel[behind], at_lowest[behind])])
+        angles[behind] = angle_deg(t_at, normals[behind])
+        at[behind] = at_lowest[behind]
+    return angles, at
 
 
 def viewing_failure_at(problem: Problem, points_D: np.ndarray, t: np.ndarray,
-                       ends: np.ndarray, backoff: float) -> str | None:
-    """The first point whose pyramid (as `viewing_polynomials` builds it) does not hold the
-    camera center t with the backoff, described with its angle, or None. At an end point this
-    happens only when the estimate sees the point beyond MAX_LIMIT_DEG (from behind).
+                       ends: np.ndarray) -> str | None:
+    """The first point seen from the end point t beyond its limit (`viewing_limits`), described
+    with its angle, or None. An end point lies on an edge of each pyramid, so it is inside when
+    its angle is below the limit; it is not only when the estimate sees the point beyond
+    MAX_LIMIT_DEG there (from behind its surface).
 
     Args:
-        t: (3,) camera center, F_des.
+        t: (3,) camera center at a = 0 or 1, F_des.
         ends: (2, 3) the trajectory's end points t(0), t(1).
     """
     for i, q, n, limit in viewing_limits(problem, points_D, ends):
-        if np.min(pyramid_faces(n, np.deg2rad(limit), ends - q) @ (t - q)) < backoff:
-            return (f"viewing angle of point {i} ({float(angle_deg(t - q, n)):.1f} deg from its "
-                    f"normal in the estimated geometry, limit {limit:.4g} deg)")
+        angle = float(angle_deg(t - q, n))
+        if angle > limit - 0.5 * ENDPOINT_SLACK_DEG:
+            return (f"viewing angle of point {i} ({angle:.1f} deg from its normal in the estimated "
+                    f"geometry, limit {limit:.4g} deg)")
     return None

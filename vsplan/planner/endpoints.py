@@ -52,4 +52,4 @@ def failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) 
             j = int(np.argmin(clearance))
             what = "" if j == 0 else f", camera point {j - 1}"
             return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
-    return viewing_failure_at(problem, est.points_D, t, trajectory_ends(traj.C0), BACKOFF_UNITS)
+    return viewing_failure_at(problem, est.points_D, t, trajectory_ends(traj.C0))
