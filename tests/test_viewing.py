@@ -219,6 +219,11 @@ def test_the_simulator_gives_the_planner_the_dots_normals_with_the_model():
     assert view["frame"] == "model" and view["max_deg"] == 70.0
     np.testing.assert_allclose(view["normals"][5], Z)  # a dot of the face 4 on top of its die
     assert view["normals"][0][0] == pytest.approx(-np.cos(0.1))  # face 2, die turned by -0.1 rad
+    result = plan(problem_from_dict(d))  # K_hat of eq. 38: dot 0 estimated beyond 70 deg at a = 0
+    assert result.certified, result.reason
+    names = [c["name"] for c in result.checks if c["kind"] == "viewing"]
+    assert float(names[0].split("margin to ")[1].split(" deg")[0]) > 73.0
+    assert all(name.endswith("(margin to 70 deg)") for name in names[2:])
     assert "viewing_angle" not in scenario_problem("fig2_free")
     desired = scenario_problem("", viewing_angle="on")["viewing_angle"]
     assert desired["frame"] == "desired"

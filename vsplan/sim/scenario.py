@@ -205,8 +205,8 @@ def _check_values(s: Scenario) -> None:
         (s.controller.interaction in ("", "reference", "current", "mean"),
          f"unknown interaction '{s.controller.interaction}' in 'controller.interaction'"),
         (s.target is None or s.target.viewing_angle in VIEWING_SETTINGS,
-         f"unknown viewing_angle '{s.target and s.target.viewing_angle}' in 'target.viewing_angle' "
-         f"(expected {', '.join(VIEWING_SETTINGS)})"),
+         (f"unknown viewing_angle '{s.target and s.target.viewing_angle}' in 'target.viewing_angle' "
+          f"(expected {', '.join(VIEWING_SETTINGS)})")),
         (s.duration_s > 0, "'duration_s' must be positive"),
         (s.camera.frame_rate_hz > 0, "'camera.frame_rate_hz' must be positive"),
         (s.camera.noise_px >= 0, "'camera.noise_px' must be non-negative"),

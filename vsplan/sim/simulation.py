@@ -31,7 +31,12 @@ from vsplan.fileformat import check_output_folder, make_output_folder
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import planner_options, problem_from_dict
-from vsplan.scene_problem import add_view_noise, planner_normals, problem_from_views, target_normals_W
+from vsplan.scene_problem import (
+    add_view_noise,
+    planner_normals,
+    problem_from_views,
+    target_normals_W,
+)
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
 from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
