@@ -62,6 +62,7 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
                        scale_points: tuple[int, int] | None = None,
                        planner: dict | None = None, name: str | None = None,
                        noise_px: float | None = None, model: bool = False,
+                       calibration_uncertainty: dict | None = None,
                        normals_W: np.ndarray | None = None, max_view_deg: float | None = None) -> dict:
     """A problem dictionary (the problem-file schema, docs/formats.md) as the planner receives it.
 
@@ -80,6 +81,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
             `noise_px` is its standard deviation, noise_px / sqrt(3) (None: the file's default).
         model: give the planner the object points as `model_points` (the object frame is W;
             a known object, the paper's CAD model).
+        calibration_uncertainty: the problem's `calibration_uncertainty` ({focal_rel,
+            principal_px}), or None for none.
         normals_W: (n, 3) unit surface normals of the points in W (NaN rows for none), or None:
             with them the problem gets a `viewing_angle` of `max_view_deg` degrees, its normals
             in the model frame W with `model`, else rotated into F_des (the user tells the
@@ -119,6 +122,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
         problem["noise_px"] = round(float(noise_px) / 3.0 ** 0.5, 9)
     if model:
         problem["model_points"] = np.round(np.asarray(points_W, float), 9).tolist()
+    if calibration_uncertainty:
+        problem["calibration_uncertainty"] = dict(calibration_uncertainty)
     if normals_W is not None:
         problem["viewing_angle"] = viewing_angle_entry(normals_W, X_DW, max_view_deg, model)
     return problem

@@ -202,6 +202,7 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
                                   scale_points=r.scale_points, planner=planner, name=r.spec.name,
                                   noise_px=r.spec.camera.noise_px,
                                   model=bool(r.spec.target and r.spec.target.model),
+                                  calibration_uncertainty=r.spec.camera.K_hat_uncertainty,
                                   normals_W=planner_normals(r.spec.target, target_normals(r)),
                                   max_view_deg=DOT_MAX_VIEW_ANGLE_DEG)
     except VsplanError as error:
