@@ -19,6 +19,7 @@ from vsplan.estimation.uncertainty import Uncertainty
 from vsplan.polynomials import difference, evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
 from vsplan.robust import image_widening_px, scaled_problem, verification_scales, widening_profile
+from vsplan.viewing import viewing_checks
 
 
 @dataclass
@@ -27,11 +28,13 @@ class Check:
 
     Attributes:
         name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
-        kind: "visibility", "depth", "workspace", "obstacle" or "rotation" (gamma >= 2 only).
-        value: the exact minimum on [0, 1] (pixels for visibility, problem units otherwise).
+        kind: "visibility", "depth", "workspace", "obstacle", "viewing" or "rotation" (gamma >= 2
+            only).
+        value: the exact minimum on [0, 1] (pixels for visibility, degrees for viewing: the
+            margin max_deg - angle, vsplan.viewing; problem units otherwise).
         at: the abscissa a where it is attained.
         required: the smallest acceptable value.
-        index: what the check is about, by kind: the object point (visibility, depth), the
+        index: what the check is about, by kind: the object point (visibility, depth, viewing), the
             obstacle (obstacle, for the camera center and for every camera point), the
             workspace half-space (workspace); None when nothing is indexed.
     """
@@ -86,7 +89,8 @@ class Verification:
         """Smallest margin of each kind, in the units of that kind (pixels or problem units)."""
         out = {}
         for kind, key in (("visibility", "min_image_margin_px"), ("depth", "min_depth"),
-                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance")):
+                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance"),
+                          ("viewing", "min_viewing_margin_deg")):
             worst = self.worst(kind)
             if worst is not None:
                 out[key] = worst.value
@@ -122,6 +126,7 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
     if all(c.value > 0 for c in depth):
         checks += _visibility_checks(traj, problem, points_D, image_widening_px(problem, uncertainty))
     checks += [c for c in metric if c.kind != "depth"]
+    checks += viewing_checks(traj, problem, points_D)
     return Verification(checks + _rotation_checks(traj))
 
 

@@ -13,14 +13,16 @@ from vsplan.estimation import Estimate
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
 from vsplan.robust import certified_scales, image_widening_px, scaled_problem, widening_profile
+from vsplan.viewing import viewing_polynomials
 
 
 def constraint_families(p: Problem, est: Estimate, traj: TrajectoryData) -> list[PolynomialFamily]:
-    """Visibility, depth and workspace families of a trajectory family, unnormalized (some may
-    be empty); the workspace at each certified scale (vsplan.robust)."""
+    """Visibility, depth, workspace and viewing-angle families of a trajectory family,
+    unnormalized (some may be empty); the workspace at each certified scale (vsplan.robust; the
+    viewing angles do not depend on the scale)."""
     return image_families(p, est, traj) + [
         labeled(workspace_polynomials(traj, list(q.workspace), BACKOFF_UNITS), s, n)
-        for s, q, n in scaled_problems(p, est)]
+        for s, q, n in scaled_problems(p, est)] + [viewing_polynomials(traj, p, est.points_D, BACKOFF_UNITS)]
 
 
 def scaled_problems(p: Problem, est: Estimate) -> list[tuple[float, Problem, int]]:
