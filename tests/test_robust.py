@@ -179,3 +179,58 @@ def test_verify_recomputes_the_uncertainty_from_the_file(tmp_path):
     recomputed = recomputed_uncertainty(audit.plan, problem)
     np.testing.assert_allclose(recomputed.scale_range, result.estimation["uncertainty"]["scale_range"], rtol=1e-6)
     assert recomputed.image_px == pytest.approx(result.estimation["uncertainty"]["image_px"], rel=1e-6)
+
+
+def tracked_path_deviation(result, problem, scene, samples: int = 41) -> float:
+    """Largest distance between the camera that sees the tracked image trajectory through the
+    true geometry (the planned images with their end points moved onto the true views, PnP of
+    the true points through the true K) and the planned path at the true scale, meters."""
+    import cv2
+    a = np.linspace(0.0, 1.0, samples)
+    true_ini, true_des = scene.image_points(scene.X_WC_initial), scene.image_points(scene.X_WC_desired)
+    images = (result.image_points(a) + (1 - a)[:, None, None] * (true_ini - problem.points_initial)
+              + a[:, None, None] * (true_des - problem.points_desired))
+    P = scene.points_D()
+    scale = true_scale(result.points_D, P)
+    worst = 0.0
+    for ak, p in zip(a, images):
+        R, t = result.rotation_at(ak), result.translation_at(ak)
+        rvec, tvec = cv2.Rodrigues(R.T)[0], -R.T @ t
+        _, rvec, tvec = cv2.solvePnP(P, p.astype(float), scene.K, None, rvec, tvec, True,
+                                     flags=cv2.SOLVEPNP_ITERATIVE)
+        center = -cv2.Rodrigues(rvec)[0].T @ tvec.ravel()
+        worst = max(worst, float(np.linalg.norm(center - t / scale)))
+    return worst
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_path_allowance_bounds_the_tracked_path(seed):
+    problem, scene = fig1_model(seed, calibration=None)
+    result = plan(problem)
+    assert result.certified
+    allowance = result.estimation["uncertainty"]["path_allowance"]
+    deviation = tracked_path_deviation(result, problem, scene)
+    assert 0.0 < deviation <= allowance
+    assert "may stray up to" in result.reason
+
+
+def test_robust_path_certifies_the_clearance_plus_the_allowance(tmp_path):
+    problem, _ = fig1_model(3, calibration=None)
+    result = plan(with_planner(problem, uncertainty="robust_path"))
+    assert result.certified, result.reason
+    allowance = result.estimation["uncertainty"]["path_allowance"]
+    assert allowance > 0.005
+    lo, hi = result.estimation["uncertainty"]["scale_range"]
+    clearance = problem.planner.obstacle_clearance
+    assert dense_true_clearance(result, problem, np.geomspace(lo, hi, 21)) >= clearance + allowance - 1e-7
+    assert "includes a path allowance" in result.reason
+    result.save(tmp_path / "plan.json")
+    audit = audit_plan_file(tmp_path / "plan.json")
+    assert audit.holds, audit.reasons()
+
+
+def test_robust_path_refuses_when_the_allowance_cannot_be_kept():
+    problem, _ = fig1_model(3, K_hat=k_hat_in_box())  # the calibration box makes it about 10 cm
+    result = plan(with_planner(problem, uncertainty="robust_path"))
+    assert result.status == "infeasible"
+    assert "path allowance" in result.reason

@@ -235,10 +235,12 @@ def uncertainty_lines(u: dict | None, mode: str) -> list[str]:
     if not u or (u["scale_range"][1] / u["scale_range"][0] - 1 < 1e-6 and u["image_px"] < 1e-3):
         return []
     lo, hi = u["scale_range"]
-    use = ("metric margins certified at both scales, image margin widened mid-path" if mode == "robust"
-           else "not used: planner.uncertainty is nominal")
+    use = ("not used: planner.uncertainty is nominal" if mode == "nominal" else
+           "metric margins certified at both scales, image margin widened mid-path"
+           + (", path allowance in the clearance" if mode == "robust_path" else ""))
     return [f"uncertainty  99 %: scale x[{lo:.3f}, {hi:.3f}], rotation {u['rotation_deg']:.2f} deg, "
-            f"direction {u['direction_deg']:.2f} deg, image {u['image_px']:.2f} px ({use})"]
+            f"direction {u['direction_deg']:.2f} deg, image {u['image_px']:.2f} px"
+            + (f", path {u['path_allowance']:.4g}" if u.get("path_allowance") else "") + f" ({use})"]
 
 
 def margin_lines(margins: dict, checks: list[dict], unit: str) -> list[str]:

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vsplan.errors import VsplanError
-from vsplan.estimation.uncertainty import Uncertainty, estimate_uncertainty
+from vsplan.estimation.uncertainty import Uncertainty, estimate_uncertainty, linearize
+from vsplan.path_deviation import path_allowance
 from vsplan.plans import Plan, read_plan_file
 from vsplan.problem import Problem, problem_from_dict
 from vsplan.verification import Verification, verify
@@ -67,7 +68,8 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
                           "from the file alone (plan again to write one that can)")
     problem = problem_from_dict(plan.problem)
     uncertainty = recomputed_uncertainty(plan, problem)
-    verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty)
+    allowance = recomputed_allowance(plan, problem) if problem.planner.uncertainty == "robust_path" else 0.0
+    verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty, allowance)
     return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))
 
 
@@ -77,6 +79,15 @@ def recomputed_uncertainty(plan: Plan, problem: Problem) -> Uncertainty:
     robust checks, vsplan.robust)."""
     method = str(plan.estimation.get("method", ""))
     return estimate_uncertainty(problem, method, plan.rotation_at(0.0), plan.translation[0], plan.points_D)
+
+
+def recomputed_allowance(plan: Plan, problem: Problem) -> float:
+    """The path allowance of the file's trajectory (vsplan.path_deviation), recomputed."""
+    if not problem.obstacles:
+        return 0.0
+    lin = linearize(problem, str(plan.estimation.get("method", "")), plan.rotation_at(0.0),
+                    plan.translation[0], plan.points_D)
+    return path_allowance(problem, lin, plan.points_D, plan.translation, plan.rotation)
 
 
 def disagreements(recorded: list[dict], verification: Verification) -> list[str]:

@@ -17,7 +17,7 @@ ESTIMATORS = ("auto", "essential", "homography", "model")
 #: What the planner does when the data fit more than one distinct pose (docs/method.md).
 ON_AMBIGUITY = ("refuse", "best")
 #: How the estimate's uncertainty enters the certificate (docs/method.md, vsplan.robust).
-UNCERTAINTY = ("robust", "nominal")
+UNCERTAINTY = ("robust", "robust_path", "nominal")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
 #: Highest rotation degree accepted (gamma of eq. 23; E(r(a)) has degree 2 gamma).
@@ -55,8 +55,10 @@ class PlannerOptions:
         time_limit_s: wall-time limit of every solve, seconds (the solver's own option; CSDP
             has none); a solve stopped by it ends the plan as an error.
         uncertainty: "robust" (the metric margins hold at both ends of the estimate's scale
-            range and the image margin is widened mid-path by its image bound, vsplan.robust)
-            or "nominal" (the margins hold for the estimate itself, as in the paper).
+            range and the image margin is widened mid-path by its image bound, vsplan.robust),
+            "robust_path" (also the obstacle clearance widened by the path allowance of
+            vsplan.path_deviation) or "nominal" (the margins hold for the estimate itself, as
+            in the paper).
     """
 
     translation_degree: int = 2

@@ -25,6 +25,8 @@ import numpy as np
 from vsplan.estimation.uncertainty import Uncertainty
 from vsplan.problem import Halfspace, Obstacle, Problem
 
+#: planner.uncertainty values that carry the uncertainty into the certificate.
+ROBUST_MODES = ("robust", "robust_path")
 #: Scales at which the verification re-checks the metric margins, as fractions of the range
 #: (the certificate needs only the ends; the inner ones are an independent dense check).
 VERIFICATION_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -54,7 +56,7 @@ def certified_scales(problem: Problem, uncertainty: Uncertainty) -> tuple[float,
     """The scales the certificate must hold at: the ends of the scale range ("robust" with a
     range wider than NEGLIGIBLE_RANGE), else the estimate itself (1.0,)."""
     lo, hi = uncertainty.scale_range
-    if problem.planner.uncertainty != "robust" or hi / lo - 1.0 < NEGLIGIBLE_RANGE:
+    if problem.planner.uncertainty not in ROBUST_MODES or hi / lo - 1.0 < NEGLIGIBLE_RANGE:
         return (1.0,)
     return (lo, hi)
 
@@ -70,8 +72,16 @@ def verification_scales(problem: Problem, uncertainty: Uncertainty) -> tuple[flo
 def image_widening_px(problem: Problem, uncertainty: Uncertainty) -> float:
     """The mid-path widening w_px of the image margin (0 unless "robust"; below NEGLIGIBLE_PX
     it is the round-off of noise-free data and taken as 0)."""
-    w = uncertainty.image_px if problem.planner.uncertainty == "robust" else 0.0
+    w = uncertainty.image_px if problem.planner.uncertainty in ROBUST_MODES else 0.0
     return w if w >= NEGLIGIBLE_PX else 0.0
+
+
+def with_allowance(problem: Problem, allowance: float) -> Problem:
+    """The problem with the obstacle clearance widened by a path allowance (problem units)."""
+    if allowance <= 0.0:
+        return problem
+    return replace(problem, planner=replace(problem.planner,
+                                            obstacle_clearance=problem.planner.obstacle_clearance + allowance))
 
 
 def widening_profile(widening_px: float) -> np.ndarray:

@@ -18,7 +18,8 @@ from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfsp
 from vsplan.estimation.uncertainty import Uncertainty
 from vsplan.polynomials import difference, evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
-from vsplan.robust import image_widening_px, scaled_problem, verification_scales, widening_profile
+from vsplan.robust import (image_widening_px, scaled_problem, verification_scales, widening_profile,
+                           with_allowance)
 from vsplan.viewing import viewing_checks
 
 
@@ -100,7 +101,8 @@ class Verification:
 
 
 def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
-           rotation: np.ndarray, uncertainty: Uncertainty | None = None) -> Verification:
+           rotation: np.ndarray, uncertainty: Uncertainty | None = None,
+           allowance: float = 0.0) -> Verification:
     """Check visibility, depth, workspace and obstacles of a trajectory for every a in [0, 1].
 
     With an uncertainty and `planner.uncertainty: robust` the metric checks (depth, workspace,
@@ -113,13 +115,16 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
         translation: (delta + 1, 3) coefficients of t(a).
         rotation: (gamma + 1, 4) coefficients of r(a).
         uncertainty: the estimate's uncertainty (None: the estimate is taken as exact).
+        allowance: path allowance added to the obstacle clearance (`planner.uncertainty:
+            robust_path`, vsplan.path_deviation), problem units.
     """
     uncertainty = uncertainty or Uncertainty()
     traj = TrajectoryData(np.asarray(translation, float), np.zeros((translation.size, 0)),
                           np.asarray(rotation, float))
     scales = verification_scales(problem, uncertainty)
     depth = _depth_checks(traj, problem, points_D)
-    per_scale = [[c.at_scale(s, len(scales) > 1) for c in _metric_checks(traj, scaled_problem(problem, s), depth, s)]
+    widened = with_allowance(problem, allowance)
+    per_scale = [[c.at_scale(s, len(scales) > 1) for c in _metric_checks(traj, scaled_problem(widened, s), depth, s)]
                  for s in scales]
     metric = [min(group, key=lambda c: c.value - c.required) for group in zip(*per_scale)]
     checks = [c for c in metric if c.kind == "depth"]

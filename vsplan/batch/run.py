@@ -34,6 +34,7 @@ import numpy as np
 
 from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.errors import VsplanError
+from vsplan.robust import ROBUST_MODES
 
 OUTCOMES = ("success", "failed", "certified", "not_certified", "ambiguous", "error")
 #: failure_kind of a run whose worker process died (Dask's KilledWorker).
@@ -49,7 +50,7 @@ COLUMNS: list[tuple[str, type]] = [
     ("certified", bool), ("plan_status", str), ("plan_reason", str), ("estimation_method", str),
     ("ambiguous_pose", bool), ("reprojection_rms_px", float), ("depth_ratio", float),
     ("scale_range_lo", float), ("scale_range_hi", float), ("true_scale", float),
-    ("scale_covered", bool), ("image_widening_px", float),
+    ("scale_covered", bool), ("image_widening_px", float), ("path_allowance_m", float),
     ("plan_units", str), ("plan_min_image_margin_px", float), ("plan_min_depth", float),
     ("plan_min_obstacle_clearance", float), ("plan_min_workspace_slack", float),
     ("plan_steps", int),
@@ -238,7 +239,8 @@ def scale_columns(plan, resolved) -> dict:
     u = plan.estimation.get("uncertainty") or {}
     lo, hi = u.get("scale_range", (None, None))
     out = {"scale_range_lo": lo, "scale_range_hi": hi, "true_scale": None, "scale_covered": None,
-           "image_widening_px": u.get("image_px") if plan.planner.get("uncertainty") == "robust" else 0.0}
+           "image_widening_px": u.get("image_px") if plan.planner.get("uncertainty") in ROBUST_MODES else 0.0,
+           "path_allowance_m": u.get("path_allowance")}
     if plan.units == "m" and lo is not None:
         true_D = resolved.X_WC_desired.inverse().multiply(resolved.points_W.T).T
         rms = lambda P: float(np.sqrt(np.mean(np.sum(np.asarray(P, float) ** 2, axis=1))))  # noqa: E731

@@ -66,11 +66,51 @@ class Uncertainty:
                 "sigma_px": self.sigma_px, "calibration": list(self.calibration)}
 
 
+@dataclass(frozen=True)
+class Linearization:
+    """The estimate's first-order error model, for the quantities derived from it (here and in
+    vsplan.path_deviation).
+
+    Attributes:
+        geometry: theta -> (R_ini, t_ini, points_D) in F_des.
+        theta0: the estimate's parameters.
+        k0: (fx, fy, cx, cy) of K_hat.
+        cov: (p, p) covariance of theta under the pixel noise, sigma_eff^2 (J'J)^+.
+        shift: (p, 4) theta's move for the calibration box's half-width along each axis of k.
+        box: (4,) the box's half-widths, pixels.
+        scene_scale: points -> the scene's size (None in the normalized unit).
+        rotation: the entries of theta that are the initial view's rotation-vector error.
+        J, Jk: the residuals' Jacobians in theta and in k.
+        sigma2: sigma_eff^2, px^2.
+    """
+
+    geometry: Callable
+    theta0: np.ndarray
+    k0: np.ndarray
+    cov: np.ndarray
+    shift: np.ndarray
+    box: np.ndarray
+    scene_scale: Callable | None
+    rotation: slice
+    J: np.ndarray
+    Jk: np.ndarray
+    sigma2: float
+
+
 def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarray,
                          points_D: np.ndarray) -> Uncertainty:
     """The uncertainty of an estimate (R_ini, t_ini, points_D in F_des, problem units) of the
     given method, from the problem's views, noise_px and calibration_uncertainty alone (so that
-    `vsplan verify` recomputes it from the plan file).
+    `vsplan verify` recomputes it from the plan file)."""
+    lin = linearize(problem, method, R_ini, t_ini, points_D)
+    if lin is None:
+        return Uncertainty(sigma_px=float(problem.noise_px), calibration=problem.calibration_uncertainty)
+    return summarize(problem, lin, t_ini)
+
+
+def linearize(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarray,
+              points_D: np.ndarray) -> Linearization | None:
+    """The first-order error model of an estimate of the given method (None for "rotation").
 
     sigma_eff^2 = max(noise_px^2, C / dof), C the sum of squared pixel residuals and dof its
     degrees of freedom (n - 5 for two views, 4n - 12 - 3m for the model with m points not
@@ -82,19 +122,19 @@ def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini
                                project(problem.intrinsics, R_ini, t_ini, points_D)[0] - problem.points_initial])
     cost = float(np.sum(residual ** 2))
     if method == "rotation":
-        return Uncertainty(sigma_px=float(problem.noise_px), calibration=problem.calibration_uncertainty)
+        return None
     if method == "model":
         known = ~np.isnan(problem.model_points).any(axis=1)
         dof = max(4 * n - 12 - 3 * int((~known).sum()), 1)
         sigma2 = max(problem.noise_px ** 2, cost / dof, 1e-12)
-        return model_uncertainty(problem, R_ini, t_ini, points_D, known, sigma2)
+        return model_linearization(problem, R_ini, t_ini, points_D, known, sigma2)
     sigma2 = effective_variance(problem.noise_px, cost, n)
-    return two_view_uncertainty(problem, R_ini, t_ini, points_D, sigma2, problem.scale is not None)
+    return two_view_linearization(problem, R_ini, t_ini, points_D, sigma2, problem.scale is not None)
 
 
-def two_view_uncertainty(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray,
-                         points_D: np.ndarray, sigma2: float, metric: bool) -> Uncertainty:
-    """The uncertainty of a two-view estimate (points and initial pose free, one scale gauge).
+def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray,
+                           points_D: np.ndarray, sigma2: float, metric: bool) -> Linearization:
+    """The error model of a two-view estimate (points and initial pose free, one scale gauge).
 
     Args:
         problem: the problem (views, K_hat, calibration_uncertainty, scale).
@@ -115,13 +155,13 @@ def two_view_uncertainty(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray,
         i, j = problem.scale["points"]
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
 
-    return _propagate(problem, geometry, theta0, slice(3 * n, 3 * n + 3), t_ini, sigma2,
-                      scene_scale if metric else None)
+    return _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), sigma2,
+                          scene_scale if metric else None)
 
 
-def model_uncertainty(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
-                      known: np.ndarray, sigma2: float) -> Uncertainty:
-    """The uncertainty of a model-based estimate: the model (rows `known` of points_D) moves as a
+def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
+                        known: np.ndarray, sigma2: float) -> Linearization:
+    """The error model of a model-based estimate: the model (rows `known` of points_D) moves as a
     rigid body in F_des, the points not modeled move freely, and the initial pose is free."""
     m = int((~known).sum())
     center = points_D[known].mean(axis=0)
@@ -136,70 +176,80 @@ def model_uncertainty(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, po
     def scene_scale(points):
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1)))
 
-    return _propagate(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), t_ini, sigma2, scene_scale)
+    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), sigma2, scene_scale)
 
 
-def _propagate(problem: Problem, geometry: Callable, theta0: np.ndarray, rotation: slice,
-               t0: np.ndarray, sigma2: float, scene_scale: Callable | None) -> Uncertainty:
-    """Linearized propagation of the noise and the calibration box (module docstring).
+def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rotation: slice,
+                   sigma2: float, scene_scale: Callable | None) -> Linearization:
+    """J, the noise covariance and the calibration box's shift of theta (module docstring).
 
     Args:
         geometry: theta -> (R_ini, t_ini, points_D), with R_ini = exp([w]x) R_ini_hat for the
             entries w = theta[rotation] (so that they are the rotation vector of the error).
         theta0: the estimate's parameters.
-        t0: the estimate's t_ini.
     """
     K = problem.intrinsics
     k0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     focal_rel, principal_px = problem.calibration_uncertainty
+    J = jacobian(lambda th: view_residuals(problem, geometry, th, k0), theta0)
+    Jk = jacobian(lambda k: view_residuals(problem, geometry, theta0, k), k0)
+    N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10, hermitian=True)
+    box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
+    shift = -(N_inv @ (J.T @ Jk)) * box
+    return Linearization(geometry, theta0, k0, sigma2 * N_inv, shift, box, scene_scale, rotation, J, Jk, sigma2)
 
-    def residuals(theta, k):
-        R, t, P = geometry(theta)
-        Kk = np.array([[k[0], K[0, 1], k[2]], [0.0, k[1], k[3]], [0.0, 0.0, 1.0]])
-        return np.concatenate([(project(Kk, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
-                               (project(Kk, R, t, P)[0] - problem.points_initial).ravel()])
 
+def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """(4n,) pixel residuals of the geometry of theta through intrinsics k in the desired view
+    (first 2n) and the initial view (last 2n)."""
+    R, t, P = geometry(theta)
+    K = intrinsics_of(k, problem.intrinsics[0, 1])
+    return np.concatenate([(project(K, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
+                           (project(K, R, t, P)[0] - problem.points_initial).ravel()])
+
+
+def intrinsics_of(k: np.ndarray, skew: float = 0.0) -> np.ndarray:
+    """K of (fx, fy, cx, cy) and a skew, pixels."""
+    return np.array([[k[0], skew, k[2]], [0.0, k[1], k[3]], [0.0, 0.0, 1.0]])
+
+
+def half_width(g: np.ndarray, lin: Linearization, direct: np.ndarray | None = None) -> float:
+    """99 % half-width of a quantity with Jacobian g (rows) in theta and `direct` in the
+    box-scaled k: the noise's largest 1-D interval plus the calibration box's worst move."""
+    noise = np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(max(np.linalg.eigvalsh(g @ lin.cov @ g.T)[-1], 0.0))
+    moved = g @ lin.shift + (0.0 if direct is None else direct)
+    return float(noise + np.linalg.norm(moved, axis=0).sum())
+
+
+def summarize(problem: Problem, lin: Linearization, t0: np.ndarray) -> Uncertainty:
+    """The Uncertainty of an error model: scale range, rotation, direction, image bound."""
     def quantities(theta):
-        _, t, P = geometry(theta)
-        q = [theta[rotation]]
+        _, t, P = lin.geometry(theta)
+        q = [theta[lin.rotation]]
         if np.linalg.norm(t0) > 0:
-            u = t / np.linalg.norm(t)
-            q.append(_tangent_basis(t0).T @ u)
-        if scene_scale is not None:
-            q.append([np.log(scene_scale(P))])
+            q.append(_tangent_basis(t0).T @ (t / np.linalg.norm(t)))
+        if lin.scene_scale is not None:
+            q.append([np.log(lin.scene_scale(P))])
         return np.concatenate(q)
 
-    J = _jacobian(lambda th: residuals(th, k0), theta0)
-    Jk = _jacobian(lambda k: residuals(theta0, k), k0)
-    G = _jacobian(quantities, theta0)
-    N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10, hermitian=True)
-    cov = sigma2 * N_inv
-    box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
-    shift = -(N_inv @ (J.T @ Jk)) * box  # (p, 4): theta's move per calibration corner direction
-    z1, z2 = np.sqrt(chi2.ppf(CONFIDENCE, 1)), np.sqrt(chi2.ppf(CONFIDENCE, 2))
-
-    def half_width(rows):
-        g = G[rows]
-        noise = z1 * np.sqrt(max(np.linalg.eigvalsh(g @ cov @ g.T)[-1], 0.0))
-        return noise + np.linalg.norm(g @ shift, axis=0).sum()
-
-    rotation = half_width(slice(0, 3))
-    direction = half_width(slice(3, 5)) if np.linalg.norm(t0) > 0 else 0.0
-    log_scale = half_width(slice(G.shape[0] - 1, G.shape[0])) if scene_scale is not None else 0.0
+    G = jacobian(quantities, lin.theta0)
+    rotation = half_width(G[0:3], lin)
+    direction = half_width(G[3:5], lin) if np.linalg.norm(t0) > 0 else 0.0
+    log_scale = half_width(G[-1:], lin) if lin.scene_scale is not None else 0.0
     return Uncertainty((float(np.exp(-log_scale)), float(np.exp(log_scale))),
                        float(np.degrees(min(rotation, np.pi))), float(np.degrees(min(direction, np.pi))),
-                       _image_bound(J, Jk, cov, N_inv, box, z2), float(np.sqrt(sigma2)),
-                       (float(focal_rel), float(principal_px)))
+                       _image_bound(lin), float(np.sqrt(lin.sigma2)),
+                       tuple(float(v) for v in problem.calibration_uncertainty))
 
 
-def _image_bound(J, Jk, cov, N_inv, box, z2) -> float:
+def _image_bound(lin: Linearization) -> float:
     """Largest 99 % displacement of a fitted image point: its 2-D noise ellipse's long axis,
     plus the calibration box's move of the refit images ((I - J N^+ J') dr/dk), pixels."""
-    points = J.shape[0] // 2
-    Jp = J.reshape(points, 2, -1)
-    C = np.einsum("aip,pq,ajq->aij", Jp, cov, Jp)
-    noise = z2 * np.sqrt(np.maximum(np.linalg.eigvalsh(C)[:, -1], 0.0))
-    moved = (Jk - J @ (N_inv @ (J.T @ Jk))) * box  # (2 points, 4)
+    points = lin.J.shape[0] // 2
+    Jp = lin.J.reshape(points, 2, -1)
+    C = np.einsum("aip,pq,ajq->aij", Jp, lin.cov, Jp)
+    noise = np.sqrt(chi2.ppf(CONFIDENCE, 2)) * np.sqrt(np.maximum(np.linalg.eigvalsh(C)[:, -1], 0.0))
+    moved = lin.Jk * lin.box + lin.J @ lin.shift  # (2 points, 4)
     calib = np.linalg.norm(np.abs(moved).reshape(points, 2, -1).sum(axis=2), axis=1)
     return float((noise + calib).max())
 
@@ -215,7 +265,7 @@ def _tangent_basis(t: np.ndarray) -> np.ndarray:
     return np.linalg.svd(u[None])[2][1:].T
 
 
-def _jacobian(f: Callable, x0: np.ndarray) -> np.ndarray:
+def jacobian(f: Callable, x0: np.ndarray) -> np.ndarray:
     """Central differences of f at x0, steps STEP * max(1, |x|)."""
     x0 = np.asarray(x0, float)
     f0 = f(x0)

@@ -19,6 +19,7 @@ from vsplan.constraints import PolynomialFamily, TrajectoryData
 from vsplan.errors import drake_guard
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
+from vsplan.planner.allowance import path_allowance_step
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
 from vsplan.planner.families import constraint_families, fixed_trajectory_families
@@ -50,25 +51,36 @@ def plan(problem: Problem) -> Plan:
             let out of vsplan).
     """
     start = time.perf_counter()
-    run = start_planning(problem)
-    x_line = line_decision_vector(run.family)
-    failure = endpoint_failure(problem, run.est, run.traj)
-    refuse = run.est.ambiguity is not None and problem.planner.on_ambiguity == "refuse"
+    base = start_planning(problem)
+    refuse = base.est.ambiguity is not None and problem.planner.on_ambiguity == "refuse"
     if refuse:
-        outcome = ("ambiguous", f"{run.est.ambiguity}: nothing is certified "
-                   "(planner.on_ambiguity: best plans for the best-fitting pose)", x_line, run.check(x_line))
-    elif failure is not None:
+        x_line = line_decision_vector(base.family)
+        run, outcome = base, ("ambiguous", f"{base.est.ambiguity}: nothing is certified (planner."
+                              "on_ambiguity: best plans for the best-fitting pose)", x_line, base.check(x_line))
+    else:
+        run, outcome = solve(base)
+        run, outcome, allowance = path_allowance_step(run, outcome, base, solve)
+    if base.est.ambiguity is not None and not refuse:
+        outcome = (outcome[0], "planned for the best-fitting of several poses (planner.on_ambiguity: "
+                   f"best; {base.est.ambiguity}): {outcome[1]}", *outcome[2:])
+    return make_plan(run, problem, *outcome, time.perf_counter() - start,
+                     None if refuse else allowance)
+
+
+def solve(run: Planning) -> tuple[Planning, Outcome]:
+    """The outcome of a run's problem: infeasible at an end point, the fixed trajectory's
+    certificate or the convex steps, then the rotation freed when asked (rotation_scp)."""
+    failure = endpoint_failure(run.problem, run.est, run.traj)
+    if failure is not None:
+        x_line = line_decision_vector(run.family)
         outcome = "infeasible", failure, x_line, run.check(x_line)
     elif run.family.n_free == 0:
         outcome = certify_fixed(run)
     else:
         outcome = optimize(run)
-    if problem.planner.rotation_degree != 1 and failure is None and not refuse:
+    if run.problem.planner.rotation_degree != 1 and failure is None:
         run, outcome = freed_rotation(run, outcome)
-    if run.est.ambiguity is not None and not refuse:
-        outcome = (outcome[0], "planned for the best-fitting of several poses (planner.on_ambiguity: "
-                   f"best; {run.est.ambiguity}): {outcome[1]}", *outcome[2:])
-    return make_plan(run, *outcome, time.perf_counter() - start)
+    return run, outcome
 
 
 def start_planning(problem: Problem) -> Planning:
@@ -180,10 +192,12 @@ def first_failure(v: Verification) -> str:
     return failures[0].describe() if failures else "nothing"
 
 
-def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verification: Verification,
-              total: float) -> Plan:
-    """The Plan of a run: trajectory of x, its checks and margins, estimate, timings, solver."""
-    est, p = run.est, run.problem
+def make_plan(run: Planning, p: Problem, status: str, reason: str, x: np.ndarray,
+              verification: Verification, total: float, allowance: float | None = None) -> Plan:
+    """The Plan of a run of the problem p (as the user gave it: a robust_path run's own problem
+    has its clearance widened): trajectory of x, its checks and margins, estimate (with the
+    path allowance), timings, solver."""
+    est = run.est
     return Plan(
         status=status, reason=reason, translation=run.coefficients(x), rotation=run.traj.rotation,
         points_D=est.points_D, K_hat=p.intrinsics, image_size=p.image_size,
@@ -193,7 +207,7 @@ def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verificati
                     "xi_ini": aligned_euler_parameters(est.R_ini, np.eye(3))[0].tolist(),
                     "reprojection_rms_px": est.reprojection_rms_px,
                     "homography_rms_px": est.homography_rms_px,
-                    "uncertainty": est.uncertainty.to_dict()},
+                    "uncertainty": est.uncertainty.to_dict() | {"path_allowance": allowance}},
         margins=verification.margins(),
         checks=[c.to_dict() for c in verification.checks],
         timings_ms=run.timer.as_ms(total),

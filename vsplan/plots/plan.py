@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from vsplan.plans import Plan
+from vsplan.robust import ROBUST_MODES
 from vsplan.plots.drawing import (DESIRED_COLOR, INITIAL_COLOR, PATH_COLOR, display_coordinates,
                                   draw_camera, draw_direction, draw_sphere, draw_wire_sphere,
                                   draw_workspace, label_axes_D, set_equal_aspect, settle_layout)
@@ -122,7 +123,7 @@ def certified_scale_range(plan: Plan) -> tuple[float, ...]:
     t(a) / s, vsplan.robust), else ()."""
     u = plan.estimation.get("uncertainty") or {}
     lo, hi = u.get("scale_range", (1.0, 1.0))
-    if plan.planner.get("uncertainty", "robust") != "robust" or hi / lo < 1.001:
+    if plan.planner.get("uncertainty", "robust") not in ROBUST_MODES or hi / lo < 1.001:
         return ()
     return (lo, hi)
 
@@ -130,7 +131,7 @@ def certified_scale_range(plan: Plan) -> tuple[float, ...]:
 def image_widening(plan: Plan) -> float:
     """The mid-path widening of a robust plan's image margin, pixels (0 when none)."""
     u = plan.estimation.get("uncertainty") or {}
-    if plan.planner.get("uncertainty", "robust") != "robust" or u.get("image_px", 0.0) < 1e-3:
+    if plan.planner.get("uncertainty", "robust") not in ROBUST_MODES or u.get("image_px", 0.0) < 1e-3:
         return 0.0
     return float(u["image_px"])
 
