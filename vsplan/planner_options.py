@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from vsplan.errors import VsplanError
-from vsplan.fileformat import check_keys, excerpt, integer, mapping, number, numbers, string
+from vsplan.fileformat import boolean, check_keys, excerpt, integer, mapping, number, numbers, string
 
 SOLVERS = ("clarabel", "scs", "csdp", "mosek")
 OBJECTIVES = ("shortest", "feasibility")
@@ -52,6 +52,9 @@ class PlannerOptions:
             e.g. the corners of its housing, that must stay out of the obstacles too.
         time_limit_s: wall-time limit of every solve, seconds (the solver's own option; CSDP
             has none); a solve stopped by it ends the plan as an error.
+        occlusion: keep the sight line from the camera center to every target point clear of
+            every sphere (with obstacle_clearance) for every a: certified and verified
+            (docs/method.md); false checks the camera (and its camera points) only.
     """
 
     translation_degree: int = 2
@@ -67,6 +70,7 @@ class PlannerOptions:
     homography_threshold_px: float = 2.0
     camera_points: tuple[tuple[float, float, float], ...] = ()
     time_limit_s: float = 60.0
+    occlusion: bool = True
 
 
 def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
@@ -87,6 +91,8 @@ def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
         elif key == "camera_points":
             points = np.array(numbers(v, path, (None, 3)), float).reshape(-1, 3) if v else np.zeros((0, 3))
             kwargs[key] = tuple(tuple(float(c) for c in q) for q in points)
+        elif isinstance(default, bool):
+            kwargs[key] = boolean(v, path)
         elif isinstance(default, str):
             kwargs[key] = string(v, path).lower()
         elif isinstance(default, int):

@@ -17,6 +17,7 @@ from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, halfsp
                                 squared_norm_polynomial)
 from vsplan.polynomials import evaluate, minima, product, rational_minima
 from vsplan.problem import Problem
+from vsplan.sight_lines import worst_sight_line
 
 
 @dataclass
@@ -25,12 +26,14 @@ class Check:
 
     Attributes:
         name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
-        kind: "visibility", "depth", "workspace", "obstacle" or "rotation" (gamma >= 2 only).
+        kind: "visibility", "depth", "workspace", "obstacle", "occlusion" (the sight lines to
+            the points) or "rotation" (gamma >= 2 only).
         value: the exact minimum on [0, 1] (pixels for visibility, problem units otherwise).
         at: the abscissa a where it is attained.
         required: the smallest acceptable value.
         index: what the check is about, by kind: the object point (visibility, depth), the
-            obstacle (obstacle, for the camera center and for every camera point), the
+            obstacle (obstacle, for the camera center and for every camera point; occlusion, for
+            the worst sight line to it), the
             workspace half-space (workspace); None when nothing is indexed.
     """
 
@@ -76,7 +79,8 @@ class Verification:
         """Smallest margin of each kind, in the units of that kind (pixels or problem units)."""
         out = {}
         for kind, key in (("visibility", "min_image_margin_px"), ("depth", "min_depth"),
-                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance")):
+                          ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance"),
+                          ("occlusion", "min_sight_line_clearance")):
             worst = self.worst(kind)
             if worst is not None:
                 out[key] = worst.value
@@ -87,7 +91,8 @@ class Verification:
 
 def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
            rotation: np.ndarray) -> Verification:
-    """Check visibility, depth, workspace and obstacles of a trajectory for every a in [0, 1].
+    """Check visibility, depth, workspace, obstacles and (planner.occlusion) the sight lines to
+    the points of a trajectory for every a in [0, 1].
 
     Args:
         problem: the validated problem (K_hat, screen, views, workspace, obstacles, margins).
@@ -103,6 +108,7 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
         checks += _visibility_checks(traj, problem, points_D)
     checks += _workspace_checks(traj, problem)
     checks += _obstacle_checks(traj, problem, o.obstacle_clearance)
+    checks += _occlusion_checks(traj, problem, points_D) if o.occlusion else []
     return Verification(checks + _rotation_checks(traj))
 
 
@@ -182,4 +188,15 @@ def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
         out += [Check(f"obstacle {k} (camera point {j})", "obstacle",
                       float(np.sqrt(max(v, 0.0))) - ob.radius, float(a), clearance, k)
                 for j, (v, a) in enumerate(zip(values, at))]
+    return out
+
+
+def _occlusion_checks(traj, problem, points) -> list[Check]:
+    """Clearance from each sphere of the worst sight line [t(a), q_i] over a in [0, 1], exact
+    (`sight_lines.sight_line_minimum`), problem units."""
+    out = []
+    for k, ob in enumerate(problem.obstacles):
+        i, distance, at = worst_sight_line(traj.C0, points, np.asarray(ob.center, float))
+        out.append(Check(f"sight line to point {i} clear of obstacle {k}", "occlusion",
+                         distance - ob.radius, at, problem.planner.obstacle_clearance, k))
     return out

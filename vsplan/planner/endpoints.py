@@ -9,6 +9,7 @@ from vsplan.constraints import TrajectoryData
 from vsplan.estimation import Estimate
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
+from vsplan.sight_lines import blocked_sight_line
 from vsplan.trajectory import evaluate
 
 
@@ -51,4 +52,9 @@ def failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) 
             j = int(np.argmin(clearance))
             what = "" if j == 0 else f", camera point {j - 1}"
             return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
+    blocked = blocked_sight_line(t, est.points_D, problem.obstacles, o.obstacle_clearance + BACKOFF_UNITS) \
+        if o.occlusion else None
+    if blocked:
+        return (f"sight line to point {blocked[1]} (it passes {blocked[2]:.4g} from obstacle {blocked[0]}'s "
+                f"surface < obstacle_clearance {o.obstacle_clearance:g}; planner.occlusion)")
     return None

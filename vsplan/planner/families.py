@@ -10,6 +10,7 @@ from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomi
                                 fixed_obstacle_polynomials, visibility_polynomials,
                                 workspace_polynomials)
 from vsplan.estimation import Estimate
+from vsplan.planner.occlusion import fixed_sight_line_family
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
 
@@ -42,7 +43,8 @@ def exact_obstacle_family(p: Problem, traj: TrajectoryData) -> PolynomialFamily:
 
 def fixed_trajectory_families(p: Problem, est: Estimate, traj: TrajectoryData) -> list[PolynomialFamily]:
     """Every constraint of a trajectory without free coefficients, normalized and non-empty:
-    visibility, depth, workspace and the obstacles' exact distance polynomials (no separating
-    planes are needed when nothing can move)."""
-    families = constraint_families(p, est, traj) + [exact_obstacle_family(p, traj)]
+    visibility, depth, workspace, the obstacles' exact distance polynomials and (planner.occlusion)
+    the sight lines' exact ones (no separating planes are needed when nothing can move)."""
+    families = constraint_families(p, est, traj) + [exact_obstacle_family(p, traj),
+                                                    fixed_sight_line_family(p, est.points_D, traj)]
     return [normalize(f) for f in families if len(f)]

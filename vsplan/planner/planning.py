@@ -22,6 +22,8 @@ from vsplan.geometry import aligned_euler_parameters
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
 from vsplan.planner.families import constraint_families, fixed_trajectory_families
+from vsplan.planner.occlusion import (initial_sight_lines, occluding, occlusion_families,
+                                      reaimed_sight_lines)
 from vsplan.planner.rotation_scp import freed_rotation
 from vsplan.planner.separation import (BENDS, OBSTACLE_PIECES, initial_separation,
                                        obstacle_families, reaimed_normals)
@@ -135,8 +137,15 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
     """
     best, last = None, None
     x_ref = np.zeros(run.family.n_free)
-    for _ in range(run.problem.planner.max_iterations):
+    points, sight = run.est.points_D, None
+    if occluding(run.problem):  # the sight lines' planes are aimed at the camera's own detour
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks), x_ref)
+        if last.status != "solved":
+            return None, last
+        x_ref, sight = last.x, initial_sight_lines(run.problem, points, run.coefficients(last.x), breaks)
+    for _ in range(run.problem.planner.max_iterations):
+        last = solve_step(run, fixed + obstacle_families(run, normals, breaks)
+                          + occlusion_families(run.problem, run.traj, points, sight), x_ref)
         if not last.certified:
             break
         improved = best is None or decreases(last.cost, best.cost)
@@ -145,6 +154,7 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
         if not improved or run.problem.planner.objective == "feasibility":
             break
         x_ref = last.x
+        sight = reaimed_sight_lines(run.problem, run.traj, points, last.x, sight)
         normals = reaimed_normals(run, last.x, normals, breaks)
     return best, last
 
