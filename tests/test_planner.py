@@ -180,8 +180,10 @@ def test_plan_file_round_trip(tmp_path, fig1_plan):
 
 
 def test_fig3_needs_degree_three():
+    """Camera clearance only (planner.occlusion: false): with the sight lines required clear too
+    the cubic is refused (its best detour sees point 8 through sphere 1, tests/test_occlusion.py)."""
     from vsplan.examples import fig3_scene
-    problem = problem_from_dict(fig3_scene().to_problem())
+    problem = with_planner(problem_from_dict(fig3_scene().to_problem()), occlusion=False)
     parabola = plan(with_planner(problem, translation_degree=2))
     cubic = plan(with_planner(problem, translation_degree=3))
     assert parabola.status == "infeasible"
@@ -203,7 +205,7 @@ def test_infeasible_plan_reports_the_real_straight_line():
     np.testing.assert_allclose(parabola.translation, [t_ini, -t_ini, np.zeros(3)], atol=1e-12)
     assert parabola.margins["min_image_margin_px"] == pytest.approx(42.76, abs=0.01)
     failed = {c["kind"] for c in parabola.checks if not c["passed"]}
-    assert failed == {"obstacle"}
+    assert failed == {"obstacle", "occlusion"}  # it goes through the spheres, so do its sight lines
 
 
 def test_pure_rotation_turns_in_place():
@@ -258,7 +260,9 @@ def test_fixed_straight_line_is_certified_when_it_is_clear():
     result = plan(with_planner(problem_from_dict(d), translation_degree=1))
     assert result.status == "certified"
     counts = result.solver["certificates"]
-    assert counts["sos"] + counts["bernstein"] == 9 * 5 + 1  # visibility, depth, obstacle
+    # visibility, depth, obstacle, and one exact sight-line piece per point (its closest point to
+    # the sphere never changes between the camera end, the interior and the point)
+    assert counts["sos"] + counts["bernstein"] == 9 * 5 + 1 + 9
     assert result.margins["min_obstacle_clearance"] > 0
 
 

@@ -1,0 +1,147 @@
+"""Sight lines from the camera center to the target points (issue 9, item 3): the exact check,
+the planner's certificate, and the end points."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.polynomial import polynomial as P
+
+from vsplan.certificates import polynomial_minima
+from vsplan.constraints import TrajectoryData
+from vsplan.errors import VsplanError
+from vsplan.estimation import estimate
+from vsplan.examples import fig1_scene, fig3_scene
+from vsplan.planner.occlusion import fixed_sight_line_family, inflated_radius
+from vsplan.planner.planning import plan
+from vsplan.problem import problem_from_dict, with_planner
+from vsplan.sight_lines import segment_distances, sight_line_minimum
+
+SAMPLES = np.linspace(0.0, 1.0, 4001)
+coordinate = st.floats(-2.0, 2.0, allow_nan=False)
+vector = st.tuples(coordinate, coordinate, coordinate).map(np.array)
+
+
+def sampled_minimum(translation, point, center):
+    """The smallest distance from c to [t(a), q] over 4001 abscissae, and the Lipschitz bound
+    of that distance in a (max ||t'(a)||, an end point moving moves the segment no more)."""
+    ends = P.polyval(SAMPLES, translation).T
+    speed = np.linalg.norm(P.polyval(SAMPLES, P.polyder(translation)).T, axis=1).max() if len(translation) > 1 else 0.0
+    return segment_distances(center, ends, point).min(), speed
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(vector, min_size=1, max_size=4), vector, vector)
+def test_exact_sight_line_minimum_matches_dense_sampling(coefficients, point, center):
+    t = np.array(coefficients)
+    exact, at = sight_line_minimum(t, point, center)
+    sampled, speed = sampled_minimum(t, point, center)
+    assert 0.0 <= at <= 1.0
+    assert exact == pytest.approx(segment_distances(center, P.polyval(at, t)[None], point)[0], abs=1e-12)
+    assert exact <= sampled + 1e-12  # a true distance at the minimizer, never above a sample
+    assert sampled - exact <= speed * 0.5 / (len(SAMPLES) - 1) + 1e-9  # and never below the true minimum
+
+
+def test_sight_line_minimum_known_answers():
+    t = np.array([[-1.0, 1.0, 0.0], [2.0, 0.0, 0.0]])  # (2a - 1, 1, 0)
+    q = np.array([0.0, -1.0, 0.0])
+    assert sight_line_minimum(t, q, np.zeros(3)) == pytest.approx((0.0, 0.5))  # through c at a = 1/2
+    assert sight_line_minimum(t, q, np.array([0.0, -2.0, 0.0]))[0] == pytest.approx(1.0)  # q is closest
+    d, at = sight_line_minimum(t, q, np.array([0.0, 3.0, 0.0]))  # the camera end is closest, at (0, 1, 0)
+    assert (d, at) == pytest.approx((2.0, 0.5))
+
+
+@settings(max_examples=60, deadline=None)
+@given(vector, vector, vector, st.floats(0.05, 1.0))
+def test_fixed_sight_line_family_is_exact(start, point, center, radius):
+    """A fixed trajectory: the pieces' polynomials are all non-negative exactly when the sight
+    lines keep the clearance (up to rounding at the boundary)."""
+    t = np.array([start, -start])  # from `start` to the origin, as every plan ends
+    problem = SimpleNamespace(obstacles=[SimpleNamespace(center=tuple(center), radius=radius)],
+                              planner=SimpleNamespace(occlusion=True, obstacle_clearance=0.01))
+    family = fixed_sight_line_family(problem, point[None], TrajectoryData(t, np.zeros((6, 0)), np.zeros((2, 4))))
+    lowest = polynomial_minima(family.coefficients(np.zeros(0)))[0].min()
+    gap = sight_line_minimum(t, point, center)[0] - inflated_radius(problem, radius)
+    if abs(gap) > 1e-6:
+        assert (lowest >= 0) == (gap >= 0)
+
+
+def fig1_with_sphere_near_sight_line(point: int, angle_deg: float):
+    """Fig. 1 with its sphere replaced by a small one (radius 5 mm) that the straight line's
+    sight line to `point` at a = 1/2 crosses 4 mm from its center, half way to the point; the
+    camera path itself stays > 9 cm away and the end views are clear."""
+    d = fig1_scene().to_problem()
+    d["obstacles"] = []
+    est = estimate(problem_from_dict(d))
+    camera = 0.5 * est.t_ini
+    q = est.points_D[point]
+    line = (q - camera) / np.linalg.norm(q - camera)
+    e1 = np.cross(line, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(line, e1)
+    angle = np.radians(angle_deg)
+    center = 0.5 * (camera + q) + 0.004 * (np.cos(angle) * e1 + np.sin(angle) * e2)
+    d["obstacles"] = [{"center": center.tolist(), "radius": 0.005}]
+    return problem_from_dict(d)
+
+
+def test_occluded_straight_line_detours_and_the_sight_lines_stay_clear():
+    problem = fig1_with_sphere_near_sight_line(2, 0.0)
+    line = plan(with_planner(problem, translation_degree=1))  # the straight line, certified as it is
+    assert line.status == "infeasible" and "sight line to point" in line.reason
+    failed = {c["kind"] for c in line.checks if not c["passed"]}
+    assert failed == {"occlusion"}  # the camera keeps its clearance, a sight line does not
+    result = plan(problem)
+    assert result.status == "certified"
+    assert result.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
+    c, radius = np.asarray(problem.obstacles[0].center), problem.obstacles[0].radius
+    for q in result.points_D:
+        assert sampled_minimum(result.translation, q, c)[0] - radius >= problem.planner.obstacle_clearance - 1e-9
+    unguarded = plan(with_planner(problem, occlusion=False))  # the camera alone goes straight through
+    assert unguarded.status == "certified" and "min_sight_line_clearance" not in unguarded.margins
+    assert sight_line_minimum(unguarded.translation, result.points_D[2], c)[0] < radius
+
+
+@pytest.mark.parametrize("point, angle", [(0, 0.0), (5, 90.0)])
+def test_an_occluded_sight_line_is_never_certified(point, angle):
+    problem = fig1_with_sphere_near_sight_line(point, angle)
+    result = plan(problem)
+    occlusion = [c for c in result.checks if c["kind"] == "occlusion"]
+    assert result.status == "certified" or result.status == "infeasible"
+    assert result.certified == all(c["passed"] for c in occlusion)
+
+
+def test_a_blocked_end_view_is_infeasible_with_the_reason():
+    d = fig1_scene().to_problem()
+    est = estimate(problem_from_dict({**d, "obstacles": []}))
+    center = 0.5 * (est.t_ini + est.points_D[4])  # on the initial view's sight line to point 4
+    d["obstacles"] = [{"center": center.tolist(), "radius": 0.005}]
+    result = plan(problem_from_dict(d))
+    assert result.status == "infeasible"
+    assert "sight line to point" in result.reason and "already fails at a = 0" in result.reason
+
+
+def test_fig1_stays_certified_with_its_sight_lines(fig1_plan):
+    assert fig1_plan.status == "certified"
+    assert fig1_plan.margins["min_sight_line_clearance"] >= 0.01
+    assert fig1_plan.planner["occlusion"] is True
+
+
+def test_fig3_cubic_is_refused_because_it_sees_point_8_through_sphere_1():
+    problem = problem_from_dict(fig3_scene().to_problem())
+    camera_only = plan(with_planner(problem, occlusion=False))
+    assert camera_only.status == "certified"
+    assert "occlusion" not in {c["kind"] for c in camera_only.checks}  # the camera only
+    worst = min(sight_line_minimum(camera_only.translation, q, np.asarray(ob.center))[0] - ob.radius
+                for q in camera_only.points_D for ob in problem.obstacles)
+    assert worst == pytest.approx(-0.00999, abs=1e-4)
+    assert plan(problem).status != "certified"
+
+
+def test_occlusion_option_is_a_boolean():
+    d = fig1_scene().to_problem()
+    with pytest.raises(VsplanError, match="'planner.occlusion' must be true or false"):
+        problem_from_dict({**d, "planner": {**d.get("planner", {}), "occlusion": "yes"}})
+    assert problem_from_dict({**d, "planner": {"occlusion": False}}).planner.occlusion is False
