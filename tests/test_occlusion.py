@@ -131,13 +131,14 @@ def test_fig1_stays_certified_with_its_sight_lines(fig1_plan):
 
 def test_fig3_cubic_is_refused_because_it_sees_point_8_through_sphere_1():
     problem = problem_from_dict(fig3_scene().to_problem())
-    camera_only = plan(with_planner(problem, occlusion=False))
+    assert problem.planner.occlusion is False  # the paper's problem: the camera only
+    camera_only = plan(problem)
     assert camera_only.status == "certified"
     assert "occlusion" not in {c["kind"] for c in camera_only.checks}  # the camera only
     worst = min(sight_line_minimum(camera_only.translation, q, np.asarray(ob.center))[0] - ob.radius
                 for q in camera_only.points_D for ob in problem.obstacles)
     assert worst == pytest.approx(-0.00999, abs=1e-4)
-    assert plan(problem).status != "certified"
+    assert plan(with_planner(problem, occlusion=True)).status != "certified"
 
 
 def test_occlusion_option_is_a_boolean():

@@ -180,10 +180,8 @@ def test_plan_file_round_trip(tmp_path, fig1_plan):
 
 
 def test_fig3_needs_degree_three():
-    """Camera clearance only (planner.occlusion: false): with the sight lines required clear too
-    the cubic is refused (its best detour sees point 8 through sphere 1, tests/test_occlusion.py)."""
     from vsplan.examples import fig3_scene
-    problem = with_planner(problem_from_dict(fig3_scene().to_problem()), occlusion=False)
+    problem = problem_from_dict(fig3_scene().to_problem())
     parabola = plan(with_planner(problem, translation_degree=2))
     cubic = plan(with_planner(problem, translation_degree=3))
     assert parabola.status == "infeasible"
@@ -205,7 +203,7 @@ def test_infeasible_plan_reports_the_real_straight_line():
     np.testing.assert_allclose(parabola.translation, [t_ini, -t_ini, np.zeros(3)], atol=1e-12)
     assert parabola.margins["min_image_margin_px"] == pytest.approx(42.76, abs=0.01)
     failed = {c["kind"] for c in parabola.checks if not c["passed"]}
-    assert failed == {"obstacle", "occlusion"}  # it goes through the spheres, so do its sight lines
+    assert failed == {"obstacle"}
 
 
 def test_pure_rotation_turns_in_place():

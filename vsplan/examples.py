@@ -183,7 +183,9 @@ def fig3_scene() -> Scene:
     Two spheres block the straight line at a = 1/3 and a = 2/3, pushed slightly to opposite
     sides; a third sits just above the middle of the line; the workspace is a slab around the
     line (3.5 cm sideways, 1.5 cm up or down). A parabola (degree 2) bends to one side only and
-    cannot pass both spheres inside the slab; a cubic can weave between them.
+    cannot pass both spheres inside the slab; a cubic can weave between them. As in the paper,
+    only the camera is kept out of the spheres (planner.occlusion: false): the cubic sees point 8
+    through sphere 1, and with the sight lines required clear nothing is certified.
     """
     scene = fig1_scene()
     p0, p1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
@@ -201,7 +203,8 @@ def fig3_scene() -> Scene:
     workspace = [(tuple(side), mid, -0.035), (tuple(-side), mid, -0.035),
                  (tuple(up), mid, -0.015), (tuple(-up), mid, -0.015)]
     return Scene(scene.points_W, scene.X_WC_initial, scene.X_WC_desired, obstacles_W=obstacles,
-                 workspace_W=workspace, planner={"translation_degree": 3, "obstacle_clearance": 0.01})
+                 workspace_W=workspace, planner={"translation_degree": 3, "obstacle_clearance": 0.01,
+                                                   "occlusion": False})
 
 
 def planar_scene(rotation_only: bool) -> Scene:
@@ -317,7 +320,8 @@ def shipped_problems() -> dict[str, dict]:
                                 "between the initial and desired cameras. Degree 1 is not certified, "
                                 "degree 2 is (1 cm from the sphere).", **fig1},
         "fig3": {"description": "Paper Fig. 3: the Fig. 1 views with three obstacles. Degree 2 is "
-                                "not certified, degree 3 is (1 cm from every sphere).", **fig3},
+                                "not certified, degree 3 is (1 cm from every sphere; the camera only, "
+                                "as in the paper: planner.occlusion false).", **fig3},
         "corner_turn": {"description": "Zero parallax: a 0.9 pi turn about the optical axis with the "
                                        "target in the top-left corner. The straight rotation (gamma = 1) "
                                        "leaves the image; the freed rotation gamma = 2 is certified.",
