@@ -18,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from vsplan.polynomials import derivative, difference, product
 
 #: Imaginary parts (relative to 1 + |root|) below which a root counts as real when it is an
 #: extra candidate; extra candidates are only evaluated, so keeping too many is harmless.
@@ -56,6 +55,21 @@ def unit_interval_roots(c: np.ndarray) -> np.ndarray:
     return real[(real >= 0.0) & (real <= 1.0)]
 
 
+def sight_line_polynomials(translation: np.ndarray, point: np.ndarray, center: np.ndarray
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """||u||^2, s = u'v and L = ||v||^2 with u = c - t(a), v = q - t(a), as power-basis
+    coefficients (2 delta + 1,) each, problem units squared.
+
+    Args:
+        translation: (delta + 1, 3) coefficients of t(a).
+        point, center: (3,) q and c, in the frame of t.
+    """
+    u, v = -np.array(translation, float), -np.array(translation, float)
+    u[0] += center
+    v[0] += point
+    return tuple(sum(np.convolve(x[:, j], y[:, j]) for j in range(3)) for x, y in ((u, u), (u, v), (v, v)))
+
+
 def sight_line_minimum(translation: np.ndarray, point: np.ndarray, center: np.ndarray
                        ) -> tuple[float, float]:
     """Exact minimum over a in [0, 1] of the distance from c to the segment [t(a), q].
@@ -69,15 +83,12 @@ def sight_line_minimum(translation: np.ndarray, point: np.ndarray, center: np.nd
         (distance, a): the smallest distance (problem units) and an abscissa attaining it.
     """
     t = np.asarray(translation, float)
-    u, v = -t.copy(), -t.copy()
-    u[0] += center
-    v[0] += point
-    uu, uv, vv = (product(x, y).sum(axis=1) for x, y in ((u, u), (u, v), (v, v)))
-    line = difference(product(uu, vv), product(uv, uv))  # ||u x v||^2
-    interior = difference(product(derivative(line), vv), product(line, derivative(vv)))
-    candidates = np.concatenate([[0.0, 1.0], unit_interval_roots(derivative(uu)),
+    uu, uv, vv = sight_line_polynomials(t, point, center)
+    line = np.convolve(uu, vv) - np.convolve(uv, uv)  # ||u x v||^2
+    interior = P.polysub(np.convolve(P.polyder(line), vv), np.convolve(line, P.polyder(vv)))
+    candidates = np.concatenate([[0.0, 1.0], unit_interval_roots(P.polyder(uu)),
                                  unit_interval_roots(interior), unit_interval_roots(uv),
-                                 unit_interval_roots(difference(uv, vv))])
+                                 unit_interval_roots(uv - vv)])
     distances = segment_distances(center, P.polyval(candidates, t).T, point)
     k = int(np.argmin(distances))
     return float(distances[k]), float(candidates[k])

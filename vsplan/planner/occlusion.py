@@ -23,7 +23,7 @@ from vsplan.constraints import PolynomialFamily, TrajectoryData
 from vsplan.planner.state import BACKOFF_UNITS
 from vsplan.polynomials import difference, evaluate, product, reparametrization_matrix, reparametrize
 from vsplan.problem import Problem
-from vsplan.sight_lines import unit_interval_roots
+from vsplan.sight_lines import sight_line_polynomials, unit_interval_roots
 
 #: Samples of the reference trajectory per sub-interval whose hull (with q_i) aims a normal.
 SAMPLES = 5
@@ -90,7 +90,9 @@ def turned_toward(n: np.ndarray, direction: np.ndarray, cosine: float) -> np.nda
     if cosine >= 1.0:
         return direction
     side = n - (n @ direction) * direction
-    side = unit(side) if np.linalg.norm(side) > 1e-9 else unit(np.cross(direction, [1.0, 0.0, 0.0]))
+    if np.linalg.norm(side) <= 1e-9:  # n opposite to the direction: any side will do
+        side = np.cross(direction, [1.0, 0.0, 0.0] if abs(direction[0]) < 0.9 else [0.0, 1.0, 0.0])
+    side = unit(side)
     return cosine * direction + np.sqrt(1.0 - cosine ** 2) * side
 
 
@@ -207,10 +209,7 @@ def fixed_sight_line_family(problem: Problem, points: np.ndarray, traj: Trajecto
     for k, ob in enumerate(problem.obstacles if problem.planner.occlusion else []):
         c, rho = np.asarray(ob.center, float), inflated_radius(problem, ob.radius)
         for i, q in enumerate(np.reshape(points, (-1, 3))):
-            u, v = -t.copy(), -t.copy()
-            u[0] += c
-            v[0] += q
-            uu, uv, vv = (product(x, y).sum(axis=1) for x, y in ((u, u), (u, v), (v, v)))
+            uu, uv, vv = sight_line_polynomials(t, q, c)
             pieces = {"camera end": difference(uu, [rho ** 2]),
                       "interior": difference(difference(product(uu, vv), product(uv, uv)), rho ** 2 * vv),
                       "point end": np.array([np.sum((c - q) ** 2) - rho ** 2])}
