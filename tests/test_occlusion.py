@@ -146,3 +146,23 @@ def test_occlusion_option_is_a_boolean():
     with pytest.raises(VsplanError, match="'planner.occlusion' must be true or false"):
         problem_from_dict({**d, "planner": {**d.get("planner", {}), "occlusion": "yes"}})
     assert problem_from_dict({**d, "planner": {"occlusion": False}}).planner.occlusion is False
+
+
+def test_a_plan_file_from_before_the_sight_lines_is_verified_as_it_was_planned(fig1_plan, tmp_path):
+    """A file whose problem has no planner.occlusion (written before it existed) is re-verified
+    for the camera only, as it was planned; a current file must carry its sight-line check."""
+    import json
+
+    from vsplan.plan_integrity import content_digest
+    from vsplan.plan_verification import audit_plan_file
+    current = {k: v for k, v in fig1_plan.to_dict().items() if k != "digest"}
+    older = json.loads(json.dumps(current))
+    del older["problem"]["planner"]["occlusion"]
+    older["checks"] = [c for c in older["checks"] if c["kind"] != "occlusion"]
+    for name, d in (("older", older), ("current", current)):
+        (tmp_path / f"{name}.json").write_text(json.dumps(d | {"digest": content_digest(d)}))
+    assert audit_plan_file(tmp_path / "older.json").holds
+    assert audit_plan_file(tmp_path / "current.json").holds
+    trimmed = {**current, "checks": older["checks"]}
+    (tmp_path / "trimmed.json").write_text(json.dumps(trimmed | {"digest": content_digest(trimmed)}))
+    assert not audit_plan_file(tmp_path / "trimmed.json").holds

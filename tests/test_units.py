@@ -51,6 +51,7 @@ def test_certified_workspace_holds_as_documented():
     d = fig1_scene().to_problem()
     direction, origin, w = np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.02, 0.0]), 0.01
     d["workspace"] = [{"direction": direction.tolist(), "origin": origin.tolist(), "distance": w}]
+    d["planner"]["translation_degree"] = 3  # a parabola keeping the sight lines clear on this side has < 1 mm to spare
     result = plan(problem_from_dict(d))
     assert result.status == "certified"
     t = result.translation_at(np.linspace(0, 1, 2001))

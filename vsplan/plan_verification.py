@@ -13,7 +13,7 @@ from pathlib import Path
 
 from vsplan.errors import VsplanError
 from vsplan.plans import Plan, read_plan_file
-from vsplan.problem import problem_from_dict
+from vsplan.problem import problem_from_dict, with_planner
 from vsplan.verification import Verification, verify
 
 #: Relative difference accepted between a recorded check's minimum and the re-run one.
@@ -64,7 +64,10 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
     if not plan.problem:
         raise VsplanError(f"{path}: the plan file predates the 'problem' key, so it cannot be verified "
                           "from the file alone (plan again to write one that can)")
-    verification = verify(problem_from_dict(plan.problem), plan.points_D, plan.translation, plan.rotation)
+    problem = problem_from_dict(plan.problem)
+    if "occlusion" not in (plan.problem.get("planner") or {}):  # written before sight lines were checked
+        problem = with_planner(problem, occlusion=False)
+    verification = verify(problem, plan.points_D, plan.translation, plan.rotation)
     return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))
 
 
