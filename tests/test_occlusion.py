@@ -166,3 +166,20 @@ def test_a_plan_file_from_before_the_sight_lines_is_verified_as_it_was_planned(f
     trimmed = {**current, "checks": older["checks"]}
     (tmp_path / "trimmed.json").write_text(json.dumps(trimmed | {"digest": content_digest(trimmed)}))
     assert not audit_plan_file(tmp_path / "trimmed.json").holds
+
+
+def test_fig2_free_model_run_never_sees_a_dot_through_the_sphere(tmp_path):
+    """The certified plan of the free-camera Fig. 2 (the dice's model given) keeps its sight lines
+    clear, and so does the simulated run: in the true scene, frame by frame, every dot's sight
+    line stays outside the sphere and no dot is ever lost."""
+    import json
+
+    from vsplan.sim.simulation import simulate
+    summary = simulate("fig2_free_model", tmp_path)
+    plan_file = json.loads((tmp_path / "plan.json").read_text())
+    assert plan_file["status"] == "certified"
+    assert plan_file["margins"]["min_sight_line_clearance"] >= plan_file["planner"]["obstacle_clearance"]
+    log = np.load(tmp_path / "log.npz")
+    gaps = [segment_distances(ob[:3], X[None, :3, 3], q)[0] - ob[3]
+            for X in log["X_DC"] for ob in log["obstacles"] for q in log["points_D"]]
+    assert min(gaps) > 0.0 and summary["frames_with_lost_features"] == 0
