@@ -55,6 +55,7 @@ def failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) 
     blocked = blocked_sight_line(t, est.points_D, problem.obstacles, o.obstacle_clearance + BACKOFF_UNITS) \
         if o.occlusion else None
     if blocked:
-        return (f"sight line to point {blocked[1]} (it passes {blocked[2]:.4g} from obstacle {blocked[0]}'s "
-                f"surface < obstacle_clearance {o.obstacle_clearance:g}; planner.occlusion)")
+        k, i, gap = blocked
+        where = f"{gap:.4g} from obstacle {k}'s surface" if gap >= 0 else f"{-gap:.4g} inside obstacle {k}"
+        return f"sight line to point {i} (it passes {where}; obstacle_clearance {o.obstacle_clearance:g}, planner.occlusion)"
     return None
