@@ -19,10 +19,6 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 
 
-#: Imaginary parts (relative to 1 + |root|) below which a root counts as real when it is an
-#: extra candidate; extra candidates are only evaluated, so keeping too many is harmless.
-ROOT_IMAGINARY = 1e-6
-
 
 def segment_distances(center: np.ndarray, ends: np.ndarray, point: np.ndarray) -> np.ndarray:
     """(m,) distances from the center c to the segments [ends[j], q].
@@ -41,8 +37,12 @@ def segment_distances(center: np.ndarray, ends: np.ndarray, point: np.ndarray) -
 
 
 def unit_interval_roots(c: np.ndarray) -> np.ndarray:
-    """Real parts of the (nearly) real roots of the polynomial c (powers first) in [0, 1]; none
-    for a polynomial that is constant or identically zero (to rounding)."""
+    """Real parts in [0, 1] of the roots of the polynomial c (powers first); none for a
+    polynomial that is constant or identically zero (to rounding).
+
+    Complex roots are kept too, as in `polynomials.minima`: a double or triple root moved off the
+    real axis by rounding must not hide a minimum, and an extra candidate is only evaluated.
+    """
     c = np.asarray(c, float)
     scale = np.abs(c).max(initial=0.0)
     if scale == 0.0:
@@ -50,8 +50,7 @@ def unit_interval_roots(c: np.ndarray) -> np.ndarray:
     trimmed = P.polytrim(c / scale, 1e-13)
     if trimmed.size < 2:
         return np.zeros(0)
-    roots = P.polyroots(trimmed)
-    real = roots[np.abs(roots.imag) <= ROOT_IMAGINARY * (1.0 + np.abs(roots))].real
+    real = P.polyroots(trimmed).real
     return real[(real >= 0.0) & (real <= 1.0)]
 
 
