@@ -16,6 +16,8 @@ OBJECTIVES = ("shortest", "feasibility")
 ESTIMATORS = ("auto", "essential", "homography", "model")
 #: What the planner does when the data fit more than one distinct pose (docs/method.md).
 ON_AMBIGUITY = ("refuse", "best")
+#: How the estimate's uncertainty enters the certificate (docs/method.md, vsplan.robust).
+UNCERTAINTY = ("robust", "nominal")
 #: Highest translation degree accepted (power-basis conditioning on [0, 1] degrades beyond).
 MAX_TRANSLATION_DEGREE = 12
 #: Highest rotation degree accepted (gamma of eq. 23; E(r(a)) has degree 2 gamma).
@@ -55,6 +57,9 @@ class PlannerOptions:
         occlusion: keep the sight line from the camera center to every target point clear of
             every sphere (with obstacle_clearance) for every a: certified and verified
             (docs/method.md); false checks the camera (and its camera points) only.
+        uncertainty: "robust" (the metric margins hold at both ends of the estimate's scale
+            range and the image margin is widened mid-path by its image bound, vsplan.robust)
+            or "nominal" (the margins hold for the estimate itself, as in the paper).
     """
 
     translation_degree: int = 2
@@ -71,6 +76,7 @@ class PlannerOptions:
     camera_points: tuple[tuple[float, float, float], ...] = ()
     time_limit_s: float = 60.0
     occlusion: bool = True
+    uncertainty: str = "robust"
 
 
 def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
@@ -140,6 +146,8 @@ def check_planner(o: PlannerOptions) -> None:
                           f"(got {o.max_iterations})")
     if o.on_ambiguity not in ON_AMBIGUITY:
         raise VsplanError(f"unknown choice '{o.on_ambiguity}' in 'planner.on_ambiguity' (expected one of {', '.join(ON_AMBIGUITY)})")
+    if o.uncertainty not in UNCERTAINTY:
+        raise VsplanError(f"unknown choice '{o.uncertainty}' in 'planner.uncertainty' (expected one of {', '.join(UNCERTAINTY)})")
     if o.homography_threshold_px <= 0:
         raise VsplanError("'planner.homography_threshold_px' must be positive")
     if o.time_limit_s <= 0:

@@ -174,23 +174,26 @@ def occlusion_families(problem: Problem, traj: TrajectoryData, points: np.ndarra
             for k, ob in enumerate(problem.obstacles)]
 
 
-def reaimed_sight_lines(problem: Problem, traj: TrajectoryData, points: np.ndarray, x: np.ndarray,
+def reaimed_sight_lines(problems: list[Problem], traj: TrajectoryData, points: np.ndarray, x: np.ndarray,
                         sight: SightLines | None) -> SightLines | None:
     """Aim each sight-line normal at the solution x (the hull of its samples on the piece and
-    q_i), where x satisfies the new half-space on the whole sub-interval and q_i does too, so
-    that the next step stays feasible and the cost cannot increase."""
+    q_i, for the first problem's sphere), where x satisfies the new half-space on the whole
+    sub-interval and q_i does too for every problem given (the problem at each certified scale,
+    vsplan.robust), so that the next step stays feasible and the cost cannot increase."""
     if sight is None:
         return None
     points = np.reshape(points, (-1, 3))
     coefficients = traj.C0 + (traj.M @ x).reshape(traj.C0.shape)
     new = []
-    for k, ob in enumerate(problem.obstacles):
-        c, rho = np.asarray(ob.center, float), inflated_radius(problem, ob.radius)
+    for k, ob in enumerate(problems[0].obstacles):
         breaks = sight[1][k]
-        candidates, distances = hull_normals(piece_samples(coefficients, breaks), points, c)
-        family = sight_line_family(traj, k, c, rho, candidates, breaks, points)
-        slack = polynomial_minima(family.coefficients(x))[0].reshape(distances.shape)
-        keep = (slack >= BACKOFF_UNITS) & (distances >= rho)
+        candidates, _ = hull_normals(piece_samples(coefficients, breaks), points, np.asarray(ob.center, float))
+        keep = np.ones(candidates.shape[:2], bool)
+        for problem in problems:
+            c, rho = np.asarray(problem.obstacles[k].center, float), inflated_radius(problem, problem.obstacles[k].radius)
+            family = sight_line_family(traj, k, c, rho, candidates, breaks, points)
+            keep &= polynomial_minima(family.coefficients(x))[0].reshape(keep.shape) >= BACKOFF_UNITS
+            keep &= np.einsum("pij,ij->pi", candidates, points - c) >= rho
         new.append(np.where(keep[..., None], candidates, sight[0][k]))
     return new, sight[1]
 

@@ -21,7 +21,7 @@ from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
-from vsplan.planner.families import constraint_families, fixed_trajectory_families
+from vsplan.planner.families import constraint_families, fixed_trajectory_families, labeled, scaled_problems
 from vsplan.planner.occlusion import (initial_sight_lines, occluding, occlusion_families,
                                       reaimed_sight_lines)
 from vsplan.planner.rotation_scp import freed_rotation
@@ -145,7 +145,7 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
         x_ref, sight = last.x, initial_sight_lines(run.problem, points, run.coefficients(last.x), breaks)
     for _ in range(run.problem.planner.max_iterations):
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks)
-                          + occlusion_families(run.problem, run.traj, points, sight), x_ref)
+                          + sight_line_families(run, points, sight), x_ref)
         if not last.certified:
             break
         improved = best is None or decreases(last.cost, best.cost)
@@ -154,9 +154,17 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
         if not improved or run.problem.planner.objective == "feasibility":
             break
         x_ref = last.x
-        sight = reaimed_sight_lines(run.problem, run.traj, points, last.x, sight)
+        sight = reaimed_sight_lines([q for _, q, _ in scaled_problems(run.problem, run.est)], run.traj,
+                                    points, last.x, sight)
         normals = reaimed_normals(run, last.x, normals, breaks)
     return best, last
+
+
+def sight_line_families(run: Planning, points: np.ndarray, sight) -> list[PolynomialFamily]:
+    """The sight lines' half-spaces (`occlusion.occlusion_families`) at every certified scale:
+    the same planes for the spheres as the estimate sees them at each end (vsplan.robust)."""
+    return [labeled(f, s, count) for s, q, count in scaled_problems(run.problem, run.est)
+            for f in occlusion_families(q, run.traj, points, sight)]
 
 
 def conclude(run: Planning, step: Step) -> Outcome:
@@ -202,7 +210,8 @@ def make_plan(run: Planning, status: str, reason: str, x: np.ndarray, verificati
                     "warnings": list(est.warnings), "t_ini": est.t_ini.tolist(),
                     "xi_ini": aligned_euler_parameters(est.R_ini, np.eye(3))[0].tolist(),
                     "reprojection_rms_px": est.reprojection_rms_px,
-                    "homography_rms_px": est.homography_rms_px},
+                    "homography_rms_px": est.homography_rms_px,
+                    "uncertainty": est.uncertainty.to_dict()},
         margins=verification.margins(),
         checks=[c.to_dict() for c in verification.checks],
         timings_ms=run.timer.as_ms(total),

@@ -87,6 +87,8 @@ class TargetSpec:
         scale_points: indices of two points whose distance is known (CAD), or [] for no scale.
         model: hand the planner the object's points as its model (`model_points`, meters):
             the target is a known object, so the pose of each view comes from PnP.
+        viewing_angle: hand the planner the dots' surface normals (`viewing_angle`, limit
+            DOT_MAX_VIEW_ANGLE_DEG): "auto" with the model, "on" always, "off" never.
     """
 
     dice: str = ""
@@ -95,6 +97,7 @@ class TargetSpec:
     disc_radius: float = DOT_RADIUS_M
     scale_points: list[int] = field(default_factory=lambda: [0, 1])
     model: bool = False
+    viewing_angle: str = "auto"
 
 
 @dataclass
@@ -125,6 +128,8 @@ class CameraSpec:
         measurement_noise_px: per-frame uniform noise of the free camera's features, pixels.
         frame_rate_hz: camera frames per second.
         seed: seed of all noise.
+        K_hat_uncertainty: what the planner is told of K_hat's error, the problem's
+            `calibration_uncertainty` ({focal_rel, principal_px}; empty: none).
     """
 
     K: list[list[float]] = field(default_factory=lambda: K_PAPER.tolist())
@@ -134,6 +139,7 @@ class CameraSpec:
     measurement_noise_px: float = 0.0
     frame_rate_hz: float = LoopTiming.frame_rate_hz
     seed: int = 0
+    K_hat_uncertainty: dict = field(default_factory=dict)
 
 
 @dataclass
