@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
+from vsplan.constraints import TrajectoryData
 from vsplan.examples import K_HAT_PAPER, fig1_scene
 from vsplan.plans import load_plan
 from vsplan.planner import plan
+from vsplan.planner.occlusion import fixed_sight_line_family
 from vsplan.problem import problem_from_dict, with_planner
 
 
@@ -258,9 +260,11 @@ def test_fixed_straight_line_is_certified_when_it_is_clear():
     result = plan(with_planner(problem_from_dict(d), translation_degree=1))
     assert result.status == "certified"
     counts = result.solver["certificates"]
-    # visibility, depth, obstacle, and one exact sight-line piece per point (its closest point to
-    # the sphere never changes between the camera end, the interior and the point)
-    assert counts["sos"] + counts["bernstein"] == 9 * 5 + 1 + 9
+    # visibility, depth, obstacle, and the exact sight-line pieces: at least one per point
+    line = TrajectoryData(result.translation, np.zeros((6, 0)), result.rotation)
+    sight = fixed_sight_line_family(problem_from_dict(result.problem), result.points_D, line)
+    assert len(sight) >= 9
+    assert counts["sos"] + counts["bernstein"] == 9 * 5 + 1 + len(sight)
     assert result.margins["min_obstacle_clearance"] > 0
 
 

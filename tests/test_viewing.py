@@ -91,6 +91,9 @@ def fig1_problem(max_deg: float, normals_W=None) -> dict:
     d = scene.to_problem()
     normals = target_normals_W(paper_dice(), np.zeros((0, 3)), Z) if normals_W is None else normals_W
     d["viewing_angle"] = viewing_angle_entry(normals, scene.X_DW(), max_deg, True)
+    # the camera only: with the sight lines kept clear too (planner.occlusion) the detour passes
+    # on the sphere's other side, which sees dots 5-8 beyond 49 deg (not certified at 49 deg)
+    d["planner"]["occlusion"] = False
     return d
 
 
