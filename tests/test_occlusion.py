@@ -17,7 +17,7 @@ from vsplan.examples import fig1_scene, fig3_scene
 from vsplan.planner.occlusion import fixed_sight_line_family, inflated_radius
 from vsplan.planner.planning import plan
 from vsplan.problem import problem_from_dict, with_planner
-from vsplan.sight_lines import segment_distances, sight_line_minimum
+from vsplan.sight_lines import segment_distances, sight_line_minima, sight_line_minimum
 
 SAMPLES = np.linspace(0.0, 1.0, 4001)
 coordinate = st.floats(-2.0, 2.0, allow_nan=False)
@@ -33,15 +33,16 @@ def sampled_minimum(translation, point, center):
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(vector, min_size=1, max_size=4), vector, vector)
-def test_exact_sight_line_minimum_matches_dense_sampling(coefficients, point, center):
+@given(st.lists(vector, min_size=1, max_size=4), st.lists(vector, min_size=1, max_size=3), vector)
+def test_exact_sight_line_minimum_matches_dense_sampling(coefficients, points, center):
     t = np.array(coefficients)
-    exact, at = sight_line_minimum(t, point, center)
-    sampled, speed = sampled_minimum(t, point, center)
-    assert 0.0 <= at <= 1.0
-    assert exact == pytest.approx(segment_distances(center, P.polyval(at, t)[None], point)[0], abs=1e-12)
-    assert exact <= sampled + 1e-12  # a true distance at the minimizer, never above a sample
-    assert sampled - exact <= speed * 0.5 / (len(SAMPLES) - 1) + 1e-9  # and never below the true minimum
+    distances, abscissae = sight_line_minima(t, np.array(points), center)
+    for point, exact, at in zip(points, distances, abscissae):
+        sampled, speed = sampled_minimum(t, point, center)
+        assert 0.0 <= at <= 1.0
+        assert exact == pytest.approx(segment_distances(center, P.polyval(at, t)[None], point)[0], abs=1e-12)
+        assert exact <= sampled + 1e-12  # a true distance at the minimizer, never above a sample
+        assert sampled - exact <= speed * 0.5 / (len(SAMPLES) - 1) + 1e-9  # never below the true minimum
 
 
 def test_sight_line_minimum_known_answers():

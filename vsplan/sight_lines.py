@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from vsplan.polynomials import derivative, difference, product
+
 
 
 def segment_distances(center: np.ndarray, ends: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -36,61 +38,103 @@ def segment_distances(center: np.ndarray, ends: np.ndarray, point: np.ndarray) -
     return np.linalg.norm(ends + s[:, None] * v - center, axis=1)
 
 
-def unit_interval_roots(c: np.ndarray) -> np.ndarray:
-    """Real parts in [0, 1] of the roots of the polynomial c (powers first); none for a
-    polynomial that is constant or identically zero (to rounding).
-
-    Complex roots are kept too, as in `polynomials.minima`: a double or triple root moved off the
-    real axis by rounding must not hide a minimum, and an extra candidate is only evaluated.
-    """
-    c = np.asarray(c, float)
-    scale = np.abs(c).max(initial=0.0)
-    if scale == 0.0:
-        return np.zeros(0)
-    trimmed = P.polytrim(c / scale, 1e-13)
-    if trimmed.size < 2:
-        return np.zeros(0)
-    real = P.polyroots(trimmed).real
-    return real[(real >= 0.0) & (real <= 1.0)]
-
-
-def sight_line_polynomials(translation: np.ndarray, point: np.ndarray, center: np.ndarray
+def sight_line_polynomials(translation: np.ndarray, points: np.ndarray, center: np.ndarray
                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """||u||^2, s = u'v and L = ||v||^2 with u = c - t(a), v = q - t(a), as power-basis
-    coefficients (2 delta + 1,) each, problem units squared.
+    """||u||^2, s_i = u'v_i and L_i = ||v_i||^2 with u = c - t(a), v_i = q_i - t(a), as
+    power-basis coefficients, problem units squared.
 
     Args:
         translation: (delta + 1, 3) coefficients of t(a).
-        point, center: (3,) q and c, in the frame of t.
+        points: (n, 3) the points q_i, in the frame of t.
+        center: (3,) c.
+
+    Returns:
+        ||u||^2 (2 delta + 1,), s (n, 2 delta + 1) and L (n, 2 delta + 1).
     """
-    u, v = -np.array(translation, float), -np.array(translation, float)
+    t = np.asarray(translation, float)
+    q = np.reshape(points, (-1, 3)).astype(float)
+    u = -t.copy()
     u[0] += center
-    v[0] += point
-    return tuple(sum(np.convolve(x[:, j], y[:, j]) for j in range(3)) for x, y in ((u, u), (u, v), (v, v)))
+    uu, ut, tt = (sum(np.convolve(x[:, j], y[:, j]) for j in range(3)) for x, y in ((u, u), (u, t), (t, t)))
+    pad = ((0, 0), (0, uu.size - t.shape[0]))
+    uv = np.pad(q @ u.T, pad) - ut  # q_i'u - u't
+    vv = tt - 2.0 * np.pad(q @ t.T, pad)
+    vv[:, 0] += np.sum(q * q, axis=1)
+    return uu, uv, vv
 
 
 def sight_line_minimum(translation: np.ndarray, point: np.ndarray, center: np.ndarray
                        ) -> tuple[float, float]:
-    """Exact minimum over a in [0, 1] of the distance from c to the segment [t(a), q].
-
-    Args:
-        translation: (delta + 1, 3) coefficients of t(a), F_des.
-        point: (3,) target point q, F_des.
-        center: (3,) sphere center c, F_des.
+    """Exact minimum over a in [0, 1] of the distance from c to the segment [t(a), q]
+    (`sight_line_minima` for one point).
 
     Returns:
         (distance, a): the smallest distance (problem units) and an abscissa attaining it.
     """
+    distances, at = sight_line_minima(translation, np.reshape(point, (1, 3)), center)
+    return float(distances[0]), float(at[0])
+
+
+def sight_line_minima(translation: np.ndarray, points: np.ndarray, center: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Exact minimum over a in [0, 1] of the distance from c to each segment [t(a), q_i].
+
+    The candidates of the module docstring for every point at once: a = 0, 1, the roots of
+    d||u||^2/da, of the interior piece's stationarity (||u x v||^2)' L - ||u x v||^2 L', of s and
+    of s - L, where the true segment distance is evaluated.
+
+    Args:
+        translation: (delta + 1, 3) coefficients of t(a), F_des.
+        points: (n, 3) target points q_i, F_des.
+        center: (3,) sphere center c, F_des.
+
+    Returns:
+        (n,) smallest distances (problem units) and (n,) abscissae attaining them.
+    """
     t = np.asarray(translation, float)
-    uu, uv, vv = sight_line_polynomials(t, point, center)
-    line = np.convolve(uu, vv) - np.convolve(uv, uv)  # ||u x v||^2
-    interior = P.polysub(np.convolve(P.polyder(line), vv), np.convolve(line, P.polyder(vv)))
-    candidates = np.concatenate([[0.0, 1.0], unit_interval_roots(P.polyder(uu)),
-                                 unit_interval_roots(interior), unit_interval_roots(uv),
-                                 unit_interval_roots(uv - vv)])
-    distances = segment_distances(center, P.polyval(candidates, t).T, point)
-    k = int(np.argmin(distances))
-    return float(distances[k]), float(candidates[k])
+    q = np.reshape(points, (-1, 3)).astype(float)
+    uu, uv, vv = sight_line_polynomials(t, q, center)
+    line = difference(product(uu[None], vv, axis=1), product(uv, uv, axis=1), axis=1)  # ||u x v||^2
+    interior = difference(product(derivative(line, axis=1), vv, axis=1),
+                          product(line, derivative(vv, axis=1), axis=1), axis=1)
+    n = len(q)
+    polynomials = [interior, uv, uv - vv, np.tile(derivative(uu), (n, 1))]
+    width = max(c.shape[1] for c in polynomials)
+    roots = unit_interval_roots_of(np.vstack([np.pad(c, ((0, 0), (0, width - c.shape[1]))) for c in polynomials]))
+    candidates = np.hstack([np.tile([0.0, 1.0], (n, 1))] + np.split(roots, 4))
+    ends = np.moveaxis(P.polyval(np.nan_to_num(candidates), t), 0, -1)  # t at every candidate, (n, K, 3)
+    v = q[:, None, :] - ends
+    w = center - ends
+    s = np.clip(np.sum(w * v, axis=2) / np.maximum(np.sum(v * v, axis=2), 1e-300), 0.0, 1.0)
+    distances = np.linalg.norm(ends + s[..., None] * v - center, axis=2)
+    distances[np.isnan(candidates)] = np.inf
+    k = np.argmin(distances, axis=1)
+    rows = np.arange(n)
+    return distances[rows, k], candidates[rows, k]
+
+
+def unit_interval_roots_of(rows: np.ndarray) -> np.ndarray:
+    """(N, deg) real parts in [0, 1] of the roots of each row (N, deg + 1) of power-basis
+    coefficients, NaN elsewhere, by batched companion matrices of each row's own degree
+    (leading coefficients below 1e-13 of the row's largest are dropped; a constant or zero row
+    has none). Complex roots are kept too, as in `polynomials.minima`: a double or triple root
+    moved off the real axis by rounding must not hide a minimum, and an extra candidate is only
+    evaluated."""
+    rows = np.atleast_2d(np.asarray(rows, float))
+    N, width = rows.shape
+    out = np.full((N, max(width - 1, 0)), np.nan)
+    scale = np.abs(rows).max(axis=1, keepdims=True)
+    scaled = rows / np.where(scale > 0.0, scale, 1.0)
+    significant = np.abs(scaled) > 1e-13
+    degree = np.where(significant.any(axis=1), width - 1 - np.argmax(significant[:, ::-1], axis=1), 0)
+    for d in np.unique(degree[degree >= 1]):
+        which = np.flatnonzero(degree == d)
+        companion = np.zeros((len(which), d, d))
+        companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+        companion[:, :, -1] = -scaled[which, :d] / scaled[which, d:d + 1]
+        roots = np.linalg.eigvals(companion).real
+        out[which, :d] = np.where((roots >= 0.0) & (roots <= 1.0), roots, np.nan)
+    return out
 
 
 def worst_sight_line(translation: np.ndarray, points: np.ndarray, center: np.ndarray
@@ -100,9 +144,9 @@ def worst_sight_line(translation: np.ndarray, points: np.ndarray, center: np.nda
     Returns:
         (point index, distance, a), problem units.
     """
-    results = [sight_line_minimum(translation, q, center) for q in np.reshape(points, (-1, 3))]
-    i = int(np.argmin([d for d, _ in results]))
-    return i, *results[i]
+    distances, at = sight_line_minima(translation, points, center)
+    i = int(np.argmin(distances))
+    return i, float(distances[i]), float(at[i])
 
 
 def blocked_sight_line(camera: np.ndarray, points: np.ndarray, obstacles: list,

@@ -23,7 +23,7 @@ from vsplan.constraints import PolynomialFamily, TrajectoryData
 from vsplan.planner.state import BACKOFF_UNITS
 from vsplan.polynomials import difference, evaluate, product, reparametrization_matrix, reparametrize
 from vsplan.problem import Problem
-from vsplan.sight_lines import sight_line_polynomials, unit_interval_roots
+from vsplan.sight_lines import sight_line_polynomials, unit_interval_roots_of
 
 #: Samples of the reference trajectory per sub-interval whose hull (with q_i) aims a normal.
 SAMPLES = 5
@@ -211,13 +211,13 @@ def fixed_sight_line_family(problem: Problem, points: np.ndarray, traj: Trajecto
     rows = []
     for k, ob in enumerate(problem.obstacles if problem.planner.occlusion else []):
         c, rho = np.asarray(ob.center, float), inflated_radius(problem, ob.radius)
-        for i, q in enumerate(np.reshape(points, (-1, 3))):
-            uu, uv, vv = sight_line_polynomials(t, q, c)
+        uu, uvs, vvs = sight_line_polynomials(t, points, c)
+        for i, (q, uv, vv) in enumerate(zip(np.reshape(points, (-1, 3)), uvs, vvs)):
             pieces = {"camera end": difference(uu, [rho ** 2]),
                       "interior": difference(difference(product(uu, vv), product(uv, uv)), rho ** 2 * vv),
                       "point end": np.array([np.sum((c - q) ** 2) - rho ** 2])}
-            cuts = np.unique(np.concatenate([[0.0, 1.0], unit_interval_roots(uv),
-                                             unit_interval_roots(difference(uv, vv))]))
+            roots = unit_interval_roots_of(np.vstack([uv, uv - vv]))
+            cuts = np.unique(np.concatenate([[0.0, 1.0], roots[~np.isnan(roots)]]))
             for lo, hi in zip(cuts[:-1], cuts[1:]):
                 s, length2 = evaluate(uv, 0.5 * (lo + hi)), evaluate(vv, 0.5 * (lo + hi))
                 where = "camera end" if s <= 0.0 else "point end" if s >= length2 else "interior"
