@@ -10,7 +10,7 @@ is t + clip(s / L, 0, 1) v, so the squared distance is
 On every interval between two changes of piece (roots of s and of s - L) the minimum is attained
 at an end or where that piece's derivative vanishes, so the exact minimum over [0, 1] is the
 smallest true distance at a = 0, 1, the roots of s and s - L, and the stationary points of the
-first two pieces (`sight_line_minimum`).
+first two pieces (`sight_line_minima`).
 """
 
 from __future__ import annotations
@@ -23,19 +23,22 @@ from vsplan.polynomials import derivative, difference, product
 
 
 def segment_distances(center: np.ndarray, ends: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """(m,) distances from the center c to the segments [ends[j], q].
+    """Distances from the center c to the segments [ends[j], q], broadcasting.
 
     Args:
         center: (3,) c.
-        ends: (m, 3) the camera centers t.
-        point: (3,) the target point q (same frame and unit).
+        ends: (m, 3) the camera centers t (or (..., 3); a single (3,) counts as (1, 3)).
+        point: (3,) the target point q (or (..., 3), broadcasting with ends; same frame and unit).
+
+    Returns:
+        (m,) distances (the broadcast shape without the last axis).
     """
-    ends = np.atleast_2d(np.asarray(ends, float))
+    ends = np.asarray(ends, float)
+    ends = ends[None] if ends.ndim == 1 else ends
     v = np.asarray(point, float) - ends
     u = np.asarray(center, float) - ends
-    length2 = np.sum(v * v, axis=1)
-    s = np.clip(np.sum(u * v, axis=1) / np.maximum(length2, 1e-300), 0.0, 1.0)
-    return np.linalg.norm(ends + s[:, None] * v - center, axis=1)
+    s = np.clip(np.sum(u * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(ends + s[..., None] * v - center, axis=-1)
 
 
 def sight_line_polynomials(translation: np.ndarray, points: np.ndarray, center: np.ndarray
@@ -103,10 +106,7 @@ def sight_line_minima(translation: np.ndarray, points: np.ndarray, center: np.nd
     roots = unit_interval_roots_of(np.vstack([np.pad(c, ((0, 0), (0, width - c.shape[1]))) for c in polynomials]))
     candidates = np.hstack([np.tile([0.0, 1.0], (n, 1))] + np.split(roots, 4))
     ends = np.moveaxis(P.polyval(np.nan_to_num(candidates), t), 0, -1)  # t at every candidate, (n, K, 3)
-    v = q[:, None, :] - ends
-    w = center - ends
-    s = np.clip(np.sum(w * v, axis=2) / np.maximum(np.sum(v * v, axis=2), 1e-300), 0.0, 1.0)
-    distances = np.linalg.norm(ends + s[..., None] * v - center, axis=2)
+    distances = segment_distances(center, ends, q[:, None, :])
     distances[np.isnan(candidates)] = np.inf
     k = np.argmin(distances, axis=1)
     rows = np.arange(n)
@@ -161,8 +161,7 @@ def blocked_sight_line(camera: np.ndarray, points: np.ndarray, obstacles: list,
         clearance: the distance required from every sphere surface, problem units.
     """
     for k, ob in enumerate(obstacles):
-        gaps = np.array([segment_distances(ob.center, camera, q)[0] for q in np.reshape(points, (-1, 3))])
-        gaps -= ob.radius
+        gaps = segment_distances(ob.center, np.asarray(camera, float), np.reshape(points, (-1, 3))) - ob.radius
         if len(gaps) and gaps.min() < clearance:
             i = int(np.argmin(gaps))
             return k, i, float(gaps[i])
