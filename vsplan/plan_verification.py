@@ -15,7 +15,7 @@ from vsplan.errors import VsplanError
 from vsplan.estimation.uncertainty import Uncertainty, estimate_uncertainty, linearize
 from vsplan.path_deviation import path_allowance
 from vsplan.plans import Plan, read_plan_file
-from vsplan.problem import Problem, problem_from_dict
+from vsplan.problem import Problem, problem_from_dict, with_planner
 from vsplan.verification import Verification, verify
 
 #: Relative difference accepted between a recorded check's minimum and the re-run one.
@@ -67,6 +67,8 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
         raise VsplanError(f"{path}: the plan file predates the 'problem' key, so it cannot be verified "
                           "from the file alone (plan again to write one that can)")
     problem = problem_from_dict(plan.problem)
+    if "occlusion" not in (plan.problem.get("planner") or {}):  # written before sight lines were checked
+        problem = with_planner(problem, occlusion=False)
     uncertainty = recomputed_uncertainty(plan, problem)
     allowance = recomputed_allowance(plan, problem) if problem.planner.uncertainty == "robust_path" else 0.0
     verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty, allowance)

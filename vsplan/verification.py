@@ -20,6 +20,7 @@ from vsplan.polynomials import difference, evaluate, minima, product, rational_m
 from vsplan.problem import Problem
 from vsplan.robust import (image_widening_px, scaled_problem, verification_scales, widening_profile,
                            with_allowance)
+from vsplan.sight_lines import worst_sight_line
 from vsplan.viewing import viewing_checks
 
 
@@ -29,14 +30,15 @@ class Check:
 
     Attributes:
         name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
-        kind: "visibility", "depth", "workspace", "obstacle", "viewing" or "rotation" (gamma >= 2
-            only).
+        kind: "visibility", "depth", "workspace", "obstacle", "occlusion" (the sight lines to
+            the points), "viewing" or "rotation" (gamma >= 2 only).
         value: the exact minimum on [0, 1] (pixels for visibility, degrees for viewing: the
             margin max_deg - angle, vsplan.viewing; problem units otherwise).
         at: the abscissa a where it is attained.
         required: the smallest acceptable value.
         index: what the check is about, by kind: the object point (visibility, depth, viewing), the
-            obstacle (obstacle, for the camera center and for every camera point), the
+            obstacle (obstacle, for the camera center and for every camera point; occlusion, for
+            the worst sight line to it), the
             workspace half-space (workspace); None when nothing is indexed.
     """
 
@@ -91,7 +93,7 @@ class Verification:
         out = {}
         for kind, key in (("visibility", "min_image_margin_px"), ("depth", "min_depth"),
                           ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance"),
-                          ("viewing", "min_viewing_margin_deg")):
+                          ("occlusion", "min_sight_line_clearance"), ("viewing", "min_viewing_margin_deg")):
             worst = self.worst(kind)
             if worst is not None:
                 out[key] = worst.value
@@ -103,7 +105,8 @@ class Verification:
 def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
            rotation: np.ndarray, uncertainty: Uncertainty | None = None,
            allowance: float = 0.0) -> Verification:
-    """Check visibility, depth, workspace and obstacles of a trajectory for every a in [0, 1].
+    """Check visibility, depth, workspace, obstacles, (planner.occlusion) the sight lines to the
+    points and the viewing angles of a trajectory for every a in [0, 1].
 
     With an uncertainty and `planner.uncertainty: robust` the metric checks (depth, workspace,
     obstacles) are repeated at scales across the scale range (vsplan.robust) and each keeps its
@@ -124,7 +127,8 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
     scales = verification_scales(problem, uncertainty)
     depth = _depth_checks(traj, problem, points_D)
     widened = with_allowance(problem, allowance)
-    per_scale = [[c.at_scale(s, len(scales) > 1) for c in _metric_checks(traj, scaled_problem(widened, s), depth, s)]
+    per_scale = [[c.at_scale(s, len(scales) > 1)
+                  for c in _metric_checks(traj, scaled_problem(widened, s), depth, s, points_D)]
                  for s in scales]
     metric = [min(group, key=lambda c: c.value - c.required) for group in zip(*per_scale)]
     checks = [c for c in metric if c.kind == "depth"]
@@ -135,12 +139,14 @@ def verify(problem: Problem, points_D: np.ndarray, translation: np.ndarray,
     return Verification(checks + _rotation_checks(traj))
 
 
-def _metric_checks(traj, problem, depth: list[Check], s: float) -> list[Check]:
+def _metric_checks(traj, problem, depth: list[Check], s: float, points) -> list[Check]:
     """The checks whose requirements are lengths, for the problem scaled by s
     (vsplan.robust.scaled_problem): the depth checks of the unscaled problem (the depths do not
-    depend on s, their requirement is s d_min), the workspace and the obstacles."""
+    depend on s, their requirement is s d_min), the workspace, the obstacles and (planner.occlusion)
+    the sight lines."""
     return ([replace(c, required=s * c.required) for c in depth] + _workspace_checks(traj, problem)
-            + _obstacle_checks(traj, problem, problem.planner.obstacle_clearance))
+            + _obstacle_checks(traj, problem, problem.planner.obstacle_clearance)
+            + (_occlusion_checks(traj, problem, points) if problem.planner.occlusion else []))
 
 
 #: Smallest ||r(a)||^2 accepted for a freed rotation, relative to the end points' (R(a) of eq. 17
@@ -220,4 +226,15 @@ def _obstacle_checks(traj, problem, clearance: float) -> list[Check]:
         out += [Check(f"obstacle {k} (camera point {j})", "obstacle",
                       float(np.sqrt(max(v, 0.0))) - ob.radius, float(a), clearance, k)
                 for j, (v, a) in enumerate(zip(values, at))]
+    return out
+
+
+def _occlusion_checks(traj, problem, points) -> list[Check]:
+    """Clearance from each sphere of the worst sight line [t(a), q_i] over a in [0, 1], exact
+    (`sight_lines.sight_line_minimum`), problem units."""
+    out = []
+    for k, ob in enumerate(problem.obstacles):
+        i, distance, at = worst_sight_line(traj.C0, points, np.asarray(ob.center, float))
+        out.append(Check(f"sight line to point {i} clear of obstacle {k}", "occlusion",
+                         distance - ob.radius, at, problem.planner.obstacle_clearance, k))
     return out

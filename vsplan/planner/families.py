@@ -10,6 +10,7 @@ from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomi
                                 fixed_obstacle_polynomials, visibility_polynomials,
                                 workspace_polynomials)
 from vsplan.estimation import Estimate
+from vsplan.planner.occlusion import fixed_sight_line_family
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
 from vsplan.robust import certified_scales, image_widening_px, scaled_problem, widening_profile
@@ -86,7 +87,9 @@ def exact_obstacle_family(p: Problem, est: Estimate, traj: TrajectoryData) -> Po
 
 def fixed_trajectory_families(p: Problem, est: Estimate, traj: TrajectoryData) -> list[PolynomialFamily]:
     """Every constraint of a trajectory without free coefficients, normalized and non-empty:
-    visibility, depth, workspace and the obstacles' exact distance polynomials (no separating
-    planes are needed when nothing can move)."""
-    families = constraint_families(p, est, traj) + [exact_obstacle_family(p, est, traj)]
+    visibility, depth, workspace, the obstacles' exact distance polynomials and (planner.occlusion)
+    the sight lines' exact ones at every certified scale (no separating planes are needed when
+    nothing can move)."""
+    families = constraint_families(p, est, traj) + [exact_obstacle_family(p, est, traj)] + [
+        labeled(fixed_sight_line_family(q, est.points_D, traj), s, n) for s, q, n in scaled_problems(p, est)]
     return [normalize(f) for f in families if len(f)]
