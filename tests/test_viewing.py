@@ -65,7 +65,7 @@ def test_the_pyramid_lies_inside_the_cone_and_reaches_it_toward_the_ends(n, thet
         side = w - (w @ n) * n
         if np.linalg.norm(side) > 1e-6:
             edge = np.cos(theta) * n + np.sin(theta) * side / np.linalg.norm(side)
-            assert np.min(h @ edge) >= -1e-9
+            assert np.min(h @ edge) >= -1e-5  # edges closer than MERGE_RAD are merged
 
 
 @settings(max_examples=50, deadline=None)
