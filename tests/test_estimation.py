@@ -200,6 +200,54 @@ def test_model_points_give_metric_pose_within_the_noise():
     np.testing.assert_allclose(est.t_ini, X.translation(), atol=1e-7)
 
 
+def plate_scene(half_width_m: float, distance_m: float, n: int):
+    """n points on a square plate (z = 0 of W, half-width half_width_m) seen by two cameras
+    about distance_m away, the plate given as the model."""
+    from vsplan.examples import Scene
+    from vsplan.geometry import look_at
+    from pydrake.math import RigidTransform, RotationMatrix
+    rng = np.random.default_rng(3)
+    plate = np.column_stack([rng.uniform(-half_width_m, half_width_m, (n, 2)), np.zeros(n)])
+
+    def camera(x, y):
+        position = distance_m * np.array([x, y, 1.0])
+        return RigidTransform(RotationMatrix(look_at(position, np.zeros(3))), position)
+    return Scene(plate, camera(0.3, 0.1), camera(-0.2, -0.2), scale_points=None, model=True)
+
+
+def test_small_planar_model_far_away_is_ambiguous():
+    """A 6 cm plate of six points at 0.5 m: each view's pose has its IPPE partner (the plate's
+    tilt flipped) that fits 1 px of noise as well, so the relative pose is not singled out;
+    noise-free, the right pair fits exactly and the others do not."""
+    from vsplan.estimation.model_based import is_planar, pnp_poses
+    scene = plate_scene(0.03, 0.5, 6)
+    problem = problem_from_dict(scene.to_problem(noise_px=1.0, seed=0))
+    assert is_planar(problem.model_points)
+    assert len(pnp_poses(problem.model_points, problem.points_desired, problem.intrinsics, "d")) == 2
+    for seed in range(5):
+        est = estimate(problem_from_dict(scene.to_problem(noise_px=1.0, seed=seed)))
+        assert est.method == "model" and est.candidates >= 2
+        assert est.ambiguity is not None and "rotation" in est.ambiguity
+        assert est.warnings[0] == "ambiguous_pose"
+    exact = estimate(problem_from_dict(scene.to_problem()))
+    X = scene.X_DC_initial()
+    assert exact.ambiguity is None and exact.warnings == []
+    assert rotation_error_deg(exact.R_ini, X.rotation().matrix()) < 1e-4
+    np.testing.assert_allclose(exact.t_ini, X.translation(), atol=1e-6)
+
+
+def test_large_planar_model_nearby_is_not_ambiguous():
+    """A 30 cm plate of twelve points at 0.35 m: strong perspective rules out the flipped
+    poses, and the estimate is right within the noise."""
+    scene = plate_scene(0.15, 0.35, 12)
+    X = scene.X_DC_initial()
+    for seed in range(5):
+        est = estimate(problem_from_dict(scene.to_problem(noise_px=1.0, seed=seed)))
+        assert est.method == "model" and est.ambiguity is None and est.warnings == []
+        assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 1.0
+        assert np.linalg.norm(est.t_ini - X.translation()) < 0.01
+
+
 def test_model_points_may_leave_points_unknown():
     scene = fig1_scene()
     model = scene.points_W.tolist()

@@ -57,14 +57,37 @@ def degrees_of_freedom(n: int) -> int:
     return max(n - 5, 1)
 
 
-def effective_variance(noise_px: float, best_cost: float, n: int) -> float:
-    """sigma_eff^2 = max(noise_px^2, C_best / (n - 5)), px^2 (a tiny floor for exact data)."""
-    return max(noise_px ** 2, best_cost / degrees_of_freedom(n), 1e-12)
+def model_degrees_of_freedom(n: int, unknown: int) -> int:
+    """Residual degrees of freedom of the model-based refinement (at least 1): 4n pixel
+    residuals of n points in two views; 12 pose unknowns and 3 per point not modeled."""
+    return max(4 * n - 12 - 3 * unknown, 1)
 
 
-def rejection_threshold_px2(noise_px: float, best_cost: float, n: int) -> float:
-    """Largest cost excess over the best (px^2) at which a hypothesis is not rejected."""
-    return float(effective_variance(noise_px, best_cost, n) * chi2.ppf(CONFIDENCE, degrees_of_freedom(n)))
+def effective_variance(noise_px: float, best_cost: float, n: int, dof: int | None = None) -> float:
+    """sigma_eff^2 = max(noise_px^2, C_best / dof), px^2 (a tiny floor for exact data); dof is
+    the two-view n - 5 unless given."""
+    return max(noise_px ** 2, best_cost / (dof or degrees_of_freedom(n)), 1e-12)
+
+
+def rejection_threshold_px2(noise_px: float, best_cost: float, n: int, dof: int | None = None) -> float:
+    """Largest cost excess over the best (px^2) at which a hypothesis is not rejected; dof is
+    the two-view n - 5 unless given (model_degrees_of_freedom for the model-based estimate)."""
+    dof = dof or degrees_of_freedom(n)
+    return float(effective_variance(noise_px, best_cost, n, dof) * chi2.ppf(CONFIDENCE, dof))
+
+
+def level_in_words(noise_px: float) -> str:
+    """The test in words, for the ambiguity sentences."""
+    return f"{CONFIDENCE:.0%} chi-square test at noise_px = {noise_px:g}"
+
+
+def competing_poses_sentence(count: int, noise_px: float, other_rms: float, best_rms: float,
+                             diff: PoseDifference) -> str:
+    """The ambiguity sentence for `count` other minima within the test, the nearest distinct
+    one at other_rms (px RMS) differing by diff."""
+    return (f"ambiguous pose: {count} other pose(s) explain the points within the noise "
+            f"({level_in_words(noise_px)}; {other_rms:.2f} vs {best_rms:.2f} px RMS), the nearest "
+            f"with {diff.describe()}")
 
 
 def difference(R1: np.ndarray, t1: np.ndarray, z1: np.ndarray, R2: np.ndarray, t2: np.ndarray,

@@ -131,8 +131,8 @@ def _same_minimum(a: Candidate, b: Candidate) -> bool:
 
 def _near_minimum(R, t, depths, c: Candidate) -> bool:
     """Whether the pose (R, t) and depths are within the duplicate tolerances of candidate c."""
-    return (np.max(np.abs(np.log(depths / c.depths))) < DUPLICATE_DEPTH
-            and _same_pose(R, t, c.R, c.t, DUPLICATE_DEG))
+    return (_same_pose(R, t, c.R, c.t, DUPLICATE_DEG)
+            and np.max(np.abs(np.log(depths / c.depths))) < DUPLICATE_DEPTH)
 
 
 def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):

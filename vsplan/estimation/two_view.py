@@ -22,8 +22,9 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from vsplan.errors import VsplanError
-from vsplan.estimation.ambiguity import (CONFIDENCE, confidence_difference, difference,
-                                         effective_variance, rejection_threshold_px2)
+from vsplan.estimation.ambiguity import (CONFIDENCE, competing_poses_sentence, confidence_difference,
+                                         difference, effective_variance, rejection_threshold_px2,
+                                         level_in_words)
 from vsplan.estimation.hypotheses import Candidate, refined_candidates
 from vsplan.estimation.result import (AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, SCALE_UNUSED,
                                       ZERO_PARALLAX, Estimate, reprojection_rms)
@@ -111,23 +112,21 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
     best = found[0]
     threshold = rejection_threshold_px2(problem.noise_px, best.cost, n)
     R1, t1, X1, _ = _in_problem_units(problem, best)
-    level = f"{CONFIDENCE:.0%} chi-square test at noise_px = {problem.noise_px:g}"
     for other in found[1:]:
         if other.cost - best.cost > threshold:
             break
         R2, t2, X2, _ = _in_problem_units(problem, other)
         diff = difference(R1, t1, X1[:, 2], R2, t2, X2[:, 2])
         if diff.distinct():
-            return (f"ambiguous pose: {sum(c.cost - best.cost <= threshold for c in found) - 1} other "
-                    f"pose(s) explain the points within the noise ({level}; "
-                    f"{_rms(other.cost, n):.2f} vs {_rms(best.cost, n):.2f} px RMS), the nearest "
-                    f"with {diff.describe()}")
+            return competing_poses_sentence(sum(c.cost - best.cost <= threshold for c in found) - 1,
+                                            problem.noise_px, _rms(other.cost, n), _rms(best.cost, n), diff)
     region = confidence_difference(best.jacobian, best.t_basis, best.X,
                                    effective_variance(problem.noise_px, best.cost, n),
                                    None if problem.scale is None else tuple(problem.scale["points"]))
     if region.distinct():
-        return (f"ambiguous pose: the points do not pin the pose within the noise ({level}, "
-                f"linearized): poses up to {region.describe()} explain them")
+        return (f"ambiguous pose: the points do not pin the pose within the noise "
+                f"({level_in_words(problem.noise_px)}, linearized): poses up to {region.describe()} "
+                "explain them")
     return None
 
 
