@@ -4,12 +4,19 @@ the freed rotation (gamma >= 2) on the shipped corner examples and a grid of cor
 
     python scripts/benchmark_planner.py [--quick] [--out docs/benchmark_planner.json]
     python scripts/benchmark_planner.py --rotation [--out docs/benchmark_rotation.json]
+    python scripts/benchmark_planner.py --fig2 [--runs 200] [--out docs/benchmark_fig2.json]
 
 "vsplan" is `vsplan.plan` end to end (medians after one warm-up run). "straightforward" builds
 the same constraint polynomials as symbolic `Polynomial`s and adds one `NewSosPolynomial` (u)
 plus one `AddSosConstraint` (h - a(1 - a) u) per constraint, all in one SDP with the same
 objective; its end-to-end time is estimate + steps x (build + solve of that SDP) + verify, and
 the ratio compares the two end-to-end times.
+
+--fig2 times `vsplan.plan` (each run once, after one warm-up) on the first `--runs` runs of the
+Fig. 2 Monte-Carlo batches `fig2_montecarlo` (model-free) and `fig2_montecarlo_model` (the dice
+given as the model): each run's problem is built as the batch builds it (vsplan.batch: taught
+views with the run's noise and K_hat), and only the planning is timed. It prints the median and
+95th percentile of the plan's total and of its estimate, and the statuses.
 """
 
 from __future__ import annotations
@@ -208,12 +215,60 @@ def rotation_benchmark(out: Path | None) -> None:
         out.write_text(json.dumps(rows, indent=2) + "\n")
 
 
+FIG2_BATCHES = ("fig2_montecarlo", "fig2_montecarlo_model")
+
+
+def fig2_problems(batch: str, runs: int):
+    """The problems of the batch's first `runs` runs, built as vsplan.batch.run builds them."""
+    from vsplan.batch.config import load_config
+    from vsplan.batch.sampling import make_run
+    from vsplan.sim.scenario import resolve, scenario_from_dict
+    from vsplan.sim.simulation import make_problem
+    from vsplan.sim.teach import teach_free
+
+    config = load_config(batch)
+    for index in range(runs):
+        run = make_run(config, index)
+        r = resolve(scenario_from_dict(run.scenario, name=run.scenario["name"]))
+        desired = teach_free(r.points_W, r.K, r.image_size, r.X_WC_desired, "desired")
+        initial = teach_free(r.points_W, r.K, r.image_size, r.X_WC_initial, "initial")
+        yield problem_from_dict(make_problem(r, desired.features_px, initial.features_px), name=r.spec.name)
+
+
+def fig2_benchmark(runs: int, out: Path | None) -> None:
+    """Planning time over the Fig. 2 Monte-Carlo batches (median, 95th percentile)."""
+    rows = []
+    for batch in FIG2_BATCHES:
+        problems = list(fig2_problems(batch, runs))
+        plan(problems[0])  # warm-up
+        plans = [plan(p) for p in tqdm(problems, desc=batch, unit="run")]
+        total = [p.timings_ms["total"] for p in plans]
+        est = [p.timings_ms["estimate"] for p in plans]
+        statuses = {s: sum(p.status == s for p in plans) for s in sorted({p.status for p in plans})}
+        rows.append({"batch": batch, "runs": len(plans), "total_median_ms": float(np.median(total)),
+                     "total_p95_ms": float(np.percentile(total, 95)), "total_max_ms": float(np.max(total)),
+                     "estimate_median_ms": float(np.median(est)), "estimate_p95_ms": float(np.percentile(est, 95)),
+                     "statuses": statuses})
+    print(f"{'batch':<24}{'runs':>6}{'median':>9}{'p95':>9}{'max':>9}{'est med':>9}{'est p95':>9}  statuses")
+    for r in rows:
+        print(f"{r['batch']:<24}{r['runs']:>6}{r['total_median_ms']:>9.1f}{r['total_p95_ms']:>9.1f}"
+              f"{r['total_max_ms']:>9.1f}{r['estimate_median_ms']:>9.1f}{r['estimate_p95_ms']:>9.1f}  {r['statuses']}")
+    print("plan() times in ms, each run once; est = the estimate's share")
+    if out:
+        out.write_text(json.dumps(rows, indent=2) + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, no 144-point straightforward run")
     parser.add_argument("--rotation", action="store_true", help="the freed-rotation benchmark instead")
+    parser.add_argument("--fig2", action="store_true", help="planning time over the Fig. 2 Monte-Carlo instead")
+    parser.add_argument("--runs", type=int, default=200, help="runs of each Fig. 2 batch (--fig2)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     args = parser.parse_args()
+    if args.fig2:
+        fig2_benchmark(args.runs, args.out)
+        return
     if args.rotation:
         rotation_benchmark(args.out)
         return
