@@ -4,6 +4,7 @@ recorded so that two versions of the estimator can be compared.
 
     python scripts/benchmark_estimation.py [--seeds 50] [--save verdicts.json]
     python scripts/benchmark_estimation.py --compare verdicts.json [--tol 1e-6]
+    python scripts/benchmark_estimation.py --sweep [--seeds 150]
 
 Cases: `random_n` is vsplan.examples.random_scene(n, seed) noise-free (n = 5, 6, 9, 12);
 `random9_noise1` the same nine-point scenes with 1 px of noise; `fig1_noise1` is Fig. 1 with
@@ -16,6 +17,12 @@ the saved run, and whose R_ini, t_ini or points_D differ by more than --tol (max
 several poses fit noise-free data exactly (an ambiguous estimate) the best one is a matter of
 round-off; such pose differences are listed apart ("exact ties") when both runs call the
 estimate ambiguous and both fit to within 1e-6 px.
+
+--sweep is the noise-free correctness sweep instead: `--seeds` random scenes each of 5 points,
+6 points and 12 coplanar points (random_scene with the points on the plane z = 0 of W), no
+scale; each estimate counted as right (rotation and translation direction within 0.1 deg of
+the truth, not ambiguous), ambiguous, wrong (neither: a wrong pose returned silently) or
+refused.
 """
 
 from __future__ import annotations
@@ -31,6 +38,9 @@ from vsplan.errors import VsplanError
 from vsplan.estimation import estimate
 from vsplan.examples import K_HAT_PAPER, fig1_scene, random_scene
 from vsplan.problem import problem_from_dict
+
+#: Largest rotation and translation-direction error (degrees) of a right noise-free estimate.
+RIGHT_DEG = 0.1
 
 
 def case_problems(name: str, seeds: int):
@@ -105,6 +115,41 @@ def compare(saved: dict, now: dict, tol: float) -> tuple[list[str], list[str]]:
     return diffs, ties
 
 
+def sweep_scene(name: str, seed: int):
+    """A noise-free sweep scene: random_scene(5 or 6), or 12 points on the plane z = 0."""
+    from dataclasses import replace
+    n = {"5 points": 5, "6 points": 6, "12 planar points": 12}[name]
+    scene = replace(random_scene(n, seed), scale_points=None)
+    if name == "12 planar points":
+        scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, 0.0]))
+    return scene
+
+
+def sweep_outcome(scene) -> str:
+    """"right", "ambiguous", "wrong" or "refused" (see the module docstring)."""
+    try:
+        est = estimate(problem_from_dict(scene.to_problem()))
+    except VsplanError:
+        return "refused"
+    if est.ambiguity is not None:
+        return "ambiguous"
+    X = scene.X_DC_initial()
+    truth_R, truth_t = X.rotation().matrix(), X.translation() / np.linalg.norm(X.translation())
+    cos_rotation = (np.trace(truth_R.T @ est.R_ini) - 1) / 2
+    cos_direction = est.t_ini @ truth_t / np.linalg.norm(est.t_ini)
+    right = min(cos_rotation, cos_direction) > np.cos(np.radians(RIGHT_DEG))
+    return "right" if right else "wrong"
+
+
+def sweep(seeds: int) -> None:
+    """Prints the noise-free sweep's counts per scene kind."""
+    outcomes = ("right", "ambiguous", "wrong", "refused")
+    print(f"{'scenes':18s}" + "".join(f"{o:>10s}" for o in outcomes))
+    for name in ("5 points", "6 points", "12 planar points"):
+        counts = [sweep_outcome(sweep_scene(name, seed)) for seed in range(seeds)]
+        print(f"{name:18s}" + "".join(f"{counts.count(o):10d}" for o in outcomes))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=50)
@@ -112,7 +157,11 @@ def main() -> None:
     parser.add_argument("--save", type=Path, help="write the verdicts (and times) to this JSON file")
     parser.add_argument("--compare", type=Path, help="compare the verdicts with this JSON file")
     parser.add_argument("--tol", type=float, default=1e-6)
+    parser.add_argument("--sweep", action="store_true", help="the noise-free correctness sweep instead")
     args = parser.parse_args()
+    if args.sweep:
+        sweep(args.seeds)
+        return
     verdicts, times = run(args.seeds, tuple(args.cases))
     print(f"{'case':16s} {'median ms':>10s} {'p95 ms':>10s} {'ambiguous':>10s} {'refused':>8s}")
     for name, ms in times.items():
