@@ -5,7 +5,7 @@ of the image points (rows of NaN for points not modeled). Each view's pose X_CO 
 on the modeled points: every solution of OpenCV's SQPnP and, when the model is planar or nearly
 planar (PLANARITY), both poses of IPPE on the model flattened onto its best plane — a plane
 seen at a distance has two poses that fit it about equally well (the flip of its tilt), and
-either may be the right one — each refined on its view (OpenCV's Levenberg-Marquardt). Every
+either may be the right one — each refined on its view (MINPACK's Levenberg-Marquardt). Every
 pair of distinct view poses (desired, initial) is then refined jointly by least squares on the
 pixel reprojection error of every point in both views (scipy), the modeled points held rigid,
 the points not modeled free (with every point modeled the views share no unknown and the pair
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, leastsq
 
 from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (competing_poses_sentence, difference, model_degrees_of_freedom,
@@ -119,7 +119,7 @@ def is_planar(M: np.ndarray) -> bool:
 def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """Distinct refined poses (R_CO, t_CO) of one view: every SQPnP solution and, for a (nearly)
     planar model, both IPPE poses of the model flattened onto its best plane, each refined on
-    the view's pixel reprojection error (OpenCV's Levenberg-Marquardt, the model itself).
+    the view's pixel reprojection error (refine_view, the model itself).
 
     Raises:
         VsplanError: no PnP solution.
@@ -133,9 +133,7 @@ def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tup
         found += _solutions(flat, p, K, cv2.SOLVEPNP_IPPE)
     poses = []
     for R, t in found:
-        rvec, tvec = cv2.solvePnPRefineLM(M, p, K, None, cv2.Rodrigues(R)[0], t.reshape(3, 1).copy(),
-                                          criteria=_REFINE_CRITERIA)
-        R, t = cv2.Rodrigues(rvec)[0], tvec.ravel()
+        R, t = refine_view(M, p, K, R, t)
         if not any(_same_start(R, t, R2, t2) for R2, t2 in poses):
             poses.append((R, t))
     if not poses:
@@ -143,7 +141,20 @@ def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tup
     return poses
 
 
-_REFINE_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+def refine_view(M: np.ndarray, p: np.ndarray, K: np.ndarray, R: np.ndarray, t: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(R_CO, t_CO) minimizing one view's pixel reprojection error of the model points M from
+    (R, t): MINPACK's Levenberg-Marquardt (scipy leastsq) on the rotation vector and translation,
+    with OpenCV's projection Jacobian."""
+    def residuals(x):
+        return (cv2.projectPoints(M, x[:3], x[3:], K, None)[0].reshape(-1, 2) - p).ravel()
+
+    def jacobian(x):
+        return cv2.projectPoints(M, x[:3], x[3:], K, None)[1][:, :6]
+
+    x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), t])
+    x = leastsq(residuals, x0, Dfun=jacobian, ftol=1e-12, xtol=1e-12, gtol=1e-12, maxfev=200)[0]
+    return cv2.Rodrigues(x[:3])[0], x[3:]
 
 
 def _solutions(M, p, K, flag):
