@@ -294,7 +294,9 @@ class _TwoViewResiduals:
         self._template = np.zeros((4 * n, 3 * n + 5))  # the ray-offset rows are constant
         self._template[2 * n + 2 * self._k, 5 + n + 2 * self._k] = f[0]
         self._template[2 * n + 2 * self._k + 1, 6 + n + 2 * self._k] = f[1]
+        self._ray_columns = (5 + n + 2 * self._k)[:, None] + np.arange(2)  # (n, 2)
         self._key, self._state = None, None
+        self._jacobian_key, self._jacobian = None, None  # least squares asks for x0's twice
 
     def _evaluate(self, params):
         """(R, dR/dw (3, 3, 3), unnormalized t, unit t, X) at the parameters (cached)."""
@@ -332,17 +334,20 @@ class _TwoViewResiduals:
         """(4n, 3n + 5) Jacobian; with `left`, the rotation columns are with respect to a left
         perturbation exp([w]x) R (radians in the initial camera frame) instead."""
         n, f, k = self.n, self.f, self._k
-        if not left and np.any(params[5:5 + n] > LOG_DEPTH_MAX):
+        if not left and params[5:5 + n].max() > LOG_DEPTH_MAX:
             raise _AtInfinity  # least squares asks for the Jacobian at accepted iterates only
         R, dR, tt, t, X = self._evaluate(params)
         if not left and any(_near_minimum(R, t, X[:, 2], c) for c in self.known):
             raise _KnownMinimum
+        if not left and self._jacobian_key == self._key:
+            return self._jacobian.copy()
         RX = X @ R.T
         Y = RX + t
         z = np.where(np.abs(Y[:, 2]) > 1e-12, Y[:, 2], 1e-12)
         dproj = np.zeros((n, 2, 3))  # d(pixel residual)/dY
-        dproj[:, 0, 0], dproj[:, 1, 1] = f[0] / z, f[1] / z
-        dproj[:, :, 2] = -f * Y[:, :2] / z[:, None] ** 2
+        inverse = 1.0 / z
+        dproj[:, 0, 0], dproj[:, 1, 1] = f[0] * inverse, f[1] * inverse
+        dproj[:, :, 2] = -f * Y[:, :2] * (inverse * inverse)[:, None]
         J = self._template.copy()
         rows = J[:2 * n].reshape(n, 2, 3 * n + 5)
         if left:
@@ -351,11 +356,13 @@ class _TwoViewResiduals:
             rows[:, :, 0:3] = -dproj @ (skew - skew.transpose(0, 2, 1))
         else:  # column i: dproj (dR/dw_i) X
             rows[:, :, 0:3] = dproj @ (X @ dR.reshape(9, 3).T).reshape(n, 3, 3).transpose(0, 2, 1)
-        rows[:, :, 3:5] = dproj @ ((np.eye(3) - np.outer(t, t)) / np.linalg.norm(tt) @ self.basis)
+        rows[:, :, 3:5] = dproj @ ((self.basis - np.outer(t, t @ self.basis)) / np.sqrt(tt @ tt))
         rows[k, :, 5 + k] = (dproj @ RX[:, :, None])[:, :, 0]
-        dray = (dproj @ R[:, :2]) * X[:, 2, None, None]
-        rows[k, :, 5 + n + 2 * k] = dray[:, :, 0]
-        rows[k, :, 6 + n + 2 * k] = dray[:, :, 1]
+        dray = (dproj @ R[:, :2]) * X[:, 2, None, None]  # (n, 2 rows, 2 columns)
+        rows[k[:, None], :, self._ray_columns] = dray.transpose(0, 2, 1)
+        if not left:
+            self._jacobian_key, self._jacobian = self._key, J
+            return J.copy()
         return J
 
 
