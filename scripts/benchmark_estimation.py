@@ -10,7 +10,8 @@ Cases: `random_n` is vsplan.examples.random_scene(n, seed) noise-free (n = 5, 6,
 `random9_noise1` the same nine-point scenes with 1 px of noise; `fig1_noise1` is Fig. 1 with
 1 px of noise and the paper's coarse K_hat (eq. 38), noise seed = seed; `fig1` is the
 noise-free Fig. 1 problem estimated `--seeds` times. Each estimate is timed once (after one
-warm-up call); the table gives the median and 95th percentile per case, milliseconds.
+warm-up call; wall time, or with --cpu the process's CPU time, steadier on a shared machine);
+the table gives the median and 95th percentile per case, milliseconds.
 
 --compare reports every seed whose method, ambiguity verdict, warnings or refusal differ from
 the saved run, and whose R_ini, t_ini or points_D differ by more than --tol (max abs). Where
@@ -59,28 +60,33 @@ def case_problems(name: str, seeds: int):
 CASES = ("fig1", "fig1_noise1", "random_5", "random_6", "random_9", "random_12", "random9_noise1")
 
 
-def verdict(problem) -> tuple[dict, float]:
+#: The clock of the timings: wall time, or with --cpu this process's CPU time (steadier when
+#: other processes share the cores).
+CLOCK = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
+def verdict(problem, clock=time.perf_counter) -> tuple[dict, float]:
     """The estimate's verdict as JSON-ready values, and the time it took, ms."""
-    start = time.perf_counter()
+    start = clock()
     try:
         est = estimate(problem)
     except VsplanError as error:
-        return {"error": str(error)}, 1e3 * (time.perf_counter() - start)
-    elapsed = 1e3 * (time.perf_counter() - start)
+        return {"error": str(error)}, 1e3 * (clock() - start)
+    elapsed = 1e3 * (clock() - start)
     return {"method": est.method, "ambiguous": est.ambiguity is not None, "warnings": est.warnings,
             "ambiguity": est.ambiguity, "candidates": est.candidates,
             "rms_px": est.reprojection_rms_px, "R_ini": est.R_ini.tolist(),
             "t_ini": est.t_ini.tolist(), "points_D": est.points_D.tolist()}, elapsed
 
 
-def run(seeds: int, cases: tuple[str, ...]) -> tuple[dict, dict]:
+def run(seeds: int, cases: tuple[str, ...], clock=time.perf_counter) -> tuple[dict, dict]:
     """Verdicts and times (ms) per case and seed."""
     verdicts, times = {}, {}
     estimate(problem_from_dict(fig1_scene().to_problem()))  # warm-up (imports, OpenCV)
     for name in cases:
         verdicts[name], times[name] = {}, []
         for seed, problem in case_problems(name, seeds):
-            v, ms = verdict(problem)
+            v, ms = verdict(problem, clock)
             verdicts[name][str(seed)] = v
             times[name].append(ms)
     return verdicts, times
@@ -158,11 +164,12 @@ def main() -> None:
     parser.add_argument("--compare", type=Path, help="compare the verdicts with this JSON file")
     parser.add_argument("--tol", type=float, default=1e-6)
     parser.add_argument("--sweep", action="store_true", help="the noise-free correctness sweep instead")
+    parser.add_argument("--cpu", action="store_true", help="time this process's CPU time, not wall time")
     args = parser.parse_args()
     if args.sweep:
         sweep(args.seeds)
         return
-    verdicts, times = run(args.seeds, tuple(args.cases))
+    verdicts, times = run(args.seeds, tuple(args.cases), CLOCK["cpu" if args.cpu else "wall"])
     print(f"{'case':16s} {'median ms':>10s} {'p95 ms':>10s} {'ambiguous':>10s} {'refused':>8s}")
     for name, ms in times.items():
         v = verdicts[name].values()

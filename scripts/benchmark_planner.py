@@ -16,7 +16,8 @@ the ratio compares the two end-to-end times.
 Fig. 2 Monte-Carlo batches `fig2_montecarlo` (model-free) and `fig2_montecarlo_model` (the dice
 given as the model): each run's problem is built as the batch builds it (vsplan.batch: taught
 views with the run's noise and K_hat), and only the planning is timed. It prints the median and
-95th percentile of the plan's total and of its estimate, and the statuses.
+95th percentile of the plan's total and of its estimate (wall), of the process's CPU time per
+plan, and the statuses.
 """
 
 from __future__ import annotations
@@ -241,19 +242,27 @@ def fig2_benchmark(runs: int, out: Path | None) -> None:
     for batch in FIG2_BATCHES:
         problems = list(fig2_problems(batch, runs))
         plan(problems[0])  # warm-up
-        plans = [plan(p) for p in tqdm(problems, desc=batch, unit="run")]
+        plans, cpu = [], []
+        for problem in tqdm(problems, desc=batch, unit="run"):
+            start = time.process_time()
+            plans.append(plan(problem))
+            cpu.append(1e3 * (time.process_time() - start))
         total = [p.timings_ms["total"] for p in plans]
         est = [p.timings_ms["estimate"] for p in plans]
         statuses = {s: sum(p.status == s for p in plans) for s in sorted({p.status for p in plans})}
         rows.append({"batch": batch, "runs": len(plans), "total_median_ms": float(np.median(total)),
                      "total_p95_ms": float(np.percentile(total, 95)), "total_max_ms": float(np.max(total)),
                      "estimate_median_ms": float(np.median(est)), "estimate_p95_ms": float(np.percentile(est, 95)),
+                     "cpu_median_ms": float(np.median(cpu)), "cpu_p95_ms": float(np.percentile(cpu, 95)),
                      "statuses": statuses})
-    print(f"{'batch':<24}{'runs':>6}{'median':>9}{'p95':>9}{'max':>9}{'est med':>9}{'est p95':>9}  statuses")
+    print(f"{'batch':<24}{'runs':>6}{'median':>9}{'p95':>9}{'max':>9}{'est med':>9}{'est p95':>9}"
+          f"{'cpu med':>9}{'cpu p95':>9}  statuses")
     for r in rows:
         print(f"{r['batch']:<24}{r['runs']:>6}{r['total_median_ms']:>9.1f}{r['total_p95_ms']:>9.1f}"
-              f"{r['total_max_ms']:>9.1f}{r['estimate_median_ms']:>9.1f}{r['estimate_p95_ms']:>9.1f}  {r['statuses']}")
-    print("plan() times in ms, each run once; est = the estimate's share")
+              f"{r['total_max_ms']:>9.1f}{r['estimate_median_ms']:>9.1f}{r['estimate_p95_ms']:>9.1f}"
+              f"{r['cpu_median_ms']:>9.1f}{r['cpu_p95_ms']:>9.1f}  {r['statuses']}")
+    print("plan() wall times in ms, each run once; est = the estimate's share; cpu = the process's CPU "
+          "time of the whole plan() (steadier on a shared machine)")
     if out:
         out.write_text(json.dumps(rows, indent=2) + "\n")
 
