@@ -5,11 +5,11 @@ of the image points (rows of NaN for points not modeled). Each view's pose X_CO 
 on the modeled points: every solution of OpenCV's SQPnP and, when the model is planar or nearly
 planar (PLANARITY), both poses of IPPE on the model flattened onto its best plane — a plane
 seen at a distance has two poses that fit it about equally well (the flip of its tilt), and
-either may be the right one — each refined on its view (MINPACK's Levenberg-Marquardt). Every
-pair of distinct view poses (desired, initial) is then refined jointly by least squares on the
-pixel reprojection error of every point in both views (scipy), the modeled points held rigid,
-the points not modeled free (with every point modeled the views share no unknown and the pair
-is already refined); pairs that put a point behind a camera
+either may be the right one — those whose refinement on their own view (MINPACK's
+Levenberg-Marquardt) reaches a minimum another reached dropped. Every pair of the remaining
+view poses (desired, initial) is refined jointly by least squares on the pixel reprojection
+error of every point in both views (scipy), the modeled points held rigid, the points not
+modeled free; pairs that put a point behind a camera
 are dropped unless no pair is left. The lowest cost wins, and the chi-square test of
 vsplan.estimation.ambiguity (the same as the two-view estimate's, with 4n - 12 - 3m degrees of
 freedom for m points not modeled) says whether another refined pair that differs from it
@@ -39,9 +39,9 @@ MIN_MODEL_POINTS = 4
 #: its modeled points (singular value of the centered points) is at most this fraction of the
 #: largest.
 PLANARITY = 0.1
-#: Refined view poses closer than this (rotation, degrees; translation, relative) are the same.
-SAME_START_DEG = 0.01
-SAME_START_TRANSLATION = 1e-4
+#: View poses closer than this (rotation, degrees; translation, relative) are the same minimum.
+SAME_POSE_DEG = 0.01
+SAME_POSE_TRANSLATION = 1e-4
 
 
 @dataclass(frozen=True)
@@ -119,9 +119,10 @@ def is_planar(M: np.ndarray) -> bool:
 
 
 def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Distinct refined poses (R_CO, t_CO) of one view: every SQPnP solution and, for a (nearly)
-    planar model, both IPPE poses of the model flattened onto its best plane, each refined on
-    the view's pixel reprojection error (refine_view, the model itself).
+    """PnP poses (R_CO, t_CO) of one view that lead to distinct minima: every SQPnP solution and,
+    for a (nearly) planar model, both IPPE poses of the model flattened onto its best plane; a
+    pose whose refinement on the view's pixel reprojection error (refine_view, the model
+    itself) reaches a minimum an earlier pose reached is dropped.
 
     Raises:
         VsplanError: no PnP solution.
@@ -133,14 +134,15 @@ def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tup
         normal = np.linalg.svd(M - center)[2][-1]
         flat = M - np.outer((M - center) @ normal, normal)
         found += _solutions(flat, p, K, cv2.SOLVEPNP_IPPE)
-    poses = []
+    starts, minima = [], []
     for R, t in found:
-        R, t = refine_view(M, p, K, R, t)
-        if not any(_same_start(R, t, R2, t2) for R2, t2 in poses):
-            poses.append((R, t))
-    if not poses:
+        refined = refine_view(M, p, K, R, t)
+        if not any(_same_pose(*refined, R2, t2) for R2, t2 in minima):
+            starts.append((R, t))
+            minima.append(refined)
+    if not starts:
         raise VsplanError(f"PnP failed on '{key}': the model points do not fit that view")
-    return poses
+    return starts
 
 
 def refine_view(M: np.ndarray, p: np.ndarray, K: np.ndarray, R: np.ndarray, t: np.ndarray
@@ -168,10 +170,10 @@ def _solutions(M, p, K, flag):
             if np.all(np.isfinite(rvecs[k])) and np.all(np.isfinite(tvecs[k]))]
 
 
-def _same_start(R1, t1, R2, t2) -> bool:
+def _same_pose(R1, t1, R2, t2) -> bool:
     cos = (np.trace(R1.T @ R2) - 1) / 2
-    return bool(cos > np.cos(np.radians(SAME_START_DEG))
-                and np.linalg.norm(t1 - t2) <= SAME_START_TRANSLATION * max(np.linalg.norm(t1), 1e-12))
+    return bool(cos > np.cos(np.radians(SAME_POSE_DEG))
+                and np.linalg.norm(t1 - t2) <= SAME_POSE_TRANSLATION * max(np.linalg.norm(t1), 1e-12))
 
 
 def _refined_pair(poses, views, K, model, known) -> ModelCandidate:
@@ -204,9 +206,6 @@ def _refine(poses, views, K, model, known, unknown):
     modeled, on the pixel reprojection errors of both views. Returns (poses, unknown points,
     cost px^2)."""
     m = len(unknown)
-    if m == 0:  # the views share no unknown: the joint problem is the two views' own
-        cost = sum(float(np.sum((project(K, R.T, -R.T @ t, model)[0] - p) ** 2)) for (R, t), p in zip(poses, views))
-        return poses, unknown, cost
 
     def unpack(x):
         out = [(cv2.Rodrigues(x[6 * k:6 * k + 3])[0], x[6 * k + 3:6 * k + 6]) for k in range(2)]
