@@ -35,13 +35,14 @@ def _station():
     return scene, config, station, context, make_arm_plant(config.arm.X_WBase())
 
 
-def _render_at(X_WC):
+def _render_at(X_WC, port="camera.full_color_image", time_s=0.0):
     scene, config, station, context, arm_plant = _station()
     q = solve_camera_ik(arm_plant, X_WC)
     plant = station.GetSubsystemByName("plant")
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
+    context.SetTime(time_s)
     X_true = station.GetOutputPort("camera.X_WC").Eval(context)
-    image = station.GetOutputPort("camera.color_image").Eval(context)
+    image = station.GetOutputPort(port).Eval(context)
     return X_true, np.array(image.data, copy=True)
 
 
@@ -55,6 +56,20 @@ def test_rendered_dot_centroids_match_analytic_projection(which):
     features, found = label_blobs(dark_blob_centroids(rgb), expected, gate_px=5.0)
     assert found.all()
     assert np.max(np.linalg.norm(features - expected, axis=1)) < 0.5
+
+
+def test_the_tracked_image_is_coarse_while_the_reference_moves_then_fine():
+    scene, config, *_ = _station()
+    assert (config.render_scale, config.fine_from_s) == (0.6, 8.0)   # the scenario's defaults
+    for time_s, shape in ((0.0, (288, 384, 4)), (7.99, (288, 384, 4)), (8.0, (480, 640, 4))):
+        X_true, rgb = _render_at(scene.X_WC_initial, "camera.color_image", time_s)
+        assert rgb.shape == shape
+        # Measured in the nominal 640 x 480 image's pixels whatever the rendered size.
+        expected = scene.image_points(X_true)
+        blobs = dark_blob_centroids(rgb, image_size=config.image_size)
+        features, found = label_blobs(blobs, expected, gate_px=5.0)
+        assert found.all()
+        assert np.max(np.linalg.norm(features - expected, axis=1)) < (0.6 if time_s < 8 else 0.5)
 
 
 @settings(max_examples=8, deadline=None)

@@ -12,6 +12,7 @@ from vsplan.systems.features import (
     associate_optimal,
     dark_blob_centroids,
     inter_frame_motion,
+    window_around,
 )
 
 SHIFT = 4  # cv2 sub-pixel drawing: coordinates in 1/16 px
@@ -154,3 +155,46 @@ def test_tracker_refuses_a_swap_and_reacquires_the_dots():
     np.testing.assert_allclose(got, _moved(current), atol=0.2)
     np.testing.assert_array_equal(tracker.GetOutputPort("ever_lost").Eval(context),
                                   [1, 1, 0, 0, 0, 0, 0, 0, 0])
+
+
+def test_centroids_of_a_coarse_render_are_in_nominal_pixels():
+    # The same view rendered at 0.6 of 640 x 480 (intrinsics scaled): u' = 0.6 u, v' = 0.6 v.
+    centers = np.array([[100.5, 80.25], [320.0, 240.0], [533.3, 401.7]])
+    coarse = _draw(0.6 * centers, radius_px=0.6 * 8.0, size=(384, 288))
+    found = dark_blob_centroids(coarse, image_size=(640, 480))
+    features, ok = associate_optimal(centers, found, gate_px=3.0)
+    assert ok.all()
+    assert np.max(np.linalg.norm(features - centers, axis=1)) < 0.25
+
+
+def test_only_the_window_around_the_predictions_is_searched():
+    centers = np.array([[100.0, 100.0], [140.0, 110.0], [500.0, 400.0]])
+    image = _draw(centers)
+    window = window_around(centers[:2], 30.0)
+    assert window == (70.0, 70.0, 170.0, 140.0)
+    found = dark_blob_centroids(image, window_px=window)
+    np.testing.assert_allclose(found, centers[:2], atol=0.15)   # the third dot is outside
+    # In a coarse render the window is in nominal pixels too.
+    coarse = _draw(0.5 * centers, radius_px=3.0, size=(320, 240))
+    found = dark_blob_centroids(coarse, image_size=(640, 480), window_px=window)
+    np.testing.assert_allclose(found, centers[:2], atol=0.3)
+
+
+def test_a_lost_dot_is_not_reacquired_on_another_blob():
+    """Dot 0 disappears (lost, it moves with the others); in the next frame it is still missing
+    and a stray blob lies 12 px from where it should be, inside the gate: the re-acquisition does
+    not follow the others' motion and is refused."""
+    tracker = DotFeatureTracker(GRID, (640, 480), period_s=0.1, gate_px=25.0)
+    context = tracker.CreateDefaultContext()
+    first = _moved(GRID)
+    _tracker_frame(tracker, context, first[1:])
+    np.testing.assert_array_equal(tracker.GetOutputPort("valid").Eval(context)[:2], [0, 1])
+    second = _moved(first)
+    stray = second[0] + [12.0, 0.0]
+    _tracker_frame(tracker, context, np.vstack([stray, second[1:]]))
+    valid = tracker.GetOutputPort("valid").Eval(context)
+    np.testing.assert_array_equal(valid, [0, 1, 1, 1, 1, 1, 1, 1, 1])
+    got = tracker.GetOutputPort("features").Eval(context).reshape(-1, 2)
+    assert np.linalg.norm(got[0] - second[0]) < 1.0      # where the dot is, not the stray blob
+    _tracker_frame(tracker, context, _moved(second))     # the dot is back: re-acquired
+    np.testing.assert_array_equal(tracker.GetOutputPort("valid").Eval(context), np.ones(9))

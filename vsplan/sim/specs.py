@@ -36,6 +36,9 @@ from vsplan.systems.controller import ControllerGains
 from vsplan.systems.features import GATE_PX
 
 FORMAT = 1
+#: Default resolution of the arm's rendered images while the reference moves, as a fraction of
+#: the image size (0.36 of the pixels: the dots' centroids within 0.5 px, docs/simulation.md).
+RENDER_SCALE = 0.6
 #: Distance below which a look-at's position and target (or its up and view directions) are
 #: taken as coincident (parallel), meters.
 DEGENERATE_M = 1e-9
@@ -125,6 +128,9 @@ class CameraSpec:
         measurement_noise_px: per-frame uniform noise of the free camera's features, pixels.
         frame_rate_hz: camera frames per second.
         seed: seed of all noise.
+        render_scale: arm mode: until controller.tracking_time_s the camera renders at this
+            fraction of image_size, with the intrinsics scaled to match, then at image_size;
+            features are in image_size pixels throughout (StationConfig.fine_from_s).
     """
 
     K: list[list[float]] = field(default_factory=lambda: K_PAPER.tolist())
@@ -134,6 +140,7 @@ class CameraSpec:
     measurement_noise_px: float = 0.0
     frame_rate_hz: float = LoopTiming.frame_rate_hz
     seed: int = 0
+    render_scale: float = RENDER_SCALE
 
 
 @dataclass

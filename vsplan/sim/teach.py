@@ -78,9 +78,10 @@ class ArmTeacher:
                             what=f"{which} pose")
         self._plant.SetPositions(self._plant.GetMyMutableContextFromRoot(self._context), q)
         X_true = self._station.GetOutputPort("camera.X_WC").Eval(self._context)
-        rgb = self._station.GetOutputPort("camera.color_image").Eval(self._context).data
+        rgb = self._station.GetOutputPort("camera.full_color_image").Eval(self._context).data
         expected, _ = project(self._config.K, X_true.rotation().matrix(), X_true.translation(),
                               self._points_W)
-        features, found = label_blobs(dark_blob_centroids(rgb), expected, LABEL_GATE_PX)
+        blobs = dark_blob_centroids(rgb, image_size=self._config.image_size)
+        features, found = label_blobs(blobs, expected, LABEL_GATE_PX)
         _check_all_found(found, which)
         return TaughtView(features, X_true, q)

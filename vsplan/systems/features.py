@@ -7,7 +7,7 @@ renderer draws it. OpenCV's centroids (pixel centers at integers) are shifted by
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -49,27 +49,68 @@ class BlobParams:
     max_elongation: float = 4.0
     min_fill: float = 0.4
 
+    def scaled(self, scale: float) -> BlobParams:
+        """The same detector for an image rendered at `scale` times the nominal resolution:
+        lengths times scale, areas times scale squared (kernel odd, at least 3 px; areas at
+        least 2 px)."""
+        if scale == 1.0:
+            return self
+        kernel = max(3, 2 * int(round(self.kernel_px * scale / 2)) + 1)
+        return replace(self, kernel_px=kernel,
+                       min_area_px=max(2, int(round(self.min_area_px * scale ** 2))),
+                       max_area_px=max(2, int(round(self.max_area_px * scale ** 2))))
 
-def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams()) -> np.ndarray:
+
+def render_scales(image_px: tuple[int, int], image_size: tuple[int, int]) -> np.ndarray:
+    """(2,) rendered pixels per nominal pixel along u and v: `image_px` (width, height) of a
+    rendered image over the camera's nominal `image_size` (width, height)."""
+    return np.asarray(image_px, float) / np.asarray(image_size, float)
+
+
+def window_around(points_px: np.ndarray, margin_px: float) -> tuple[float, float, float, float]:
+    """(u_min, v_min, u_max, v_max): the bounding box of (n, 2) points grown by margin_px, pixels."""
+    points_px = np.asarray(points_px, float).reshape(-1, 2)
+    low, high = points_px.min(axis=0) - margin_px, points_px.max(axis=0) + margin_px
+    return float(low[0]), float(low[1]), float(high[0]), float(high[1])
+
+
+def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
+                        image_size: tuple[int, int] | None = None,
+                        window_px: tuple[float, float, float, float] | None = None) -> np.ndarray:
     """Centroids of small dark blobs on a brighter background (the dice's dots).
 
     Args:
         rgb: (h, w, 3 or 4) uint8 color image.
-        params: detector parameters.
+        params: detector parameters, in nominal pixels.
+        image_size: (width, height) of the camera's nominal image, pixels, or None for rgb's
+            own size. An image rendered at a lower resolution with intrinsics scaled by the same
+            factor (StationConfig.render_scale) is measured with the detector's sizes scaled to
+            it (BlobParams.scaled), and its centroids are returned in nominal pixels:
+            u = u_rendered / s_u exactly in Drake's pixel convention.
+        window_px: (u_min, v_min, u_max, v_max) in nominal pixels: only this part of the image
+            is searched (window_around the predicted features), or None for the whole image.
 
     Returns:
-        (m, 2) blob centroids (u, v) in pixels, Drake's pixel convention, weighted by darkness
-        (the image moments of cv2.moments; their second moments reject elongated blobs).
+        (m, 2) blob centroids (u, v) in nominal pixels, Drake's pixel convention, weighted by
+        darkness (the image moments of cv2.moments; their second moments reject elongated blobs).
     """
+    scales = render_scales((rgb.shape[1], rgb.shape[0]), image_size or (rgb.shape[1], rgb.shape[0]))
+    params = params.scaled(float(np.sqrt(scales[0] * scales[1])))
+    x0, y0, x1, y1 = 0, 0, rgb.shape[1], rgb.shape[0]
+    if window_px is not None:
+        x0, y0 = (max(0, int(np.floor(c * s))) for c, s in zip(window_px[:2], scales))
+        x1, y1 = (min(n, int(np.ceil(c * s))) for c, s, n in zip(window_px[2:], scales, (x1, y1)))
+        if x1 <= x0 or y1 <= y0:
+            return np.zeros((0, 2))
     code = cv2.COLOR_RGBA2GRAY if rgb.shape[2] == 4 else cv2.COLOR_RGB2GRAY
-    grey = cv2.cvtColor(rgb, code)
+    grey = cv2.cvtColor(rgb[y0:y1, x0:x1], code)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (params.kernel_px, params.kernel_px))
     darkness = cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
     mask = (darkness > params.contrast).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     centroids = [c for k in range(1, count)
                  if (c := _blob_centroid(darkness, labels, stats[k], k, params)) is not None]
-    return np.array(centroids, float).reshape(-1, 2)
+    return (np.array(centroids, float).reshape(-1, 2) + [x0, y0]) / scales
 
 
 def _blob_centroid(darkness: np.ndarray, labels: np.ndarray, stat: np.ndarray, k: int,
@@ -166,9 +207,11 @@ class DotFeatureTracker(LeafSystem):
     """Tracks n dark dots in a color image at a fixed frame rate.
 
     Every `period` seconds the color image is read (this is when a connected RgbdSensor
-    renders), dark blobs are detected (dark_blob_centroids) and associated to the tracked features
-    optimally around a constant-velocity prediction, with a gate (associate_optimal). The
-    associations are then checked for geometric consistency (inter_frame_motion): a feature
+    renders), dark blobs are detected (dark_blob_centroids, in the window_around the predictions
+    grown by the gate and the detector's kernel: the rest of the image is not searched) and
+    associated to the tracked features optimally around a constant-velocity prediction, with a
+    gate (associate_optimal). The associations, re-acquisitions included, are then checked for
+    geometric consistency (inter_frame_motion): a feature
     whose blob does not follow the affine motion of the others by `consistency_px` (two dots
     swapped, a neighbor's blob taken) is refused, not tracked. A feature with no blob inside the
     gate, or a refused one, is *lost*: its valid flag drops to 0 for that frame and its position
@@ -203,7 +246,8 @@ class DotFeatureTracker(LeafSystem):
         """Args:
             initial_features_px: (n, 2) features of the first view, pixels (the taught initial
                 image), which fix the order of the features.
-            image_size: (width, height) of the input image, pixels.
+            image_size: (width, height) of the camera's nominal image (the features' pixels);
+                the input image may be rendered at a lower resolution (dark_blob_centroids).
             period_s: frame period, seconds (first frame at t = 0).
             gate_px: association gate, pixels.
             blob_params: dot detector parameters.
@@ -216,7 +260,7 @@ class DotFeatureTracker(LeafSystem):
         self._gate = float(gate_px)
         self._consistency = float(consistency_px)
         self._blob = blob_params
-        width, height = image_size
+        width, height = self._image_size = tuple(image_size)
         self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
         self._features = self.DeclareDiscreteState(p0.ravel())
         self._previous = self.DeclareDiscreteState(p0.ravel())
@@ -252,10 +296,10 @@ class DotFeatureTracker(LeafSystem):
         valid = context.get_discrete_state(self._valid).value() > 0.5
         predicted = current + np.where(valid[:, None], current - previous, 0.0)
         image = self.get_input_port().Eval(context)
-        blobs = dark_blob_centroids(image.data, self._blob)
+        window = window_around(predicted, self._gate + self._blob.kernel_px)
+        blobs = dark_blob_centroids(image.data, self._blob, self._image_size, window)
         features, found = associate_optimal(predicted, blobs, self._gate)
-        motion, inconsistent = inter_frame_motion(current, features, found & valid,
-                                                  self._consistency)
+        motion, inconsistent = inter_frame_motion(current, features, found, self._consistency)
         found &= ~inconsistent
         if motion is not None:  # the features not measured move with the others
             moved = current @ motion[:, :2].T + motion[:, 2]
