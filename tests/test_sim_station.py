@@ -60,8 +60,8 @@ def test_rendered_dot_centroids_match_analytic_projection(which):
 
 def test_the_tracked_image_is_coarse_while_the_reference_moves_then_fine():
     scene, config, *_ = _station()
-    assert (config.render_scale, config.fine_from_s) == (0.6, 8.0)   # the scenario's defaults
-    for time_s, shape in ((0.0, (288, 384, 4)), (7.99, (288, 384, 4)), (8.0, (480, 640, 4))):
+    assert (config.render_scale, config.fine_from_s) == (0.7, 8.0)   # the scenario's defaults
+    for time_s, shape in ((0.0, (336, 448, 4)), (7.99, (336, 448, 4)), (8.0, (480, 640, 4))):
         X_true, rgb = _render_at(scene.X_WC_initial, "camera.color_image", time_s)
         assert rgb.shape == shape
         # Measured in the nominal 640 x 480 image's pixels whatever the rendered size.
@@ -162,3 +162,53 @@ def test_camera_link_points_enclose_the_camera_rigid_capsules():
         assert np.max(surface @ hull.equations[:, :3].T + hull.equations[:, 3]) <= 1e-12
     # ... and the hull is not much larger: its vertices are within 1.25 radii of the capsules' axes.
     assert np.max(np.linalg.norm(points[:, :2], axis=1)) < 1.25 * 0.04
+
+
+def test_marker_backings_shrink_near_a_neighbor_and_close_discs_are_refused():
+    from vsplan.sim.station import backing_radii
+
+    centers = np.array([[0.0, 0.0, 0.0], [0.030, 0.0, 0.0], [0.2, 0.0, 0.0]])
+    # 2.5 radii (16.25 mm) where there is room; (30 - 1) / 2 = 14.5 mm for the close pair.
+    np.testing.assert_allclose(backing_radii(centers, 0.0065), [0.0145, 0.0145, 0.01625])
+    with pytest.raises(VsplanError, match="discs 0 and 1 are 20.0 mm apart.*20.5 mm"):
+        backing_radii(centers * [2 / 3, 1, 1], 0.0065)
+
+
+def test_scenario_with_overlapping_markers_is_a_one_line_error():
+    from vsplan.sim.scenario import scenario_from_dict
+
+    data = {"format": 1, "target": {"points": [[0, 0, 0], [0.015, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]]},
+            "cameras": {"initial": {"position": [0, 0, 0.5]}, "desired": {"position": [0, 0, 0.4]}}}
+    with pytest.raises(VsplanError, match="'target.points': discs 0 and 1 are 15.0 mm apart"):
+        scenario_from_dict(data)
+
+
+def test_dots_of_a_die_face_do_not_touch():
+    from vsplan.examples import DOT_RADIUS_M, paper_dice
+
+    for die in paper_dice():
+        dots = die.dot_centers_W()
+        distance = np.linalg.norm(dots[:, None] - dots[None], axis=2) + np.eye(len(dots))
+        assert distance.min() > 2 * DOT_RADIUS_M + 0.003     # at least 3 mm of white between
+
+
+def test_disc_markers_do_not_z_fight_with_the_table():
+    """Six discs on the table seen from above (rotation_09pi_arm's desired view): the white ring
+    of every marker (1.4 to 2.2 dot radii) is white in every pixel; with the backing's top at the
+    table's height the table showed through in 38 of them."""
+    r = resolve(load_scenario("rotation_09pi_arm"))
+    config = make_station_config(r)
+    station = MakeServoingStation(config)
+    context = station.CreateDefaultContext()
+    plant = station.GetSubsystemByName("plant")
+    q = solve_camera_ik(make_arm_plant(config.arm.X_WBase()), r.X_WC_desired)
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
+    rgb = station.GetOutputPort("camera.full_color_image").Eval(context).data[..., :3]
+    X = station.GetOutputPort("camera.X_WC").Eval(context)
+    centers, depth = project(r.K, X.rotation().matrix(), X.translation(), r.points_W)
+    v, u = np.mgrid[0:480, 0:640] + 0.5
+    for (cu, cv), z in zip(centers, depth):
+        rho = np.hypot((u - cu) / (r.K[0, 0] * r.spec.target.disc_radius / z),
+                       (v - cv) / (r.K[1, 1] * r.spec.target.disc_radius / z))
+        ring = rgb[(rho > 1.4) & (rho < 2.2)]
+        assert len(ring) > 100 and ring.min() >= 225

@@ -43,7 +43,7 @@ from vsplan.sim.specs import (  # noqa: F401 (the specs are importable from here
     checked_array,
     typed_spec,
 )
-from vsplan.sim.station import Disc, StationConfig
+from vsplan.sim.station import Disc, StationConfig, backing_radii
 
 SCENES = {"fig1": fig1_scene, "fig3": fig3_scene}
 REFERENCES = ("plan", "straight_line", "goal")
@@ -174,6 +174,10 @@ def _target(s: Scenario, base) -> tuple[list[Die], np.ndarray, np.ndarray]:
     checked_array(t.normal, (3,), "target.normal")
     if t.disc_radius <= 0:
         raise VsplanError("'target.disc_radius' must be positive")
+    try:
+        backing_radii(discs, t.disc_radius)
+    except VsplanError as error:
+        raise VsplanError(f"'target.points': {error}") from None
     points = np.vstack([d.dot_centers_W() for d in dice] + [discs])
     if len(points) < 4:
         raise VsplanError(f"the target needs at least 4 points (got {len(points)})")

@@ -37,8 +37,8 @@ from vsplan.systems.features import GATE_PX
 
 FORMAT = 1
 #: Default resolution of the arm's rendered images while the reference moves, as a fraction of
-#: the image size (0.36 of the pixels: the dots' centroids within 0.5 px, docs/simulation.md).
-RENDER_SCALE = 0.6
+#: the image size (half the pixels; docs/simulation.md "Performance").
+RENDER_SCALE = 0.7
 #: Distance below which a look-at's position and target (or its up and view directions) are
 #: taken as coincident (parallel), meters.
 DEGENERATE_M = 1e-9

@@ -31,6 +31,7 @@ from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from vsplan.errors import VsplanError
 from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, IMAGE_SIZE, Die, Sphere as SphereObstacle
 from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
 from vsplan.systems.image_switch import CoarseThenFineImage
@@ -42,10 +43,19 @@ WHITE = np.array([0.96, 0.96, 0.94, 1.0])
 DOT_COLOR = np.array([0.05, 0.05, 0.07, 1.0])
 TABLE_COLOR = np.array([0.78, 0.72, 0.62, 1.0])
 OBSTACLE_COLOR = np.array([0.85, 0.55, 0.50, 1.0])
-#: Thickness of a rendered dot (a thin cylinder sunk into the face), meters.
+#: Thickness of a rendered dot or marker (a thin cylinder sunk into the surface under it), meters.
 DOT_THICKNESS_M = 0.002
-#: Height of a dot's top surface above the face it sits on, meters.
-DOT_RAISE_M = 1e-4
+#: Height of each layer of a marker above the one under it, meters: a die's dot has its top one
+#: layer above the face; a disc's white backing one layer above the surface, its dot two. Far
+#: above the depth buffer's resolution (a few micrometers at 1 m with the 0.01 m near plane), so
+#: that no two surfaces share a depth (no z-fighting), and small beside the dots.
+MARKER_LAYER_M = 1e-4
+#: Radius of a disc's white backing, in dot radii (when its neighbors leave room).
+BACKING_RADII = 2.5
+#: Smallest backing, in dot radii: a white ring of half a radius around the dot.
+MIN_BACKING_RADII = 1.5
+#: Smallest gap between the backings of two neighboring discs, meters.
+MARKER_GAP_M = 0.001
 
 
 @dataclass
@@ -102,20 +112,51 @@ def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeFromOneVector(z, 2), np.asarray(origin, float))
 
 
-def add_disc(plant: MultibodyPlant, name: str, center_W, normal_W, radius: float,
-             backing: bool = False) -> None:
-    """Registers a dark disc whose visible face is centered at `center_W` (W), facing `normal_W`.
+def backing_radii(centers_W: np.ndarray, radius: float) -> np.ndarray:
+    """Radii of the white backings of discs at `centers_W` (n, 3) with dot `radius`, meters.
 
-    With `backing`, a white disc of 2.5 times the radius lies just under it (a printed marker),
-    so that the dot stands out whatever it is drawn on.
+    BACKING_RADII dot radii, or less where a neighbor is near: two backings keep MARKER_GAP_M
+    apart, so that markers never overlap.
+
+    Raises:
+        VsplanError: when two discs are too close for even MIN_BACKING_RADII.
+    """
+    centers_W = np.asarray(centers_W, float).reshape(-1, 3)
+    if len(centers_W) < 2:
+        return np.full(len(centers_W), BACKING_RADII * radius)
+    distance = np.linalg.norm(centers_W[:, None] - centers_W[None], axis=2)
+    np.fill_diagonal(distance, np.inf)
+    room = 0.5 * (distance.min(axis=1) - MARKER_GAP_M)
+    i = int(np.argmin(room))
+    if room[i] < MIN_BACKING_RADII * radius:
+        j = int(np.argmin(distance[i]))
+        raise VsplanError(
+            f"discs {min(i, j)} and {max(i, j)} are {1e3 * distance[i, j]:.1f} mm apart: their "
+            f"markers (dot radius {1e3 * radius:g} mm) need "
+            f"{1e3 * (2 * MIN_BACKING_RADII * radius + MARKER_GAP_M):.1f} mm")
+    return np.minimum(BACKING_RADII * radius, room)
+
+
+def add_disc(plant: MultibodyPlant, name: str, center_W, normal_W, radius: float,
+             backing_radius: float = 0.0) -> None:
+    """Registers a dark disc centered at `center_W` (W, on a surface), facing `normal_W`.
+
+    The disc's top is one MARKER_LAYER_M above the surface; with a `backing_radius` (meters), a
+    white disc of that radius lies under it (a printed marker, so that the dot stands out
+    whatever it is drawn on): the backing's top one layer above the surface, the dot's two.
     """
     n = np.asarray(normal_W, float) / np.linalg.norm(normal_W)
-    center = np.asarray(center_W, float) + (DOT_RAISE_M - DOT_THICKNESS_M / 2) * n
-    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center, n),
-                                 Cylinder(radius, DOT_THICKNESS_M), name, DOT_COLOR)
-    if backing:
-        plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center - DOT_RAISE_M * n, n),
-                                     Cylinder(2.5 * radius, DOT_THICKNESS_M), f"{name}_backing", WHITE)
+    if backing_radius > 0:
+        _add_layer(plant, f"{name}_backing", center_W, n, 1, backing_radius, WHITE)
+    _add_layer(plant, name, center_W, n, 2 if backing_radius > 0 else 1, radius, DOT_COLOR)
+
+
+def _add_layer(plant: MultibodyPlant, name: str, center_W, n: np.ndarray, layer: int,
+               radius: float, color: np.ndarray) -> None:
+    """A thin cylinder whose top is `layer` MARKER_LAYER_M above `center_W` along `n`."""
+    top = np.asarray(center_W, float) + layer * MARKER_LAYER_M * n
+    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(top - 0.5 * DOT_THICKNESS_M * n, n),
+                                 Cylinder(radius, DOT_THICKNESS_M), name, color)
 
 
 def add_die(plant: MultibodyPlant, die: Die, index: int) -> None:
@@ -134,8 +175,10 @@ def add_scenery(plant: MultibodyPlant, config: StationConfig) -> None:
                                      Box(3.0, 3.0, 0.02), "table", TABLE_COLOR)
     for i, die in enumerate(config.dice):
         add_die(plant, die, i)
-    for i, disc in enumerate(config.discs):
-        add_disc(plant, f"disc{i}", disc.center_W, disc.normal_W, disc.radius, backing=True)
+    backings = backing_radii(np.array([d.center_W for d in config.discs]).reshape(-1, 3),
+                             max((d.radius for d in config.discs), default=0.0))
+    for i, (disc, backing) in enumerate(zip(config.discs, backings)):
+        add_disc(plant, f"disc{i}", disc.center_W, disc.normal_W, disc.radius, backing)
     for i, sphere in enumerate(config.obstacles_W):
         plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(np.asarray(sphere.center)),
                                      Sphere(sphere.radius), f"obstacle{i}", OBSTACLE_COLOR)
