@@ -4,7 +4,9 @@ Usage:
     python scripts/benchmark_simulation.py [--repeat N] [--json PATH]
 
 Runs the shipped scenarios end to end (simulate()) and times the pieces of the rendered loop:
-one RenderEngineVtk frame (640x480), dot extraction, one differential-IK step. Prints the machine
+one RenderEngineVtk frame at 640x480 and at the coarse resolution the arm loop renders while
+the reference moves (camera.render_scale of the scenario, 448x336 by default), dot extraction on
+the whole image and in the tracker's window around the dots, one differential-IK step. Prints the machine
 (cores, load average at the start and at the end, Drake and Python versions), a Markdown table
 with the loop's milliseconds per frame and real-time factor, and the per-piece costs; the numbers
 recorded in docs/simulation.md come from this script. Timings depend on the load: record the
@@ -23,14 +25,16 @@ from importlib import metadata
 
 import numpy as np
 
+from vsplan.geometry import project
 from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant, solve_camera_ik
 from vsplan.sim.scenario import load_scenario, make_station_config, resolve
 from vsplan.sim.simulation import simulate
 from vsplan.sim.station import MakeServoingStation
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
-from vsplan.systems.features import dark_blob_centroids
+from vsplan.systems.features import GATE_PX, BlobParams, dark_blob_centroids, window_around
 
-SCENARIOS = ("fig2", "rotation_09pi_arm", "fig2_free", "rotation_09pi", "rotation_09pi_ibvs")
+SCENARIOS = ("fig2", "rotation_09pi_arm", "approach_25x_arm", "fig2_free", "rotation_09pi",
+             "rotation_09pi_ibvs")
 
 
 def time_scenarios(repeat: int) -> list[dict]:
@@ -53,7 +57,8 @@ def time_scenarios(repeat: int) -> list[dict]:
 
 
 def time_pieces(frames: int = 60) -> dict:
-    """Median per-frame costs of rendering, dot extraction and one differential-IK step (ms)."""
+    """Median per-frame costs of rendering (full and coarse), dot extraction (whole image and the
+    tracker's window) and one differential-IK step (ms), at poses near fig2's desired one."""
     r = resolve(load_scenario("fig2"))
     config = make_station_config(r)
     arm_plant = make_arm_plant(config.arm.X_WBase())
@@ -62,28 +67,37 @@ def time_pieces(frames: int = 60) -> dict:
     context = station.CreateDefaultContext()
     plant = station.GetSubsystemByName("plant")
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    port = station.GetOutputPort("camera.color_image")
+    full = station.GetOutputPort("camera.full_color_image")
+    coarse = station.GetOutputPort("camera.color_image")   # coarse before fine_from_s (t = 0)
     plant.SetPositions(plant_context, q)
-    port.Eval(context)                                       # the first render starts the engine
-    render, extract = [], []
+    X_WC = station.GetOutputPort("camera.X_WC").Eval(context)
+    expected = project(r.K, X_WC.rotation().matrix(), X_WC.translation(), r.points_W)[0]
+    window = window_around(expected, GATE_PX + BlobParams().kernel_px)
+    times = {key: [] for key in ("render", "render_coarse", "extract", "extract_window")}
+    for port in (full, coarse):
+        port.Eval(context)                                   # the first render starts the engine
     for k in range(frames):
         plant.SetPositions(plant_context, q + 1e-4 * np.sin(k) * np.ones(6))
         t0 = time.perf_counter()
-        rgb = port.Eval(context).data
+        rgb = full.Eval(context).data
         t1 = time.perf_counter()
-        dark_blob_centroids(rgb)
+        coarse.Eval(context)
         t2 = time.perf_counter()
-        render.append(t1 - t0)
-        extract.append(t2 - t1)
+        dark_blob_centroids(rgb)
+        t3 = time.perf_counter()
+        dark_blob_centroids(rgb, window_px=window)
+        t4 = time.perf_counter()
+        for key, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+            times[key].append(dt)
     command = CameraVelocityToJointCommand(arm_plant, CAMERA_FRAME, q)
-    diff_ik = []
+    times["diff_ik"] = []
     for k in range(frames):
         t0 = time.perf_counter()
         command.joint_velocities(q, np.array([0.0, 0.1, 0.0, 0.05, 0.0, 0.02]))
-        diff_ik.append(time.perf_counter() - t0)
-    return {"render_ms": 1e3 * float(np.median(render)),
-            "extract_ms": 1e3 * float(np.median(extract)),
-            "diff_ik_ms": 1e3 * float(np.median(diff_ik))}
+        times["diff_ik"].append(time.perf_counter() - t0)
+    pieces = {f"{key}_ms": 1e3 * float(np.median(value)) for key, value in times.items()}
+    pieces["coarse_size"] = list(coarse.Eval(context).data.shape[1::-1])
+    return pieces
 
 
 def machine() -> dict:
@@ -119,8 +133,11 @@ def main() -> None:
               f"{row['wall_time_s']:.2f} | {row['ms_per_frame']:.1f} | "
               f"{row['real_time_factor']:.1f}x | {row['total_wall_time_s']:.2f} | {row['success']} |")
     print()
-    print(f"per frame: render {pieces['render_ms']:.1f} ms, dot extraction "
-          f"{pieces['extract_ms']:.1f} ms; one differential-IK step {pieces['diff_ik_ms']:.2f} ms")
+    width, height = pieces["coarse_size"]
+    print(f"per frame: render {pieces['render_ms']:.1f} ms at 640x480, "
+          f"{pieces['render_coarse_ms']:.1f} ms at {width}x{height}; dot extraction "
+          f"{pieces['extract_ms']:.1f} ms (whole image), {pieces['extract_window_ms']:.1f} ms "
+          f"(tracker's window); one differential-IK step {pieces['diff_ik_ms']:.2f} ms")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine_start": start, "machine_end": end, "scenarios": rows,

@@ -198,3 +198,51 @@ def test_a_lost_dot_is_not_reacquired_on_another_blob():
     assert np.linalg.norm(got[0] - second[0]) < 1.0      # where the dot is, not the stray blob
     _tracker_frame(tracker, context, _moved(second))     # the dot is back: re-acquired
     np.testing.assert_array_equal(tracker.GetOutputPort("valid").Eval(context), np.ones(9))
+
+
+def test_tracker_follows_a_2_5x_approach_with_a_roll():
+    """Six dots (a rectangle, its center and one more) grow 2.5 times and turn 20 deg about a
+    point off the image center in 40 frames; the tracker keeps each dot's identity in every
+    frame and ends on the last frame's dots."""
+    board = np.array([[-30, -22], [30, -22], [30, 22], [-30, 22], [0, 0], [15, -10]], float)
+
+    def frame(k):
+        s = 1.0 + 1.5 * k / 40
+        a = np.deg2rad(20.0) * k / 40
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        return s * board @ R.T + [330.0, 235.0]
+
+    tracker = DotFeatureTracker(frame(0), (640, 480), period_s=0.1)
+    context = tracker.CreateDefaultContext()
+    for k in range(1, 41):
+        radius = 3.0 * (1.0 + 1.5 * k / 40)
+        image = ImageRgba8U(640, 480)
+        image.mutable_data[:] = _draw(frame(k), radius)
+        tracker.get_input_port().FixValue(context, AbstractValue.Make(image))
+        values = context.get_mutable_discrete_state()
+        tracker.CalcForcedDiscreteVariableUpdate(context, values)
+        context.SetDiscreteState(values)
+        got = tracker.GetOutputPort("features").Eval(context).reshape(-1, 2)
+        assert np.max(np.linalg.norm(got - frame(k), axis=1)) < 0.2, k
+    np.testing.assert_array_equal(tracker.GetOutputPort("ever_lost").Eval(context), np.zeros(6))
+
+
+def test_a_ring_or_a_dark_colored_disc_is_not_a_dot():
+    # The dark limb of a small rendered sphere is a ring: its centroid is in the hole.
+    img = _draw([[200.0, 200.0]])
+    cv2.circle(img, (400, 200), 11, (50, 50, 50, 255), 5, cv2.LINE_AA)
+    # A dark disc of the obstacle's color (a shaded part of a light red sphere) is not black.
+    cv2.circle(img, (300, 300), 6, (110, 70, 65, 255), -1, cv2.LINE_AA)
+    np.testing.assert_allclose(dark_blob_centroids(img), [[200.0, 200.0]], atol=0.15)
+
+
+def test_a_wrong_corner_is_not_blamed_on_the_opposite_one():
+    """A rectangle of dots, its center and a dot near the diagonal through corners 1 and 3:
+    corner 2 taken 9 px off. An affine map through 1, 2 and 3 fits five of the six (the error
+    moves to corner 0); the similarity refuses corner 2."""
+    board = np.array([[391, 353], [391, 220], [249, 220], [249, 353], [320, 286.5], [344, 265]])
+    current = _moved(board)
+    wrong = current.copy()
+    wrong[2, 1] += 9.0
+    _, bad = inter_frame_motion(board, wrong, np.ones(6, bool), tol_px=6.0)
+    np.testing.assert_array_equal(np.flatnonzero(bad), [2])

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from vsplan.rotations import rotation_angle_deg
+from vsplan.systems.free_camera import occluded
 
 
 def final_window(t: np.ndarray, window_s: float) -> np.ndarray:
@@ -25,6 +26,26 @@ def pose_errors(X_DC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     X_DC = np.asarray(X_DC, float)
     return (np.linalg.norm(X_DC[:, :3, 3], axis=1),
             np.array([rotation_angle_deg(X[:3, :3]) for X in X_DC]))
+
+
+def occlusion(X_DC: np.ndarray, points_D: np.ndarray, obstacles: np.ndarray) -> dict:
+    """Where an obstacle hid the target, from the true geometry of a run (all in F_des).
+
+    Args:
+        X_DC: (N, 4, 4) true camera poses.
+        points_D: (n, 3) true points.
+        obstacles: (m, 4) sphere centers and radii.
+
+    Returns:
+        frames_with_occluded_points: the frames in which the sight line from the camera center
+        to some point passes through a sphere (free_camera.occluded); occluded_points: the
+        indices of the points hidden at least once.
+    """
+    X_DC = np.asarray(X_DC, float)
+    hidden = np.array([occluded(X[:3, 3], points_D, obstacles) for X in X_DC]).reshape(
+        len(X_DC), len(points_D))
+    return {"frames_with_occluded_points": int(hidden.any(axis=1).sum()),
+            "occluded_points": np.flatnonzero(hidden.any(axis=0)).tolist()}
 
 
 def max_retreat(t_D: np.ndarray) -> float:

@@ -34,7 +34,7 @@ from vsplan.problem import planner_options, problem_from_dict
 from vsplan.scene_problem import add_view_noise, problem_from_views
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
-from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
+from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, occlusion, pose_errors
 from vsplan.sim.replan import Replanning, covers_camera_links, plan_around_arm
 from vsplan.sim.scenario import (
     ResolvedScenario,
@@ -297,6 +297,7 @@ def make_summary(r: ResolvedScenario, log: dict, plan, wall_time_s: float) -> di
                                if clearance is not None else None),
         "features_lost": int(lost.sum()),
         "frames_with_lost_features": int((log["valid"] < 0.5).any(axis=1).sum()),
+        **occlusion(log["X_DC"], log["points_D"], log["obstacles"]),
         "max_retreat_m": max_retreat(t_D),
         "path_length_m": float(np.sum(np.linalg.norm(np.diff(t_D, axis=0), axis=1))),
         "sim_time_s": float(log["t"][-1]),
@@ -338,6 +339,7 @@ def refused_summary(r: ResolvedScenario, plan, arm: ArmCheck, replans: int = 0) 
             "window_rotation_error_deg": None, "min_image_margin_px": None,
             "points_behind_camera": False, "min_depth_m": None, "min_obstacle_clearance_m": None,
             "min_obstacle_index": None, "features_lost": 0, "frames_with_lost_features": 0,
+            "frames_with_occluded_points": 0, "occluded_points": [],
             "max_retreat_m": 0.0, "path_length_m": 0.0, "sim_time_s": 0.0, "frames": 0,
             "wall_time_s": 0.0, "executed": False, "min_arm_obstacle_clearance_m": None,
             "success": False, "failure_reasons": [reason], "reason": reason}
@@ -380,7 +382,8 @@ def format_summary(summary: dict, out_dir: str | Path) -> str:
         f"obstacle {mm(summary['min_obstacle_clearance_m'])} (camera center), "
         f"{mm(summary['min_arm_obstacle_clearance_m'])} (arm)",
         f"features     {summary['features_lost']} lost in {summary['frames_with_lost_features']} "
-        f"of {summary['frames']} frames",
+        f"of {summary['frames']} frames; points hidden by an obstacle in "
+        f"{summary['frames_with_occluded_points']} frames",
         f"time         {summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s",
         *([f"arm check    {summary['arm_check']['reason']}"] if summary.get("arm_check") else []),
         tail,

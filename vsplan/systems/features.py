@@ -24,7 +24,7 @@ FRAME_RATE_HZ = 30.0
 GATE_PX = 25.0
 #: Default largest distance of a feature from the motion of the others, pixels (a swap of two
 #: dots is farther: their distance apart).
-CONSISTENCY_PX = 6.0
+CONSISTENCY_PX = 4.0
 #: Cost of a pair outside the gate, in gates beyond its distance (such pairs are dropped).
 GATE_COST_FACTOR = 1e3
 
@@ -40,6 +40,9 @@ class BlobParams:
         max_area_px: largest accepted blob, pixels.
         max_elongation: largest accepted ratio of the blob's principal axes (rejects slivers).
         min_fill: smallest accepted ratio of blob area to its bounding-box area.
+        max_chroma: largest accepted chroma of a blob (max - min of R, G, B, averaged over the
+            blob weighted by darkness), grey levels: the dots are black (about 6 in the
+            rendered images), the shaded limb of a colored obstacle is not (35 to 65).
     """
 
     contrast: float = 50.0
@@ -48,6 +51,7 @@ class BlobParams:
     max_area_px: int = 4000
     max_elongation: float = 4.0
     min_fill: float = 0.4
+    max_chroma: float = 20.0
 
     def scaled(self, scale: float) -> BlobParams:
         """The same detector for an image rendered at `scale` times the nominal resolution:
@@ -79,6 +83,10 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
                         window_px: tuple[float, float, float, float] | None = None) -> np.ndarray:
     """Centroids of small dark blobs on a brighter background (the dice's dots).
 
+    A blob is a dot when its area is within bounds, it fills enough of its bounding box, it is
+    black rather than colored, it is not elongated and its centroid lies on it (a ring, such as
+    the dark limb of a rendered sphere, or a crescent does not).
+
     Args:
         rgb: (h, w, 3 or 4) uint8 color image.
         params: detector parameters, in nominal pixels.
@@ -103,28 +111,34 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
         if x1 <= x0 or y1 <= y0:
             return np.zeros((0, 2))
     code = cv2.COLOR_RGBA2GRAY if rgb.shape[2] == 4 else cv2.COLOR_RGB2GRAY
+    window = rgb[y0:y1, x0:x1, :3]
     grey = cv2.cvtColor(rgb[y0:y1, x0:x1], code)
+    chroma = cv2.subtract(window.max(axis=2), window.min(axis=2))
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (params.kernel_px, params.kernel_px))
     darkness = cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
     mask = (darkness > params.contrast).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     centroids = [c for k in range(1, count)
-                 if (c := _blob_centroid(darkness, labels, stats[k], k, params)) is not None]
+                 if (c := _blob_centroid(darkness, chroma, labels, stats[k], k, params)) is not None]
     return (np.array(centroids, float).reshape(-1, 2) + [x0, y0]) / scales
 
 
-def _blob_centroid(darkness: np.ndarray, labels: np.ndarray, stat: np.ndarray, k: int,
-                   params: BlobParams) -> np.ndarray | None:
+def _blob_centroid(darkness: np.ndarray, chroma: np.ndarray, labels: np.ndarray, stat: np.ndarray,
+                   k: int, params: BlobParams) -> np.ndarray | None:
     x, y, w, h, area = (int(v) for v in stat)
     if not params.min_area_px <= area <= params.max_area_px or area < params.min_fill * w * h:
         return None
     weights = np.where(labels[y:y + h, x:x + w] == k, darkness[y:y + h, x:x + w], 0).astype(float)
     m = cv2.moments(weights)
+    if np.sum(weights * chroma[y:y + h, x:x + w]) > params.max_chroma * m["m00"]:
+        return None  # dark but colored: an obstacle's shading, not a black dot
     mu = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
     cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
     eig = np.linalg.eigvalsh(cov)
     if eig[0] <= 0 or np.sqrt(eig[1] / eig[0]) > params.max_elongation:
         return None
+    if labels[int(round(mu[1])), int(round(mu[0]))] != k:
+        return None  # a ring (the dark limb of a sphere) or a crescent: not a dot
     return mu + PIXEL_CENTER_OFFSET
 
 
@@ -164,10 +178,15 @@ def inter_frame_motion(previous_px: np.ndarray, current_px: np.ndarray, found: n
                        tol_px: float) -> tuple[np.ndarray | None, np.ndarray]:
     """The image motion between two frames and the features that do not follow it.
 
-    Fits a 2D affine map previous -> current to the associated features (RANSAC,
-    cv2.estimateAffine2D, inlier threshold tol_px). Between two frames at 30 Hz the dots move
-    nearly affinely; a feature whose association is more than tol_px off the motion of the others
-    (two dots swapped, a blob of another dot taken) is *inconsistent*.
+    Fits a 2D similarity (rotation, uniform scale, translation) previous -> current to the
+    associated features by least median of squares (cv2.estimateAffinePartial2D, LMEDS: right
+    while fewer than half of them are wrong). Between two frames at 30 Hz the dots move nearly
+    by a similarity (0.65 px at most off it on the Fig. 2 arm run); a feature whose association
+    is more than tol_px off the motion of the others (two dots swapped, a blob of another dot or
+    of an occluding sphere's limb taken) is *inconsistent*. A full affine map has too many
+    degrees of freedom for this: with four dots on one diagonal of a rectangle of dots (its
+    ends, its center, one near it), a wrong corner off that diagonal is explained exactly by an
+    affine map that moves the error to the opposite corner.
 
     Args:
         previous_px: (n, 2) feature positions of the previous frame, pixels.
@@ -176,7 +195,7 @@ def inter_frame_motion(previous_px: np.ndarray, current_px: np.ndarray, found: n
         tol_px: largest accepted residual, pixels.
 
     Returns:
-        A (2, 3) affine map (None with fewer than 4 associated features: nothing to check) and
+        The (2, 3) map (None with fewer than 4 associated features: nothing to check) and
         (n,) bool, the inconsistent features.
     """
     bad = np.zeros(len(found), bool)
@@ -184,7 +203,7 @@ def inter_frame_motion(previous_px: np.ndarray, current_px: np.ndarray, found: n
         return None, bad
     src = np.asarray(previous_px, np.float64)[found]
     dst = np.asarray(current_px, np.float64)[found]
-    A, _ = cv2.estimateAffine2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=tol_px)
+    A, _ = cv2.estimateAffinePartial2D(src, dst, method=cv2.LMEDS)
     if A is None:
         return None, bad
     residual = np.linalg.norm(src @ A[:, :2].T + A[:, 2] - dst, axis=1)
@@ -212,7 +231,7 @@ class DotFeatureTracker(LeafSystem):
     associated to the tracked features optimally around a constant-velocity prediction, with a
     gate (associate_optimal). The associations, re-acquisitions included, are then checked for
     geometric consistency (inter_frame_motion): a feature
-    whose blob does not follow the affine motion of the others by `consistency_px` (two dots
+    whose blob does not follow the motion of the others by `consistency_px` (two dots
     swapped, a neighbor's blob taken) is refused, not tracked. A feature with no blob inside the
     gate, or a refused one, is *lost*: its valid flag drops to 0 for that frame and its position
     moves with the others (the fitted motion; the prediction when there is none), so that it is
