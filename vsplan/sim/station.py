@@ -154,8 +154,8 @@ def add_disc(plant: MultibodyPlant, name: str, center_W, normal_W, radius: float
 def _add_layer(plant: MultibodyPlant, name: str, center_W, n: np.ndarray, layer: int,
                radius: float, color: np.ndarray) -> None:
     """A thin cylinder whose top is `layer` MARKER_LAYER_M above `center_W` along `n`."""
-    top = np.asarray(center_W, float) + layer * MARKER_LAYER_M * n
-    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(top - 0.5 * DOT_THICKNESS_M * n, n),
+    center = np.asarray(center_W, float) + (layer * MARKER_LAYER_M - 0.5 * DOT_THICKNESS_M) * n
+    plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center, n),
                                  Cylinder(radius, DOT_THICKNESS_M), name, color)
 
 

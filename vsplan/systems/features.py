@@ -72,7 +72,8 @@ def render_scales(image_px: tuple[int, int], image_size: tuple[int, int]) -> np.
 
 
 def window_around(points_px: np.ndarray, margin_px: float) -> tuple[float, float, float, float]:
-    """(u_min, v_min, u_max, v_max): the bounding box of (n, 2) points grown by margin_px, pixels."""
+    """(u_min, v_min, u_max, v_max): the bounding box of (n, 2) points grown by margin_px,
+    pixels."""
     points_px = np.asarray(points_px, float).reshape(-1, 2)
     low, high = points_px.min(axis=0) - margin_px, points_px.max(axis=0) + margin_px
     return float(low[0]), float(low[1]), float(high[0]), float(high[1])
@@ -111,26 +112,27 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
         if x1 <= x0 or y1 <= y0:
             return np.zeros((0, 2))
     code = cv2.COLOR_RGBA2GRAY if rgb.shape[2] == 4 else cv2.COLOR_RGB2GRAY
-    window = rgb[y0:y1, x0:x1, :3]
-    grey = cv2.cvtColor(rgb[y0:y1, x0:x1], code)
-    chroma = cv2.subtract(window.max(axis=2), window.min(axis=2))
+    crop = rgb[y0:y1, x0:x1]
+    grey = cv2.cvtColor(crop, code)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (params.kernel_px, params.kernel_px))
     darkness = cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
     mask = (darkness > params.contrast).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    centroids = [c for k in range(1, count)
-                 if (c := _blob_centroid(darkness, chroma, labels, stats[k], k, params)) is not None]
+    centroids = [c for k in range(1, count) if (c := _blob_centroid(
+        darkness, crop, labels, stats[k], k, params)) is not None]
     return (np.array(centroids, float).reshape(-1, 2) + [x0, y0]) / scales
 
 
-def _blob_centroid(darkness: np.ndarray, chroma: np.ndarray, labels: np.ndarray, stat: np.ndarray,
+def _blob_centroid(darkness: np.ndarray, rgb: np.ndarray, labels: np.ndarray, stat: np.ndarray,
                    k: int, params: BlobParams) -> np.ndarray | None:
     x, y, w, h, area = (int(v) for v in stat)
     if not params.min_area_px <= area <= params.max_area_px or area < params.min_fill * w * h:
         return None
     weights = np.where(labels[y:y + h, x:x + w] == k, darkness[y:y + h, x:x + w], 0).astype(float)
     m = cv2.moments(weights)
-    if np.sum(weights * chroma[y:y + h, x:x + w]) > params.max_chroma * m["m00"]:
+    box = rgb[y:y + h, x:x + w, :3].astype(int)
+    chroma = box.max(axis=2) - box.min(axis=2)
+    if np.sum(weights * chroma) > params.max_chroma * m["m00"]:
         return None  # dark but colored: an obstacle's shading, not a black dot
     mu = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
     cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
