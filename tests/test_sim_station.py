@@ -212,3 +212,20 @@ def test_disc_markers_do_not_z_fight_with_the_table():
                        (v - cv) / (r.K[1, 1] * r.spec.target.disc_radius / z))
         ring = rgb[(rho > 1.4) & (rho < 2.2)]
         assert len(ring) > 100 and ring.min() >= 225
+
+
+def test_coarse_then_fine_image_switches_at_its_time_and_lists_its_ports():
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.sensors import ImageRgba8U
+
+    from vsplan.systems import CoarseThenFineImage
+
+    switch = CoarseThenFineImage((640, 480), switch_time_s=2.0)
+    doc = CoarseThenFineImage.__doc__
+    assert "- coarse_image\n        - fine_image\n" in doc and "- color_image\n" in doc
+    context = switch.CreateDefaultContext()
+    switch.GetInputPort("coarse_image").FixValue(context, AbstractValue.Make(ImageRgba8U(448, 336)))
+    switch.GetInputPort("fine_image").FixValue(context, AbstractValue.Make(ImageRgba8U(640, 480)))
+    for time_s, width in ((0.0, 448), (1.999, 448), (2.0, 640), (5.0, 640)):
+        context.SetTime(time_s)
+        assert switch.GetOutputPort("color_image").Eval(context).width() == width
