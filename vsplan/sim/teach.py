@@ -56,7 +56,8 @@ def teach_free(points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
 
 
 class ArmTeacher:
-    """Brings the arm's camera to a pose, renders it and extracts the labelled dot centroids."""
+    """Brings the arm's camera to a pose, renders it at full resolution (the station's
+    camera.full_color_image) and extracts the labelled dot centroids."""
 
     def __init__(self, config: StationConfig, points_W: np.ndarray, q_seed: np.ndarray | None = None):
         """Args: config: the station; points_W: (n, 3) true points (labels); q_seed: IK seed."""
