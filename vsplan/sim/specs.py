@@ -90,6 +90,8 @@ class TargetSpec:
         scale_points: indices of two points whose distance is known (CAD), or [] for no scale.
         model: hand the planner the object's points as its model (`model_points`, meters):
             the target is a known object, so the pose of each view comes from PnP.
+        viewing_angle: hand the planner the dots' surface normals (`viewing_angle`, limit
+            DOT_MAX_VIEW_ANGLE_DEG): "auto" with the model, "on" always, "off" never.
     """
 
     dice: str = ""
@@ -98,6 +100,7 @@ class TargetSpec:
     disc_radius: float = DOT_RADIUS_M
     scale_points: list[int] = field(default_factory=lambda: [0, 1])
     model: bool = False
+    viewing_angle: str = "auto"
 
 
 @dataclass
@@ -131,6 +134,8 @@ class CameraSpec:
         render_scale: arm mode: until controller.tracking_time_s the camera renders at this
             fraction of image_size, with the intrinsics scaled to match, then at image_size;
             features are in image_size pixels throughout (StationConfig.fine_from_s).
+        K_hat_uncertainty: what the planner is told of K_hat's error, the problem's
+            `calibration_uncertainty` ({focal_rel, principal_px}; empty: none).
     """
 
     K: list[list[float]] = field(default_factory=lambda: K_PAPER.tolist())
@@ -141,6 +146,7 @@ class CameraSpec:
     frame_rate_hz: float = LoopTiming.frame_rate_hz
     seed: int = 0
     render_scale: float = RENDER_SCALE
+    K_hat_uncertainty: dict = field(default_factory=dict)
 
 
 @dataclass
