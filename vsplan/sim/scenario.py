@@ -44,7 +44,7 @@ from vsplan.sim.specs import (  # noqa: F401 (the specs are importable from here
     checked_array,
     typed_spec,
 )
-from vsplan.sim.station import Disc, StationConfig
+from vsplan.sim.station import Disc, StationConfig, backing_radii
 
 SCENES = {"fig1": fig1_scene, "fig3": fig3_scene}
 REFERENCES = ("plan", "straight_line", "goal")
@@ -175,6 +175,10 @@ def _target(s: Scenario, base) -> tuple[list[Die], np.ndarray, np.ndarray]:
     checked_array(t.normal, (3,), "target.normal")
     if t.disc_radius <= 0:
         raise VsplanError("'target.disc_radius' must be positive")
+    try:
+        backing_radii(discs, t.disc_radius)
+    except VsplanError as error:
+        raise VsplanError(f"'target.points': {error}") from None
     points = np.vstack([d.dot_centers_W() for d in dice] + [discs])
     if len(points) < 4:
         raise VsplanError(f"the target needs at least 4 points (got {len(points)})")
@@ -209,6 +213,7 @@ def _check_values(s: Scenario) -> None:
           f"(expected {', '.join(VIEWING_SETTINGS)})")),
         (s.duration_s > 0, "'duration_s' must be positive"),
         (s.camera.frame_rate_hz > 0, "'camera.frame_rate_hz' must be positive"),
+        (0 < s.camera.render_scale <= 1, "'camera.render_scale' must be in (0, 1]"),
         (s.camera.noise_px >= 0, "'camera.noise_px' must be non-negative"),
         (s.camera.measurement_noise_px >= 0, "'camera.measurement_noise_px' must be non-negative"),
         (s.controller.gain > 0, "'controller.gain' must be positive"),
@@ -235,4 +240,5 @@ def make_station_config(r: ResolvedScenario) -> StationConfig:
     radius = target.disc_radius if target else DOT_RADIUS_M
     discs = [Disc(tuple(c), normal, radius) for c in r.discs_W]
     return StationConfig(K=r.K, image_size=r.image_size, arm=arm, dice=r.dice, discs=discs,
-                         obstacles_W=r.obstacles_W)
+                         obstacles_W=r.obstacles_W, render_scale=r.spec.camera.render_scale,
+                         fine_from_s=r.spec.controller.tracking_time_s)

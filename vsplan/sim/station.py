@@ -22,16 +22,19 @@ from pydrake.geometry import (
     MakeRenderEngineVtk,
     RenderCameraCore,
     RenderEngineVtkParams,
+    SceneGraph,
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from vsplan.errors import VsplanError
 from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, IMAGE_SIZE, Die, Sphere as SphereObstacle
 from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
+from vsplan.systems.image_switch import CoarseThenFineImage
 
 #: Name of the RenderEngineVtk instance registered with SceneGraph.
 RENDERER = "vsplan_vtk"
@@ -40,10 +43,19 @@ WHITE = np.array([0.96, 0.96, 0.94, 1.0])
 DOT_COLOR = np.array([0.05, 0.05, 0.07, 1.0])
 TABLE_COLOR = np.array([0.78, 0.72, 0.62, 1.0])
 OBSTACLE_COLOR = np.array([0.85, 0.55, 0.50, 1.0])
-#: Thickness of a rendered dot (a thin cylinder sunk into the face), meters.
+#: Thickness of a rendered dot or marker (a thin cylinder sunk into the surface under it), meters.
 DOT_THICKNESS_M = 0.002
-#: Height of a dot's top surface above the face it sits on, meters.
-DOT_RAISE_M = 1e-4
+#: Height of each layer of a marker above the one under it, meters: a die's dot has its top one
+#: layer above the face; a disc's white backing one layer above the surface, its dot two. Far
+#: above the depth buffer's resolution (a few micrometers at 1 m with the 0.01 m near plane), so
+#: that no two surfaces share a depth (no z-fighting), and small beside the dots.
+MARKER_LAYER_M = 1e-4
+#: Radius of a disc's white backing, in dot radii (when its neighbors leave room).
+BACKING_RADII = 2.5
+#: Smallest backing, in dot radii: a white ring of half a radius around the dot.
+MIN_BACKING_RADII = 1.5
+#: Smallest gap between the backings of two neighboring discs, meters.
+MARKER_GAP_M = 0.001
 
 
 @dataclass
@@ -74,6 +86,12 @@ class StationConfig:
         obstacles_W: sphere obstacles (rendered, light red).
         table: whether to draw the table (a box whose top is z = 0).
         clipping_m: (near, far) clipping planes of the camera, meters.
+        render_scale: resolution of the coarse camera, as a fraction of `image_size` (in
+            (0, 1]), with the intrinsics scaled to match (make_camera_sensor); features are
+            measured in the nominal image's pixels whatever it is (dark_blob_centroids).
+        fine_from_s: `camera.color_image` comes from the coarse camera before this time and
+            from the full-resolution one from then on, seconds (CoarseThenFineImage); 0 (or
+            render_scale 1): always the full resolution.
     """
 
     K: np.ndarray
@@ -84,6 +102,8 @@ class StationConfig:
     obstacles_W: list[SphereObstacle] = field(default_factory=list)
     table: bool = True
     clipping_m: tuple[float, float] = (0.01, 10.0)
+    render_scale: float = 1.0
+    fine_from_s: float = 0.0
 
 
 def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
@@ -92,20 +112,51 @@ def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix.MakeFromOneVector(z, 2), np.asarray(origin, float))
 
 
-def add_disc(plant: MultibodyPlant, name: str, center_W, normal_W, radius: float,
-             backing: bool = False) -> None:
-    """Registers a dark disc whose visible face is centered at `center_W` (W), facing `normal_W`.
+def backing_radii(centers_W: np.ndarray, radius: float) -> np.ndarray:
+    """Radii of the white backings of discs at `centers_W` (n, 3) with dot `radius`, meters.
 
-    With `backing`, a white disc of 2.5 times the radius lies just under it (a printed marker),
-    so that the dot stands out whatever it is drawn on.
+    BACKING_RADII dot radii, or less where a neighbor is near: two backings keep MARKER_GAP_M
+    apart, so that markers never overlap.
+
+    Raises:
+        VsplanError: when two discs are too close for even MIN_BACKING_RADII.
+    """
+    centers_W = np.asarray(centers_W, float).reshape(-1, 3)
+    if len(centers_W) < 2:
+        return np.full(len(centers_W), BACKING_RADII * radius)
+    distance = np.linalg.norm(centers_W[:, None] - centers_W[None], axis=2)
+    np.fill_diagonal(distance, np.inf)
+    room = 0.5 * (distance.min(axis=1) - MARKER_GAP_M)
+    i = int(np.argmin(room))
+    if room[i] < MIN_BACKING_RADII * radius:
+        j = int(np.argmin(distance[i]))
+        raise VsplanError(
+            f"discs {min(i, j)} and {max(i, j)} are {1e3 * distance[i, j]:.1f} mm apart: their "
+            f"markers (dot radius {1e3 * radius:g} mm) need "
+            f"{1e3 * (2 * MIN_BACKING_RADII * radius + MARKER_GAP_M):.1f} mm")
+    return np.minimum(BACKING_RADII * radius, room)
+
+
+def add_disc(plant: MultibodyPlant, name: str, center_W, normal_W, radius: float,
+             backing_radius: float = 0.0) -> None:
+    """Registers a dark disc centered at `center_W` (W, on a surface), facing `normal_W`.
+
+    The disc's top is one MARKER_LAYER_M above the surface; with a `backing_radius` (meters), a
+    white disc of that radius lies under it (a printed marker, so that the dot stands out
+    whatever it is drawn on): the backing's top one layer above the surface, the dot's two.
     """
     n = np.asarray(normal_W, float) / np.linalg.norm(normal_W)
-    center = np.asarray(center_W, float) + (DOT_RAISE_M - DOT_THICKNESS_M / 2) * n
+    if backing_radius > 0:
+        _add_layer(plant, f"{name}_backing", center_W, n, 1, backing_radius, WHITE)
+    _add_layer(plant, name, center_W, n, 2 if backing_radius > 0 else 1, radius, DOT_COLOR)
+
+
+def _add_layer(plant: MultibodyPlant, name: str, center_W, n: np.ndarray, layer: int,
+               radius: float, color: np.ndarray) -> None:
+    """A thin cylinder whose top is `layer` MARKER_LAYER_M above `center_W` along `n`."""
+    center = np.asarray(center_W, float) + (layer * MARKER_LAYER_M - 0.5 * DOT_THICKNESS_M) * n
     plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center, n),
-                                 Cylinder(radius, DOT_THICKNESS_M), name, DOT_COLOR)
-    if backing:
-        plant.RegisterVisualGeometry(plant.world_body(), _frame_with_z(center - DOT_RAISE_M * n, n),
-                                     Cylinder(2.5 * radius, DOT_THICKNESS_M), f"{name}_backing", WHITE)
+                                 Cylinder(radius, DOT_THICKNESS_M), name, color)
 
 
 def add_die(plant: MultibodyPlant, die: Die, index: int) -> None:
@@ -124,8 +175,10 @@ def add_scenery(plant: MultibodyPlant, config: StationConfig) -> None:
                                      Box(3.0, 3.0, 0.02), "table", TABLE_COLOR)
     for i, die in enumerate(config.dice):
         add_die(plant, die, i)
-    for i, disc in enumerate(config.discs):
-        add_disc(plant, f"disc{i}", disc.center_W, disc.normal_W, disc.radius, backing=True)
+    backings = backing_radii(np.array([d.center_W for d in config.discs]).reshape(-1, 3),
+                             max((d.radius for d in config.discs), default=0.0))
+    for i, (disc, backing) in enumerate(zip(config.discs, backings)):
+        add_disc(plant, f"disc{i}", disc.center_W, disc.normal_W, disc.radius, backing)
     for i, sphere in enumerate(config.obstacles_W):
         plant.RegisterVisualGeometry(plant.world_body(), RigidTransform(np.asarray(sphere.center)),
                                      Sphere(sphere.radius), f"obstacle{i}", OBSTACLE_COLOR)
@@ -145,12 +198,24 @@ def make_render_params() -> RenderEngineVtkParams:
     ])
 
 
+def rendered_size(image_size: tuple[int, int], render_scale: float) -> tuple[int, int]:
+    """(width, height) of the rendered image: `image_size` times `render_scale`, rounded."""
+    return tuple(max(1, int(round(render_scale * n))) for n in image_size)
+
+
 def make_camera_sensor(plant: MultibodyPlant, K: np.ndarray, image_size: tuple[int, int],
-                       clipping_m: tuple[float, float]) -> RgbdSensor:
-    """An RgbdSensor on the arm's camera frame C with intrinsics K (pixels) at `image_size`."""
-    width, height = image_size
-    info = CameraInfo(width=width, height=height, focal_x=K[0, 0], focal_y=K[1, 1],
-                      center_x=K[0, 2], center_y=K[1, 2])
+                       clipping_m: tuple[float, float], render_scale: float = 1.0) -> RgbdSensor:
+    """An RgbdSensor on the arm's camera frame C with intrinsics K (pixels) at `image_size`.
+
+    With render_scale < 1 it renders rendered_size(image_size, render_scale) pixels with K's
+    rows scaled by the same per-axis factors s = rendered / nominal (u' = s_u u, v' = s_v v in
+    Drake's pixel convention): the same view, fewer pixels (the render's cost is about
+    proportional to them).
+    """
+    width, height = rendered_size(image_size, render_scale)
+    s_u, s_v = width / image_size[0], height / image_size[1]
+    info = CameraInfo(width=width, height=height, focal_x=s_u * K[0, 0], focal_y=s_v * K[1, 1],
+                      center_x=s_u * K[0, 2], center_y=s_v * K[1, 2])
     core = RenderCameraCore(RENDERER, info, ClippingRange(*clipping_m), RigidTransform())
     frame_C = plant.GetFrameByName(CAMERA_FRAME)
     X_BC = frame_C.GetFixedPoseInBodyFrame()
@@ -170,6 +235,7 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
         output_ports:
         - arm.state
         - camera.color_image
+        - camera.full_color_image
         - query_object
         - camera.X_WC
 
@@ -177,12 +243,16 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
         arm.desired_state: (12,) desired joint positions (rad) and velocities (rad/s) of the
             joint-level controller (an InverseDynamicsController with gravity compensation).
         arm.state: (12,) measured joint positions and velocities.
-        camera.color_image: ImageRgba8U rendered by RenderEngineVtk with the true K.
+        camera.color_image: ImageRgba8U rendered by RenderEngineVtk with the true K, what the
+            tracker sees: before fine_from_s at render_scale times image_size
+            (make_camera_sensor), then at image_size.
+        camera.full_color_image: the same view at image_size (teaching by showing).
         camera.X_WC: RigidTransform, the true camera pose in W: the RgbdSensor's
             body_pose_in_world (its sensor frame is camera_link).
         query_object: SceneGraph's QueryObject.
 
-    Subsystems are named "plant", "scene_graph", "arm_controller" and "camera".
+    Subsystems are named "plant", "scene_graph", "arm_controller", "camera" and, with a coarse
+    camera, "camera_coarse" and "image_switch".
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.arm.time_step)
@@ -202,12 +272,29 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
     camera = builder.AddNamedSystem("camera", make_camera_sensor(
         plant, config.K, config.image_size, config.clipping_m))
     builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
-    builder.ExportOutput(camera.color_image_output_port(), "camera.color_image")
+    builder.ExportOutput(_tracking_image(builder, plant, scene_graph, camera, config),
+                         "camera.color_image")
+    builder.ExportOutput(camera.color_image_output_port(), "camera.full_color_image")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.X_WC")
     diagram = builder.Build()
     diagram.set_name("ServoingStation")
     return diagram
+
+
+def _tracking_image(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph,
+                    camera: RgbdSensor, config: StationConfig) -> OutputPort:
+    """The image the tracker sees: the full camera's, or coarse-then-fine (CoarseThenFineImage)."""
+    if config.render_scale >= 1.0 or config.fine_from_s <= 0.0:
+        return camera.color_image_output_port()
+    coarse = builder.AddNamedSystem("camera_coarse", make_camera_sensor(
+        plant, config.K, config.image_size, config.clipping_m, config.render_scale))
+    builder.Connect(scene_graph.get_query_output_port(), coarse.query_object_input_port())
+    switch = builder.AddNamedSystem("image_switch",
+                                    CoarseThenFineImage(config.image_size, config.fine_from_s))
+    builder.Connect(coarse.color_image_output_port(), switch.GetInputPort("coarse_image"))
+    builder.Connect(camera.color_image_output_port(), switch.GetInputPort("fine_image"))
+    return switch.GetOutputPort("color_image")
 
 
 def _make_controller(arm: ArmConfig) -> InverseDynamicsController:
