@@ -34,8 +34,8 @@ from vsplan.estimation.ambiguity import CONFIDENCE, effective_variance
 from vsplan.geometry import project
 from vsplan.problem import Problem
 
-#: Relative step of the central differences (parameters and intrinsics).
-STEP = 1e-6
+#: Relative step of the forward differences (parameters and intrinsics).
+STEP = 1e-7
 
 
 @dataclass(frozen=True)
@@ -266,7 +266,8 @@ def _tangent_basis(t: np.ndarray) -> np.ndarray:
 
 
 def jacobian(f: Callable, x0: np.ndarray) -> np.ndarray:
-    """Central differences of f at x0, steps STEP * max(1, |x|)."""
+    """Forward differences of f at x0, steps STEP * max(1, |x|) (a relative error of about
+    STEP: ample for a 99 % bound, at half the cost of central differences)."""
     x0 = np.asarray(x0, float)
     f0 = f(x0)
     out = np.empty((f0.size, x0.size))
@@ -274,5 +275,5 @@ def jacobian(f: Callable, x0: np.ndarray) -> np.ndarray:
         h = STEP * max(1.0, abs(x0[j]))
         e = np.zeros_like(x0)
         e[j] = h
-        out[:, j] = (f(x0 + e) - f(x0 - e)) / (2 * h)
+        out[:, j] = (f(x0 + e) - f0) / h
     return out
