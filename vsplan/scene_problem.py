@@ -63,7 +63,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
                        planner: dict | None = None, name: str | None = None,
                        noise_px: float | None = None, model: bool = False,
                        calibration_uncertainty: dict | None = None,
-                       normals_W: np.ndarray | None = None, max_view_deg: float | None = None) -> dict:
+                       normals_W: np.ndarray | None = None, max_view_deg: float | None = None,
+                       measurement_noise_px: float = 0.0) -> dict:
     """A problem dictionary (the problem-file schema, docs/formats.md) as the planner receives it.
 
     Args:
@@ -83,6 +84,8 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
             a known object, the paper's CAD model).
         calibration_uncertainty: the problem's `calibration_uncertainty` ({focal_rel,
             principal_px}), or None for none.
+        measurement_noise_px: standard deviation of the views' own measurement error (e.g. a
+            rendered dot's centroid), pixels: added in quadrature to the added noise's.
         normals_W: (n, 3) unit surface normals of the points in W (NaN rows for none), or None:
             with them the problem gets a `viewing_angle` of `max_view_deg` degrees, its normals
             in the model frame W with `model`, else rotated into F_des (the user tells the
@@ -118,8 +121,9 @@ def problem_from_views(points_W: np.ndarray, X_WC_desired: RigidTransform,
         problem["scale"] = scale_entry(points_W, scale_points)
     if planner:
         problem["planner"] = dict(planner)
-    if noise_px is not None:
-        problem["noise_px"] = round(float(noise_px) / 3.0 ** 0.5, 9)
+    if noise_px is not None or measurement_noise_px > 0:
+        added = float(noise_px or 0.0) / 3.0 ** 0.5
+        problem["noise_px"] = round(float(np.hypot(added, measurement_noise_px)), 9)
     if model:
         problem["model_points"] = np.round(np.asarray(points_W, float), 9).tolist()
     if calibration_uncertainty:

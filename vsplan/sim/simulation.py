@@ -59,6 +59,7 @@ from vsplan.sim.station import StationConfig
 from vsplan.sim.teach import ArmTeacher, TaughtView, teach_free
 from vsplan.systems.controller import ControllerGains
 from vsplan.systems.free_camera import DOT_MAX_VIEW_ANGLE_DEG
+from vsplan.systems.features import RENDERED_CENTROID_NOISE_PX
 from vsplan.systems.reference import (
     EndpointCorrectedTrajectory,
     FixedImageGoal,
@@ -204,7 +205,8 @@ def make_problem(r: ResolvedScenario, p_desired: np.ndarray, p_initial: np.ndarr
                                   model=bool(r.spec.target and r.spec.target.model),
                                   calibration_uncertainty=r.spec.camera.K_hat_uncertainty,
                                   normals_W=planner_normals(r.spec.target, target_normals(r)),
-                                  max_view_deg=DOT_MAX_VIEW_ANGLE_DEG)
+                                  max_view_deg=DOT_MAX_VIEW_ANGLE_DEG,
+                                  measurement_noise_px=RENDERED_CENTROID_NOISE_PX if r.spec.robot.mode == "arm" else 0.0)
     except VsplanError as error:
         raise VsplanError(f"{error} (scenario key 'target.scale_points')") from None
 

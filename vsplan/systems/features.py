@@ -20,6 +20,10 @@ from scipy.optimize import linear_sum_assignment
 PIXEL_CENTER_OFFSET = 0.5
 #: Default camera frame rate of the feature sources (DotFeatureTracker, PinholeFeatureSensor), Hz.
 FRAME_RATE_HZ = 30.0
+#: Standard deviation of a full-resolution rendered dot's centroid about its true projection,
+#: pixels: measured around fig2's desired pose, 0.12 px on average and 0.30 px at most
+#: (docs/simulation.md). The simulator tells the planner this noise for taught rendered views.
+RENDERED_CENTROID_NOISE_PX = 0.15
 #: Default association gate of the tracker, pixels.
 GATE_PX = 25.0
 #: Default largest distance of a feature from the motion of the others, pixels (a swap of two
