@@ -178,9 +178,13 @@ def test_scenario_with_overlapping_markers_is_a_one_line_error():
     from vsplan.sim.scenario import scenario_from_dict
 
     data = {"format": 1, "target": {"points": [[0, 0, 0], [0.015, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]]},
-            "cameras": {"initial": {"position": [0, 0, 0.5]}, "desired": {"position": [0, 0, 0.4]}}}
+            "cameras": {"initial": {"position": [0, 0, 0.5], "up": [1, 0, 0]},
+                        "desired": {"position": [0, 0, 0.4], "up": [1, 0, 0]}},
+            "robot": {"mode": "arm"}}
     with pytest.raises(VsplanError, match="'target.points': discs 0 and 1 are 15.0 mm apart"):
         scenario_from_dict(data)
+    data["robot"] = {"mode": "free"}  # nothing is rendered: the points are only points
+    assert len(scenario_from_dict(data).target.points) == 4
 
 
 def test_dots_of_a_die_face_do_not_touch():

@@ -175,10 +175,11 @@ def _target(s: Scenario, base) -> tuple[list[Die], np.ndarray, np.ndarray]:
     checked_array(t.normal, (3,), "target.normal")
     if t.disc_radius <= 0:
         raise VsplanError("'target.disc_radius' must be positive")
-    try:
-        backing_radii(discs, t.disc_radius)
-    except VsplanError as error:
-        raise VsplanError(f"'target.points': {error}") from None
+    if s.robot.mode == "arm":  # only rendered markers can overlap
+        try:
+            backing_radii(discs, t.disc_radius)
+        except VsplanError as error:
+            raise VsplanError(f"'target.points': {error}") from None
     points = np.vstack([d.dot_centers_W() for d in dice] + [discs])
     if len(points) < 4:
         raise VsplanError(f"the target needs at least 4 points (got {len(points)})")
