@@ -247,7 +247,8 @@ def _image_bound(lin: Linearization) -> float:
     plus the calibration box's move of the refit images ((I - J N^+ J') dr/dk), pixels."""
     points = lin.J.shape[0] // 2
     Jp = lin.J.reshape(points, 2, -1)
-    C = np.einsum("aip,pq,ajq->aij", Jp, lin.cov, Jp)
+    C = np.einsum("aip,ajp->aij", (lin.J @ lin.cov).reshape(points, 2, -1), Jp)  # 2x2 blocks of J cov J'
+
     noise = np.sqrt(chi2.ppf(CONFIDENCE, 2)) * np.sqrt(np.maximum(np.linalg.eigvalsh(C)[:, -1], 0.0))
     moved = lin.Jk * lin.box + lin.J @ lin.shift  # (2 points, 4)
     calib = np.linalg.norm(np.abs(moved).reshape(points, 2, -1).sum(axis=2), axis=1)
