@@ -36,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from vsplan.examples import Sphere as SphereObstacle
 from vsplan.sim.arm import CAMERA_FRAME, LINK_CAPSULES, add_arm
+from vsplan.sim.sight_check import SightTargets, sight_failure
 from vsplan.systems.reference import quintic_timing
 
 #: Samples of the abscissa a in [0, 1] (the camera moves about 1 mm between two on Fig. 2).
@@ -60,7 +61,8 @@ class ArmCheck:
         ok: every requirement holds at every sample.
         reason: one sentence: the first failure (link, obstacle, abscissa, amount), or what held.
         failure: code of the failure ("collision", "table", "joint_limit", "joint_speed",
-            "singular", "unreachable") or "" when ok.
+            "singular", "unreachable", and with sight targets "occluded", "viewing") or "" when
+            ok.
         min_clearance_m: smallest signed distance of any link to any obstacle, meters (None
             without obstacles), with its `link`, `obstacle` index and `abscissa`.
         min_table_clearance_m: smallest signed distance of the moving links to the table, meters.
@@ -79,6 +81,8 @@ class ArmCheck:
     link: str = ""
     obstacle: int | None = None
     abscissa: float | None = None
+    point: int | None = None
+    point_abscissa: float | None = None
     min_table_clearance_m: float | None = None
     min_singular_value: float = float("nan")
     max_joint_speed_ratio: float = float("nan")
@@ -90,8 +94,8 @@ class ArmCheck:
     def to_dict(self) -> dict:
         """The summary's `arm_check` entry (JSON-ready; without the joint path)."""
         keys = ("ok", "reason", "failure", "min_clearance_m", "link", "obstacle", "abscissa",
-                "min_table_clearance_m", "min_singular_value", "max_joint_speed_ratio",
-                "certified_links", "verified_links")
+                "point", "point_abscissa", "min_table_clearance_m", "min_singular_value",
+                "max_joint_speed_ratio", "certified_links", "verified_links")
         return {k: getattr(self, k) for k in keys}
 
 
@@ -259,7 +263,8 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
                    obstacles_W: list[SphereObstacle], clearance_m: float,
                    tracking_time_s: float, camera_points: bool = True, table: bool = True,
                    samples: int = SAMPLES,
-                   min_singular_value: float = MIN_SINGULAR_VALUE) -> ArmCheck:
+                   min_singular_value: float = MIN_SINGULAR_VALUE,
+                   sight: SightTargets | None = None) -> ArmCheck:
     """Checks that the arm can follow `plan` from q0 without touching anything.
 
     Args:
@@ -275,10 +280,12 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
         table: check the table too.
         samples: number of abscissae, uniformly in [0, 1].
         min_singular_value: smallest accepted singular value of the camera Jacobian.
+        sight: the object points the camera must keep seeing (sight_check.sight_failure), or
+            None not to check them.
 
     Returns:
         The ArmCheck: the first failure in the order unreachable, collision, table, joint limit,
-        joint speed, singular.
+        joint speed, singular, occluded, viewing.
     """
     model = ArmCollisionModel(X_WBase, obstacles_W, table)
     a = np.linspace(0.0, 1.0, samples)
@@ -292,7 +299,14 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
         return ArmCheck(False, f"the arm cannot follow the plan: no joint configuration continues "
                         f"the path at a = {a[unreachable]:.2f}", "unreachable",
                         abscissa=float(a[unreachable]), **base)
-    return _judge(model, q, a, clearance_m, tracking_time_s, min_singular_value, base)
+    check = _judge(model, q, a, clearance_m, tracking_time_s, min_singular_value, base)
+    seen = None if sight is None or not check.ok else sight_failure(
+        np.array([X.translation() for X in path]), a, sight, obstacles_W)
+    if seen is None:
+        return check
+    check.ok, check.failure, check.reason = False, seen["failure"], seen["reason"]
+    check.point, check.point_abscissa = seen["point"], seen["abscissa"]
+    return check
 
 
 def _link_groups(model: ArmCollisionModel) -> tuple[list[str], list[str]]:

@@ -35,7 +35,7 @@ from vsplan.scene_problem import add_view_noise, problem_from_views
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
 from vsplan.sim.outcome import failure_reasons, final_window, max_retreat, pose_errors
-from vsplan.sim.replan import Replanning, covers_camera_links, plan_around_arm
+from vsplan.sim.replan import Replanning, Scene, covers_camera_links, plan_around_arm
 from vsplan.sim.scenario import (
     ResolvedScenario,
     Scenario,
@@ -44,6 +44,7 @@ from vsplan.sim.scenario import (
     resolve,
     scenario_from_dict,
 )
+from vsplan.sim.sight_check import SightTargets, dice_normals_W
 from vsplan.sim.servo import (
     LoopTiming,
     MakeArmServoLoop,
@@ -89,13 +90,17 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
     t_plan = time.perf_counter()
     plan = plan_trajectory(problem_from_dict(problem, name=spec.name))
     planning_time = time.perf_counter() - t_plan
+    arm, attempts = None, []
+    if station is not None and plan.status == "infeasible":  # arm runs: try a longer detour
+        around = _plan_around_arm(resolved, station, initial, plan, problem, None)
+        plan, arm, problem, attempts = around.plan, around.check, around.problem, around.attempts
     _check_plan(plan, spec.controller.reference, run_uncertified)
-    arm = check_arm_run(resolved, station, initial, plan, problem)
-    attempts = []
+    arm = arm or check_arm_run(resolved, station, initial, plan, problem)
     if arm is not None and not arm.ok and plan.certified:
         around = _plan_around_arm(resolved, station, initial, plan, problem, arm)
-        plan, arm, problem, attempts = around.plan, around.check, around.problem, around.attempts
-        planning_time = time.perf_counter() - t_plan
+        plan, arm, problem = around.plan, around.check, around.problem
+        attempts += around.attempts
+    planning_time = time.perf_counter() - t_plan
     trajectory = make_reference_trajectory(plan, spec.controller.reference, initial.features_px,
                                            desired.features_px)
     if arm is not None and not arm.ok:
@@ -114,14 +119,25 @@ def simulate(scenario: str | Path | Scenario | dict, out_dir: str | Path,
 
 
 def _plan_around_arm(r: ResolvedScenario, station: StationConfig, initial: TaughtView, plan,
-                     problem: dict, arm: ArmCheck) -> Replanning:
-    """Replans around what the arm check found (replan.plan_around_arm), metric plans only."""
+                     problem: dict, arm: ArmCheck | None) -> Replanning:
+    """Replans around what the arm check found, or around an infeasible plan (arm None)
+    (replan.plan_around_arm), metric plans that are tracked only."""
     if plan.units != "m" or r.spec.controller.reference != "plan":
         return Replanning(plan, arm, problem)
-    model = ArmCollisionModel(station.arm.X_WBase(), r.obstacles_W)
+    scene = Scene(ArmCollisionModel(station.arm.X_WBase(), r.obstacles_W), r.X_WC_desired,
+                  sight_targets(r))
     return plan_around_arm(
-        problem, plan, arm, model, lambda p: plan_trajectory(problem_from_dict(p, name=r.spec.name)),
+        problem, plan, arm, scene, lambda p: plan_trajectory(problem_from_dict(p, name=r.spec.name)),
         lambda p, q: check_arm_run(r, station, initial, p, q))
+
+
+def sight_targets(r: ResolvedScenario) -> SightTargets:
+    """The scenario's points and their surface normals (dice faces, discs; none for a shipped
+    scene's points), W."""
+    normal = r.spec.target.normal if r.spec.target else (0.0, 0.0, 1.0)
+    normals = dice_normals_W(r.dice, len(r.discs_W), normal)
+    return SightTargets(r.points_W, normals if normals.shape == r.points_W.shape
+                        else np.full(r.points_W.shape, np.nan))
 
 
 def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView, plan,
@@ -141,7 +157,7 @@ def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: T
         clearance = 0.0  # a normalized plan's clearance is not in meters
     return check_arm_plan(path, station.arm.X_WBase(), r.X_WC_desired, initial.q, r.obstacles_W,
                           clearance, r.spec.controller.tracking_time_s,
-                          camera_points=covers_camera_links(problem))
+                          camera_points=covers_camera_links(problem), sight=sight_targets(r))
 
 
 def _output_folder(out_dir: str | Path) -> Path:
