@@ -3,51 +3,51 @@
 When check_arm_plan refuses a plan (or the first plan is not certified), the problem is changed
 and planned again, a bounded number of times (REPLAN_ATTEMPTS), by what failed:
 
-* collision of a link rigid with the camera that the planner did not know about: its points
-  (arm.camera_link_points) join `planner.camera_points` (then it is certified);
-* collision of any other link, the first time: its capsules, frozen in the camera frame C at the
-  configuration where it failed, join `planner.camera_points`. Wrist 2 moves relative to C with
-  the last joint only and wrist 1 with the last two, which turn little along a plan, so the
-  planner keeps these points, and with them roughly the link, away from the obstacle;
-* collision of a link whose points the planner already has (the real path differs from the
-  planned one by the estimation error, or the frozen points moved): the planner's
+* collision of a link rigid with the camera: its points (arm.camera_link_points) join
+  `planner.camera_points` when they are not there (then it is certified); when they are (the
+  real path differs from the planned one by the estimation error), the planner's
   `obstacle_clearance` grows by the missing amount plus CLEARANCE_STEP_M (at most
   MAX_EXTRA_CLEARANCE_M in all); the check keeps the scenario's clearance;
-* a point seen too obliquely (sight_check): a workspace half-space (viewing_halfspace) keeps the
-  camera center on the side of a cone about the point's normal where it was leaving it;
-* otherwise (a plan that is not certified, an occluded point, or nothing left above), a
-  translation degree one higher (a longer detour becomes possible).
+* any other refusal (a link not rigid with the camera, a point seen too obliquely or hidden,
+  sight_check): another detour side. A workspace half-space at one abscissa (side_halfspace)
+  puts the camera center beyond the sphere on one of SIDES - 1 directions about the straight
+  line (the planner's own choice is the natural one), tried in the order of ranked_sides; each
+  replaces the previous one;
+* a plan that is not certified (first), or no side left (then): a translation degree one
+  higher (a longer detour becomes possible).
 
-Only the dense check decides: every new plan is checked again, at the scenario's clearance.
-Every attempt is recorded (what changed, the plan's status, the check's sentence).
+Changes accumulate (each new problem is the last one tried plus one change). Only the dense
+check decides: every new plan is checked again, at the scenario's clearance. Every attempt is
+recorded (what changed, the plan's status, the check's sentence).
 """
 
 from __future__ import annotations
 
 import copy
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import ConvexHull
-
 from pydrake.math import RigidTransform
 
 from vsplan.problem import planner_options
-from vsplan.sim.arm import LINK_CAPSULES, ball_polytope, camera_link_points
+from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel
-from vsplan.sim.sight_check import SightTargets, view_angles_deg
+from vsplan.sim.sight_check import SightTargets
 
 #: Largest number of plans tried after the first one.
-REPLAN_ATTEMPTS = 4
+REPLAN_ATTEMPTS = 6
 #: Largest translation degree tried.
 MAX_TRANSLATION_DEGREE = 4
 #: The planner's clearance grows by the missing amount plus this, meters.
 CLEARANCE_STEP_M = 0.005
 #: Largest growth of the planner's clearance over the scenario's, meters.
 MAX_EXTRA_CLEARANCE_M = 0.03
-#: A viewing half-space is tangent to the cone this much inside the detector's limit, degrees.
-VIEW_MARGIN_DEG = 1.0
+#: Detour sides tried around an obstacle (directions about the straight line).
+SIDES = 8
+#: A detour side's half-space keeps the camera center this much beyond the planner's clearance.
+SIDE_MARGIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -75,16 +75,6 @@ class Replanning:
     attempts: list[dict] = field(default_factory=list)
 
 
-def frozen_link_points(model: ArmCollisionModel, q: np.ndarray, link: str) -> np.ndarray:
-    """Vertices enclosing the capsules of `link` (arm.LINK_CAPSULES), in the camera frame C at
-    joint positions q, meters: (m, 3), the hull vertices of ball_polytope around every end."""
-    model.plant.SetPositions(model.plant_context, q)
-    X_CL = model.plant.GetFrameByName(link).CalcPose(model.plant_context, model.frame_C)
-    points = np.vstack([X_CL.multiply(np.asarray(end, float)) + ball_polytope(r)
-                        for name, a, b, r in LINK_CAPSULES if name == link for end in (a, b)])
-    return points[np.sort(ConvexHull(points).vertices)]
-
-
 def covers_camera_links(problem: dict) -> bool:
     """Whether the problem's `planner.camera_points` hold every arm.camera_link_points vertex
     (as make_problem and next_problem add them): the plan then certifies the camera-rigid links."""
@@ -93,44 +83,82 @@ def covers_camera_links(problem: dict) -> bool:
     return all(tuple(p) in given for p in np.round(camera_link_points(), 9).tolist())
 
 
-def viewing_halfspace(point: np.ndarray, normal: np.ndarray, center: np.ndarray,
-                      max_deg: float) -> dict:
-    """A workspace half-space {direction h, origin p, distance 0} (docs/formats.md, F_des) inside
-    the cone of half-angle max_deg about `normal` at `point`: tangent to it along the edge nearest
-    to `center` (where the camera saw the point too obliquely), so h'(t - p) >= 0 keeps the
-    camera on that side within max_deg of the normal.
+def detour_sides(plan, problem: dict, obstacle: int) -> list[np.ndarray]:
+    """Unit vectors perpendicular to the plan's straight line (its start t_ini to the goal,
+    F_des): the natural detour side b (from the obstacle's center toward the line) turned by
+    k * 360 / SIDES degrees about the line, k = 1 .. SIDES - 1 (the natural side is the planner's
+    own first choice)."""
+    t0 = np.asarray(plan.camera_pose(0.0).translation(), float)
+    d = t0 / np.linalg.norm(t0)
+    c = np.asarray(problem["obstacles"][obstacle]["center"], float)
+    b = np.dot(c, d) * d - c
+    if np.linalg.norm(b) < 1e-9:  # the line goes through the center
+        b = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
+    b /= np.linalg.norm(b)
+    q = np.cross(d, b)
+    turns = 2.0 * np.pi * np.arange(1, SIDES) / SIDES
+    return [np.cos(t) * b + np.sin(t) * q for t in turns]
+
+
+def side_halfspace(plan, problem: dict, obstacle: int, side: np.ndarray) -> dict:
+    """A workspace half-space at one abscissa (docs/formats.md): where the plan's straight line
+    comes closest to the obstacle (a*, within [0.2, 0.8]), the camera center lies beyond the
+    sphere on `side`: side'(t(a*) - c) >= radius + planner clearance + SIDE_MARGIN_M."""
+    t0 = np.asarray(plan.camera_pose(0.0).translation(), float)
+    sphere = problem["obstacles"][obstacle]
+    c = np.asarray(sphere["center"], float)
+    at = float(np.clip(1.0 - np.dot(c, t0) / np.dot(t0, t0), 0.2, 0.8))
+    distance = sphere["radius"] + planner_options(problem.get("planner")).obstacle_clearance + SIDE_MARGIN_M
+    return {"direction": np.asarray(side, float).tolist(), "origin": c.tolist(),
+            "distance": round(float(distance), 9), "at": round(at, 6)}
+
+
+def ranked_sides(sides: list[np.ndarray], check: ArmCheck | None, scene: Scene) -> list[np.ndarray]:
+    """The order in which detour sides are tried.
+
+    A point seen too obliquely or hidden (check.point): the sides that move the camera most
+    along that point's surface normal first (the viewing angle falls fastest that way). Any
+    other refusal: the sides nearest to the natural one first (the shortest detours).
+    """
+    if check is not None and check.point is not None and scene.sight is not None \
+            and not np.isnan(scene.sight.normals_W[check.point]).any():
+        normal = scene.X_WD.rotation().inverse().multiply(scene.sight.normals_W[check.point])
+        return sorted(sides, key=lambda side: -float(np.dot(side, normal)))
+    turn = np.arange(1, len(sides) + 1)
+    return [sides[k] for k in np.argsort(np.minimum(turn, len(sides) + 1 - turn), kind="stable")]
+
+
+def next_problem(problem: dict, plan, check: ArmCheck | None, scene: Scene, tried: set[str],
+                 clearance_m: float) -> tuple[dict, str] | None:
+    """The next problem to plan after `plan` was refused by `check` (None: the plan was not
+    certified), and what changed; None when nothing is left to try.
 
     Args:
-        point, normal: the object point and its unit surface normal, F_des.
-        center: a camera center that sees the point beyond the limit, F_des.
-        max_deg: the cone's half-angle, degrees.
+        problem: the problem of the last plan tried (its side half-space, if any, is replaced).
+        plan: the last certified plan (for its straight line and estimated points).
+        check: its whole-arm check, or None when the last plan was not certified.
+        scene: the true scene.
+        tried: the changes already made (updated).
+        clearance_m: the scenario's clearance, meters.
     """
-    n = np.asarray(normal, float) / np.linalg.norm(normal)
-    u = np.asarray(center, float) - np.asarray(point, float)
-    e = u - np.dot(u, n) * n
-    e = e / np.linalg.norm(e) if np.linalg.norm(e) > 1e-12 else np.cross(n, [1.0, 0.0, 0.0])
-    theta = np.deg2rad(max_deg)
-    h = np.sin(theta) * n - np.cos(theta) * e
-    return {"direction": (h / np.linalg.norm(h)).tolist(), "origin": np.asarray(point, float).tolist(),
-            "distance": 0.0}
-
-
-def next_problem(problem: dict, check: ArmCheck | None, scene: Scene, tried: set[str],
-                 clearance_m: float) -> tuple[dict, str] | None:
-    """The next problem to plan after a refused check (None: the plan was not certified), and
-    what changed; None when nothing is left to try. `tried` collects the changes already made;
-    clearance_m is the scenario's clearance (meters)."""
     new = copy.deepcopy(problem)
-    planner = new.setdefault("planner", {})
+    new.setdefault("planner", {})
     failure = None if check is None else check.failure
     if failure == "collision":
         step = _around_link(new, check, scene.model, tried, clearance_m)
         if step is not None:
             return step
-    if failure == "viewing" and scene.sight is not None:
-        step = _viewing_step(new, check, scene, tried)
-        if step is not None:
-            return step
+    steps = (_other_side, _higher_degree) if check is not None else (_higher_degree, _other_side)
+    for step in steps:
+        found = step(new, plan, check, scene, tried)
+        if found is not None:
+            return found
+    return None
+
+
+def _higher_degree(new: dict, plan, check, scene, tried: set[str]) -> tuple[dict, str] | None:
+    """A translation degree one higher than any tried (at most MAX_TRANSLATION_DEGREE)."""
+    planner = new["planner"]
     degree = int(planner.get("translation_degree", 2)) + 1
     while f"degree {degree}" in tried:
         degree += 1
@@ -143,19 +171,19 @@ def next_problem(problem: dict, check: ArmCheck | None, scene: Scene, tried: set
 
 def _around_link(new: dict, check: ArmCheck, model: ArmCollisionModel, tried: set[str],
                  clearance_m: float) -> tuple[dict, str] | None:
-    """The link's points, the first time; then a larger planner clearance."""
+    """A camera-rigid link: its points, the first time; then (the real path differs from the
+    planned one) a larger planner clearance. None for the other links."""
     planner = new["planner"]
-    if f"points of {check.link}" not in tried:
-        tried.add(f"points of {check.link}")
-        points = [list(map(float, p)) for p in planner.get("camera_points", [])]
-        if check.link in model.camera_rigid_links():
-            extra, change = camera_link_points(), "points of the camera-rigid links"
-        else:
-            k = int(np.argmin(np.abs(check.abscissae - check.abscissa)))
-            extra = frozen_link_points(model, check.q[k], check.link)
-            change = f"points of {check.link} frozen in the camera frame at a = {check.abscissa:.2f}"
-        planner["camera_points"] = points + np.round(extra, 9).tolist()
-        return new, change
+    if check.link not in model.camera_rigid_links():
+        return None
+    if "points of the camera-rigid links" not in tried:
+        tried.add("points of the camera-rigid links")
+        given = {tuple(p) for p in np.round(np.asarray(planner.get("camera_points", []), float)
+                                            .reshape(-1, 3), 9).tolist()}
+        extra = [p for p in np.round(camera_link_points(), 9).tolist() if tuple(p) not in given]
+        if extra:
+            planner["camera_points"] = [list(map(float, p)) for p in planner.get("camera_points", [])] + extra
+            return new, "points of the camera-rigid links"
     current = planner_options(planner).obstacle_clearance
     wanted = current + (clearance_m - check.min_clearance_m) + CLEARANCE_STEP_M
     if wanted > clearance_m + MAX_EXTRA_CLEARANCE_M + 1e-9:
@@ -164,24 +192,34 @@ def _around_link(new: dict, check: ArmCheck, model: ArmCollisionModel, tried: se
     return new, f"planner clearance {1e3 * wanted:.1f} mm"
 
 
-def _viewing_step(new: dict, check: ArmCheck, scene: Scene, tried: set[str]) -> tuple[dict, str] | None:
-    """A viewing half-space for the point the check found, where it found it."""
-    key = f"view {check.point} at a = {check.point_abscissa:.2f}"
-    if key in tried:
+def _other_side(new: dict, plan, check: ArmCheck | None, scene: Scene,
+                tried: set[str]) -> tuple[dict, str] | None:
+    """The best-ranked detour side not tried yet, replacing the previous side half-space (the
+    half-spaces added are remembered in `tried` as JSON); metric plans with obstacles only."""
+    if not new.get("obstacles") or getattr(plan, "units", "m") != "m":
         return None
-    tried.add(key)
-    X_DW = scene.X_WD.inverse()
-    k = int(np.argmin(np.abs(check.abscissae - check.point_abscissa)))
-    center = X_DW.multiply(scene.model.camera_pose(check.q[k]).translation())
-    point = X_DW.multiply(scene.sight.points_W[check.point])
-    normal = X_DW.rotation().multiply(scene.sight.normals_W[check.point])
-    ends = [scene.model.camera_pose(check.q[i]).translation() for i in (0, -1)]
-    end_angle = np.nanmax(view_angles_deg(np.array(ends), scene.sight.points_W[[check.point]],
-                                          scene.sight.normals_W[[check.point]]))
-    limit = max(scene.sight.max_view_deg - VIEW_MARGIN_DEG, end_angle + 0.5)
-    new.setdefault("workspace", []).append(viewing_halfspace(point, normal, center, limit))
-    return new, f"point {check.point} kept within {limit:.1f} deg of its normal (half-space at a = " \
-                f"{check.point_abscissa:.2f})"
+    obstacle = (check.obstacle if check is not None and isinstance(check.obstacle, int)
+                else _nearest_obstacle(plan, new))
+    for side in ranked_sides(detour_sides(plan, new, obstacle), check, scene):
+        key = f"side {np.round(side, 3).tolist()} of obstacle {obstacle}"
+        if key in tried:
+            continue
+        tried.add(key)
+        halfspace = side_halfspace(plan, new, obstacle, side)
+        new["workspace"] = [w for w in new.get("workspace", [])
+                            if json.dumps(w, sort_keys=True) not in tried]  # the previous side
+        new["workspace"].append(halfspace)
+        tried.add(json.dumps(halfspace, sort_keys=True))
+        return new, (f"detour side {np.round(side, 2).tolist()} (F_des) around obstacle {obstacle}")
+    return None
+
+
+def _nearest_obstacle(plan, problem: dict) -> int:
+    """The obstacle whose center is nearest to the plan's straight line."""
+    t0 = np.asarray(plan.camera_pose(0.0).translation(), float)
+    centers = np.array([o["center"] for o in problem["obstacles"]], float)
+    s = np.clip(centers @ t0 / np.dot(t0, t0), 0.0, 1.0)
+    return int(np.argmin(np.linalg.norm(centers - s[:, None] * t0, axis=1)))
 
 
 def plan_around_arm(problem: dict, plan, check: ArmCheck | None, scene: Scene,
@@ -207,7 +245,7 @@ def plan_around_arm(problem: dict, plan, check: ArmCheck | None, scene: Scene,
     original = problem.get("planner", {})
     clearance = planner_options(original).obstacle_clearance
     for _ in range(REPLAN_ATTEMPTS):
-        step = next_problem(base, out.check, scene, tried, clearance)
+        step = next_problem(base, out.plan, out.check, scene, tried, clearance)
         if step is None:
             break
         candidate, change = step
