@@ -9,6 +9,7 @@ import yaml
 from vsplan.plans import load_plan
 from vsplan.sim.arm import make_arm_plant, solve_camera_ik
 from vsplan.sim.arm_check import check_arm_plan, corrected_path, joint_speeds
+from vsplan.sim.replan import REPLAN_ATTEMPTS
 from vsplan.sim.scenario import (
     make_station_config,
     resolve,
@@ -48,10 +49,11 @@ def test_a_plan_whose_middle_links_cross_the_obstacle_is_refused_not_executed(wr
     assert check["obstacle"] == 0 and check["min_clearance_m"] < -0.01
     assert 0.0 < check["abscissa"] < 1.0
     assert summary["reason"].startswith(f"refused before moving: {check['link']} enters obstacle 0 by")
-    # Planned around a bounded number of times (frozen link points, higher degrees), in vain.
+    # Planned around a bounded number of times (other detour sides, higher degrees), in vain;
+    # the summary reports the first refusal.
     changes = [attempt["change"] for attempt in summary["replans"]]
-    assert 1 <= len(changes) <= 3 and changes[0].startswith(f"points of {check['link']} frozen")
-    assert f"the last of {len(changes)} new plans" in summary["reason"]
+    assert 1 <= len(changes) <= REPLAN_ATTEMPTS and changes[0].startswith("detour side ")
+    assert f"({len(changes)} new plans tried, none passed: see replans)" in summary["reason"]
     assert not summary["executed"] and not summary["success"]
     assert not (out / "log.npz").exists() and summary["frames"] == 0
 

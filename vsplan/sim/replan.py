@@ -16,7 +16,8 @@ and planned again, a bounded number of times (REPLAN_ATTEMPTS), by what failed:
 * a plan that is not certified (first), or no side left (then): a translation degree one
   higher (a longer detour becomes possible).
 
-Changes accumulate (each new problem is the last one tried plus one change). Only the dense
+Changes that gave a certified plan accumulate (each new problem is the last certified one plus
+one change). Only the dense
 check decides: every new plan is checked again, at the scenario's clearance. Every attempt is
 recorded (what changed, the plan's status, the check's sentence).
 """
@@ -185,10 +186,11 @@ def _around_link(new: dict, check: ArmCheck, model: ArmCollisionModel, tried: se
             planner["camera_points"] = [list(map(float, p)) for p in planner.get("camera_points", [])] + extra
             return new, "points of the camera-rigid links"
     current = planner_options(planner).obstacle_clearance
-    wanted = current + (clearance_m - check.min_clearance_m) + CLEARANCE_STEP_M
-    if wanted > clearance_m + MAX_EXTRA_CLEARANCE_M + 1e-9:
+    wanted = round(current + (clearance_m - check.min_clearance_m) + CLEARANCE_STEP_M, 6)
+    if wanted > clearance_m + MAX_EXTRA_CLEARANCE_M + 1e-9 or f"clearance {wanted}" in tried:
         return None
-    planner["obstacle_clearance"] = round(wanted, 6)
+    tried.add(f"clearance {wanted}")
+    planner["obstacle_clearance"] = wanted
     return new, f"planner clearance {1e3 * wanted:.1f} mm"
 
 
@@ -237,30 +239,33 @@ def plan_around_arm(problem: dict, plan, check: ArmCheck | None, scene: Scene,
             checked at the scenario's clearance.
 
     Returns:
-        The last certified plan that was checked (the first one if none), its check, its
-        problem and the attempts, each {"change", "plan_status", "arm_check"}. Changes
-        accumulate: each new problem is the last one tried plus one change.
+        The first plan that passes, its check and problem; when none does, the refused plan
+        given (or, when the given plan was not certified, the last certified plan refused),
+        with its check and problem; and the attempts, each {"change", "plan_status",
+        "arm_check"}. Changes that gave a certified plan accumulate: each new problem is the
+        last certified one plus one change.
     """
-    out, tried, base = Replanning(plan, check, problem), set(), problem
+    attempts, tried, base = [], set(), problem
+    last = Replanning(plan, check, problem, attempts)
     original = problem.get("planner", {})
     clearance = planner_options(original).obstacle_clearance
     for _ in range(REPLAN_ATTEMPTS):
-        step = next_problem(base, out.plan, out.check, scene, tried, clearance)
+        step = next_problem(base, last.plan, last.check, scene, tried, clearance)
         if step is None:
             break
         candidate, change = step
         new_plan = plan_fn(candidate)
         record = {"change": change, "plan_status": new_plan.status, "arm_check": None}
-        out.attempts.append(record)
-        base = candidate  # what was added stays; the next change comes on top of it
+        attempts.append(record)
         if not new_plan.certified:
             continue
+        base = candidate  # a change that was certified stays; the next comes on top of it
         checked = copy.deepcopy(candidate)
         checked["planner"].pop("obstacle_clearance", None)
         checked["planner"].update({k: original[k] for k in ("obstacle_clearance",) if k in original})
         new_check = check_fn(new_plan, checked)
         record["arm_check"] = new_check.reason
-        out.plan, out.check, out.problem = new_plan, new_check, candidate
+        last = Replanning(new_plan, new_check, candidate, attempts)
         if new_check.ok:
-            break
-    return out
+            return last
+    return last if check is None else Replanning(plan, check, problem, attempts)

@@ -343,12 +343,12 @@ def _judged(summary: dict, r: ResolvedScenario, lost: np.ndarray) -> dict:
 
 def refused_summary(r: ResolvedScenario, plan, arm: ArmCheck, replans: int = 0) -> dict:
     """The summary of an arm run refused before moving: the camera stays at its initial pose
-    (its final errors are the initial ones); `reason` is the arm check's (of the last of
-    `replans` new plans)."""
+    (its final errors are the initial ones); `reason` is the arm check's of `plan` (the
+    `replans` new plans tried did not pass either)."""
     X_DC0 = r.X_WC_desired.inverse().multiply(r.X_WC_initial).GetAsMatrix4()[None]
     trans, rot = pose_errors(X_DC0)
     reason = f"refused before moving: {arm.reason}" + (
-        f" (the last of {replans} new plans, see replans)" if replans else "")
+        f" ({replans} new plans tried, none passed: see replans)" if replans else "")
     return {**_run_header(r, plan), "final_translation_error_m": float(trans[0]),
             "final_rotation_error_deg": float(rot[0]), "window_translation_error_m": None,
             "window_rotation_error_deg": None, "min_image_margin_px": None,
