@@ -19,10 +19,10 @@ from vsplan.batch import (
     run_batch,
     with_runs,
 )
-from vsplan.batch.config import shipped_configs
+from vsplan.batch.config import PARAMETERS, shipped_configs
 from vsplan.batch.report import summarize
 from vsplan.batch.run import COLUMNS, OUTCOMES, TIMING_COLUMNS, execute
-from vsplan.batch.sampling import make_run
+from vsplan.batch.sampling import make_run, stream
 from vsplan.batch.table import ResultTable
 from vsplan.errors import VsplanError
 from vsplan.geometry import project
@@ -139,6 +139,33 @@ def test_perturbed_initial_pose_is_written_exactly():
     offset = X.translation() - X0.translation()
     angle = np.degrees(X0.rotation().inverse().multiply(X.rotation()).ToAngleAxis().angle())
     assert 0 < np.abs(offset).max() <= 0.02 and 0 < angle <= 5.0 + 1e-9
+
+
+def test_perturbed_obstacle_is_the_base_plus_the_run_s_uniform_draw():
+    # Run i moves every sphere center by U(-d, d) per axis from the stream spawn_key=(i, j),
+    # j = PARAMETERS.index("obstacle_position_m"); the radius stays the base's.
+    config = config_from_dict({**PLANNING, "sample": {"obstacle_position_m": 0.02}})
+    j = PARAMETERS.index("obstacle_position_m")
+    for index in (3, 4):
+        obstacles = make_run(config, index).scenario["obstacles"]
+        draw = stream(config.seed, index, j).uniform(-0.02, 0.02, 3)
+        np.testing.assert_allclose(obstacles[0]["center"], np.array([-0.326, -0.112, 0.319]) + draw,
+                                   atol=1e-15)
+        assert obstacles[0]["radius"] == 0.04
+    # Known values (seed 5, run 3): the offset is (-2.79, -4.04, -19.05) mm.
+    np.testing.assert_allclose(make_run(config, 3).scenario["obstacles"][0]["center"],
+                               [-0.328788160, -0.116043503, 0.299952213], atol=1e-9)
+
+
+def test_perturbed_initial_position_is_the_base_plus_the_run_s_uniform_draw():
+    config = config_from_dict({**PLANNING, "sample": {"initial_position_m": 0.02,
+                                                      "initial_rotation_deg": 3}})
+    initial = make_run(config, 3).scenario["cameras"]["initial"]
+    j = PARAMETERS.index("initial_position_m")
+    draw = stream(config.seed, 3, j).uniform(-0.02, 0.02, 3)
+    np.testing.assert_allclose(initial["position"], np.array([-0.22, -0.25, 0.25]) + draw, atol=1e-15)
+    # Known values (seed 5, run 3): the offset is (9.90, 11.91, 7.34) mm.
+    np.testing.assert_allclose(initial["position"], [-0.210100349, -0.238093327, 0.257339421], atol=1e-9)
 
 
 # ---------------------------------------------------------------- table

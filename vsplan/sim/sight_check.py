@@ -1,6 +1,6 @@
 """What the arm's camera will see along a plan, checked densely before anything moves.
 
-The rendered loop measures a dot only when the camera sees it within about 70 degrees of its face
+The rendered loop measures a dot only when the camera sees it within about 71 degrees of its face
 normal (the detector rejects thinner ellipses; measured on the Fig. 2 arm runs: dots seen at
 72-74 deg were lost for several frames, at 71 deg kept), and only when no obstacle (rendered
 too) lies on its sight line. sight_failure checks both on the camera path X_WC(a) of the
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Largest viewing angle the rendered loop's dot detector measures reliably, degrees.
-MAX_VIEW_DEG = 70.0
+MAX_VIEW_DEG = 71.0
 #: A point seen at the start or the goal beyond MAX_VIEW_DEG was measured there (the views were
 #: taught): its limit is its larger end angle plus this, degrees.
 ENDPOINT_TOLERANCE_DEG = 1.0
