@@ -19,6 +19,7 @@ from vsplan.sim.sight_check import (
     dice_normals_W,
     sight_clearance,
     sight_failure,
+    sight_targets,
     view_angles_deg,
 )
 from vsplan.sim.teach import ArmTeacher
@@ -28,7 +29,7 @@ from vsplan.sim.scenario import (
     scenario_from_dict,
     shipped_scenarios,
 )
-from vsplan.sim.simulation import check_arm_run, make_problem, simulate, sight_targets
+from vsplan.sim.simulation import check_arm_run, make_problem, simulate
 
 #: Where the Fig. 2 arm's wrist passes halfway along its plan (W, meters): an obstacle there is
 #: 0.16 m from the camera path, so the certificate (camera and the links rigid with it) holds.

@@ -117,3 +117,12 @@ def sight_failure(centers_W: np.ndarray, abscissae: np.ndarray, targets: SightTa
             "amount": float(excess[k, j]),
             "reason": f"point {j} is seen {angle[k, j]:.1f} deg from its surface normal at "
                       f"a = {a[k]:.2f} (the detector measures up to {limit[j]:.1f} deg)"}
+
+
+def sight_targets(r) -> SightTargets:
+    """The points of a resolved scenario (sim.scenario.ResolvedScenario) and their surface
+    normals (dice faces, discs; none for a shipped scene's points), W."""
+    normal = r.spec.target.normal if r.spec.target else (0.0, 0.0, 1.0)
+    normals = dice_normals_W(r.dice, len(r.discs_W), normal)
+    return SightTargets(r.points_W, normals if normals.shape == r.points_W.shape
+                        else np.full(r.points_W.shape, np.nan))

@@ -44,7 +44,7 @@ from vsplan.sim.scenario import (
     resolve,
     scenario_from_dict,
 )
-from vsplan.sim.sight_check import SightTargets, dice_normals_W
+from vsplan.sim.sight_check import sight_targets
 from vsplan.sim.servo import (
     LoopTiming,
     MakeArmServoLoop,
@@ -129,15 +129,6 @@ def _plan_around_arm(r: ResolvedScenario, station: StationConfig, initial: Taugh
     return plan_around_arm(
         problem, plan, arm, scene, lambda p: plan_trajectory(problem_from_dict(p, name=r.spec.name)),
         lambda p, q: check_arm_run(r, station, initial, p, q))
-
-
-def sight_targets(r: ResolvedScenario) -> SightTargets:
-    """The scenario's points and their surface normals (dice faces, discs; none for a shipped
-    scene's points), W."""
-    normal = r.spec.target.normal if r.spec.target else (0.0, 0.0, 1.0)
-    normals = dice_normals_W(r.dice, len(r.discs_W), normal)
-    return SightTargets(r.points_W, normals if normals.shape == r.points_W.shape
-                        else np.full(r.points_W.shape, np.nan))
 
 
 def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView, plan,
