@@ -8,6 +8,9 @@ and planned again, a bounded number of times (REPLAN_ATTEMPTS), by what failed:
   real path differs from the planned one by the estimation error), the planner's
   `obstacle_clearance` grows by the missing amount plus CLEARANCE_STEP_M (at most
   MAX_EXTRA_CLEARANCE_M in all); the check keeps the scenario's clearance;
+* a point seen too obliquely (sight_check), first: a workspace half-space at the failing
+  abscissa moves the camera center NORMAL_STEP_M along the point's surface normal
+  (_toward_normal);
 * any other refusal (a link not rigid with the camera, a point seen too obliquely or hidden,
   sight_check): another detour side. A workspace half-space at one abscissa (side_halfspace)
   puts the camera center beyond the sphere on one of SIDES - 1 directions about the straight
@@ -37,8 +40,10 @@ from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel
 from vsplan.sim.sight_check import SightTargets
 
+#: How far a viewing refusal moves the camera along the point's normal, meters.
+NORMAL_STEP_M = 0.03
 #: Largest number of plans tried after the first one.
-REPLAN_ATTEMPTS = 6
+REPLAN_ATTEMPTS = 8
 #: Largest translation degree tried.
 MAX_TRANSLATION_DEGREE = 4
 #: The planner's clearance grows by the missing amount plus this, meters.
@@ -150,11 +155,32 @@ def next_problem(problem: dict, plan, check: ArmCheck | None, scene: Scene, trie
         if step is not None:
             return step
     steps = (_other_side, _higher_degree) if check is not None else (_higher_degree, _other_side)
+    if failure == "viewing":
+        steps = (_toward_normal,) + steps
     for step in steps:
         found = step(new, plan, check, scene, tried)
         if found is not None:
             return found
     return None
+
+
+def _toward_normal(new: dict, plan, check: ArmCheck, scene: Scene,
+                   tried: set[str]) -> tuple[dict, str] | None:
+    """A point seen too obliquely at a_f: a workspace half-space at a_f moves the camera center
+    NORMAL_STEP_M along the point's surface normal from where the refused plan had it:
+    n'(t(a_f) - t_plan(a_f)) >= NORMAL_STEP_M (F_des; each point and abscissa once)."""
+    key = f"normal of point {check.point} at a = {check.point_abscissa:.2f}"
+    if key in tried or scene.sight is None or getattr(plan, "units", "m") != "m":
+        return None
+    tried.add(key)
+    normal = scene.X_WD.rotation().inverse().multiply(scene.sight.normals_W[check.point])
+    at = float(check.point_abscissa)
+    new.setdefault("workspace", []).append(
+        {"direction": (normal / np.linalg.norm(normal)).tolist(),
+         "origin": np.asarray(plan.camera_pose(at).translation(), float).round(9).tolist(),
+         "distance": NORMAL_STEP_M, "at": round(at, 6)})
+    return new, (f"camera moved {1e3 * NORMAL_STEP_M:.0f} mm along the normal of point "
+                 f"{check.point} at a = {at:.2f}")
 
 
 def _higher_degree(new: dict, plan, check, scene, tried: set[str]) -> tuple[dict, str] | None:
