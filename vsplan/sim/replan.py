@@ -61,7 +61,7 @@ class Scene:
     """What the replanner knows of the true scene besides the problem.
 
     Attributes:
-        model: the arm collision model (frozen link points, camera poses).
+        model: the arm collision model (camera poses along a joint path, camera-rigid links).
         X_WD: the desired camera pose in W (the problem's F_des).
         sight: the object points the camera must keep seeing, W (None: not checked).
     """
@@ -73,10 +73,11 @@ class Scene:
 
 @dataclass
 class Replanning:
-    """The outcome of plan_around_arm: the last plan and check, and every attempt."""
+    """The outcome of plan_around_arm: the plan to run or refuse, its check (None: not
+    certified), its problem, and every attempt."""
 
     plan: object
-    check: ArmCheck
+    check: ArmCheck | None
     problem: dict
     attempts: list[dict] = field(default_factory=list)
 
