@@ -249,6 +249,7 @@ def margin_lines(margins: dict, checks: list[dict], unit: str) -> list[str]:
     for key, label, u in (("min_image_margin_px", "image margin", "px"), ("min_depth", "depth", unit),
                           ("min_workspace_slack", "workspace", unit),
                           ("min_obstacle_clearance", "obstacle gap", unit),
+                          ("min_sight_line_clearance", "sight lines", unit),
                           ("min_viewing_margin_deg", "viewing angle", "deg")):
         if key in margins:
             lines.append(f"  {label:<13}{margins[key]:>10.4g} {u:<5} at a = {margins[key + '_at']:.3f}  "
