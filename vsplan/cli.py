@@ -232,7 +232,9 @@ def summary(result, problem, output: Path, figure: str | None) -> str:
 def uncertainty_lines(u: dict | None, mode: str) -> list[str]:
     """The estimate's 99 % uncertainty and how the certificate used it (nothing when the data
     are noise-free)."""
-    if not u or (u["scale_range"][1] / u["scale_range"][0] - 1 < 1e-6 and u["image_px"] < 1e-3):
+    from vsplan.robust import NEGLIGIBLE_PX, NEGLIGIBLE_RANGE
+
+    if not u or (u["scale_range"][1] / u["scale_range"][0] - 1 < NEGLIGIBLE_RANGE and u["image_px"] < NEGLIGIBLE_PX):
         return []
     lo, hi = u["scale_range"]
     use = ("not used: planner.uncertainty is nominal" if mode == "nominal" else

@@ -29,7 +29,7 @@ from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (competing_poses_sentence, difference, model_degrees_of_freedom,
                                          rejection_threshold_px2)
 from vsplan.estimation.result import AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, Estimate, reprojection_rms
-from vsplan.estimation.uncertainty import estimate_uncertainty
+from vsplan.estimation.uncertainty import linearize, uncertainty_of
 from vsplan.geometry import project
 from vsplan.problem import Problem
 
@@ -87,9 +87,10 @@ def estimate_with_model(problem: Problem) -> Estimate:
         notes.append(f"poor fit: the model reprojects at {rms:.1f} px RMS (> {POOR_FIT_PX:g} px): "
                      "the model, the point order or K_hat may be wrong")
     R_ini, t_ini, points_D = best.R_ini, best.t_ini, best.points_D
-    uncertainty = estimate_uncertainty(problem, "model", R_ini, t_ini, points_D)
+    lin = linearize(problem, "model", R_ini, t_ini, points_D)
     return Estimate(R_ini, t_ini, points_D, "model", why, "m", rms, float("nan"), notes, codes,
-                    ambiguity=ambiguity, candidates=len(found), uncertainty=uncertainty)
+                    ambiguity=ambiguity, candidates=len(found),
+                    uncertainty=uncertainty_of(problem, lin, t_ini), linearization=lin)
 
 
 def model_ambiguity(problem: Problem, found: list[ModelCandidate], unknown: int) -> str | None:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vsplan.estimation.uncertainty import Uncertainty
+from vsplan.estimation.uncertainty import Linearization, Uncertainty
 from vsplan.geometry import project
 
 #: Warning codes of `Estimate.warnings` (each also explained in words in `assumptions`).
@@ -43,6 +43,8 @@ class Estimate:
         candidates: number of distinct refined pose hypotheses compared.
         uncertainty: the linearized 99 % uncertainty of the estimate (scale range, rotation,
             direction, image bound; vsplan.estimation.uncertainty).
+        linearization: the error model it came from (None without parallax), for quantities
+            that also depend on the plan (vsplan.path_deviation).
     """
 
     R_ini: np.ndarray
@@ -58,6 +60,7 @@ class Estimate:
     ambiguity: str | None = None
     candidates: int = 1
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
+    linearization: Linearization | None = field(default=None, compare=False, repr=False)
 
 
 def reprojection_rms(K: np.ndarray, R_ini: np.ndarray, t_ini: np.ndarray, points: np.ndarray,

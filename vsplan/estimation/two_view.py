@@ -26,7 +26,7 @@ from vsplan.estimation.ambiguity import (CONFIDENCE, competing_poses_sentence, c
                                          difference, effective_variance, rejection_threshold_px2,
                                          level_in_words)
 from vsplan.estimation.hypotheses import Candidate, refined_candidates
-from vsplan.estimation.uncertainty import estimate_uncertainty
+from vsplan.estimation.uncertainty import linearize, uncertainty_of
 from vsplan.estimation.result import (AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, SCALE_UNUSED,
                                       ZERO_PARALLAX, Estimate, reprojection_rms)
 from vsplan.problem import Problem
@@ -82,9 +82,10 @@ def estimate_two_view(problem: Problem) -> Estimate:
         notes.append(f"poor fit: the estimate reprojects the points at {rms:.1f} px RMS "
                      f"(> {POOR_FIT_PX:g} px): the views may not show the same points in the same "
                      "order, the model may not suit the scene, or K_hat may be far off")
-    uncertainty = estimate_uncertainty(problem, method, R_ini, t_ini, points)
+    lin = linearize(problem, method, R_ini, t_ini, points)
     return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, notes, codes,
-                    ambiguity=ambiguity, candidates=len(found), uncertainty=uncertainty)
+                    ambiguity=ambiguity, candidates=len(found),
+                    uncertainty=uncertainty_of(problem, lin, t_ini), linearization=lin)
 
 
 def _method(choice: str, h_rms: float, threshold: float, n: int) -> tuple[str, str]:

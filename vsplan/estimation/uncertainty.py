@@ -30,7 +30,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from vsplan.estimation.ambiguity import CONFIDENCE, effective_variance
+from vsplan.estimation.ambiguity import CONFIDENCE, effective_variance, model_degrees_of_freedom
 from vsplan.geometry import project
 from vsplan.problem import Problem
 
@@ -102,7 +102,11 @@ def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini
     """The uncertainty of an estimate (R_ini, t_ini, points_D in F_des, problem units) of the
     given method, from the problem's views, noise_px and calibration_uncertainty alone (so that
     `vsplan verify` recomputes it from the plan file)."""
-    lin = linearize(problem, method, R_ini, t_ini, points_D)
+    return uncertainty_of(problem, linearize(problem, method, R_ini, t_ini, points_D), t_ini)
+
+
+def uncertainty_of(problem: Problem, lin: Linearization | None, t_ini: np.ndarray) -> Uncertainty:
+    """The Uncertainty of an error model (`linearize`); nothing metric without one."""
     if lin is None:
         return Uncertainty(sigma_px=float(problem.noise_px), calibration=problem.calibration_uncertainty)
     return summarize(problem, lin, t_ini)
@@ -116,17 +120,16 @@ def linearize(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarra
     degrees of freedom (n - 5 for two views, 4n - 12 - 3m for the model with m points not
     modeled). Without parallax (method "rotation") nothing metric is uncertain.
     """
+    if method == "rotation":
+        return None
     n = len(points_D)
     residual = np.concatenate([project(problem.intrinsics, np.eye(3), np.zeros(3), points_D)[0]
                                - problem.points_desired,
                                project(problem.intrinsics, R_ini, t_ini, points_D)[0] - problem.points_initial])
     cost = float(np.sum(residual ** 2))
-    if method == "rotation":
-        return None
     if method == "model":
         known = ~np.isnan(problem.model_points).any(axis=1)
-        dof = max(4 * n - 12 - 3 * int((~known).sum()), 1)
-        sigma2 = max(problem.noise_px ** 2, cost / dof, 1e-12)
+        sigma2 = effective_variance(problem.noise_px, cost, n, model_degrees_of_freedom(n, int((~known).sum())))
         return model_linearization(problem, R_ini, t_ini, points_D, known, sigma2)
     sigma2 = effective_variance(problem.noise_px, cost, n)
     return two_view_linearization(problem, R_ini, t_ini, points_D, sigma2, problem.scale is not None)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
-from vsplan.estimation.uncertainty import Linearization, linearize
+from vsplan.estimation.uncertainty import Linearization
 from vsplan.path_deviation import path_allowance
 from vsplan.planner.state import Outcome, Planning
 from vsplan.robust import ROBUST_MODES, with_allowance
@@ -34,7 +34,7 @@ def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
     if outcome[0] != "certified" or not p.obstacles or p.planner.uncertainty not in ROBUST_MODES:
         return run, outcome, None
     est = base.est
-    lin = linearize(p, est.method, est.R_ini, est.t_ini, est.points_D)
+    lin = est.linearization
     allowance = measured(run, outcome, lin)
     if allowance < NEGLIGIBLE:
         return run, outcome, 0.0

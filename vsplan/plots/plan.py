@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from vsplan.plans import Plan
-from vsplan.robust import ROBUST_MODES
+from vsplan.robust import NEGLIGIBLE_PX, ROBUST_MODES
 from vsplan.plots.drawing import (DESIRED_COLOR, INITIAL_COLOR, PATH_COLOR, display_coordinates,
                                   draw_camera, draw_direction, draw_sphere, draw_wire_sphere,
                                   draw_workspace, label_axes_D, set_equal_aspect, settle_layout)
@@ -131,7 +131,7 @@ def certified_scale_range(plan: Plan) -> tuple[float, ...]:
 def image_widening(plan: Plan) -> float:
     """The mid-path widening of a robust plan's image margin, pixels (0 when none)."""
     u = plan.estimation.get("uncertainty") or {}
-    if plan.planner.get("uncertainty", "robust") not in ROBUST_MODES or u.get("image_px", 0.0) < 1e-3:
+    if plan.planner.get("uncertainty", "robust") not in ROBUST_MODES or u.get("image_px", 0.0) < NEGLIGIBLE_PX:
         return 0.0
     return float(u["image_px"])
 
