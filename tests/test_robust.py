@@ -14,6 +14,7 @@ import pytest
 from vsplan.errors import VsplanError
 from vsplan.estimation import estimate
 from vsplan.examples import K_PAPER, fig1_scene
+from vsplan.ground_truth import tracked_path_deviation, true_scale
 from vsplan.plan_verification import audit_plan_file, recomputed_uncertainty
 from vsplan.planner import plan
 from vsplan.planner.families import exact_obstacle_family
@@ -41,12 +42,6 @@ def fig1_model(seed: int, noise_px: float = 1.0, K_hat=None, calibration=CALIBRA
     if calibration:
         d["calibration_uncertainty"] = dict(calibration)
     return problem_from_dict(d), scene
-
-
-def true_scale(points_estimated: np.ndarray, points_true: np.ndarray) -> float:
-    """Estimated / true size of the scene (RMS distance from the desired camera center)."""
-    rms = lambda P: np.sqrt(np.mean(np.sum(P ** 2, axis=1)))  # noqa: E731
-    return rms(points_estimated) / rms(points_true)
 
 
 @pytest.mark.parametrize("model, K_hat", [(True, None), (True, "box"), (False, None)])
@@ -179,28 +174,6 @@ def test_verify_recomputes_the_uncertainty_from_the_file(tmp_path):
     recomputed = recomputed_uncertainty(audit.plan, problem)
     np.testing.assert_allclose(recomputed.scale_range, result.estimation["uncertainty"]["scale_range"], rtol=1e-6)
     assert recomputed.image_px == pytest.approx(result.estimation["uncertainty"]["image_px"], rel=1e-6)
-
-
-def tracked_path_deviation(result, problem, scene, samples: int = 41) -> float:
-    """Largest distance between the camera that sees the tracked image trajectory through the
-    true geometry (the planned images with their end points moved onto the true views, PnP of
-    the true points through the true K) and the planned path at the true scale, meters."""
-    import cv2
-    a = np.linspace(0.0, 1.0, samples)
-    true_ini, true_des = scene.image_points(scene.X_WC_initial), scene.image_points(scene.X_WC_desired)
-    images = (result.image_points(a) + (1 - a)[:, None, None] * (true_ini - problem.points_initial)
-              + a[:, None, None] * (true_des - problem.points_desired))
-    P = scene.points_D()
-    scale = true_scale(result.points_D, P)
-    worst = 0.0
-    for ak, p in zip(a, images):
-        R, t = result.rotation_at(ak), result.translation_at(ak)
-        rvec, tvec = cv2.Rodrigues(R.T)[0], -R.T @ t
-        _, rvec, tvec = cv2.solvePnP(P, p.astype(float), scene.K, None, rvec, tvec, True,
-                                     flags=cv2.SOLVEPNP_ITERATIVE)
-        center = -cv2.Rodrigues(rvec)[0].T @ tvec.ravel()
-        worst = max(worst, float(np.linalg.norm(center - t / scale)))
-    return worst
 
 
 @pytest.mark.parametrize("seed", range(8))

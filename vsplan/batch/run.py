@@ -34,6 +34,7 @@ import numpy as np
 
 from vsplan.batch.config import PARAMETERS, BatchConfig
 from vsplan.errors import VsplanError
+from vsplan.ground_truth import true_scale
 from vsplan.robust import ROBUST_MODES
 
 OUTCOMES = ("success", "failed", "certified", "not_certified", "ambiguous", "error")
@@ -243,8 +244,7 @@ def scale_columns(plan, resolved) -> dict:
            "path_allowance_m": u.get("path_allowance")}
     if plan.units == "m" and lo is not None:
         true_D = resolved.X_WC_desired.inverse().multiply(resolved.points_W.T).T
-        rms = lambda P: float(np.sqrt(np.mean(np.sum(np.asarray(P, float) ** 2, axis=1))))  # noqa: E731
-        out["true_scale"] = rms(plan.points_D) / rms(true_D)
+        out["true_scale"] = true_scale(plan.points_D, true_D)
         out["scale_covered"] = bool(lo <= out["true_scale"] <= hi)
     return out
 

@@ -1,0 +1,50 @@
+"""A plan measured against the true scene it was made from (known-answer scenes, batches, tests).
+
+Nothing here is available to the planner: these compare what it estimated with the truth.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from vsplan.examples import Scene
+from vsplan.plans import Plan
+from vsplan.problem import Problem
+
+
+def scene_size(points_D: np.ndarray) -> float:
+    """RMS distance of points from the desired camera center (the scene's size in
+    vsplan.estimation.uncertainty), problem units."""
+    return float(np.sqrt(np.mean(np.sum(np.asarray(points_D, float) ** 2, axis=1))))
+
+
+def true_scale(points_estimated_D: np.ndarray, points_true_D: np.ndarray) -> float:
+    """s = estimated / true size of the scene: what the estimate's scale range should hold."""
+    return scene_size(points_estimated_D) / scene_size(points_true_D)
+
+
+def tracked_path_deviation(plan: Plan, problem: Problem, scene: Scene, samples: int = 41) -> float:
+    """Largest distance between the camera that sees the tracked image trajectory through the
+    true geometry and the planned path at the true scale, meters: what the plan's path allowance
+    (vsplan.path_deviation) bounds.
+
+    The tracked trajectory is the planned one with its end points moved onto the true views (as
+    the controller tracks it); the camera that sees it is the PnP pose of the true points through
+    the true K, started from the planned pose.
+    """
+    a = np.linspace(0.0, 1.0, samples)
+    true_ini, true_des = scene.image_points(scene.X_WC_initial), scene.image_points(scene.X_WC_desired)
+    images = (plan.image_points(a) + (1 - a)[:, None, None] * (true_ini - problem.points_initial)
+              + a[:, None, None] * (true_des - problem.points_desired))
+    P = scene.points_D()
+    scale = true_scale(plan.points_D, P)
+    worst = 0.0
+    for ak, p in zip(a, images):
+        R, t = plan.rotation_at(ak), plan.translation_at(ak)
+        rvec, tvec = cv2.Rodrigues(R.T)[0], -R.T @ t
+        _, rvec, tvec = cv2.solvePnP(P, p.astype(float), scene.K, None, rvec, tvec, True,
+                                     flags=cv2.SOLVEPNP_ITERATIVE)
+        center = -cv2.Rodrigues(rvec)[0].T @ tvec.ravel()
+        worst = max(worst, float(np.linalg.norm(center - t / scale)))
+    return worst
