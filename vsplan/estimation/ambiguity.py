@@ -63,6 +63,12 @@ def model_degrees_of_freedom(n: int, unknown: int) -> int:
     return max(4 * n - 12 - 3 * unknown, 1)
 
 
+def rms_px(cost: float, n: int) -> float:
+    """RMS pixel residual of a cost C (sum of squares over the 4n residuals of n points in two
+    views)."""
+    return float(np.sqrt(cost / (4 * n)))
+
+
 def effective_variance(noise_px: float, best_cost: float, n: int, dof: int | None = None) -> float:
     """sigma_eff^2 = max(noise_px^2, C_best / dof), px^2 (a tiny floor for exact data); dof is
     the two-view n - 5 unless given."""

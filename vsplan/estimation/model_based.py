@@ -27,7 +27,7 @@ from scipy.optimize import least_squares, leastsq
 
 from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (competing_poses_sentence, difference, model_degrees_of_freedom,
-                                         rejection_threshold_px2)
+                                         rejection_threshold_px2, rms_px)
 from vsplan.estimation.result import AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, Estimate, reprojection_rms
 from vsplan.estimation.uncertainty import linearize, uncertainty_of
 from vsplan.geometry import project
@@ -108,8 +108,8 @@ def model_ambiguity(problem: Problem, found: list[ModelCandidate], unknown: int)
         diff = difference(best.R_ini, best.t_ini, best.points_D[:, 2], other.R_ini, other.t_ini,
                           other.points_D[:, 2])
         if diff.distinct():
-            rms = [float(np.sqrt(c.cost / (4 * n))) for c in (other, best)]
-            return competing_poses_sentence(len(within), problem.noise_px, rms[0], rms[1], diff)
+            return competing_poses_sentence(len(within), problem.noise_px, rms_px(other.cost, n),
+                                            rms_px(best.cost, n), diff)
     return None
 
 

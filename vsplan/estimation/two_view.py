@@ -24,7 +24,7 @@ from scipy.stats import chi2
 from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (CONFIDENCE, competing_poses_sentence, confidence_difference,
                                          difference, effective_variance, rejection_threshold_px2,
-                                         level_in_words)
+                                         level_in_words, rms_px)
 from vsplan.estimation.hypotheses import Candidate, refined_candidates
 from vsplan.estimation.uncertainty import linearize, uncertainty_of
 from vsplan.estimation.result import (AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, SCALE_UNUSED,
@@ -122,7 +122,7 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
         diff = difference(R1, t1, X1[:, 2], R2, t2, X2[:, 2])
         if diff.distinct():
             return competing_poses_sentence(sum(c.cost - best.cost <= threshold for c in found) - 1,
-                                            problem.noise_px, _rms(other.cost, n), _rms(best.cost, n), diff)
+                                            problem.noise_px, rms_px(other.cost, n), rms_px(best.cost, n), diff)
     region = confidence_difference(best.jacobian, best.t_basis, best.X,
                                    effective_variance(problem.noise_px, best.cost, n),
                                    None if problem.scale is None else tuple(problem.scale["points"]))
@@ -131,10 +131,6 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
                 f"({level_in_words(problem.noise_px)}, linearized): poses up to {region.describe()} "
                 "explain them")
     return None
-
-
-def _rms(cost: float, n: int) -> float:
-    return float(np.sqrt(cost / (4 * n)))
 
 
 def _in_problem_units(problem: Problem, c: Candidate):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from vsplan.certificates import normalize
-from vsplan.constraints import (PolynomialFamily, TrajectoryData, depth_polynomials,
+from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated, depth_polynomials,
                                 fixed_obstacle_polynomials, visibility_polynomials,
                                 workspace_polynomials)
 from vsplan.estimation import Estimate
@@ -78,11 +78,9 @@ def exact_obstacle_family(p: Problem, est: Estimate, traj: TrajectoryData) -> Po
     A, f_lo, f_hi = at_scale(0.0), at_scale(lo), at_scale(hi)
     weights = (1.0 - hi / (2 * lo) - lo / (2 * hi), hi / (2 * lo), lo / (2 * hi))
     mixed = [sum(w * getattr(f, key) for w, f in zip(weights, (A, f_lo, f_hi))) for key in ("offset", "gain")]
-    labels = ([f"{label} at scale {lo:.4g}" for label in f_lo.labels]
-              + [f"{label} between scales {lo:.4g} and {hi:.4g}" for label in f_lo.labels]
-              + [f"{label} at scale {hi:.4g}" for label in f_hi.labels])
-    return PolynomialFamily(np.concatenate([f_lo.offset, mixed[0], f_hi.offset]),
-                            np.concatenate([f_lo.gain, mixed[1], f_hi.gain]), labels, "obstacle")
+    between = PolynomialFamily(*mixed, [f"{label} between scales {lo:.4g} and {hi:.4g}" for label in f_lo.labels],
+                               "obstacle")
+    return concatenated([labeled(f_lo, lo, 2), between, labeled(f_hi, hi, 2)])
 
 
 def fixed_trajectory_families(p: Problem, est: Estimate, traj: TrajectoryData) -> list[PolynomialFamily]:

@@ -193,7 +193,6 @@ def reaimed_sight_lines(problems: list[Problem], traj: TrajectoryData, points: n
             c, rho = np.asarray(problem.obstacles[k].center, float), inflated_radius(problem, problem.obstacles[k].radius)
             family = sight_line_family(traj, k, c, rho, candidates, breaks, points)
             keep &= polynomial_minima(family.coefficients(x))[0].reshape(keep.shape) >= BACKOFF_UNITS
-            keep &= np.einsum("pij,ij->pi", candidates, points - c) >= rho
         new.append(np.where(keep[..., None], candidates, sight[0][k]))
     return new, sight[1]
 

@@ -16,6 +16,7 @@ from vsplan.certificates import normalize, polynomial_minima
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated,
                                 obstacle_halfspace_polynomials)
 from vsplan.planner.families import labeled, scaled_problems
+from vsplan.planner.occlusion import unit
 from vsplan.planner.state import BACKOFF_UNITS, Planning
 from vsplan.problem import Problem
 from vsplan.trajectory import evaluate
@@ -109,10 +110,8 @@ def family_width(run: Planning) -> int:
 
 
 def point_normal(point: np.ndarray, center: np.ndarray) -> np.ndarray:
-    """The unit vector from the center to the point (any unit vector if they coincide)."""
-    w = np.asarray(point, float) - center
-    norm = np.linalg.norm(w)
-    return w / norm if norm > 0.0 else np.array([0.0, -1.0, 0.0])
+    """The unit vector from the center to the point ("up" in F_des if they coincide)."""
+    return unit(np.asarray(point, float) - center)
 
 
 def detour_side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int) -> np.ndarray:

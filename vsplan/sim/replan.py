@@ -289,7 +289,8 @@ def plan_around_arm(problem: dict, plan, check: ArmCheck | None, scene: Scene,
         base = candidate  # a change that was certified stays; the next comes on top of it
         checked = copy.deepcopy(candidate)
         checked["planner"].pop("obstacle_clearance", None)
-        checked["planner"].update({k: original[k] for k in ("obstacle_clearance",) if k in original})
+        if "obstacle_clearance" in original:
+            checked["planner"]["obstacle_clearance"] = original["obstacle_clearance"]
         new_check = check_fn(new_plan, checked)
         record["arm_check"] = new_check.reason
         last = Replanning(new_plan, new_check, candidate, attempts)

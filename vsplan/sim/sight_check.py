@@ -22,6 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsplan.sight_lines import segment_distances
+from vsplan.viewing import angle_deg
+
 #: Largest viewing angle the rendered loop's dot detector measures reliably, degrees.
 MAX_VIEW_DEG = 71.0
 #: A point seen at the start or the goal beyond MAX_VIEW_DEG was measured there (the views were
@@ -65,21 +68,16 @@ def dice_normals_W(dice, n_discs: int, disc_normal_W) -> np.ndarray:
 def view_angles_deg(centers_W: np.ndarray, points_W: np.ndarray, normals_W: np.ndarray) -> np.ndarray:
     """(N, n) angles between each normal and the line from its point to each camera center,
     degrees (NaN for points without a normal)."""
-    sight = np.asarray(centers_W, float)[:, None, :] - np.asarray(points_W, float)[None]
-    sight /= np.linalg.norm(sight, axis=2, keepdims=True)
-    cosine = np.einsum("nij,ij->ni", sight, np.asarray(normals_W, float))
-    return np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+    return angle_deg(np.asarray(centers_W, float)[:, None] - np.asarray(points_W, float)[None],
+                     np.asarray(normals_W, float))
 
 
 def sight_clearance(centers_W: np.ndarray, points_W: np.ndarray, center: np.ndarray,
                     radius: float) -> np.ndarray:
     """(N, n) distance of a sphere to each segment camera center -> point, minus its radius,
     meters (negative: the sphere hides the point)."""
-    c = np.asarray(centers_W, float)[:, None, :]
-    u = np.asarray(points_W, float)[None] - c
-    s = np.clip(np.einsum("nij,nij->ni", np.asarray(center, float) - c, u)
-                / np.einsum("nij,nij->ni", u, u), 0.0, 1.0)
-    return np.linalg.norm(c + s[..., None] * u - np.asarray(center, float), axis=2) - radius
+    return segment_distances(center, np.asarray(centers_W, float)[:, None],
+                             np.asarray(points_W, float)[None]) - radius
 
 
 def sight_failure(centers_W: np.ndarray, abscissae: np.ndarray, targets: SightTargets,
