@@ -140,6 +140,21 @@ def sight_line_family(traj: TrajectoryData, k: int, center: np.ndarray, rho: flo
     Where m_pi'(q_i - c) < rho (q_i itself within the clearance) no half-space of that normal
     clears the sight line: the member is that negative constant, labeled infeasible.
     """
+    offset, gain, point_slack = sight_line_rows(traj, center, rho, normals, breaks, points)
+    n = normals.shape[1]
+    labels = []
+    for j, slack in enumerate(point_slack):
+        p, i = divmod(j, n)
+        labels.append(f"sight line to point {i} clear of obstacle {k} on a in "
+                      f"[{breaks[p]:.3g}, {breaks[p + 1]:.3g}]"
+                      + (f" (infeasible: point {i} is within the clearance of obstacle {k})" if slack < 0.0 else ""))
+    return PolynomialFamily(offset, gain, labels, "occlusion")
+
+
+def sight_line_rows(traj: TrajectoryData, center: np.ndarray, rho: float, normals: np.ndarray,
+                    breaks: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(offset, gain, point slack) of `sight_line_family`'s members, without their labels (the
+    re-aim between steps needs only the coefficients)."""
     points = np.reshape(points, (-1, 3))
     pieces, n = normals.shape[:2]
     m = normals.reshape(-1, 3)
@@ -152,16 +167,10 @@ def sight_line_family(traj: TrajectoryData, k: int, center: np.ndarray, rho: flo
     offset = np.einsum("jkl,jl->jk", T[piece], offset)
     gain = np.einsum("jkl,jlx->jkx", T[piece], gain)
     point_slack = np.einsum("jn,jn->j", m, np.tile(points, (pieces, 1)) - center) - rho
-    labels = []
-    for j, slack in enumerate(point_slack):
-        p, i = divmod(j, n)
-        labels.append(f"sight line to point {i} clear of obstacle {k} on a in "
-                      f"[{breaks[p]:.3g}, {breaks[p + 1]:.3g}]")
-        if slack < 0.0:
-            offset[j], gain[j] = 0.0, 0.0
-            offset[j, 0] = slack
-            labels[-1] += f" (infeasible: point {i} is within the clearance of obstacle {k})"
-    return PolynomialFamily(offset, gain, labels, "occlusion")
+    blocked = point_slack < 0.0
+    offset[blocked], gain[blocked] = 0.0, 0.0
+    offset[blocked, 0] = point_slack[blocked]
+    return offset, gain, point_slack
 
 
 def occlusion_families(problem: Problem, traj: TrajectoryData, points: np.ndarray,
@@ -191,8 +200,8 @@ def reaimed_sight_lines(problems: list[Problem], traj: TrajectoryData, points: n
         keep = np.ones(candidates.shape[:2], bool)
         for problem in problems:
             c, rho = np.asarray(problem.obstacles[k].center, float), inflated_radius(problem, problem.obstacles[k].radius)
-            family = sight_line_family(traj, k, c, rho, candidates, breaks, points)
-            keep &= polynomial_minima(family.coefficients(x))[0].reshape(keep.shape) >= BACKOFF_UNITS
+            rows = PolynomialFamily(*sight_line_rows(traj, c, rho, candidates, breaks, points)[:2], [], "occlusion")
+            keep &= polynomial_minima(rows.coefficients(x))[0].reshape(keep.shape) >= BACKOFF_UNITS
         new.append(np.where(keep[..., None], candidates, sight[0][k]))
     return new, sight[1]
 
