@@ -5,7 +5,7 @@ Each scene: `vsplan.examples.random_scene(12, 100 + seed)` with its points given
 4 cm sphere 3 cm off the straight line at 55 % of the way, 1 px uniform noise, K_hat with random
 focal errors of up to 5 % and a principal point up to 10 px off (declared box 10 % / 20 px),
 clearance 10 mm. Every certified plan is followed by the camera that sees its tracked images
-through the true points and K (PnP, as in vsplan.ground_truth.tracked_path_deviation), and its
+through the true points and K (PnP, vsplan.ground_truth.tracked_clearance), and its
 smallest distance to the sphere surface is reported, for `robust` and `robust_path`.
 
     python scripts/check_random_scenes.py [--scenes 30]
@@ -16,32 +16,15 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-import cv2
 import numpy as np
 
 from vsplan.errors import VsplanError
 from vsplan.examples import K_PAPER, Sphere, random_scene
+from vsplan.ground_truth import tracked_clearance
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 
 CLEARANCE_M = 0.01
-
-
-def tracked_clearance(result, problem, scene, samples: int = 81) -> float:
-    """Smallest distance of the tracked camera (true geometry) to the sphere's surface, meters."""
-    a = np.linspace(0.0, 1.0, samples)
-    true_ini, true_des = scene.image_points(scene.X_WC_initial), scene.image_points(scene.X_WC_desired)
-    images = (result.image_points(a) + (1 - a)[:, None, None] * (true_ini - problem.points_initial)
-              + a[:, None, None] * (true_des - problem.points_desired))
-    P, ob = scene.points_D(), problem.obstacles[0]
-    best = np.inf
-    for ak, p in zip(a, images):
-        R, t = result.rotation_at(ak), result.translation_at(ak)
-        _, rvec, tvec = cv2.solvePnP(P, p.astype(float), scene.K, None, cv2.Rodrigues(R.T)[0], -R.T @ t, True,
-                                     flags=cv2.SOLVEPNP_ITERATIVE)
-        center = -cv2.Rodrigues(rvec)[0].T @ tvec.ravel()
-        best = min(best, float(np.linalg.norm(center - np.asarray(ob.center)) - ob.radius))
-    return best
 
 
 def problem_of(seed: int, rng: np.random.Generator):

@@ -75,7 +75,8 @@ def test_noise_and_coarse_calibration_are_ambiguous_unless_best_is_asked():
     assert refused.status == "ambiguous" and not refused.certified
     assert "depth ratio" in refused.reason and "nothing is certified" in refused.reason
     assert "ambiguous_pose" in refused.estimation["warnings"]
-    result = plan(with_planner(problem, on_ambiguity="best"))
+    # nominal: K_hat's error is not declared, so the robust path checks refuse this estimate
+    result = plan(with_planner(problem, on_ambiguity="best", uncertainty="nominal"))
     assert result.status == "certified"
     assert result.reason.startswith("planned for the best-fitting of several poses")
     np.testing.assert_allclose(result.image_points(0.0), problem.points_initial, atol=1e-9)

@@ -14,7 +14,7 @@ import pytest
 from vsplan.errors import VsplanError
 from vsplan.estimation import estimate
 from vsplan.examples import K_PAPER, fig1_scene
-from vsplan.ground_truth import tracked_path_deviation, true_scale
+from vsplan.ground_truth import tracked_clearance, tracked_path_deviation, true_scale
 from vsplan.plan_verification import audit_plan_file, recomputed_uncertainty
 from vsplan.planner import plan
 from vsplan.planner.families import exact_obstacle_family
@@ -32,6 +32,19 @@ def k_hat_in_box() -> np.ndarray:
     K[0, 0] *= 1.06
     K[1, 1] *= 0.95
     K[0, 2] += 8.0
+    return K
+
+
+#: A box that Fig. 1's robust plan fits in: its path deviation needs about 9 mm more clearance.
+SMALL_CALIBRATION = {"focal_rel": 0.03, "principal_px": 6}
+
+
+def k_hat_in_small_box() -> np.ndarray:
+    """A K_hat off the true K by less than SMALL_CALIBRATION: focal lengths +2 % and -1.5 %, +3 px."""
+    K = K_PAPER.copy()
+    K[0, 0] *= 1.02
+    K[1, 1] *= 0.985
+    K[0, 2] += 3.0
     return K
 
 
@@ -89,9 +102,9 @@ def dense_true_depth(result, scales, samples: int = 2001) -> float:
 
 
 def test_a_robust_plan_keeps_clearance_and_depth_for_every_scale_in_the_range():
-    problem, _ = fig1_model(3, K_hat=k_hat_in_box())
+    problem, scene = fig1_model(3, K_hat=k_hat_in_small_box(), calibration=SMALL_CALIBRATION)
     result = plan(problem)
-    assert result.certified
+    assert result.certified, result.reason
     lo, hi = result.estimation["uncertainty"]["scale_range"]
     assert hi / lo > 1.05
     scales = np.geomspace(lo, hi, 41)
@@ -101,6 +114,8 @@ def test_a_robust_plan_keeps_clearance_and_depth_for_every_scale_in_the_range():
     names = [c["name"] for c in result.checks if c["kind"] == "obstacle"]
     assert any("at scale" in n for n in names)
     assert result.margins["min_obstacle_clearance"] >= clearance - 1e-9
+    # and the camera that really sees the tracked images (true points and K) keeps it too
+    assert tracked_clearance(result, problem, scene) >= clearance
 
 
 def test_the_nominal_plan_of_the_same_data_loses_its_clearance_inside_the_range():
@@ -113,8 +128,9 @@ def test_the_nominal_plan_of_the_same_data_loses_its_clearance_inside_the_range(
 
 
 def test_the_image_margin_is_widened_mid_path_only():
-    problem, _ = fig1_model(3, K_hat=k_hat_in_box())
+    problem, _ = fig1_model(3, K_hat=k_hat_in_small_box(), calibration=SMALL_CALIBRATION)
     robust = plan(problem)
+    assert robust.certified, robust.reason
     w = robust.estimation["uncertainty"]["image_px"]
     assert w > 1.0
     a = np.linspace(0.0, 1.0, 2001)
@@ -166,8 +182,9 @@ def test_unknown_uncertainty_choice_gets_one_line():
 
 
 def test_verify_recomputes_the_uncertainty_from_the_file(tmp_path):
-    problem, _ = fig1_model(3, K_hat=k_hat_in_box())
+    problem, _ = fig1_model(3, K_hat=k_hat_in_small_box(), calibration=SMALL_CALIBRATION)
     result = plan(problem)
+    assert any(c["kind"] == "obstacle_path" for c in result.checks)
     result.save(tmp_path / "plan.json")
     audit = audit_plan_file(tmp_path / "plan.json")
     assert audit.holds, audit.reasons()
@@ -184,7 +201,8 @@ def test_the_path_allowance_bounds_the_tracked_path(seed):
     allowance = result.estimation["uncertainty"]["path_allowance"]
     deviation = tracked_path_deviation(result, problem, scene)
     assert 0.0 < deviation <= allowance
-    assert "may stray up to" in result.reason
+    assert "the real run keeps its margins" in result.reason
+    assert tracked_clearance(result, problem, scene) >= problem.planner.obstacle_clearance
 
 
 def test_robust_path_certifies_the_clearance_plus_the_allowance(tmp_path):

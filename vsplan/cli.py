@@ -239,7 +239,8 @@ def uncertainty_lines(u: dict | None, mode: str) -> list[str]:
     lo, hi = u["scale_range"]
     use = ("not used: planner.uncertainty is nominal" if mode == "nominal" else
            "metric margins certified at both scales, image margin widened mid-path"
-           + (", path allowance in the clearance" if mode == "robust_path" else ""))
+           + (", path deviation checked along the path" if mode == "robust" else
+              ", path allowance in the clearance"))
     return [f"uncertainty  99 %: scale x[{lo:.3f}, {hi:.3f}], rotation {u['rotation_deg']:.2f} deg, "
             f"direction {u['direction_deg']:.2f} deg, image {u['image_px']:.2f} px"
             + (f", path {u['path_allowance']:.4g}" if u.get("path_allowance") else "") + f" ({use})"]
@@ -252,9 +253,12 @@ def margin_lines(margins: dict, checks: list[dict], unit: str) -> list[str]:
                           ("min_workspace_slack", "workspace", unit),
                           ("min_obstacle_clearance", "obstacle gap", unit),
                           ("min_sight_line_clearance", "sight lines", unit),
-                          ("min_viewing_margin_deg", "viewing angle", "deg")):
+                          ("min_viewing_margin_deg", "viewing angle", "deg"),
+                          ("min_path_obstacle_clearance", "real gap", unit),
+                          ("min_path_sight_line_clearance", "real sight", unit),
+                          ("min_path_workspace_slack", "real workspace", unit)):
         if key in margins:
-            lines.append(f"  {label:<13}{margins[key]:>10.4g} {u:<5} at a = {margins[key + '_at']:.3f}  "
+            lines.append(f"  {label:<15}{margins[key]:>10.4g} {u:<5} at a = {margins[key + '_at']:.3f}  "
                          f"({margins[key + '_constraint']})")
     failed = [c for c in checks if not c["passed"]]
     if failed:

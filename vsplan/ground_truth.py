@@ -24,10 +24,9 @@ def true_scale(points_estimated_D: np.ndarray, points_true_D: np.ndarray) -> flo
     return scene_size(points_estimated_D) / scene_size(points_true_D)
 
 
-def tracked_path_deviation(plan: Plan, problem: Problem, scene: Scene, samples: int = 41) -> float:
-    """Largest distance between the camera that sees the tracked image trajectory through the
-    true geometry and the planned path at the true scale, meters: what the plan's path allowance
-    (vsplan.path_deviation) bounds.
+def tracked_centers(plan: Plan, problem: Problem, scene: Scene, samples: int = 41) -> tuple[np.ndarray, np.ndarray]:
+    """(a, centers): the camera centers (samples, 3) in the true F_des, meters, that see the
+    tracked image trajectory through the true geometry at the abscissae a.
 
     The tracked trajectory is the planned one with its end points moved onto the true views (as
     the controller tracks it); the camera that sees it is the PnP pose of the true points through
@@ -38,13 +37,28 @@ def tracked_path_deviation(plan: Plan, problem: Problem, scene: Scene, samples: 
     images = (plan.image_points(a) + (1 - a)[:, None, None] * (true_ini - problem.points_initial)
               + a[:, None, None] * (true_des - problem.points_desired))
     P = scene.points_D()
-    scale = true_scale(plan.points_D, P)
-    worst = 0.0
+    centers = []
     for ak, p in zip(a, images):
         R, t = plan.rotation_at(ak), plan.translation_at(ak)
         rvec, tvec = cv2.Rodrigues(R.T)[0], -R.T @ t
         _, rvec, tvec = cv2.solvePnP(P, p.astype(float), scene.K, None, rvec, tvec, True,
                                      flags=cv2.SOLVEPNP_ITERATIVE)
-        center = -cv2.Rodrigues(rvec)[0].T @ tvec.ravel()
-        worst = max(worst, float(np.linalg.norm(center - t / scale)))
-    return worst
+        centers.append(-cv2.Rodrigues(rvec)[0].T @ tvec.ravel())
+    return a, np.array(centers)
+
+
+def tracked_path_deviation(plan: Plan, problem: Problem, scene: Scene, samples: int = 41) -> float:
+    """Largest distance between the camera that sees the tracked image trajectory through the
+    true geometry (`tracked_centers`) and the planned path at the true scale, meters: what the
+    plan's deviation bounds (vsplan.path_deviation) bound."""
+    a, centers = tracked_centers(plan, problem, scene, samples)
+    scale = true_scale(plan.points_D, scene.points_D())
+    return float(np.linalg.norm(centers - plan.translation_at(a) / scale, axis=1).max())
+
+
+def tracked_clearance(plan: Plan, problem: Problem, scene: Scene, samples: int = 81) -> float:
+    """Smallest distance of the camera that sees the tracked images (`tracked_centers`) to any
+    obstacle's surface, meters: the real run's clearance, which a certified plan keeps."""
+    _, centers = tracked_centers(plan, problem, scene, samples)
+    return float(min((np.linalg.norm(centers - np.asarray(ob.center), axis=1) - ob.radius).min()
+                     for ob in problem.obstacles))

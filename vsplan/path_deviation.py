@@ -20,11 +20,15 @@ half-width of d along its worst direction is computed like the estimate's other 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
 
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
                                 image_numerators)
+from vsplan.estimation.ambiguity import CONFIDENCE
 from vsplan.estimation.uncertainty import (Linearization, half_width, intrinsics_of, jacobian,
                                            view_residuals)
 from vsplan.geometry import rotation_from_euler_parameters
@@ -37,11 +41,60 @@ SAMPLES = 17
 STEP = 1e-6
 
 
-def path_allowance(problem: Problem, lin: Linearization | None, points_D: np.ndarray,
-                   translation: np.ndarray, rotation: np.ndarray) -> float:
-    """The 99 % bound on how far the camera center or a camera point of the real run can be from
-    its planned position at the true scale, problem units (module docstring); 0 without an
-    error model.
+@dataclass(frozen=True)
+class DeviationBounds:
+    """The first-order error model of d(a) at sampled abscissae, and its 99 % bounds (module
+    docstring).
+
+    Attributes:
+        a: (S,) the abscissae, ends included, evenly spaced.
+        bounds: (S, m) the bound of ||d|| for the camera center (column 0) and each camera
+            point, problem units.
+        spread: (S, m, 3, 3) d's covariance under the pixel noise, problem units squared.
+        moved: (S, m, 3, 4) d's move per unit of each box-scaled intrinsic error.
+    """
+
+    a: np.ndarray
+    bounds: np.ndarray
+    spread: np.ndarray
+    moved: np.ndarray
+
+    @property
+    def allowance(self) -> float:
+        """The path allowance: the largest bound, problem units."""
+        return float(self.bounds.max()) if self.bounds.size else 0.0
+
+    def neighbors(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sample indices on either side of each abscissa of a (equal at a sample's own
+        place only when it is an end)."""
+        a = np.clip(np.asarray(a, float), 0.0, 1.0)
+        right = np.clip(np.searchsorted(self.a, a, side="left"), 1, len(self.a) - 1)
+        return right - 1, right
+
+    def envelope(self, a: np.ndarray) -> np.ndarray:
+        """(len(a), m) the bound of ||d|| over a's sampling interval: the larger of the bounds
+        at the samples on either side (the bound is smooth in a; exact at the samples)."""
+        left, right = self.neighbors(a)
+        return np.maximum(self.bounds[left], self.bounds[right])
+
+    def along(self, a: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(len(a), m) the 99 % bound of -u'd, the largest decrease of u'x for the unit (or
+        any) directions u (len(a), m, 3): the noise's 1-D interval plus the box's worst corner
+        (sum of |u'M_j|, exact for a linear function), the larger of the two neighboring
+        samples'."""
+        def at(i):
+            noise = np.einsum("smi,smij,smj->sm", u, self.spread[i], u)
+            box = np.abs(np.einsum("smi,smij->smj", u, self.moved[i])).sum(axis=-1)
+            return np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(noise, 0.0)) + box
+        left, right = self.neighbors(a)
+        return np.maximum(at(left), at(right))
+
+
+def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.ndarray,
+                     translation: np.ndarray, rotation: np.ndarray) -> DeviationBounds | None:
+    """The 99 % bounds on how far the camera center and each camera point of the real run can be
+    from their planned positions at the true scale, at SAMPLES abscissae (module docstring);
+    None without an error model.
 
     Args:
         problem: the problem (views, K_hat, camera points).
@@ -50,7 +103,7 @@ def path_allowance(problem: Problem, lin: Linearization | None, points_D: np.nda
         translation, rotation: the plan's coefficients of t(a) and r(a).
     """
     if lin is None:
-        return 0.0
+        return None
     a = np.linspace(0.0, 1.0, SAMPLES)
     traj = TrajectoryData(np.asarray(translation, float), np.zeros((np.size(translation), 0)),
                           np.asarray(rotation, float))
@@ -76,7 +129,14 @@ def path_allowance(problem: Problem, lin: Linearization | None, points_D: np.nda
     shape = (len(a), len(offsets), 3, -1)
     G = jacobian(lambda th: deviation(th, lin.k0), lin.theta0).reshape(shape)
     H = (jacobian(lambda k: deviation(lin.theta0, k), lin.k0) * lin.box).reshape(shape)
-    return max(half_width(G[i, j], lin, H[i, j]) for i in range(len(a)) for j in range(len(offsets)))
+    return DeviationBounds(a, half_width(G, lin, H), G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H)
+
+
+def path_allowance(problem: Problem, lin: Linearization | None, points_D: np.ndarray,
+                   translation: np.ndarray, rotation: np.ndarray) -> float:
+    """The largest of the `deviation_bounds`, problem units; 0 without an error model."""
+    bounds = deviation_bounds(problem, lin, points_D, translation, rotation)
+    return 0.0 if bounds is None else bounds.allowance
 
 
 def planned_images(problem: Problem, points_D: np.ndarray, traj: TrajectoryData, a: np.ndarray) -> np.ndarray:

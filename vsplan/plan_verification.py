@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vsplan.errors import VsplanError
-from vsplan.estimation.uncertainty import Uncertainty, estimate_uncertainty, linearize
-from vsplan.path_deviation import path_allowance
+from vsplan.estimation.uncertainty import Linearization, Uncertainty, linearize, uncertainty_of
+from vsplan.path_checks import NEGLIGIBLE, path_checks, path_checks_apply
+from vsplan.path_deviation import deviation_bounds
 from vsplan.plans import Plan, read_plan_file
 from vsplan.problem import Problem, problem_from_dict, with_planner
 from vsplan.verification import Verification, verify
@@ -69,27 +70,28 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
     problem = problem_from_dict(plan.problem)
     if "occlusion" not in (plan.problem.get("planner") or {}):  # written before sight lines were checked
         problem = with_planner(problem, occlusion=False)
-    uncertainty = recomputed_uncertainty(plan, problem)
-    allowance = recomputed_allowance(plan, problem) if problem.planner.uncertainty == "robust_path" else 0.0
+    lin = recomputed_linearization(plan, problem)
+    uncertainty = uncertainty_of(problem, lin, plan.translation[0])
+    bounds = deviation_bounds(problem, lin, plan.points_D, plan.translation, plan.rotation)
+    allowance = bounds.allowance if bounds and problem.planner.uncertainty == "robust_path" and problem.obstacles else 0.0
     verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty, allowance)
+    if plan.certified and path_checks_apply(problem, lin) and bounds.allowance >= NEGLIGIBLE:
+        verification.checks += path_checks(problem, uncertainty, bounds, plan.points_D, plan.translation,
+                                           plan.rotation)
     return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))
 
 
-def recomputed_uncertainty(plan: Plan, problem: Problem) -> Uncertainty:
-    """The estimate's uncertainty recomputed from the file's problem and its recorded estimate
+def recomputed_linearization(plan: Plan, problem: Problem) -> Linearization | None:
+    """The estimate's error model recomputed from the file's problem and its recorded estimate
     (t(0), R(0), the points), not read from the file (so that editing it cannot weaken the
     robust checks, vsplan.robust)."""
-    method = str(plan.estimation.get("method", ""))
-    return estimate_uncertainty(problem, method, plan.rotation_at(0.0), plan.translation[0], plan.points_D)
+    return linearize(problem, str(plan.estimation.get("method", "")), plan.rotation_at(0.0), plan.translation[0],
+                     plan.points_D)
 
 
-def recomputed_allowance(plan: Plan, problem: Problem) -> float:
-    """The path allowance of the file's trajectory (vsplan.path_deviation), recomputed."""
-    if not problem.obstacles:
-        return 0.0
-    lin = linearize(problem, str(plan.estimation.get("method", "")), plan.rotation_at(0.0),
-                    plan.translation[0], plan.points_D)
-    return path_allowance(problem, lin, plan.points_D, plan.translation, plan.rotation)
+def recomputed_uncertainty(plan: Plan, problem: Problem) -> Uncertainty:
+    """The estimate's uncertainty recomputed from the file (`recomputed_linearization`)."""
+    return uncertainty_of(problem, recomputed_linearization(plan, problem), plan.translation[0])
 
 
 def disagreements(recorded: list[dict], verification: Verification) -> list[str]:

@@ -76,12 +76,18 @@ def image_widening_px(problem: Problem, uncertainty: Uncertainty) -> float:
     return w if w >= NEGLIGIBLE_PX else 0.0
 
 
-def with_allowance(problem: Problem, allowance: float) -> Problem:
-    """The problem with the obstacle clearance widened by a path allowance (problem units)."""
-    if allowance <= 0.0:
-        return problem
-    return replace(problem, planner=replace(problem.planner,
-                                            obstacle_clearance=problem.planner.obstacle_clearance + allowance))
+def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0) -> Problem:
+    """The problem with the obstacle clearance widened by `obstacles` and every workspace
+    half-space d'(t - o) >= w moved inward by `workspace` (w + workspace ||d||), problem units:
+    the margins a path deviation of that size needs (vsplan.planner.allowance)."""
+    if obstacles > 0.0:
+        problem = replace(problem, planner=replace(problem.planner,
+                                                   obstacle_clearance=problem.planner.obstacle_clearance + obstacles))
+    if workspace > 0.0:
+        problem = replace(problem, workspace=tuple(
+            replace(h, distance=h.distance + workspace * float(np.linalg.norm(h.direction)))
+            for h in problem.workspace))
+    return problem
 
 
 def widening_profile(widening_px: float) -> np.ndarray:

@@ -31,7 +31,9 @@ class Check:
     Attributes:
         name: human-readable name ("visibility of point 3 (u - 0)"), for people only.
         kind: "visibility", "depth", "workspace", "obstacle", "occlusion" (the sight lines to
-            the points), "viewing" or "rotation" (gamma >= 2 only).
+            the points), "viewing" or "rotation" (gamma >= 2 only); in the robust modes also the
+            real run's margins with the path deviation, "obstacle_path", "occlusion_path" and
+            "workspace_path" (vsplan.path_checks, sampled, not exact).
         value: the exact minimum on [0, 1] (pixels for visibility, degrees for viewing: the
             margin max_deg - angle, vsplan.viewing; problem units otherwise).
         at: the abscissa a where it is attained.
@@ -93,7 +95,10 @@ class Verification:
         out = {}
         for kind, key in (("visibility", "min_image_margin_px"), ("depth", "min_depth"),
                           ("workspace", "min_workspace_slack"), ("obstacle", "min_obstacle_clearance"),
-                          ("occlusion", "min_sight_line_clearance"), ("viewing", "min_viewing_margin_deg")):
+                          ("occlusion", "min_sight_line_clearance"), ("viewing", "min_viewing_margin_deg"),
+                          ("obstacle_path", "min_path_obstacle_clearance"),
+                          ("occlusion_path", "min_path_sight_line_clearance"),
+                          ("workspace_path", "min_path_workspace_slack")):
             worst = self.worst(kind)
             if worst is not None:
                 out[key] = worst.value

@@ -28,9 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from scipy.optimize import lsq_linear
 from scipy.stats import chi2
 
-from vsplan.estimation.ambiguity import CONFIDENCE, effective_variance, model_degrees_of_freedom
+from vsplan.estimation.ambiguity import (CONFIDENCE, degrees_of_freedom, effective_variance,
+                                         model_degrees_of_freedom)
 from vsplan.geometry import project
 from vsplan.problem import Problem
 
@@ -116,33 +118,28 @@ def linearize(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarra
               points_D: np.ndarray) -> Linearization | None:
     """The first-order error model of an estimate of the given method (None for "rotation").
 
-    sigma_eff^2 = max(noise_px^2, C / dof), C the sum of squared pixel residuals and dof its
-    degrees of freedom (n - 5 for two views, 4n - 12 - 3m for the model with m points not
-    modeled). Without parallax (method "rotation") nothing metric is uncertain.
+    sigma_eff^2 = max(noise_px^2, C / dof) (`noise_variance`), dof the residuals' degrees of
+    freedom (n - 5 for two views, 4n - 12 - 3m for the model with m points not modeled). Without
+    parallax (method "rotation") nothing metric is uncertain.
     """
     if method == "rotation":
         return None
     n = len(points_D)
-    residual = np.concatenate([project(problem.intrinsics, np.eye(3), np.zeros(3), points_D)[0]
-                               - problem.points_desired,
-                               project(problem.intrinsics, R_ini, t_ini, points_D)[0] - problem.points_initial])
-    cost = float(np.sum(residual ** 2))
     if method == "model":
         known = ~np.isnan(problem.model_points).any(axis=1)
-        sigma2 = effective_variance(problem.noise_px, cost, n, model_degrees_of_freedom(n, int((~known).sum())))
-        return model_linearization(problem, R_ini, t_ini, points_D, known, sigma2)
-    sigma2 = effective_variance(problem.noise_px, cost, n)
-    return two_view_linearization(problem, R_ini, t_ini, points_D, sigma2, problem.scale is not None)
+        dof = model_degrees_of_freedom(n, int((~known).sum()))
+        return model_linearization(problem, R_ini, t_ini, points_D, known, dof)
+    return two_view_linearization(problem, R_ini, t_ini, points_D, degrees_of_freedom(n), problem.scale is not None)
 
 
 def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray,
-                           points_D: np.ndarray, sigma2: float, metric: bool) -> Linearization:
+                           points_D: np.ndarray, dof: int, metric: bool) -> Linearization:
     """The error model of a two-view estimate (points and initial pose free, one scale gauge).
 
     Args:
         problem: the problem (views, K_hat, calibration_uncertainty, scale).
         R_ini, t_ini, points_D: the estimate in F_des, problem units.
-        sigma2: sigma_eff^2, px^2.
+        dof: the residuals' degrees of freedom.
         metric: whether the units are meters (the scale pair fixes the scale).
     """
     n = len(points_D)
@@ -158,12 +155,12 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
         i, j = problem.scale["points"]
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
 
-    return _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), sigma2,
+    return _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
                           scene_scale if metric else None)
 
 
 def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
-                        known: np.ndarray, sigma2: float) -> Linearization:
+                        known: np.ndarray, dof: int) -> Linearization:
     """The error model of a model-based estimate: the model (rows `known` of points_D) moves as a
     rigid body in F_des, the points not modeled move freely, and the initial pose is free."""
     m = int((~known).sum())
@@ -179,17 +176,18 @@ def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, 
     def scene_scale(points):
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1)))
 
-    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), sigma2, scene_scale)
+    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), dof, scene_scale)
 
 
 def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rotation: slice,
-                   sigma2: float, scene_scale: Callable | None) -> Linearization:
+                   dof: int, scene_scale: Callable | None) -> Linearization:
     """J, the noise covariance and the calibration box's shift of theta (module docstring).
 
     Args:
         geometry: theta -> (R_ini, t_ini, points_D), with R_ini = exp([w]x) R_ini_hat for the
             entries w = theta[rotation] (so that they are the rotation vector of the error).
         theta0: the estimate's parameters.
+        dof: the residuals' degrees of freedom (for `noise_variance`).
     """
     K = problem.intrinsics
     k0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
@@ -199,7 +197,25 @@ def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rot
     N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10, hermitian=True)
     box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
     shift = -(N_inv @ (J.T @ Jk)) * box
+    residual = view_residuals(problem, geometry, theta0, k0)
+    sigma2 = noise_variance(problem.noise_px, residual, J, N_inv, Jk * box + J @ shift, dof)
     return Linearization(geometry, theta0, k0, sigma2 * N_inv, shift, box, scene_scale, rotation, J, Jk, sigma2)
+
+
+def noise_variance(noise_px: float, residual: np.ndarray, J: np.ndarray, N_inv: np.ndarray,
+                   moved: np.ndarray, dof: int) -> float:
+    """sigma_eff^2 = max(noise_px^2, C / dof'), px^2: C is the part of the squared residual that
+    no calibration error inside the box explains (to first order), the smallest
+    ||P r + M e||^2 over e in [-1, 1]^4, with P r the residual orthogonal to J's columns and
+    M = (I - J N^+ J') dr/dk times the box (`moved`); dof' = dof less the 4 intrinsics when
+    the box is not empty. So a misfit that K_hat's declared error accounts for does not inflate
+    the noise as well (vsplan.estimation.ambiguity.effective_variance)."""
+    left = residual - J @ (N_inv @ (J.T @ residual))
+    if not np.any(moved):
+        return effective_variance(noise_px, float(left @ left), 1, dof)
+    fit = lsq_linear(moved, -left, bounds=(-1.0, 1.0))
+    cost = float(np.sum((left + moved @ fit.x) ** 2))
+    return effective_variance(noise_px, cost, 1, max(dof - 4, 1))
 
 
 def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -216,12 +232,34 @@ def intrinsics_of(k: np.ndarray, skew: float = 0.0) -> np.ndarray:
     return np.array([[k[0], skew, k[2]], [0.0, k[1], k[3]], [0.0, 0.0, 1.0]])
 
 
-def half_width(g: np.ndarray, lin: Linearization, direct: np.ndarray | None = None) -> float:
+def half_width(g: np.ndarray, lin: Linearization, direct: np.ndarray | None = None) -> np.ndarray | float:
     """99 % half-width of a quantity with Jacobian g (rows) in theta and `direct` in the
-    box-scaled k: the noise's largest 1-D interval plus the calibration box's worst move."""
-    noise = np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(max(np.linalg.eigvalsh(g @ lin.cov @ g.T)[-1], 0.0))
+    box-scaled k: the noise's largest 1-D interval plus the calibration box's worst move.
+
+    Args:
+        g: (..., q, p) Jacobians of q-vector quantities in theta (leading axes broadcast).
+        lin: the error model.
+        direct: (..., q, 4) the quantities' own Jacobians in the box-scaled k (or None).
+
+    Returns:
+        (...) half-widths in the quantities' unit (a float for a single quantity).
+    """
+    g = np.asarray(g, float)
+    spread = np.linalg.eigvalsh(g @ lin.cov @ np.swapaxes(g, -1, -2))[..., -1]
+    noise = np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(spread, 0.0))
     moved = g @ lin.shift + (0.0 if direct is None else direct)
-    return float(noise + np.linalg.norm(moved, axis=0).sum())
+    out = noise + box_worst_move(moved)
+    return float(out) if out.ndim == 0 else out
+
+
+#: The 16 corners of the box [-1, 1]^4 of the box-scaled intrinsics error, (4, 16).
+BOX_CORNERS = np.array(np.meshgrid(*[[-1.0, 1.0]] * 4, indexing="ij")).reshape(4, -1)
+
+
+def box_worst_move(moved: np.ndarray) -> np.ndarray:
+    """Largest norm of M e over the calibration box's e in [-1, 1]^4, for the linear maps M of
+    moved (..., q, 4): a convex function of e, so it is attained at one of the 16 corners."""
+    return np.linalg.norm(moved @ BOX_CORNERS, axis=-2).max(axis=-1)
 
 
 def summarize(problem: Problem, lin: Linearization, t0: np.ndarray) -> Uncertainty:

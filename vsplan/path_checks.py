@@ -1,0 +1,103 @@
+"""The real run's margins with the path deviation: what `planner.uncertainty: robust` checks
+beyond the scale range (docs/method.md, "Beyond the scale: the path allowance").
+
+At a scale s of the range (vsplan.robust) the camera center and the camera points o_j follow
+x_j(a) = t(a) / s + R(a) o_j + d_j(a) relative to the real target, the deviation d_j bounded to
+first order by vsplan.path_deviation. At DENSE abscissae and every verification scale:
+
+- obstacle k (center c, radius rho), point j: ||x_j - c|| >= u'(x_j - c) = ||x^_j - c|| + u'd_j
+  with u the unit vector from c to the planned x^_j = t / s + R o_j, so the clearance is at
+  least ||x^_j - c|| - rho - max(-u'd_j), the last term `DeviationBounds.along` (a linear
+  function's exact worst corner of the calibration box plus its 99 % noise interval);
+- the sight line from the camera center to a target point q_i / s: moving one end of a segment
+  by d moves none of its points by more than ||d||, so its clearance loses at most the bound of
+  ||d_0|| (`DeviationBounds.envelope`);
+- workspace half-space k: d'(x_0 - o) - w >= d'(x^_0 - o) - w - max(-d'd_0).
+
+Each check keeps its smallest value over the abscissae and scales. Between two samples of the
+deviation the larger of their bounds is used; the planned positions are evaluated at every
+abscissa. This is a first-order bound checked on a grid, not a certificate: it is reported as
+the kinds "obstacle_path", "occlusion_path" and "workspace_path".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vsplan.estimation.uncertainty import Linearization, Uncertainty
+from vsplan.geometry import rotation_from_euler_parameters
+from vsplan.path_deviation import DeviationBounds
+from vsplan.polynomials import evaluate
+from vsplan.problem import Problem
+from vsplan.robust import ROBUST_MODES, verification_scales
+from vsplan.sight_lines import segment_distances
+from vsplan.verification import Check
+
+#: Abscissae of the planned positions, ends included.
+DENSE = 257
+#: Path allowances below this are round-off of noise-free data, problem units.
+NEGLIGIBLE = 1e-6
+
+
+def path_checks_apply(problem: Problem, lin: Linearization | None) -> bool:
+    """Whether a certified plan of the problem gets the path checks: a robust mode, an error
+    model (metric units, parallax) and an obstacle or a workspace."""
+    return (problem.planner.uncertainty in ROBUST_MODES and lin is not None
+            and bool(problem.obstacles or problem.workspace))
+
+
+def path_checks(problem: Problem, uncertainty: Uncertainty, bounds: DeviationBounds | None,
+                points_D: np.ndarray, translation: np.ndarray, rotation: np.ndarray) -> list[Check]:
+    """The obstacle, sight-line (planner.occlusion) and workspace margins of the real run with
+    the path deviation, in true units (module docstring); [] without deviation bounds.
+
+    Args:
+        problem: the problem as the user gave it (its clearance, obstacles, workspace).
+        uncertainty: the estimate's uncertainty (its scale range).
+        bounds: the plan's deviation bounds (vsplan.path_deviation.deviation_bounds).
+        points_D: (n, 3) the estimated points, F_des.
+        translation, rotation: the plan's coefficients of t(a) and r(a).
+    """
+    if bounds is None:
+        return []
+    a = np.union1d(np.linspace(0.0, 1.0, DENSE), [h.at for h in problem.workspace if h.at is not None])
+    t = evaluate(np.asarray(translation, float), a)
+    lever = np.einsum("sij,mj->smi", rotation_from_euler_parameters(evaluate(np.asarray(rotation, float), a)),
+                      np.vstack([np.zeros(3), np.reshape(problem.planner.camera_points, (-1, 3))]))
+    per_scale = [_checks_at_scale(problem, bounds, a, (t / s)[:, None] + lever, np.asarray(points_D, float) / s)
+                 for s in verification_scales(problem, uncertainty)]
+    return [min(group, key=lambda c: c.value - c.required) for group in zip(*per_scale)]
+
+
+def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x: np.ndarray,
+                     targets: np.ndarray) -> list[Check]:
+    """The checks for planned positions x (A, m, 3) of the center and camera points and the
+    target points (n, 3), true units."""
+    clearance = problem.planner.obstacle_clearance
+    out = []
+    for k, ob in enumerate(problem.obstacles):
+        c = np.asarray(ob.center, float)
+        offset = x - c
+        distance = np.linalg.norm(offset, axis=-1)
+        u = offset / np.maximum(distance, 1e-300)[..., None]
+        value = (distance - ob.radius - bounds.along(a, u)).min(axis=1)
+        out.append(_minimum(f"obstacle {k} with the path deviation", "obstacle_path", a, value, clearance, k))
+        if problem.planner.occlusion and len(targets):
+            sight = np.min([segment_distances(c, x[:, 0], q) for q in targets], axis=0)
+            out.append(_minimum(f"sight lines clear of obstacle {k} with the path deviation", "occlusion_path",
+                                a, sight - ob.radius - bounds.envelope(a)[:, 0], clearance, k))
+    for k, h in enumerate(problem.workspace):
+        d = np.asarray(h.direction, float)
+        norm = np.linalg.norm(d)
+        loss = norm * bounds.along(a, np.broadcast_to(d / norm, x.shape))[:, 0]
+        slack = (x[:, 0] - np.asarray(h.origin, float)) @ d - h.distance - loss
+        if h.at is not None:
+            slack = np.where(a == h.at, slack, np.inf)
+        out.append(_minimum(f"workspace {k} with the path deviation", "workspace_path", a, slack, 0.0, k))
+    return out
+
+
+def _minimum(name: str, kind: str, a: np.ndarray, values: np.ndarray, required: float, index: int) -> Check:
+    """The check of the smallest of the values (one per abscissa)."""
+    i = int(np.argmin(values))
+    return Check(name, kind, float(values[i]), float(a[i]), float(required), index)
