@@ -32,27 +32,28 @@ def k_hat_in_box() -> np.ndarray:
     return K
 
 
-def row(seed: int, calibrated: bool) -> tuple[float, float]:
-    """(true deviation, allowance) in meters for one seed."""
+def row(seed: int, calibrated: bool) -> tuple[float, float, str]:
+    """(true deviation, allowance) in meters and the plan's status for one seed."""
     scene = replace(fig1_scene(), model=True)
     d = scene.to_problem(1.0, None if calibrated else k_hat_in_box(), seed)
     if not calibrated:
         d["calibration_uncertainty"] = dict(BOX)
     problem = problem_from_dict(d)
     result = plan(with_planner(problem, occlusion=False))
-    return tracked_path_deviation(result, problem, scene), result.estimation["uncertainty"]["path_allowance"]
+    return (tracked_path_deviation(result, problem, scene), result.estimation["uncertainty"]["path_allowance"],
+            result.status)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=8, help="noise seeds 0..N-1 (default 8)")
     args = parser.parse_args()
-    print("| seed | K_hat | true deviation (mm) | allowance (mm) | ratio |")
-    print("|---|---|---|---|---|")
+    print("| seed | K_hat | status | true deviation (mm) | allowance (mm) | ratio |")
+    print("|---|---|---|---|---|---|")
     for seed in range(args.seeds):
         for calibrated in (True, False):
-            dev, allowance = row(seed, calibrated)
-            print(f"| {seed} | {'K' if calibrated else 'in the box'} | {1e3 * dev:.1f} | {1e3 * allowance:.1f} | "
+            dev, allowance, status = row(seed, calibrated)
+            print(f"| {seed} | {'K' if calibrated else 'in the box'} | {status} | {1e3 * dev:.1f} | {1e3 * allowance:.1f} | "
                   f"{dev / allowance:.2f} |")
 
 

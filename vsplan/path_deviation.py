@@ -12,10 +12,12 @@ To first order, with the error model of vsplan.estimation.uncertainty (theta, it
 covariance, the calibration box's shift), d(a) is the Gauss-Newton step of the pose from the
 planned one toward the true geometry's images, minus the scale's part, differentiated in theta
 and k. The true views differ from the estimate's reprojections by J d(theta) + J_k d(k), and so
-do the end points of the tracked trajectory, with weights 1 - a and a. For every sampled a and
-every point rigidly attached to the camera (its center and the planner's camera points) the 99 %
-half-width of d along its worst direction is computed like the estimate's other quantities
-(`uncertainty.half_width`); the largest is the path allowance.
+do the end points of the tracked trajectory, with weights 1 - a and a. For SAMPLES abscissae and
+every point rigidly attached to the camera (its center and the planner's camera points) this
+keeps d's noise covariance and its move per unit of each box axis (`DeviationBounds`), from
+which the 99 % bound of ||d|| (`uncertainty.half_width`: the noise along the worst direction plus
+the box's worst corner) and of d along a direction (`DeviationBounds.along`) follow; the largest
+bound of ||d|| is the path allowance. vsplan.path_checks uses them.
 """
 
 from __future__ import annotations

@@ -58,10 +58,11 @@ class PlannerOptions:
             every sphere (with obstacle_clearance) for every a: certified and verified
             (docs/method.md); false checks the camera (and its camera points) only.
         uncertainty: "robust" (the metric margins hold at both ends of the estimate's scale
-            range and the image margin is widened mid-path by its image bound, vsplan.robust),
-            "robust_path" (also the obstacle clearance widened by the path allowance of
-            vsplan.path_deviation) or "nominal" (the margins hold for the estimate itself, as
-            in the paper).
+            range, the image margin is widened mid-path by its image bound, vsplan.robust, and
+            the real run's margins with the path deviation are checked along the path,
+            vsplan.path_checks), "robust_path" (also the obstacle clearance widened by the
+            whole path allowance of vsplan.path_deviation) or "nominal" (the margins hold for
+            the estimate itself, as in the paper).
     """
 
     translation_degree: int = 2

@@ -23,6 +23,7 @@ from vsplan.batch.table import write_table
 MARGIN_COLUMNS = [
     ("plan_min_image_margin_px", "planned image margin (certified plans)", "px"),
     ("plan_min_obstacle_clearance", "planned obstacle clearance (certified plans)", "plan units"),
+    ("plan_min_path_obstacle_clearance", "obstacle clearance with the path deviation (certified plans)", "plan units"),
     ("min_image_margin_px", "closed-loop image margin", "px"),
     ("min_obstacle_clearance_m", "closed-loop obstacle clearance (camera center)", "m"),
     ("final_translation_error_m", "final translation error", "m"),

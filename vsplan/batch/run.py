@@ -54,6 +54,7 @@ COLUMNS: list[tuple[str, type]] = [
     ("scale_covered", bool), ("image_widening_px", float), ("path_allowance_m", float),
     ("plan_units", str), ("plan_min_image_margin_px", float), ("plan_min_depth", float),
     ("plan_min_obstacle_clearance", float), ("plan_min_workspace_slack", float),
+    ("plan_min_path_obstacle_clearance", float),
     ("plan_steps", int),
     ("closed_loop", bool), ("success", bool), ("final_translation_error_m", float),
     ("final_rotation_error_deg", float), ("min_image_margin_px", float),
@@ -228,6 +229,7 @@ def plan_columns(plan, resolved) -> dict:
         "plan_min_image_margin_px": m.get("min_image_margin_px"), "plan_min_depth": m.get("min_depth"),
         "plan_min_obstacle_clearance": m.get("min_obstacle_clearance"),
         "plan_min_workspace_slack": m.get("min_workspace_slack"),
+        "plan_min_path_obstacle_clearance": m.get("min_path_obstacle_clearance"),
         "plan_steps": plan.solver.get("steps"),
         **{f"plan_{k}_ms": t.get(k) for k in ("total", "estimate", "build", "solve", "verify")},
     }

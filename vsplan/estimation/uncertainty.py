@@ -5,12 +5,14 @@ theta (the points and the initial pose in F_des; for the model-based estimate th
 and the points not modeled), with the intrinsics k = (fx, fy, cx, cy) of K_hat. Two sources of
 error are propagated to first order:
 
-- pixel noise of standard deviation sigma_eff (vsplan.estimation.ambiguity.effective_variance):
-  cov(theta) = sigma_eff^2 (J'J)^+ with J = dr/dtheta; each quantity q(theta) gets its own
-  CONFIDENCE interval, half-width sqrt(chi2_1(0.99) g' cov g) with g = dq/dtheta;
+- pixel noise of standard deviation sigma_eff (`noise_variance`: the misfit that the
+  calibration box does not explain, floored at noise_px): cov(theta) = sigma_eff^2 (J'J)^+ with
+  J = dr/dtheta; each quantity q(theta) gets its own CONFIDENCE interval, half-width
+  sqrt(chi2_1(0.99) g' cov g) with g = dq/dtheta (along the worst direction for a vector);
 - a calibration error inside the box |dfx| <= focal_rel fx, |dfy| <= focal_rel fy, |dcx|, |dcy|
   <= principal_px (the problem's `calibration_uncertainty`): the refit moves theta by
-  S dk with S = -(J'J)^+ J' dr/dk, so q moves by at most sum_j |g' S_j| |dk_j|.
+  S dk with S = -(J'J)^+ J' dr/dk, so q moves by at most the largest ||g S dk|| over the box,
+  attained at a corner (`box_worst_move`; sum_j |g' S_j| |dk_j| for a scalar).
 
 The two half-widths are added. The quantities: the scene's scale (log of the RMS distance of the
 points from the desired camera center; metric problems only, since in the normalized unit
