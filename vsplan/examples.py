@@ -8,7 +8,7 @@ F_des (the frame of the desired camera), which is all the planner ever sees.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
@@ -299,6 +299,28 @@ def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
         return _camera(0.8 * direction, target=rng.uniform(-0.03, 0.03, 3), roll=roll)
 
     return Scene(points, random_camera(), random_camera(), obstacles_W=[])
+
+
+def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01) -> tuple[dict, Scene]:
+    """(problem dictionary, scene) of a random ground-truth check (scripts/check_random_scenes.py,
+    tests/test_path_checks.py): `random_scene(12, 100 + seed)` with its points given as the model,
+    a 4 cm sphere 3 cm off the straight line at 55 % of the way, 1 px uniform noise, K_hat with
+    focal errors of up to 5 % and a principal point up to 10 px off (drawn from rng; declared box
+    10 % / 20 px), the given obstacle clearance (meters)."""
+    scene = random_scene(12, 100 + seed)
+    c0, c1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
+    off = rng.normal(size=3)
+    off -= off @ (c1 - c0) / np.dot(c1 - c0, c1 - c0) * (c1 - c0)
+    center = c0 + 0.55 * (c1 - c0) + 0.03 * off / np.linalg.norm(off)
+    scene = replace(scene, model=True, obstacles_W=[Sphere(tuple(center), 0.04)], scale_points=None)
+    K = K_PAPER.copy()
+    K[0, 0] *= 1 + rng.uniform(-0.05, 0.05)
+    K[1, 1] *= 1 + rng.uniform(-0.05, 0.05)
+    K[0, 2] += rng.uniform(-10, 10)
+    d = scene.to_problem(1.0, K, seed)
+    d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    d["planner"] = {"obstacle_clearance": clearance_m}
+    return d, scene
 
 
 #: Names of the example problems shipped in vsplan/data.

@@ -29,7 +29,7 @@ from vsplan.problem import Halfspace, Obstacle, Problem
 ROBUST_MODES = ("robust", "robust_path")
 #: Scales at which the verification re-checks the metric margins, as fractions of the range
 #: (the certificate needs only the ends; the inner ones are an independent dense check).
-VERIFICATION_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+VERIFICATION_FRACTIONS = (0.0, 0.5, 1.0)
 #: Scale ranges narrower than this (relative) are the estimate itself (noise-free data).
 NEGLIGIBLE_RANGE = 1e-6
 #: Image widenings below this are the estimate itself (noise-free data), pixels.

@@ -1,0 +1,121 @@
+"""The path deviation's checks (vsplan.path_deviation, vsplan.path_checks, vsplan.planner.allowance).
+
+Known answers: the calibration box's worst move is its worst corner (brute force); the bound of
+d along a direction is sum_j |u'M_j| plus the noise interval; a straight path past a sphere loses
+exactly that along its closest approach. Ground truth: on random scenes with a K_hat error, every
+plan certified with the default `robust` keeps its clearance for the camera that really sees its
+tracked images (true points and K), and the scene that the scale-only certificate got wrong is
+refused.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.stats import chi2
+
+from vsplan.estimation.uncertainty import box_worst_move
+from vsplan.examples import fig1_scene, random_sphere_problem
+from vsplan.ground_truth import tracked_clearance
+from vsplan.path_checks import path_checks
+from vsplan.path_deviation import DeviationBounds
+from vsplan.planner import plan
+from vsplan.problem import problem_from_dict, with_planner
+from vsplan.estimation.uncertainty import Uncertainty
+
+matrices = st.lists(st.floats(-10, 10, allow_nan=False), min_size=12, max_size=12).map(
+    lambda v: np.reshape(v, (3, 4)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(matrices)
+def test_the_box_worst_move_is_the_largest_corner_and_bounds_the_box(M):
+    corners = [np.linalg.norm(M @ np.array(e)) for e in itertools.product((-1.0, 1.0), repeat=4)]
+    assert box_worst_move(M) == pytest.approx(max(corners), rel=1e-12, abs=1e-12)
+    inside = np.random.default_rng(0).uniform(-1, 1, (200, 4))
+    assert np.linalg.norm(inside @ M.T, axis=1).max() <= box_worst_move(M) + 1e-9
+
+
+def bounds_with(moved: np.ndarray, spread: np.ndarray | None = None, samples: int = 5) -> DeviationBounds:
+    """Constant deviation bounds (one point) from a box map (3, 4) and a noise covariance (3, 3)."""
+    spread = np.zeros((3, 3)) if spread is None else spread
+    S = np.broadcast_to(spread, (samples, 1, 3, 3))
+    M = np.broadcast_to(moved, (samples, 1, 3, 4))
+    return DeviationBounds(np.linspace(0, 1, samples), np.full((samples, 1), box_worst_move(moved)), S, M)
+
+
+def test_the_bound_along_a_direction_is_the_exact_worst_corner_plus_the_noise():
+    moved = np.array([[1.0, 0, 0, 0], [0, 2.0, 0, 0], [0, 0, 0, 0.5]])
+    spread = np.diag([0.04, 0.0, 0.0])
+    b = bounds_with(moved, spread)
+    u = np.array([[[1.0, 1.0, 0.0]]]) / np.sqrt(2)
+    expected = 3.0 / np.sqrt(2) + np.sqrt(chi2.ppf(0.99, 1)) * np.sqrt(0.02)
+    assert b.along(np.array([0.3]), u)[0, 0] == pytest.approx(expected, rel=1e-12)
+    assert b.envelope(np.array([0.3]))[0, 0] == pytest.approx(np.sqrt(1 + 4 + 0.25))
+
+
+def line_past_sphere():
+    """Fig. 1's problem with one sphere at the origin of F_des (radius 5 cm) and a straight
+    translation t(a) = (0.1, a - 0.5, 0) that passes it 10 cm from its center at a = 0.5."""
+    d = fig1_scene().to_problem()
+    d["obstacles"] = [{"center": [0.0, 0.0, 0.0], "radius": 0.05}]
+    d["planner"] = {"obstacle_clearance": 0.01, "occlusion": False}
+    problem = problem_from_dict(d)
+    translation = np.array([[0.1, -0.5, 0.0], [0.0, 1.0, 0.0]])
+    rotation = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
+    return problem, translation, rotation
+
+
+def test_a_straight_path_loses_the_bound_along_its_closest_approach():
+    problem, translation, rotation = line_past_sphere()
+    # 1 cm of box move along x (toward the sphere at the closest approach), 3 cm along z (tangent)
+    b = bounds_with(np.array([[0.01, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0.03, 0]]))
+    checks = path_checks(problem, Uncertainty(), b, np.zeros((0, 3)), translation, rotation)
+    (check,) = [c for c in checks if c.kind == "obstacle_path"]
+    assert check.value == pytest.approx(0.1 - 0.05 - 0.01, abs=1e-9)
+    assert check.at == pytest.approx(0.5)
+    assert check.required == 0.01 and check.passed
+    # a 5 cm move toward the sphere leaves 0 where 1 cm is required
+    b = bounds_with(np.array([[0.05, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]]))
+    (check,) = [c for c in path_checks(problem, Uncertainty(), b, np.zeros((0, 3)), translation, rotation)
+                if c.kind == "obstacle_path"]
+    assert check.value == pytest.approx(0.0, abs=1e-9) and not check.passed
+
+
+def test_the_scale_range_moves_the_real_path():
+    problem, translation, rotation = line_past_sphere()
+    b = bounds_with(np.zeros((3, 4)))
+    wide = Uncertainty(scale_range=(0.8, 1.25))
+    (check,) = [c for c in path_checks(problem, wide, b, np.zeros((0, 3)), translation, rotation)
+                if c.kind == "obstacle_path"]
+    # at s = 1.25 the real path is t / 1.25: it passes 8 cm from the center
+    assert check.value == pytest.approx(0.1 / 1.25 - 0.05, abs=1e-9)
+
+
+def random_problem(seed: int):
+    d, scene = random_sphere_problem(seed, np.random.default_rng(1000 + seed))
+    return problem_from_dict(d), scene
+
+
+@pytest.mark.parametrize("seed", [1, 2, 5, 12, 15])
+def test_random_scenes_certified_by_default_keep_their_clearance_in_reality(seed):
+    problem, scene = random_problem(seed)
+    result = plan(problem)
+    assert result.status in ("certified", "infeasible"), result.reason
+    if result.certified:
+        assert tracked_clearance(result, problem, scene) >= problem.planner.obstacle_clearance
+        assert result.margins["min_path_obstacle_clearance"] >= problem.planner.obstacle_clearance - 1e-9
+    else:
+        assert "path deviation" in result.reason
+
+
+@pytest.mark.parametrize("seed", [1, 15])
+def test_the_nominal_plans_of_those_scenes_break_their_clearance_in_reality(seed):
+    """The known answer that makes the test above able to fail: certified for the estimate, the
+    camera that really sees the tracked images comes within the 10 mm (8.3 and 7.5 mm)."""
+    problem, scene = random_problem(seed)
+    nominal = plan(with_planner(problem, uncertainty="nominal"))
+    assert nominal.certified
+    assert tracked_clearance(nominal, problem, scene) < problem.planner.obstacle_clearance
