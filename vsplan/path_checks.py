@@ -85,7 +85,7 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
         if problem.planner.occlusion and len(targets):
             sight = np.min([segment_distances(c, x[:, 0], q) for q in targets], axis=0)
             out.append(_minimum(f"sight lines clear of obstacle {k} with the path deviation", "occlusion_path",
-                                a, sight - ob.radius - bounds.envelope(a)[:, 0], clearance, k))
+                                a, sight - ob.radius - bounds.envelope(a)[:, 0], problem.planner.sight_clearance, k))
     for k, h in enumerate(problem.workspace):
         d = np.asarray(h.direction, float)
         norm = np.linalg.norm(d)

@@ -42,6 +42,8 @@ class PlannerOptions:
         solver: "clarabel", "scs", "csdp" or "mosek" (licensed only).
         obstacle_clearance: extra distance kept from every sphere surface, problem units (1 cm
             in meters; 1 % of ||t_ini|| in the normalized unit).
+        sight_line_clearance: distance kept between every sight line and every sphere surface
+            (planner.occlusion), problem units; None: obstacle_clearance.
         max_iterations: separating-plane refinements for obstacles (sequential convex steps).
         estimator: "auto" (PnP on the model points when the problem has them, else the
             essential matrix or homography, chosen from the data), "essential", "homography" or
@@ -72,6 +74,7 @@ class PlannerOptions:
     objective: str = "shortest"
     solver: str = "clarabel"
     obstacle_clearance: float = 0.01
+    sight_line_clearance: float | None = None
     max_iterations: int = 8
     estimator: str = "auto"
     on_ambiguity: str = "refuse"
@@ -80,6 +83,11 @@ class PlannerOptions:
     time_limit_s: float = 60.0
     occlusion: bool = True
     uncertainty: str = "robust"
+
+    @property
+    def sight_clearance(self) -> float:
+        """The sight lines' clearance: sight_line_clearance, or obstacle_clearance when unset."""
+        return self.obstacle_clearance if self.sight_line_clearance is None else self.sight_line_clearance
 
 
 def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
@@ -100,6 +108,8 @@ def planner_options(value: Any, where: str = "planner") -> PlannerOptions:
         elif key == "camera_points":
             points = np.array(numbers(v, path, (None, 3)), float).reshape(-1, 3) if v else np.zeros((0, 3))
             kwargs[key] = tuple(tuple(float(c) for c in q) for q in points)
+        elif key == "sight_line_clearance":
+            kwargs[key] = None if v is None else number(v, path)
         elif isinstance(default, bool):
             kwargs[key] = boolean(v, path)
         elif isinstance(default, str):
@@ -139,8 +149,8 @@ def check_planner(o: PlannerOptions) -> None:
         raise VsplanError(f"unknown objective '{o.objective}' in 'planner.objective' (expected one of {', '.join(OBJECTIVES)})")
     if o.estimator not in ESTIMATORS:
         raise VsplanError(f"unknown estimator '{o.estimator}' in 'planner.estimator' (expected one of {', '.join(ESTIMATORS)})")
-    for key in ("margin_px", "min_depth", "obstacle_clearance"):
-        if getattr(o, key) < 0:
+    for key in ("margin_px", "min_depth", "obstacle_clearance", "sight_line_clearance"):
+        if (getattr(o, key) or 0.0) < 0:
             raise VsplanError(f"'planner.{key}' must be non-negative")
     if o.min_depth <= 0:
         raise VsplanError("'planner.min_depth' must be positive (points must stay in front of the camera)")

@@ -44,6 +44,7 @@ def scaled_problem(problem: Problem, s: float) -> Problem:
         return problem
     o = problem.planner
     planner = replace(o, obstacle_clearance=s * o.obstacle_clearance, min_depth=s * o.min_depth,
+                      sight_line_clearance=None if o.sight_line_clearance is None else s * o.sight_line_clearance,
                       camera_points=tuple(tuple(s * c for c in q) for q in o.camera_points))
     return replace(problem, planner=planner,
                    obstacles=tuple(Obstacle(tuple(s * c for c in ob.center), s * ob.radius)
@@ -76,13 +77,15 @@ def image_widening_px(problem: Problem, uncertainty: Uncertainty) -> float:
     return w if w >= NEGLIGIBLE_PX else 0.0
 
 
-def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0) -> Problem:
-    """The problem with the obstacle clearance widened by `obstacles` and every workspace
-    half-space d'(t - o) >= w moved inward by `workspace` (w + workspace ||d||), problem units:
-    the margins a path deviation of that size needs (vsplan.planner.allowance)."""
-    if obstacles > 0.0:
-        problem = replace(problem, planner=replace(problem.planner,
-                                                   obstacle_clearance=problem.planner.obstacle_clearance + obstacles))
+def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, sight: float = 0.0) -> Problem:
+    """The problem with the camera's obstacle clearance widened by `obstacles`, the sight lines'
+    by `sight` and every workspace half-space d'(t - o) >= w moved inward by `workspace`
+    (w + workspace ||d||), problem units: the margins a path deviation of that size needs
+    (vsplan.planner.allowance)."""
+    o = problem.planner
+    if obstacles > 0.0 or sight > 0.0:
+        problem = replace(problem, planner=replace(o, obstacle_clearance=o.obstacle_clearance + obstacles,
+                                                   sight_line_clearance=o.sight_clearance + sight))
     if workspace > 0.0:
         problem = replace(problem, workspace=tuple(
             replace(h, distance=h.distance + workspace * float(np.linalg.norm(h.direction)))

@@ -241,5 +241,5 @@ def _occlusion_checks(traj, problem, points) -> list[Check]:
     for k, ob in enumerate(problem.obstacles):
         i, distance, at = worst_sight_line(traj.C0, points, np.asarray(ob.center, float))
         out.append(Check(f"sight line to point {i} clear of obstacle {k}", "occlusion",
-                         distance - ob.radius, at, problem.planner.obstacle_clearance, k))
+                         distance - ob.radius, at, problem.planner.sight_clearance, k))
     return out

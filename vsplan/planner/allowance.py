@@ -26,8 +26,12 @@ from vsplan.verification import Check, Verification
 ROUNDS = 3
 #: Margins are widened by this times the shortfall (or allowance) last measured (the new path moves).
 GROWTH = 1.1
-#: Kinds of the path checks that the obstacle clearance widens (the workspace's is widened apart).
-OBSTACLE_KINDS = ("obstacle_path", "occlusion_path")
+#: The least widening of a margin that falls short, problem units (1 mm in meters): a plan that
+#: rides its widened margin must not fall short again by the solver's round-off.
+MIN_WIDENING = 1e-3
+#: Kinds of the checks made here, each widening its own margin: the camera's obstacle clearance,
+#: the sight lines' clearance, the workspace distances.
+PATH_KINDS = ("obstacle_path", "occlusion_path", "workspace_path")
 
 
 def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
@@ -57,7 +61,7 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
     """The outcome with the path checks; while one fails, the plan re-made with the obstacle
     clearance and the workspace distances widened by GROWTH times their shortfalls."""
     p, units = base.problem, base.est.units
-    widen_obstacles = widen_workspace = 0.0
+    widen = {kind: 0.0 for kind in PATH_KINDS}
     for attempt in range(ROUNDS + 1):
         checks = path_checks(p, base.est.uncertainty, bounds, run.est.points_D, run.coefficients(outcome[2]),
                              run.traj.rotation)
@@ -65,7 +69,7 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         failed = [c for c in checks if not c.passed]
         if not failed:
             note = (f"; with the path deviation (up to {length(bounds.allowance, units)}, linearized 99 %) "
-                    f"the real run keeps its margins ({describe_widening(widen_obstacles, widen_workspace, units)})")
+                    f"the real run keeps its margins ({describe_widening(widen, units)})")
             return run, (outcome[0], outcome[1] + note, *outcome[2:]), bounds.allowance
         ends = [c for c in failed if c.at in (0.0, 1.0)]
         if ends:
@@ -75,14 +79,15 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
                          "its end points", *outcome[2:]), bounds.allowance
         if attempt == ROUNDS:
             break
-        widen_obstacles += GROWTH * shortfall(failed, OBSTACLE_KINDS)
-        widen_workspace += GROWTH * shortfall(failed, ("workspace_path",))
-        run, outcome = resolve(replace(base, problem=with_allowance(p, widen_obstacles, widen_workspace),
-                                       separation=None))
+        for kind in PATH_KINDS:
+            missing = shortfall(failed, kind)
+            widen[kind] += GROWTH * missing + MIN_WIDENING if missing > 0 else 0.0
+        widened = with_allowance(p, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
+        run, outcome = resolve(replace(base, problem=widened, separation=None))
         if outcome[0] != "certified":
             return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, with the "
                          "path deviation, linearized 99 %) and no plan was certified with "
-                         f"{describe_widening(widen_obstacles, widen_workspace, units)}: {outcome[1]}",
+                         f"{describe_widening(widen, units)}: {outcome[1]}",
                          *outcome[2:]), bounds.allowance
         bounds = measured(run, outcome, base.est.linearization)
     return run, ("infeasible", f"the real path may break a margin after {ROUNDS} re-plans with wider margins "
@@ -97,7 +102,7 @@ def whole_path_allowance(run: Planning, outcome: Outcome, base: Planning,
     p, units = base.problem, base.est.units
     for _ in range(ROUNDS):
         asked = GROWTH * bounds.allowance
-        run, outcome = resolve(replace(base, problem=with_allowance(p, asked), separation=None))
+        run, outcome = resolve(replace(base, problem=with_allowance(p, asked, sight=asked), separation=None))
         if outcome[0] != "certified":
             return run, (outcome[0], f"with a path allowance of {length(asked, units)} added to the "
                          f"obstacle clearance (planner.uncertainty: robust_path): {outcome[1]}",
@@ -123,19 +128,19 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
     return (*outcome[:3], Verification(kept + checks))
 
 
-#: Kinds of the checks made here.
-PATH_KINDS = OBSTACLE_KINDS + ("workspace_path",)
+def shortfall(failed: list[Check], kind: str) -> float:
+    """The largest required - value among the failed checks of the kind (0 without one)."""
+    return max([c.required - c.value for c in failed if c.kind == kind], default=0.0)
 
 
-def shortfall(failed: list[Check], kinds: tuple[str, ...]) -> float:
-    """The largest required - value among the failed checks of the kinds (0 without one)."""
-    return max([c.required - c.value for c in failed if c.kind in kinds], default=0.0)
+#: The margin each kind widens, in words.
+MARGIN_NAMES = {"obstacle_path": "the obstacle clearance", "occlusion_path": "the sight-line clearance",
+                "workspace_path": "the workspace distances"}
 
 
-def describe_widening(obstacles: float, workspace: float, units: str) -> str:
+def describe_widening(widen: dict, units: str) -> str:
     """The margins' widening in words."""
-    parts = ([f"the obstacle clearance widened by {length(obstacles, units)}"] if obstacles else []) + (
-        [f"the workspace distances widened by {length(workspace, units)}"] if workspace else [])
+    parts = [f"{MARGIN_NAMES[kind]} widened by {length(value, units)}" for kind, value in widen.items() if value]
     return " and ".join(parts) or "as planned"
 
 

@@ -58,10 +58,10 @@ def failure_at(problem: Problem, est: Estimate, traj: TrajectoryData, a: float) 
             j = int(np.argmin(clearance))
             what = "" if j == 0 else f", camera point {j - 1}"
             return f"obstacle {k} (clearance {clearance[j]:.4g} < {o.obstacle_clearance:g}{what})"
-    blocked = blocked_sight_line(t, est.points_D, problem.obstacles, o.obstacle_clearance + BACKOFF_UNITS) \
+    blocked = blocked_sight_line(t, est.points_D, problem.obstacles, o.sight_clearance + BACKOFF_UNITS) \
         if o.occlusion else None
     if blocked:
         k, i, gap = blocked
         where = f"{gap:.4g} from obstacle {k}'s surface" if gap >= 0 else f"{-gap:.4g} inside obstacle {k}"
-        return f"sight line to point {i} (it passes {where}; obstacle_clearance {o.obstacle_clearance:g}, planner.occlusion)"
+        return f"sight line to point {i} (it passes {where}; sight-line clearance {o.sight_clearance:g}, planner.occlusion)"
     return viewing_failure_at(problem, est.points_D, t, trajectory_ends(traj.C0))

@@ -38,8 +38,8 @@ def occluding(problem: Problem) -> bool:
 
 
 def inflated_radius(problem: Problem, radius: float) -> float:
-    """rho: the sphere radius plus the planner's clearance and the SDP's backoff, problem units."""
-    return radius + problem.planner.obstacle_clearance + BACKOFF_UNITS
+    """rho: the sphere radius plus the sight lines' clearance and the SDP's backoff, problem units."""
+    return radius + problem.planner.sight_clearance + BACKOFF_UNITS
 
 
 def closest_hull_point(vertices: np.ndarray, center: np.ndarray) -> np.ndarray:
