@@ -3,9 +3,11 @@ checks (vsplan.path_checks) added to the plan's, and the plan re-made with wider
 they pass.
 
 - `robust`: the real run's obstacle, sight-line and workspace margins with the deviation are
-  checked along the path. When one falls short, the plan is re-made with the obstacle clearance
-  (or the workspace distances) widened by GROWTH times the shortfall, at most ROUNDS times; a
-  plan that still falls short is not certified, and the reason names the margin.
+  checked along the path. When one falls short, the plan is re-made with that margin (the
+  camera's obstacle clearance, the sight lines' clearance or the workspace distances) widened by
+  GROWTH times its shortfall plus MIN_WIDENING, at most ROUNDS times; a shortfall at an end
+  point is refused at once (no plan moves it), and a plan that still falls short is not
+  certified: the reason names the margin.
 - `robust_path`: the obstacle clearance is widened by the whole path allowance (the largest
   deviation bound) until the plan's own allowance is within it; the checks are added as well.
 """
@@ -58,8 +60,8 @@ def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
 def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
                        resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds
                        ) -> tuple[Planning, Outcome, float]:
-    """The outcome with the path checks; while one fails, the plan re-made with the obstacle
-    clearance and the workspace distances widened by GROWTH times their shortfalls."""
+    """The outcome with the path checks; while one fails, the plan re-made with each margin that
+    falls short widened (module docstring)."""
     p, units = base.problem, base.est.units
     widen = {kind: 0.0 for kind in PATH_KINDS}
     for attempt in range(ROUNDS + 1):
