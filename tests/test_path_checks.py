@@ -119,3 +119,18 @@ def test_the_nominal_plans_of_those_scenes_break_their_clearance_in_reality(seed
     nominal = plan(with_planner(problem, uncertainty="nominal"))
     assert nominal.certified
     assert tracked_clearance(nominal, problem, scene) < problem.planner.obstacle_clearance
+
+
+def test_a_sight_line_loses_only_the_bound_across_it():
+    """The sight line from t(a) to a point 1 m above the sphere's side passes 10 cm from its
+    center at a = 0.5, its closest point the camera: a move across (x) is lost, one along the
+    line of sight (z) is not."""
+    problem, translation, rotation = line_past_sphere()
+    problem = with_planner(problem, occlusion=True)
+    target = np.array([[0.1, 0.0, 1.0]])
+    for moved, expected in ((np.array([[0.01, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]]), 0.04),
+                            (np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0.03, 0, 0, 0]]), 0.05)):
+        (check,) = [c for c in path_checks(problem, Uncertainty(), bounds_with(moved), target, translation, rotation)
+                    if c.kind == "occlusion_path"]
+        assert check.value == pytest.approx(expected, abs=1e-9)
+        assert check.at == pytest.approx(0.5)

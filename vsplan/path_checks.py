@@ -9,9 +9,11 @@ first order by vsplan.path_deviation. At DENSE abscissae and every verification 
   with u the unit vector from c to the planned x^_j = t / s + R o_j, so the clearance is at
   least ||x^_j - c|| - rho - max(-u'd_j), the last term `DeviationBounds.along` (a linear
   function's exact worst corner of the calibration box plus its 99 % noise interval);
-- the sight line from the camera center to a target point q_i / s: moving one end of a segment
-  by d moves none of its points by more than ||d||, so its clearance loses at most the bound of
-  ||d_0|| (`DeviationBounds.envelope`);
+- the sight line from the camera center to a target point q_i / s: with p* its point closest to
+  c and u the unit vector from c to p*, every point of the segment has u'(p - c) >= ||p* - c||;
+  moving the camera end by d moves a point p by (1 - mu) d, mu in [0, 1], so every point of the
+  real segment has u'(p - c) >= ||p* - c|| - max(0, -u'd), and the clearance loses at most the
+  bound of -u'd_0, as for the camera;
 - workspace half-space k: d'(x_0 - o) - w >= d'(x^_0 - o) - w - max(-d'd_0).
 
 Each check keeps its smallest value over the abscissae and scales. Between two samples of the
@@ -30,7 +32,6 @@ from vsplan.path_deviation import DeviationBounds
 from vsplan.polynomials import evaluate
 from vsplan.problem import Problem
 from vsplan.robust import ROBUST_MODES, verification_scales
-from vsplan.sight_lines import segment_distances
 from vsplan.verification import Check
 
 #: Abscissae of the planned positions, ends included.
@@ -83,9 +84,9 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
         value = (distance - ob.radius - bounds.along(a, u)).min(axis=1)
         out.append(_minimum(f"obstacle {k} with the path deviation", "obstacle_path", a, value, clearance, k))
         if problem.planner.occlusion and len(targets):
-            sight = np.min([segment_distances(c, x[:, 0], q) for q in targets], axis=0)
             out.append(_minimum(f"sight lines clear of obstacle {k} with the path deviation", "occlusion_path",
-                                a, sight - ob.radius - bounds.envelope(a)[:, 0], problem.planner.sight_clearance, k))
+                                a, _sight_margins(bounds, a, x[:, 0], targets, c) - ob.radius,
+                                problem.planner.sight_clearance, k))
     for k, h in enumerate(problem.workspace):
         d = np.asarray(h.direction, float)
         norm = np.linalg.norm(d)
@@ -95,6 +96,19 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
             slack = np.where(a == h.at, slack, np.inf)
         out.append(_minimum(f"workspace {k} with the path deviation", "workspace_path", a, slack, 0.0, k))
     return out
+
+
+def _sight_margins(bounds: DeviationBounds, a: np.ndarray, camera: np.ndarray, targets: np.ndarray,
+                   c: np.ndarray) -> np.ndarray:
+    """(A,) the smallest lower bound over the targets of the real sight lines' distance from c:
+    ||p* - c|| less the bound of -u'd_0 (module docstring), camera (A, 3), targets (n, 3)."""
+    v = targets[None] - camera[:, None]  # (A, n, 3)
+    w = c - camera[:, None]
+    mu = np.clip(np.sum(w * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300), 0.0, 1.0)
+    closest = camera[:, None] + mu[..., None] * v - c
+    distance = np.linalg.norm(closest, axis=-1)
+    u = closest / np.maximum(distance, 1e-300)[..., None]
+    return (distance - bounds.along(a, u, point=0)).min(axis=1)
 
 
 def _minimum(name: str, kind: str, a: np.ndarray, values: np.ndarray, required: float, index: int) -> Check:

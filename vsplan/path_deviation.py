@@ -79,14 +79,17 @@ class DeviationBounds:
         left, right = self.neighbors(a)
         return np.maximum(self.bounds[left], self.bounds[right])
 
-    def along(self, a: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """(len(a), m) the 99 % bound of -u'd, the largest decrease of u'x for the unit (or
-        any) directions u (len(a), m, 3): the noise's 1-D interval plus the box's worst corner
+    def along(self, a: np.ndarray, u: np.ndarray, point: int | None = None) -> np.ndarray:
+        """(len(a), k) the 99 % bound of -u'd, the largest decrease of u'x for the unit (or
+        any) directions u (len(a), k, 3): the noise's 1-D interval plus the box's worst corner
         (sum of |u'M_j|, exact for a linear function), the larger of the two neighboring
-        samples'."""
+        samples'. u's k directions belong to the k = m points, or all to `point` when given."""
         def at(i):
-            noise = np.einsum("smi,smij,smj->sm", u, self.spread[i], u)
-            box = np.abs(np.einsum("smi,smij->smj", u, self.moved[i])).sum(axis=-1)
+            spread, moved = self.spread[i], self.moved[i]
+            if point is not None:
+                spread, moved = spread[:, point:point + 1], moved[:, point:point + 1]
+            noise = np.sum(u * (spread @ u[..., None])[..., 0], axis=-1)
+            box = np.abs((u[..., None, :] @ moved)[..., 0, :]).sum(axis=-1)
             return np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(noise, 0.0)) + box
         left, right = self.neighbors(a)
         return np.maximum(at(left), at(right))
