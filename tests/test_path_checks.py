@@ -122,15 +122,15 @@ def test_the_nominal_plans_of_those_scenes_break_their_clearance_in_reality(seed
 
 
 def test_a_sight_line_loses_only_the_bound_across_it():
-    """The sight line from t(a) to a point 1 m above the sphere's side passes 10 cm from its
-    center at a = 0.5, its closest point the camera: a move across (x) is lost, one along the
-    line of sight (z) is not."""
+    """The sight line from t(a) = (0.1, a - 0.5, 0) to (0.1, 1, 0) passes 10 cm from the sphere's
+    center for a < 0.5, its closest point inside the segment: a move across (x) is lost, one
+    along z is not; from a = 0.5 on its closest point is the camera, left to the camera's check."""
     problem, translation, rotation = line_past_sphere()
     problem = with_planner(problem, occlusion=True)
-    target = np.array([[0.1, 0.0, 1.0]])
+    target = np.array([[0.1, 1.0, 0.0]])
     for moved, expected in ((np.array([[0.01, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]]), 0.04),
                             (np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0.03, 0, 0, 0]]), 0.05)):
         (check,) = [c for c in path_checks(problem, Uncertainty(), bounds_with(moved), target, translation, rotation)
                     if c.kind == "occlusion_path"]
         assert check.value == pytest.approx(expected, abs=1e-9)
-        assert check.at == pytest.approx(0.5)
+        assert check.at < 0.5

@@ -13,7 +13,9 @@ first order by vsplan.path_deviation. At DENSE abscissae and every verification 
   c and u the unit vector from c to p*, every point of the segment has u'(p - c) >= ||p* - c||;
   moving the camera end by d moves a point p by (1 - mu) d, mu in [0, 1], so every point of the
   real segment has u'(p - c) >= ||p* - c|| - max(0, -u'd), and the clearance loses at most the
-  bound of -u'd_0, as for the camera;
+  bound of -u'd_0, as for the camera. A sight line whose closest point is the camera itself is
+  the camera's check (left out when the sight-line clearance is not the larger), so that a
+  camera shortfall does not widen the sight lines' clearance too;
 - workspace half-space k: d'(x_0 - o) - w >= d'(x^_0 - o) - w - max(-d'd_0).
 
 Each check keeps its smallest value over the abscissae and scales. Between two samples of the
@@ -75,6 +77,7 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
     """The checks for planned positions x (A, m, 3) of the center and camera points and the
     target points (n, 3), true units."""
     clearance = problem.planner.obstacle_clearance
+    camera_covered = problem.planner.sight_clearance <= clearance
     out = []
     for k, ob in enumerate(problem.obstacles):
         c = np.asarray(ob.center, float)
@@ -85,7 +88,7 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
         out.append(_minimum(f"obstacle {k} with the path deviation", "obstacle_path", a, value, clearance, k))
         if problem.planner.occlusion and len(targets):
             out.append(_minimum(f"sight lines clear of obstacle {k} with the path deviation", "occlusion_path",
-                                a, _sight_margins(bounds, a, x[:, 0], targets, c) - ob.radius,
+                                a, _sight_margins(bounds, a, x[:, 0], targets, c, camera_covered) - ob.radius,
                                 problem.planner.sight_clearance, k))
     for k, h in enumerate(problem.workspace):
         d = np.asarray(h.direction, float)
@@ -99,16 +102,20 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
 
 
 def _sight_margins(bounds: DeviationBounds, a: np.ndarray, camera: np.ndarray, targets: np.ndarray,
-                   c: np.ndarray) -> np.ndarray:
+                   c: np.ndarray, camera_covered: bool) -> np.ndarray:
     """(A,) the smallest lower bound over the targets of the real sight lines' distance from c:
-    ||p* - c|| less the bound of -u'd_0 (module docstring), camera (A, 3), targets (n, 3)."""
+    ||p* - c|| less the bound of -u'd_0 (module docstring), camera (A, 3), targets (n, 3); with
+    camera_covered, the sight lines closest at the camera are left to the camera's check."""
     v = targets[None] - camera[:, None]  # (A, n, 3)
     w = c - camera[:, None]
     mu = np.clip(np.sum(w * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300), 0.0, 1.0)
     closest = camera[:, None] + mu[..., None] * v - c
     distance = np.linalg.norm(closest, axis=-1)
     u = closest / np.maximum(distance, 1e-300)[..., None]
-    return (distance - bounds.along(a, u, point=0)).min(axis=1)
+    margins = distance - bounds.along(a, u, point=0)
+    if camera_covered:
+        margins = np.where(mu > 0.0, margins, np.inf)
+    return margins.min(axis=1)
 
 
 def _minimum(name: str, kind: str, a: np.ndarray, values: np.ndarray, required: float, index: int) -> Check:
