@@ -17,10 +17,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
+import numpy as np
+
 from vsplan.estimation.uncertainty import Linearization
 from vsplan.path_checks import NEGLIGIBLE, path_checks, path_checks_apply
 from vsplan.path_deviation import DeviationBounds, deviation_bounds
 from vsplan.planner.state import Outcome, Planning
+from vsplan.polynomials import evaluate
+from vsplan.trajectory import line_decision_vector
 from vsplan.robust import with_allowance
 from vsplan.verification import Check, Verification
 
@@ -36,13 +40,48 @@ MIN_WIDENING = 1e-3
 PATH_KINDS = ("obstacle_path", "occlusion_path", "workspace_path")
 
 
+def solve_with_path_checks(base: Planning, solve: Callable[[Planning], tuple[Planning, Outcome]]
+                           ) -> tuple[Planning, Outcome, float | None]:
+    """(run, outcome, allowance): `solve` of the base run and, in the robust modes, its path
+    checks (`path_allowance_step`). With `robust` the first plan is made with the camera's
+    clearance already widened by what the straight line predicts (`predicted_widening`), which
+    spares most plans a re-plan; when that plan is not certified, the base is solved as it is."""
+    predicted = predicted_widening(base)
+    if predicted > 0.0:
+        run, outcome = solve(replace(base, problem=with_allowance(base.problem, predicted), separation=None))
+        if outcome[0] == "certified":
+            return path_allowance_step(run, outcome, base, solve, predicted)
+    run, outcome = solve(base)
+    return path_allowance_step(run, outcome, base, solve)
+
+
+def predicted_widening(base: Planning) -> float:
+    """The camera clearance the path deviation is expected to need (`robust`, obstacles): for
+    each sphere that the straight line passes closer than its clearance plus the bound of ||d||
+    where it comes closest, that bound; the largest, or 0 (problem units)."""
+    p, lin = base.problem, base.est.linearization
+    if p.planner.uncertainty != "robust" or not p.obstacles or lin is None or base.family.n_free == 0:
+        return 0.0
+    line = base.coefficients(line_decision_vector(base.family))
+    bounds = deviation_bounds(p, lin, base.est.points_D, line, base.traj.rotation)
+    t = evaluate(line, bounds.a)
+    widening = 0.0
+    for ob in p.obstacles:
+        distance = np.linalg.norm(t - np.asarray(ob.center), axis=1)
+        i = int(np.argmin(distance))
+        if distance[i] - ob.radius - p.planner.obstacle_clearance < bounds.bounds[i, 0]:
+            widening = max(widening, float(bounds.bounds[i, 0]))
+    return widening if widening >= NEGLIGIBLE else 0.0
+
+
 def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
-                        resolve: Callable[[Planning], tuple[Planning, Outcome]]
+                        resolve: Callable[[Planning], tuple[Planning, Outcome]], widened: float = 0.0
                         ) -> tuple[Planning, Outcome, float | None]:
     """(run, outcome, allowance) of a plan in a robust mode with obstacles or a workspace: the
     outcome's verification with the path checks, the plan re-made by `resolve` from `base`
     with wider margins when they fall short (module docstring), and the path allowance (None
-    when nothing metric is uncertain or the plan is not certified)."""
+    when nothing metric is uncertain or the plan is not certified). `widened`: the camera's
+    clearance the outcome was already planned with beyond the base's."""
     p = base.problem
     lin = base.est.linearization
     if outcome[0] != "certified" or not path_checks_apply(p, lin):
@@ -54,16 +93,16 @@ def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
         run, outcome, bounds = whole_path_allowance(run, outcome, base, resolve, bounds)
         if outcome[0] != "certified":
             return run, outcome, bounds.allowance
-    return checked_along_path(run, outcome, base, resolve, bounds)
+    return checked_along_path(run, outcome, base, resolve, bounds, widened)
 
 
 def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
-                       resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds
-                       ) -> tuple[Planning, Outcome, float]:
+                       resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds,
+                       widened: float = 0.0) -> tuple[Planning, Outcome, float]:
     """The outcome with the path checks; while one fails, the plan re-made with each margin that
     falls short widened (module docstring)."""
     p, units = base.problem, base.est.units
-    widen = {kind: 0.0 for kind in PATH_KINDS}
+    widen = {kind: 0.0 for kind in PATH_KINDS} | {"obstacle_path": widened}
     for attempt in range(ROUNDS + 1):
         checks = path_checks(p, base.est.uncertainty, bounds, run.est.points_D, run.coefficients(outcome[2]),
                              run.traj.rotation)

@@ -19,7 +19,7 @@ from vsplan.constraints import PolynomialFamily, TrajectoryData
 from vsplan.errors import drake_guard
 from vsplan.estimation import Estimate, estimate
 from vsplan.geometry import aligned_euler_parameters
-from vsplan.planner.allowance import path_allowance_step
+from vsplan.planner.allowance import solve_with_path_checks
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
 from vsplan.planner.families import constraint_families, fixed_trajectory_families, labeled, scaled_problems
@@ -60,8 +60,7 @@ def plan(problem: Problem) -> Plan:
         run, outcome = base, ("ambiguous", f"{base.est.ambiguity}: nothing is certified (planner."
                               "on_ambiguity: best plans for the best-fitting pose)", x_line, base.check(x_line))
     else:
-        run, outcome = solve(base)
-        run, outcome, allowance = path_allowance_step(run, outcome, base, solve)
+        run, outcome, allowance = solve_with_path_checks(base, solve)
     if base.est.ambiguity is not None and not refuse:
         outcome = (outcome[0], "planned for the best-fitting of several poses (planner.on_ambiguity: "
                    f"best; {base.est.ambiguity}): {outcome[1]}", *outcome[2:])
