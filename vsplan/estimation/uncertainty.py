@@ -28,8 +28,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
 from scipy.optimize import lsq_linear
 from scipy.stats import chi2
 
@@ -299,8 +299,9 @@ def _image_bound(lin: Linearization) -> float:
 
 
 def _rotated(R: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """exp([w]x) R."""
-    return Rotation.from_rotvec(np.asarray(w, float)).as_matrix() @ R
+    """exp([w]x) R (OpenCV's Rodrigues formula: a few microseconds, where the finite
+    differences of vsplan.path_deviation call it hundreds of times per plan)."""
+    return cv2.Rodrigues(np.asarray(w, float).reshape(3, 1))[0] @ R
 
 
 def _tangent_basis(t: np.ndarray) -> np.ndarray:
