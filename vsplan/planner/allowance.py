@@ -116,23 +116,23 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         if ends:
             view = "initial" if ends[0].at == 0.0 else "desired"
             return run, ("infeasible", f"at the {view} view the real camera may already break a margin "
-                         f"({ends[0].describe()}, with the path deviation, linearized 99 %): no plan moves "
+                         f"({ends[0].describe()}, linearized 99 %): no plan moves "
                          "its end points", *outcome[2:]), bounds.allowance
         if attempt == ROUNDS:
             break
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
             widen[kind] += GROWTH * missing + MIN_WIDENING if missing > 0 else 0.0
-        widened = with_allowance(p, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
-        run, outcome = resolve(replace(base, problem=widened, separation=None))
+        wider = with_allowance(p, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
+        run, outcome = resolve(replace(base, problem=wider, separation=None))
         if outcome[0] != "certified":
-            return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, with the "
-                         "path deviation, linearized 99 %) and no plan was certified with "
+            return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, "
+                         "linearized 99 %) and no plan was certified with "
                          f"{describe_widening(widen, units)}: {outcome[1]}",
                          *outcome[2:]), bounds.allowance
         bounds = measured(run, outcome, base.est.linearization)
     return run, ("infeasible", f"the real path may break a margin after {ROUNDS} re-plans with wider margins "
-                 f"({failed[0].describe()}, with the path deviation, linearized 99 %)", *outcome[2:]), bounds.allowance
+                 f"({failed[0].describe()}, linearized 99 %)", *outcome[2:]), bounds.allowance
 
 
 def whole_path_allowance(run: Planning, outcome: Outcome, base: Planning,

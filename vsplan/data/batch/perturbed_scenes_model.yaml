@@ -1,6 +1,7 @@
 # Model-based twin of perturbed_scenes: the scenario fig2_free_model hands the planner the dice's
-# model (PnP in each view) and declares K_hat's error box (camera.K_hat_uncertainty, 10 % and
-# 20 px, wider than the sampled 5 % and 10 px). Otherwise identical (same samplers and seed).
+# model (PnP in each view), and the planner is told K_hat's error box the samplers draw from
+# (camera.K_hat_uncertainty: 5 % and 10 px; fig2_free_model's own 10 % / 20 px box is the one
+# that contains eq. 38's error). Otherwise identical (same samplers and seed).
 #
 # Scenes, not only noise: the Fig. 2 scene with the object points, the initial camera and the
 # sphere perturbed per run, random calibration errors around K, and a random noise level.
@@ -11,6 +12,9 @@ base: fig2_free_model
 runs: 200
 seed: 7
 closed_loop: true
+overrides:
+  camera:
+    K_hat_uncertainty: {focal_rel: 0.05, principal_px: 10}   # what is known of K_hat's error: the sampled box
 sample:
   noise_px: {uniform: [0.0, 2.0]}
   calibration_error: 0.0            # start from the true K ...
