@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from vsplan.examples import K_PAPER, fig1_scene
+from vsplan.examples import fig1_scene, offset_intrinsics
 from vsplan.ground_truth import tracked_path_deviation
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
@@ -25,11 +25,7 @@ BOX = {"focal_rel": 0.1, "principal_px": 20}
 
 def k_hat_in_box() -> np.ndarray:
     """K_hat off the true K by less than BOX: focal lengths +6 % and -5 %, cx +8 px."""
-    K = K_PAPER.copy()
-    K[0, 0] *= 1.06
-    K[1, 1] *= 0.95
-    K[0, 2] += 8.0
-    return K
+    return offset_intrinsics(0.06, -0.05, 8.0)
 
 
 def row(seed: int, calibrated: bool) -> tuple[float, float, str]:

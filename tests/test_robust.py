@@ -13,7 +13,7 @@ import pytest
 
 from vsplan.errors import VsplanError
 from vsplan.estimation import estimate
-from vsplan.examples import K_PAPER, fig1_scene
+from vsplan.examples import fig1_scene, offset_intrinsics
 from vsplan.ground_truth import tracked_clearance, tracked_path_deviation, true_scale
 from vsplan.plan_verification import audit_plan_file, recomputed_uncertainty
 from vsplan.planner import plan
@@ -28,11 +28,7 @@ CALIBRATION = {"focal_rel": 0.1, "principal_px": 20}
 
 def k_hat_in_box() -> np.ndarray:
     """A K_hat off the true K by less than CALIBRATION: focal lengths +6 % and -5 %, +8 px."""
-    K = K_PAPER.copy()
-    K[0, 0] *= 1.06
-    K[1, 1] *= 0.95
-    K[0, 2] += 8.0
-    return K
+    return offset_intrinsics(0.06, -0.05, 8.0)
 
 
 #: A box that Fig. 1's robust plan fits in: its path deviation needs about 9 mm more clearance.
@@ -41,11 +37,7 @@ SMALL_CALIBRATION = {"focal_rel": 0.03, "principal_px": 6}
 
 def k_hat_in_small_box() -> np.ndarray:
     """A K_hat off the true K by less than SMALL_CALIBRATION: focal lengths +2 % and -1.5 %, +3 px."""
-    K = K_PAPER.copy()
-    K[0, 0] *= 1.02
-    K[1, 1] *= 0.985
-    K[0, 2] += 3.0
-    return K
+    return offset_intrinsics(0.02, -0.015, 3.0)
 
 
 def fig1_model(seed: int, noise_px: float = 1.0, K_hat=None, calibration=CALIBRATION, model=True):

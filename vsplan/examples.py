@@ -301,6 +301,18 @@ def random_scene(n_points: int, seed: int, rotation_deg: float = 40.0) -> Scene:
     return Scene(points, random_camera(), random_camera(), obstacles_W=[])
 
 
+def offset_intrinsics(focal_x_rel: float, focal_y_rel: float, principal_x_px: float,
+                      principal_y_px: float = 0.0) -> np.ndarray:
+    """K_PAPER with the focal lengths times 1 + focal_*_rel and the principal point moved by
+    principal_*_px: a K_hat with a known error (pixels)."""
+    K = K_PAPER.copy()
+    K[0, 0] *= 1 + focal_x_rel
+    K[1, 1] *= 1 + focal_y_rel
+    K[0, 2] += principal_x_px
+    K[1, 2] += principal_y_px
+    return K
+
+
 def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01) -> tuple[dict, Scene]:
     """(problem dictionary, scene) of a random ground-truth check (scripts/check_random_scenes.py,
     tests/test_path_checks.py): `random_scene(12, 100 + seed)` with its points given as the model,
@@ -313,10 +325,7 @@ def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: floa
     off -= off @ (c1 - c0) / np.dot(c1 - c0, c1 - c0) * (c1 - c0)
     center = c0 + 0.55 * (c1 - c0) + 0.03 * off / np.linalg.norm(off)
     scene = replace(scene, model=True, obstacles_W=[Sphere(tuple(center), 0.04)], scale_points=None)
-    K = K_PAPER.copy()
-    K[0, 0] *= 1 + rng.uniform(-0.05, 0.05)
-    K[1, 1] *= 1 + rng.uniform(-0.05, 0.05)
-    K[0, 2] += rng.uniform(-10, 10)
+    K = offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
     d = scene.to_problem(1.0, K, seed)
     d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
     d["planner"] = {"obstacle_clearance": clearance_m}
