@@ -134,3 +134,17 @@ def test_a_sight_line_loses_only_the_bound_across_it():
                     if c.kind == "occlusion_path"]
         assert check.value == pytest.approx(expected, abs=1e-9)
         assert check.at < 0.5
+
+
+def test_a_workspace_half_space_loses_the_bound_along_its_direction():
+    """d = (0, 0, 1), o = (0, 0, -0.1), w = 0.025: the slack d'(t - o) - w is 0.075 along the path
+    (z = 0); a 1 cm move along z costs 1 cm, one along x nothing."""
+    problem, translation, rotation = line_past_sphere()
+    d = problem.to_dict() | {"workspace": [{"direction": [0.0, 0.0, 1.0], "origin": [0.0, 0.0, -0.1],
+                                            "distance": 0.025}]}
+    problem = problem_from_dict(d)
+    for moved, expected in ((np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0, 0.01, 0, 0]]), 0.065),
+                            (np.array([[0.01, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]]), 0.075)):
+        (check,) = [c for c in path_checks(problem, Uncertainty(), bounds_with(moved), np.zeros((0, 3)),
+                                           translation, rotation) if c.kind == "workspace_path"]
+        assert check.value == pytest.approx(expected, abs=1e-9) and check.index == 0

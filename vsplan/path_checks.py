@@ -91,9 +91,8 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
                                 a, _sight_margins(bounds, a, x[:, 0], targets, c, camera_covered) - ob.radius,
                                 problem.planner.sight_clearance, k))
     for k, h in enumerate(problem.workspace):
-        d = np.asarray(h.direction, float)
-        norm = np.linalg.norm(d)
-        loss = norm * bounds.along(a, np.broadcast_to(d / norm, x.shape))[:, 0]
+        d = np.asarray(h.direction, float)  # a unit vector (vsplan.problem)
+        loss = bounds.along(a, np.broadcast_to(d, x.shape))[:, 0]
         slack = (x[:, 0] - np.asarray(h.origin, float)) @ d - h.distance - loss
         if h.at is not None:
             slack = np.where(a == h.at, slack, np.inf)

@@ -79,8 +79,8 @@ def image_widening_px(problem: Problem, uncertainty: Uncertainty) -> float:
 
 def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, sight: float = 0.0) -> Problem:
     """The problem with the camera's obstacle clearance widened by `obstacles`, the sight lines'
-    by `sight` and every workspace half-space d'(t - o) >= w moved inward by `workspace`
-    (w + workspace ||d||), problem units: the margins a path deviation of that size needs
+    by `sight` and every workspace half-space d'(t - o) >= w (||d|| = 1) moved inward by
+    `workspace` (w + workspace), problem units: the margins a path deviation of that size needs
     (vsplan.planner.allowance)."""
     o = problem.planner
     if obstacles > 0.0 or sight > 0.0:
@@ -88,7 +88,7 @@ def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, s
                                                    sight_line_clearance=o.sight_clearance + sight))
     if workspace > 0.0:
         problem = replace(problem, workspace=tuple(
-            replace(h, distance=h.distance + workspace * float(np.linalg.norm(h.direction)))
+            replace(h, distance=h.distance + workspace)
             for h in problem.workspace))
     return problem
 

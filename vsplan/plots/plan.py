@@ -59,7 +59,8 @@ def plan_title(plan: Plan, name: str | None = None) -> str:
     image = binding_check(plan, "visibility")
     if image is not None:
         parts.append(f"image margin {image['min']:.1f} px (required {image['required']:g})")
-    for kind, what in (("obstacle", "obstacle clearance"), ("workspace", "workspace slack")):
+    for kind, what in (("obstacle", "obstacle clearance"), ("obstacle_path", "with the path deviation"),
+                       ("workspace", "workspace slack")):
         check = binding_check(plan, kind)
         if check is not None:
             required = f" (required {format_length(check['required'], plan.units)})" if check["required"] else ""
@@ -71,9 +72,9 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
                compare: Sequence[tuple[Plan, str]] = ()) -> Figure:
     """3D view in F_des: initial and desired cameras (frusta), a few lighter intermediate
     frames, the path with arrows in the direction of travel, the real paths t(a) / s at both ends
-    of a robust plan's scale range (thin), the points, the obstacles (solid) with their clearance
-    (wireframe), and the workspace half-spaces (translucent faces of the region they allow,
-    `drawing.draw_workspace`).
+    of a robust plan's scale range (thin), where its real clearance with the path deviation is
+    least (a ring), the points, the obstacles (solid) with their clearance (wireframe), and the
+    workspace half-spaces (translucent faces of the region they allow, `drawing.draw_workspace`).
 
     Args:
         plan: the plan to draw.
@@ -100,6 +101,11 @@ def plot_scene(plan: Plan, problem=None, ax=None, frames: int = 3,
         if failure is not None:
             ax.plot(*display_coordinates(other.translation_at(failure["at"]))[:, None], "X", color=BINDING_COLOR,
                     ms=9, label=f"fails: {failure['name']}")
+    real = binding_check(plan, "obstacle_path")
+    if real is not None:
+        ax.plot(*display_coordinates(plan.translation_at(real["at"]))[:, None], "o", mfc="none",
+                color=BINDING_COLOR, ms=9, label=f"least real clearance with the path deviation, "
+                f"{format_length(real['min'], plan.units)} (a = {real['at']:.2f})")
     draw_camera(ax, plan, 0.0, depth, INITIAL_COLOR, "initial camera (start)")
     draw_camera(ax, plan, 1.0, depth, DESIRED_COLOR, "desired camera (goal)")
     for s in np.linspace(0, 1, frames + 2)[1:-1]:
