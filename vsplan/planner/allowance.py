@@ -5,7 +5,8 @@ they pass.
 - `robust`: the real run's obstacle, sight-line and workspace margins with the deviation are
   checked along the path. When one falls short, the plan is re-made with that margin (the
   camera's obstacle clearance, the sight lines' clearance or the workspace distances) widened by
-  GROWTH times its shortfall plus MIN_WIDENING, at most ROUNDS times; a shortfall at an end
+  what the plan already keeps beyond it on its exact check, plus GROWTH times the shortfall plus
+  MIN_WIDENING (so that the plan must move), at most ROUNDS times; a shortfall at an end
   point is refused at once (no plan moves it), and a plan that still falls short is not
   certified: the reason names the margin.
 - `robust_path`: the obstacle clearance is widened by the whole path allowance (the largest
@@ -122,7 +123,8 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
             break
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
-            widen[kind] += GROWTH * missing + MIN_WIDENING if missing > 0 else 0.0
+            if missing > 0:  # beyond what the plan already keeps, so that it must move
+                widen[kind] += exact_slack(outcome[3], EXACT_KIND[kind]) + GROWTH * missing + MIN_WIDENING
         wider = with_allowance(p, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
         run, outcome = resolve(replace(base, problem=wider, separation=None))
         if outcome[0] != "certified":
@@ -167,6 +169,17 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
     """The outcome whose verification has the path checks (replacing any earlier ones)."""
     kept = [c for c in outcome[3].checks if c.kind not in PATH_KINDS]
     return (*outcome[:3], Verification(kept + checks))
+
+
+#: The exact check of each path check's margin (vsplan.verification).
+EXACT_KIND = {"obstacle_path": "obstacle", "occlusion_path": "occlusion", "workspace_path": "workspace"}
+
+
+def exact_slack(verification: Verification, kind: str) -> float:
+    """How much more than its (widened) requirement the plan keeps on the exact checks of a
+    kind, at the tightest one (0 without one)."""
+    worst = verification.worst(kind)
+    return max(worst.value - worst.required, 0.0) if worst is not None else 0.0
 
 
 def shortfall(failed: list[Check], kind: str) -> float:
