@@ -1,6 +1,7 @@
 """Sight lines from the camera center to the target points (issue 9, item 3): the exact check,
 the planner's certificate, and the end points."""
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -128,6 +129,37 @@ def test_fig1_stays_certified_with_its_sight_lines(fig1_plan):
     assert fig1_plan.status == "certified"
     assert fig1_plan.margins["min_sight_line_clearance"] >= 0.01
     assert fig1_plan.planner["occlusion"] is True
+
+
+@pytest.mark.parametrize("seed", [4, 5, 7])
+def test_noisy_fig1_with_its_model_is_certified_with_clear_sight_lines(seed):
+    """1 px of noise, the dice's model given (scale range about +-0.6 %): these seeds were
+    infeasible while the first sight-line normals cleared the points at the estimate's scale
+    only (at the range's upper end they did not, a negative constant in the program)."""
+    problem = problem_from_dict(replace(fig1_scene(), model=True).to_problem(1.0, None, seed))
+    result = plan(problem)
+    assert result.status == "certified"
+    assert result.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
+    assert result.margins["min_sight_line_clearance"] == pytest.approx(0.0101, abs=4e-4)
+
+
+def test_first_sight_line_normals_clear_the_points_at_every_certified_scale():
+    from vsplan.planner.occlusion import initial_sight_lines, robust_radius
+    from vsplan.robust import scaled_problem
+    d = fig1_scene().to_problem()
+    problem = problem_from_dict(d)
+    est = estimate(problem)
+    problems = [scaled_problem(problem, s) for s in (0.97, 1.03)]
+    radius = robust_radius(problems, 0)
+    c = np.asarray(problems[0].obstacles[0].center)
+    assert radius == pytest.approx(inflated_radius(problems[1], problems[1].obstacles[0].radius)
+                                   + np.linalg.norm(np.asarray(problems[1].obstacles[0].center) - c))
+    line = np.array([est.t_ini, -est.t_ini])
+    normals, breaks = initial_sight_lines(problems, est.points_D, line, [np.linspace(0, 1, 17)])
+    for q in problems:
+        ob = q.obstacles[0]
+        slack = np.einsum("pix,ix->pi", normals[0], est.points_D - np.asarray(ob.center)) - inflated_radius(q, ob.radius)
+        assert slack.min() >= 0.0
 
 
 def test_fig3_cubic_is_refused_because_it_sees_point_8_through_sphere_1():

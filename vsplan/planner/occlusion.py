@@ -103,7 +103,7 @@ def piece_samples(coefficients: np.ndarray, breaks: np.ndarray) -> np.ndarray:
     return evaluate(coefficients, a).reshape(len(lo), SAMPLES, 3)
 
 
-def initial_sight_lines(problem: Problem, points: np.ndarray, coefficients: np.ndarray,
+def initial_sight_lines(problems: list[Problem], points: np.ndarray, coefficients: np.ndarray,
                         breaks: list[np.ndarray]) -> SightLines | None:
     """Sight-line normals on the camera's own sub-intervals, aimed at a reference trajectory.
 
@@ -113,15 +113,19 @@ def initial_sight_lines(problem: Problem, points: np.ndarray, coefficients: np.n
     direction from c to the piece (the mean of its samples' directions) turned toward q_i just
     enough that m'(q_i - c) >= rho.
 
+    c is the first problem's sphere center and rho the largest `robust_radius` over the
+    problems (one per certified scale, vsplan.robust), so that m'(q_i - c_s) >= rho_s holds at
+    every scale: a normal that clears q_i at one scale only would make the step infeasible.
+
     Returns:
         (normals, breaks) per obstacle, or None when the sight lines are not constrained.
     """
-    if not occluding(problem):
+    if not occluding(problems[0]):
         return None
     points = np.reshape(points, (-1, 3))
     out = []
-    for k, ob in enumerate(problem.obstacles):
-        c, rho = np.asarray(ob.center, float), inflated_radius(problem, ob.radius)
+    for k, ob in enumerate(problems[0].obstacles):
+        c, rho = np.asarray(ob.center, float), robust_radius(problems, k)
         samples = piece_samples(coefficients, breaks[k])
         normals, distances = hull_normals(samples, points, c)
         for p, i in zip(*np.nonzero(distances < rho)):
@@ -130,6 +134,14 @@ def initial_sight_lines(problem: Problem, points: np.ndarray, coefficients: np.n
             normals[p, i] = turned_toward(toward, unit(q), (1.0 + 1e-9) * rho / max(np.linalg.norm(q), 1e-300))
         out.append(normals)
     return out, list(breaks)
+
+
+def robust_radius(problems: list[Problem], k: int) -> float:
+    """The largest rho_s + ||c_s - c|| over the problems of obstacle k (c the first problem's
+    center): a half-space m'(x - c) >= that radius holds m'(x - c_s) >= rho_s for every s."""
+    c = np.asarray(problems[0].obstacles[k].center, float)
+    return max(inflated_radius(q, q.obstacles[k].radius) + float(np.linalg.norm(np.asarray(q.obstacles[k].center) - c))
+               for q in problems)
 
 
 def sight_line_family(traj: TrajectoryData, k: int, center: np.ndarray, rho: float, normals: np.ndarray,

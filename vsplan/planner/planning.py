@@ -154,7 +154,8 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks), x_ref)
         if last.status != "solved":
             return None, last
-        x_ref, sight = last.x, initial_sight_lines(run.problem, points, run.coefficients(last.x), breaks)
+        x_ref, sight = last.x, initial_sight_lines(
+            [q for _, q, _ in scaled_problems(run.problem, run.est)], points, run.coefficients(last.x), breaks)
     for _ in range(run.problem.planner.max_iterations):
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks)
                           + sight_line_families(run, points, sight), x_ref)
