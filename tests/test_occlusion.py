@@ -216,3 +216,29 @@ def test_fig2_free_model_run_never_sees_a_dot_through_the_sphere(tmp_path):
     gaps = [segment_distances(ob[:3], X[None, :3, 3], q)[0] - ob[3]
             for X in log["X_DC"] for ob in log["obstacles"] for q in log["points_D"]]
     assert min(gaps) > 0.0 and summary["frames_with_lost_features"] == 0
+
+
+def test_freed_rotation_steps_carry_the_sight_lines():
+    """Fig. 1 with a 60 px image margin: freeing the rotation (gamma = 2) shortens the certified
+    gamma = 1 path. A step without the sight lines' half-spaces moves the sight line to point 8
+    to 8.3 mm of the sphere (10 mm required) and is refused, so nothing improves; with them the
+    step is certified and every accepted iterate keeps every sight line clear."""
+    from vsplan.planner.planning import optimize, start_planning
+    from vsplan.planner.rotation_scp import START, free_rotation
+    problem = with_planner(problem_from_dict(fig1_scene().to_problem()), rotation_degree=2, margin_px=60.0)
+    run = start_planning(problem)
+    status, _, x, verification = optimize(run)
+    assert status == "certified" and run.separation[2] is not None
+    best, rot = free_rotation(run, 2, x, verification)
+    assert best.certified and best.detail != START and best.cost < rot.iterates[0].cost - 1e-3
+    c, radius = np.asarray(problem.obstacles[0].center), problem.obstacles[0].radius
+    for it in rot.iterates:
+        assert it.verification.worst("occlusion").value >= problem.planner.obstacle_clearance
+        for q in run.est.points_D:
+            assert sampled_minimum(rot.coefficients(it.x), q, c)[0] - radius >= problem.planner.obstacle_clearance - 1e-9
+    run.separation = (*run.separation[:2], None)  # the same planes, the sight lines left out of the steps
+    unguarded, _ = free_rotation(run, 2, x, verification)
+    assert unguarded.detail == START  # every step occluded a sight line and was refused
+    freed = plan(problem)
+    assert freed.status == "certified" and "accepted sequential steps" in freed.reason
+    assert freed.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance

@@ -10,7 +10,7 @@ from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated, 
                                 fixed_obstacle_polynomials, visibility_polynomials,
                                 workspace_polynomials)
 from vsplan.estimation import Estimate
-from vsplan.planner.occlusion import fixed_sight_line_family
+from vsplan.planner.occlusion import SightLines, fixed_sight_line_family, occlusion_families
 from vsplan.planner.state import BACKOFF_PX, BACKOFF_UNITS
 from vsplan.problem import Problem
 from vsplan.robust import certified_scales, image_widening_px, scaled_problem, widening_profile
@@ -91,3 +91,10 @@ def fixed_trajectory_families(p: Problem, est: Estimate, traj: TrajectoryData) -
     families = constraint_families(p, est, traj) + [exact_obstacle_family(p, est, traj)] + [
         labeled(fixed_sight_line_family(q, est.points_D, traj), s, n) for s, q, n in scaled_problems(p, est)]
     return [normalize(f) for f in families if len(f)]
+
+
+def sight_line_families(p: Problem, est: Estimate, traj: TrajectoryData,
+                        sight: SightLines | None) -> list[PolynomialFamily]:
+    """The sight lines' half-spaces (`occlusion.occlusion_families`, normalized) at every
+    certified scale: the same planes for the spheres as the estimate sees them at each end."""
+    return [labeled(f, s, n) for s, q, n in scaled_problems(p, est) for f in occlusion_families(q, traj, est.points_D, sight)]

@@ -163,7 +163,7 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
             break
         improved = best is None or decreases(last.cost, best.cost)
         if best is None or last.cost <= best.cost:
-            best, run.separation = last, (normals, breaks)
+            best, run.separation = last, (normals, breaks, sight)
         if not improved or run.problem.planner.objective == "feasibility":
             break
         x_ref = last.x

@@ -35,7 +35,8 @@ from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated, 
                                 squared_norm_polynomial, workspace_polynomials)
 from vsplan.planner.convex_step import add_path_length, solve_step
 from vsplan.planner.families import (exact_obstacle_family, fixed_trajectory_families, image_families,
-                                     labeled, scaled_problems)
+                                     labeled, scaled_problems, sight_line_families)
+from vsplan.planner.occlusion import initial_sight_lines, reaimed_sight_lines
 from vsplan.planner.separation import OBSTACLE_PIECES, initial_separation, obstacle_family, reaimed_normals
 from vsplan.planner.state import BACKOFF_UNITS, FixedPlanning, Outcome, Planning, Step, decreases
 from vsplan.polynomials import product
@@ -197,15 +198,20 @@ def _uses_planes(rot: RotationPlanning) -> bool:
 
 
 def _separation(rot: RotationPlanning, z: np.ndarray, previous=None):
-    """(normals, breaks) of the obstacles' separating half-spaces, aimed at the trajectory of z
-    where it satisfies them (`separation.reaimed_normals`), or None without planes."""
+    """(normals, breaks, sight lines) of the obstacles' separating half-spaces and of the sight
+    lines' (`occlusion`; None unless planner.occlusion), aimed at the trajectory of z where it
+    satisfies them (`separation.reaimed_normals`, `occlusion.reaimed_sight_lines`), or None
+    without planes."""
     if not _uses_planes(rot):
         return None
-    if previous is None:
-        previous = initial_separation(rot, OBSTACLE_PIECES[0], 0)
     rot.linearize_at(z, slack=False)
-    normals, breaks = previous
-    return reaimed_normals(rot, z, normals, breaks), breaks
+    problems = [q for _, q, _ in scaled_problems(rot.problem, rot.est)]
+    if previous is None:
+        normals, breaks = initial_separation(rot, OBSTACLE_PIECES[0], 0)
+        return normals, breaks, initial_sight_lines(problems, rot.est.points_D, rot.coefficients(z), breaks)
+    normals, breaks, sight = previous
+    return (reaimed_normals(rot, z, normals, breaks), breaks,
+            reaimed_sight_lines(problems, rot.traj, rot.est.points_D, z, sight))
 
 
 def _rotation_families(rot: RotationPlanning, rotation: np.ndarray, separation) -> list[PolynomialFamily]:
@@ -224,8 +230,9 @@ def _rotation_families(rot: RotationPlanning, rotation: np.ndarray, separation) 
 
 
 def _fixed_families(rot: RotationPlanning, separation) -> list[PolynomialFamily]:
-    """The constraint families that do not depend on the rotation: workspace and, without
-    camera points, the camera center's separating planes."""
+    """The constraint families that do not depend on the rotation: workspace, viewing angles,
+    the sight lines' half-spaces and, without camera points, the camera center's separating
+    planes."""
     C0, M = rot.family.basis()
     traj = TrajectoryData(C0, M, rot.traj.rotation)
     families = [labeled(workspace_polynomials(traj, list(q.workspace), BACKOFF_UNITS), s, count)
@@ -233,6 +240,8 @@ def _fixed_families(rot: RotationPlanning, separation) -> list[PolynomialFamily]
     families.append(viewing_polynomials(traj, rot.problem, rot.est.points_D, BACKOFF_UNITS))
     if separation is not None and not len(np.reshape(rot.problem.planner.camera_points, (-1, 3))):
         families += _planes(rot, traj, separation)
+    if separation is not None:  # the sight lines start at the camera center: no rotation in them
+        families += sight_line_families(rot.problem, rot.est, traj, separation[2])
     return families
 
 

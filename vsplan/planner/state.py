@@ -86,9 +86,10 @@ class Planning:
         timer: time spent per phase.
         steps: convex programs solved so far.
         certificates: certificate counts of the concluding step.
-        separation: the obstacles' separating planes (normals, breaks) of the best certified
-            step (None without obstacles, without a certified step, or without free
-            coefficients, where the exact distance polynomials are certified instead).
+        separation: the obstacles' separating planes (normals, breaks, sight lines) of the
+            best certified step, the sight lines' normals as `occlusion.SightLines` (None
+            without planner.occlusion); None without obstacles, without a certified step, or
+            without free coefficients, where the exact distance polynomials are certified instead.
     """
 
     problem: Problem
