@@ -242,3 +242,46 @@ def test_freed_rotation_steps_carry_the_sight_lines():
     freed = plan(problem)
     assert freed.status == "certified" and "accepted sequential steps" in freed.reason
     assert freed.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1), st.booleans())
+def test_closest_hull_points_match_nonnegative_least_squares(seed, thin):
+    """The batched closest points of the hulls against scipy's NNLS on barycentric weights
+    (a heavily weighted sum-to-one row), also for the thin hulls of a short arc and a far point."""
+    from scipy.optimize import nnls
+
+    from vsplan.planner.occlusion import closest_hull_points
+    rng = np.random.default_rng(seed)
+    vertices = rng.normal(size=(8, 6, 3))
+    if thin:
+        a = np.linspace(0.0, 1.0, 5)[None, :, None]
+        vertices[:, :5] = rng.normal(size=(8, 1, 3)) + 0.01 * a * rng.normal(size=(8, 1, 3)) + 1e-4 * a ** 2
+    center = 0.5 * rng.normal(size=3)
+    got = closest_hull_points(vertices, center)
+    for v, x in zip(vertices, got):
+        rel = v - center
+        weight = 1e3 * (1.0 + np.abs(rel).max())
+        w, _ = nnls(np.vstack([rel.T, np.full(len(rel), weight)]), np.array([0.0, 0.0, 0.0, weight]))
+        expected = np.linalg.norm(rel.T @ (w / w.sum()))
+        assert np.linalg.norm(x - center) == pytest.approx(expected, rel=1e-6, abs=1e-9)
+
+
+def test_fig1_tries_the_side_that_keeps_the_sight_lines_clear_first(fig1_problem, fig1_plan):
+    """The natural detour side of Fig. 1 (bend 0) sees points through the sphere: the two sides
+    that keep the sight lines clear are tried first, then the others by their clearance, and
+    the plan takes four convex programs (a camera-only step, then three with the sight lines,
+    the active set kept), not seven."""
+    from vsplan.planner.occlusion import clear_sides_first, detour_reference, sampled_sight_line_clearance
+    from vsplan.planner.planning import start_planning
+    from vsplan.planner.separation import initial_separation
+    run = start_planning(fig1_problem)
+    sides = [initial_separation(run, 16, bend) for bend in range(4)]
+    clearance = [sampled_sight_line_clearance(fig1_problem, run.est.points_D,
+                                              run.coefficients(detour_reference(fig1_problem, run.family, *s)))
+                 for s in sides]
+    assert clearance[3] < clearance[0] < 0.0 < clearance[1] and clearance[2] > 0.0
+    ordered = clear_sides_first(fig1_problem, run.family, run.est.points_D, sides)
+    assert [next(j for j, s in enumerate(sides) if s is side) for side in ordered] == [1, 2, 0, 3]
+    assert fig1_plan.status == "certified" and fig1_plan.solver["steps"] == 4
+    assert fig1_plan.margins["min_sight_line_clearance"] == pytest.approx(0.0102226, abs=1e-6)

@@ -180,9 +180,11 @@ def test_auto_never_worsens_random_problems(seed):
 
 def test_gamma_one_results_unchanged(fig1_problem, fig1_plan):
     """The numbers of the fig1 plan before the rotation could be freed (same solver, same data;
-    since issue 9 its sight lines to the dice are kept clear of the sphere too)."""
-    assert fig1_plan.margins["min_image_margin_px"] == pytest.approx(39.02545486650135, abs=1e-9)
-    assert float(np.abs(fig1_plan.translation).sum()) == pytest.approx(1.4091227977017333, abs=1e-12)
+    since issue 9 its sight lines to the dice are kept clear of the sphere too; since the
+    refinement keeps its active set from step to step, 18 members in the SDP instead of 3, the
+    solver's optimum moved by 2e-6 of the path)."""
+    assert fig1_plan.margins["min_image_margin_px"] == pytest.approx(39.02369002406949, abs=1e-9)
+    assert float(np.abs(fig1_plan.translation).sum()) == pytest.approx(1.409119640069875, abs=1e-12)
     assert fig1_plan.rotation.shape == (2, 4) and fig1_plan.planner["rotation_degree"] == 1
     xi_ini, xi_des = aligned_euler_parameters(fig1_plan.rotation_at(0.0), np.eye(3))
     np.testing.assert_allclose(fig1_plan.rotation, [xi_ini, xi_des - xi_ini], atol=1e-12)

@@ -30,7 +30,7 @@ COMFORT = 0.05
 
 
 def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarray,
-               objective=None) -> Step:
+               objective=None, warm: list[np.ndarray] | None = None) -> Step:
     """One convex step, with an active set: every constraint gets a certificate.
 
     Members whose Bernstein coefficients are comfortably positive at the reference x_ref start
@@ -45,8 +45,15 @@ def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarra
         x_ref: decision vector of the reference trajectory that chooses the first active set.
         objective: (prog, x, run) -> cost variable or None, adding the cost and any extra
             constraints (default `add_objective`; the rotation's sequential programs pass theirs).
+        warm: the active set of a previous step (`Step.active`): its members start in the SDP
+            too, family by family where the family has as many members (a refinement's next
+            step: the members that were active stay so, rather than all leaving at once and
+            joining again after a program that ignored them).
     """
     active = [~comfortable(fam, x_ref) for fam in families]
+    for j, mask in enumerate((warm or [])[:len(families)]):
+        if mask.shape == active[j].shape:
+            active[j] = active[j] | mask
     while True:
         step = solve_program(run, [fam.subset(mask) for fam, mask in zip(families, active)], objective)
         if step.status != "solved":
@@ -56,6 +63,7 @@ def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarra
         if not any(j.any() for j in joined):
             break
         active = [mask | j for mask, j in zip(active, joined)]
+    step.active = active
     step.certificates = {"sos": int(sum(m.sum() for m in active)),
                          "bernstein": int(sum((~m).sum() for m in active))}
     step.verification = run.check(step.x)

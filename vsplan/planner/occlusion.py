@@ -10,20 +10,24 @@ to the closest point of the convex hull of samples of a reference trajectory on 
 q_i (the best separating plane of those samples). Between convex steps the normals are re-aimed
 at the current solution where it satisfies the new half-space, as `separation.reaimed_normals`
 does. A trajectory without free coefficients is certified exactly instead
-(`fixed_sight_line_family`).
+(`fixed_sight_line_family`). With the sight lines constrained, the detour sides are tried
+sides-that-keep-the-sight-lines-clear first (`clear_sides_first`, on a reference detour built
+without a convex program).
 """
 
 from __future__ import annotations
 
+from itertools import combinations
+
 import numpy as np
-from scipy.optimize import nnls
 
 from vsplan.certificates import normalize, polynomial_minima
 from vsplan.constraints import PolynomialFamily, TrajectoryData
 from vsplan.planner.state import BACKOFF_UNITS
 from vsplan.polynomials import difference, evaluate, product, reparametrization_matrix, reparametrize
 from vsplan.problem import Problem
-from vsplan.sight_lines import sight_line_polynomials, unit_interval_roots_of
+from vsplan.sight_lines import segment_distances, sight_line_polynomials, unit_interval_roots_of
+from vsplan.trajectory import path_energy_factor
 
 #: Samples of the reference trajectory per sub-interval whose hull (with q_i) aims a normal.
 SAMPLES = 5
@@ -42,15 +46,65 @@ def inflated_radius(problem: Problem, radius: float) -> float:
     return radius + problem.planner.obstacle_clearance + BACKOFF_UNITS
 
 
-def closest_hull_point(vertices: np.ndarray, center: np.ndarray) -> np.ndarray:
-    """The point of the convex hull of the vertices (m, 3) closest to the center (3,): the
-    barycentric weights by non-negative least squares, with a heavily weighted sum-to-one row."""
+def closest_hull_points(vertices: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """The points of the convex hulls of vertex sets closest to the center, batched.
+
+    The closest point of a hull in 3D lies on a vertex, an edge or a triangle of its vertices
+    (Caratheodory), and it is the one projection x onto those affine hulls whose barycentric
+    weights are non-negative and that is optimal: (v_j - x)'(x - c) >= 0 for every vertex v_j.
+    Every vertex, pair and triple is tried at once (41 for six vertices); a center inside the
+    hull (no projection optimal) is its own closest point.
+
+    Args:
+        vertices: (N, m, 3) N vertex sets.
+        center: (3,) c.
+
+    Returns:
+        (N, 3) closest points.
+    """
     rel = np.asarray(vertices, float) - center
-    weight = 1e3 * (1.0 + np.abs(rel).max())
-    A = np.vstack([rel.T, np.full(len(rel), weight)])
-    w, _ = nnls(A, np.array([0.0, 0.0, 0.0, weight]))
-    w /= max(w.sum(), 1e-300)
-    return center + rel.T @ w
+    N, m = rel.shape[:2]
+    scale2 = max(float(np.max(np.sum(rel ** 2, axis=-1), initial=0.0)), 1e-300)
+    best, best_d2 = np.zeros((N, 3)), np.full(N, np.inf)
+    for k in (1, 2, 3):
+        subsets = np.array(list(combinations(range(m), k)))
+        if not len(subsets):
+            continue
+        faces = rel[:, subsets]  # (N, s, k, 3)
+        v0 = faces[:, :, 0]
+        if k == 1:
+            x, weights = v0, np.ones((N, len(subsets), 1))
+        else:
+            D = faces[:, :, 1:] - v0[:, :, None]  # (N, s, k - 1, 3)
+            lam = affine_projection(D, v0)
+            x = v0 + np.einsum("nsi,nsij->nsj", lam, D)
+            weights = np.concatenate([1.0 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
+        optimal = np.einsum("nmj,nsj->nsm", rel, x) - np.sum(x * x, axis=-1)[..., None]
+        valid = (weights.min(axis=-1) >= -1e-9) & (optimal.min(axis=-1) >= -1e-12 * scale2)
+        d2 = np.where(valid, np.sum(x * x, axis=-1), np.inf)
+        j = np.argmin(d2, axis=1)
+        d2_min = d2[np.arange(N), j]
+        better = d2_min < best_d2
+        best[better], best_d2[better] = x[better, j[better]], d2_min[better]
+    best[~np.isfinite(best_d2)] = 0.0
+    return center + best
+
+
+def affine_projection(D: np.ndarray, v0: np.ndarray) -> np.ndarray:
+    """lambda minimizing ||v0 + D' lambda|| for stacked edge vectors D (..., j, 3), j = 1 or 2,
+    by the normal equations (Cramer's rule for j = 2); NaN where the edges are degenerate
+    (a segment or a flat triangle: its edges are tried on their own)."""
+    G = np.einsum("...ik,...jk->...ij", D, D)
+    b = -np.einsum("...ik,...k->...i", D, v0)
+    if D.shape[-2] == 1:
+        g = G[..., 0, 0]
+        return np.where(g > 1e-24, b[..., 0] / np.where(g > 1e-24, g, 1.0), np.nan)[..., None]
+    det = G[..., 0, 0] * G[..., 1, 1] - G[..., 0, 1] ** 2
+    ok = det > 1e-12 * G[..., 0, 0] * G[..., 1, 1]
+    det = np.where(ok, det, 1.0)
+    lam = np.stack([(b[..., 0] * G[..., 1, 1] - b[..., 1] * G[..., 0, 1]) / det,
+                    (b[..., 1] * G[..., 0, 0] - b[..., 0] * G[..., 0, 1]) / det], axis=-1)
+    return np.where(ok[..., None], lam, np.nan)
 
 
 def hull_normals(samples: np.ndarray, points: np.ndarray, center: np.ndarray
@@ -66,14 +120,14 @@ def hull_normals(samples: np.ndarray, points: np.ndarray, center: np.ndarray
         (pieces, n, 3) unit normals (toward q_i where the hull holds the center) and (pieces, n)
         distances from the center to the hull.
     """
-    normals = np.zeros((len(samples), len(points), 3))
-    distances = np.zeros((len(samples), len(points)))
-    for p, piece in enumerate(samples):
-        for i, q in enumerate(points):
-            w = closest_hull_point(np.vstack([piece, q]), center) - center
-            distances[p, i] = np.linalg.norm(w)
-            normals[p, i] = w / distances[p, i] if distances[p, i] > 0.0 else unit(q - center)
-    return normals, distances
+    pieces, n = len(samples), len(points)
+    vertices = np.concatenate([np.repeat(samples[:, None], n, axis=1),
+                               np.broadcast_to(points[None, :, None], (pieces, n, 1, 3))], axis=2)
+    w = (closest_hull_points(vertices.reshape(pieces * n, -1, 3), center) - center).reshape(pieces, n, 3)
+    distances = np.linalg.norm(w, axis=-1)
+    toward = np.broadcast_to(points - center, w.shape)
+    normals = np.where(distances[..., None] > 0.0, w, toward)
+    return normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-300), distances
 
 
 def unit(w: np.ndarray) -> np.ndarray:
@@ -246,3 +300,60 @@ def fixed_sight_line_family(problem: Problem, points: np.ndarray, traj: Trajecto
     width = max((h.size for h, _ in rows), default=1)
     offset = np.array([np.pad(h, (0, width - h.size)) for h, _ in rows]).reshape(-1, width)
     return PolynomialFamily(offset, np.zeros((*offset.shape, 0)), [label for _, label in rows], "occlusion")
+
+
+#: Abscissae at which `clear_sides_first` samples the reference's sight lines.
+ORDER_SAMPLES = 33
+#: The detour reference passes this many times rho from each sphere's center (`detour_reference`).
+REFERENCE_REACH = 1.2
+
+
+def detour_reference(problem: Problem, family, normals: list[np.ndarray], breaks: list[np.ndarray]) -> np.ndarray:
+    """The decision vector of a reference detour, without a convex program: the path of least
+    energy (int ||t'||^2) of the family through one waypoint per sphere near the straight
+    line, c + REFERENCE_REACH rho n at the line's abscissa a* closest to c, n the separating
+    normal of the piece holding a* (so the detour side is the normals' bend).
+
+    Args:
+        problem: the problem (its spheres, planner's clearance).
+        family: the translation family (`trajectory.TranslationFamily`).
+        normals, breaks: the camera's separating planes per obstacle (`separation.initial_separation`).
+    """
+    C0, M = family.basis()
+    L = path_energy_factor(family.degree, 3)
+    rows, rhs = [L @ M], [-L @ C0.reshape(-1)]
+    t_ini, t_des = family.t_ini, family.t_des
+    length2 = float(np.sum((t_des - t_ini) ** 2))
+    for k, ob in enumerate(problem.obstacles):
+        c, rho = np.asarray(ob.center, float), inflated_radius(problem, ob.radius)
+        a = float(np.clip((c - t_ini) @ (t_des - t_ini) / length2, 0.0, 1.0)) if length2 > 0.0 else 0.5
+        if np.linalg.norm(t_ini + a * (t_des - t_ini) - c) >= 2.0 * rho:
+            continue
+        p = min(int(np.searchsorted(breaks[k], a, side="right")) - 1, len(normals[k]) - 1)
+        powers = np.kron(a ** np.arange(family.degree + 1), np.eye(3))
+        weight = 1e3 * max(1.0, float(np.abs(L).max()))
+        rows.append(weight * powers @ M)
+        rhs.append(weight * (c + REFERENCE_REACH * rho * normals[k][p] - powers @ C0.reshape(-1)))
+    return np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
+
+
+def sampled_sight_line_clearance(problem: Problem, points: np.ndarray, coefficients: np.ndarray) -> float:
+    """The smallest distance of a sight line of t(a) (coefficients (delta + 1, 3)) to a sphere's
+    surface minus the clearance (negative: inside the inflated sphere), at ORDER_SAMPLES
+    abscissae, problem units: an estimate to order the detour sides by, not a check."""
+    cameras = evaluate(coefficients, np.linspace(0.0, 1.0, ORDER_SAMPLES))[:, None]
+    return min((float(segment_distances(ob.center, cameras, np.reshape(points, (-1, 3))[None]).min())
+                - inflated_radius(problem, ob.radius) for ob in problem.obstacles), default=np.inf)
+
+
+def clear_sides_first(problem: Problem, family, points: np.ndarray, separations: list) -> list:
+    """The initial separations (`separation.initial_separation`, one per detour side) in the
+    order to try them: without sight lines as given; with them, those whose `detour_reference`
+    keeps every sight line clear first (in the given order), then the others by decreasing
+    sight-line clearance (a side that hides a point from the camera is tried last)."""
+    if not occluding(problem):
+        return separations
+    clearance = [sampled_sight_line_clearance(problem, points, family.coefficients(detour_reference(problem, family, *s)))
+                 for s in separations]
+    order = sorted(range(len(separations)), key=lambda j: (clearance[j] < 0.0, -min(clearance[j], 0.0), j))
+    return [separations[j] for j in order]

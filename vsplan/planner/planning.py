@@ -23,7 +23,7 @@ from vsplan.planner.allowance import path_allowance_step
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
 from vsplan.planner.families import constraint_families, fixed_trajectory_families, labeled, scaled_problems
-from vsplan.planner.occlusion import (initial_sight_lines, occluding, occlusion_families,
+from vsplan.planner.occlusion import (clear_sides_first, initial_sight_lines, occluding, occlusion_families,
                                       reaimed_sight_lines)
 from vsplan.planner.rotation_scp import freed_rotation
 from vsplan.planner.separation import (BENDS, OBSTACLE_PIECES, initial_separation,
@@ -130,10 +130,8 @@ def optimize(run: Planning) -> Outcome:
         return conclude(run, solve_step(run, fixed, np.zeros(run.family.n_free)))
     last = None
     for pieces in OBSTACLE_PIECES:
-        for bend in range(BENDS):
-            separation = initial_separation(run, pieces, bend)
-            if separation is None:
-                break
+        sides = [s for s in (initial_separation(run, pieces, bend) for bend in range(BENDS)) if s is not None]
+        for separation in clear_sides_first(run.problem, run.family, run.est.points_D, sides):
             best, last = refine(run, fixed, *separation)
             if best is not None or last.timed_out:
                 return conclude(run, best or last)
@@ -158,7 +156,8 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
             [q for _, q, _ in scaled_problems(run.problem, run.est)], points, run.coefficients(last.x), breaks)
     for _ in range(run.problem.planner.max_iterations):
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks)
-                          + sight_line_families(run, points, sight), x_ref)
+                          + sight_line_families(run, points, sight), x_ref,
+                          warm=None if last is None else last.active)
         if not last.certified:
             break
         improved = best is None or decreases(last.cost, best.cost)

@@ -58,6 +58,8 @@ class Step:
         verification: independent check of the extracted trajectory (None unless solved).
         certificates: {"sos": count, "bernstein": count} of the constraints.
         timed_out: the solver stopped at the planner's time limit.
+        active: per family, the members certified in the SDP (the others by Bernstein), once
+            certified by `convex_step.solve_step`.
     """
 
     status: str
@@ -67,6 +69,7 @@ class Step:
     verification: Verification | None = None
     certificates: dict = field(default_factory=dict)
     timed_out: bool = False
+    active: list | None = None
 
     @property
     def certified(self) -> bool:
