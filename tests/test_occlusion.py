@@ -135,15 +135,18 @@ def test_fig1_stays_certified_with_its_sight_lines(fig1_plan):
 def test_noisy_fig1_with_its_model_is_certified_with_clear_sight_lines(seed):
     """1 px of noise, the dice's model given (scale range about +-0.6 %): these seeds were
     infeasible while the first sight-line normals cleared the points at the estimate's scale
-    only (at the range's upper end they did not, a negative constant in the program)."""
+    only (at the range's upper end they did not, a negative constant in the program). The real
+    path's sight lines keep the clearance too (the path deviation, vsplan.path_checks)."""
     problem = problem_from_dict(replace(fig1_scene(), model=True).to_problem(1.0, None, seed))
     result = plan(problem)
     assert result.status == "certified"
     assert result.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
-    assert result.margins["min_sight_line_clearance"] == pytest.approx(0.0101, abs=4e-4)
+    assert result.margins["min_path_sight_line_clearance"] >= problem.planner.obstacle_clearance
 
 
 def test_first_sight_line_normals_clear_the_points_at_every_certified_scale():
+    """Scales 0.97 and 1.03 (a 6 % range): every (piece, point) normal has the point on its
+    side at both, and the fallback radius about the first center implies both."""
     from vsplan.planner.occlusion import initial_sight_lines, robust_radius
     from vsplan.robust import scaled_problem
     d = fig1_scene().to_problem()

@@ -14,7 +14,9 @@ error are propagated to first order:
   S dk with S = -(J'J)^+ J' dr/dk, so q moves by at most the largest ||g S dk|| over the box,
   attained at a corner (`box_worst_move`; sum_j |g' S_j| |dk_j| for a scalar).
 
-The two half-widths are added. The quantities: the scene's scale (log of the RMS distance of the
+Both Jacobians are analytic (`residual_jacobians`: the pinhole projection's derivatives through
+d points_D / d theta), and so are those of the quantities (`quantity_jacobian`). The two
+half-widths are added. The quantities: the scene's scale (log of the RMS distance of the
 points from the desired camera center; metric problems only, since in the normalized unit
 ||t_ini|| = 1 a similarity has no scale left), the rotation of the initial view (rotation vector)
 and the direction of t_ini. The scale gives `scale_range` = [exp(-w), exp(w)] for s = estimated
@@ -38,8 +40,10 @@ from vsplan.estimation.ambiguity import (CONFIDENCE, degrees_of_freedom, effecti
 from vsplan.geometry import project
 from vsplan.problem import Problem
 
-#: Relative step of the forward differences (parameters and intrinsics).
+#: Relative step of the forward differences (`jacobian`).
 STEP = 1e-7
+#: Relative step of the central differences of the scene's log scale in the points.
+SCALE_STEP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,7 @@ class Linearization:
         rotation: the entries of theta that are the initial view's rotation-vector error.
         J, Jk: the residuals' Jacobians in theta and in k.
         sigma2: sigma_eff^2, px^2.
+        dP: (n, 3, p) d points_D / d theta at theta0 (t_ini is the last three entries).
     """
 
     geometry: Callable
@@ -99,6 +104,7 @@ class Linearization:
     J: np.ndarray
     Jk: np.ndarray
     sigma2: float
+    dP: np.ndarray | None = None
 
 
 def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarray,
@@ -157,8 +163,10 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
         i, j = problem.scale["points"]
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
 
+    dP = np.zeros((n, 3, theta0.size))  # d points / d theta: the first 3n entries are the points
+    dP[np.arange(n)[:, None], np.arange(3)[None], 3 * np.arange(n)[:, None] + np.arange(3)[None]] = 1.0
     return _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
-                          scene_scale if metric else None)
+                          scene_scale if metric else None, dP)
 
 
 def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
@@ -178,30 +186,36 @@ def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, 
     def scene_scale(points):
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1)))
 
-    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), dof, scene_scale)
+    dP = np.zeros((len(points_D), 3, theta0.size))  # d points / d theta at theta0
+    dP[known, :, 0:3] = -_cross_matrices(points_D[known] - center)
+    dP[known, :, 3:6] = np.eye(3)
+    free = np.flatnonzero(~known)
+    dP[free[:, None], np.arange(3)[None], 6 + 3 * np.arange(m)[:, None] + np.arange(3)[None]] = 1.0
+    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), dof, scene_scale, dP)
 
 
 def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rotation: slice,
-                   dof: int, scene_scale: Callable | None) -> Linearization:
+                   dof: int, scene_scale: Callable | None, dP: np.ndarray) -> Linearization:
     """J, the noise covariance and the calibration box's shift of theta (module docstring).
 
     Args:
         geometry: theta -> (R_ini, t_ini, points_D), with R_ini = exp([w]x) R_ini_hat for the
-            entries w = theta[rotation] (so that they are the rotation vector of the error).
-        theta0: the estimate's parameters.
+            entries w = theta[rotation] (so that they are the rotation vector of the error) and
+            t_ini the last three entries of theta.
+        theta0: the estimate's parameters (w = 0).
         dof: the residuals' degrees of freedom (for `noise_variance`).
+        dP: (n, 3, p) d points_D / d theta at theta0.
     """
     K = problem.intrinsics
     k0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     focal_rel, principal_px = problem.calibration_uncertainty
-    J = jacobian(lambda th: view_residuals(problem, geometry, th, k0), theta0)
-    Jk = jacobian(lambda k: view_residuals(problem, geometry, theta0, k), k0)
+    J, Jk = residual_jacobians(K, *geometry(theta0), dP, rotation)
     N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10, hermitian=True)
     box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
     shift = -(N_inv @ (J.T @ Jk)) * box
     residual = view_residuals(problem, geometry, theta0, k0)
     sigma2 = noise_variance(problem.noise_px, residual, J, N_inv, Jk * box + J @ shift, dof)
-    return Linearization(geometry, theta0, k0, sigma2 * N_inv, shift, box, scene_scale, rotation, J, Jk, sigma2)
+    return Linearization(geometry, theta0, k0, sigma2 * N_inv, shift, box, scene_scale, rotation, J, Jk, sigma2, dP)
 
 
 def noise_variance(noise_px: float, residual: np.ndarray, J: np.ndarray, N_inv: np.ndarray,
@@ -227,6 +241,59 @@ def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: n
     K = intrinsics_of(k, problem.intrinsics[0, 1])
     return np.concatenate([(project(K, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
                            (project(K, R, t, P)[0] - problem.points_initial).ravel()])
+
+
+def residual_jacobians(K: np.ndarray, R: np.ndarray, t: np.ndarray, P: np.ndarray, dP: np.ndarray,
+                       rotation: slice) -> tuple[np.ndarray, np.ndarray]:
+    """The analytic Jacobians of `view_residuals` in theta and in k = (fx, fy, cx, cy).
+
+    A point is seen at Y = R'(P - t) in the initial view (eq. 3) and at Y = P in the desired one;
+    with R = exp([w]x) R_hat, dY = R_hat'(dP - dt + [P - t]x dw) at w = 0, and the pixel
+    ((fx Y_0 + s Y_1) / Y_2 + cx, fy Y_1 / Y_2 + cy) has dY-Jacobian
+    [[fx, s, -(fx Y_0 + s Y_1) / Y_2], [0, fy, -fy Y_1 / Y_2]] / Y_2.
+
+    Args:
+        K: intrinsics (skew kept), pixels.
+        R, t, P: the geometry at theta (F_des), w = theta[rotation] = 0 and t = theta[-3:].
+        dP: (n, 3, p) d P / d theta.
+        rotation: the entries w of theta.
+
+    Returns:
+        J (4n, p) and Jk (4n, 4), rows as `view_residuals` orders them.
+    """
+    n, p = dP.shape[0], dP.shape[2]
+    dt = np.zeros((3, p))
+    dt[:, p - 3:] = np.eye(3)
+    dw = np.zeros((3, p))
+    dw[:, rotation] = np.eye(3)
+    v = P - t
+    dY_ini = np.einsum("ji,njp->nip", R, dP - dt[None] + np.einsum("nij,jp->nip", _cross_matrices(v), dw))
+    rows, rows_k = [], []
+    for Y, dY in ((np.asarray(P, float), dP), (v @ R, dY_ini)):
+        pixel_Y, pixel_k = _pixel_jacobians(K, Y)
+        rows.append(np.einsum("nij,njp->nip", pixel_Y, dY).reshape(2 * n, p))
+        rows_k.append(pixel_k.reshape(2 * n, 4))
+    return np.vstack(rows), np.vstack(rows_k)
+
+
+def _pixel_jacobians(K: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 2, 3) d pixel / d Y and (n, 2, 4) d pixel / d (fx, fy, cx, cy) of points Y (n, 3) in
+    the camera frame."""
+    fx, skew, fy = K[0, 0], K[0, 1], K[1, 1]
+    z = Y[:, 2]
+    out = np.zeros((len(Y), 2, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = fx / z, skew / z, -(fx * Y[:, 0] + skew * Y[:, 1]) / z ** 2
+    out[:, 1, 1], out[:, 1, 2] = fy / z, -fy * Y[:, 1] / z ** 2
+    k = np.zeros((len(Y), 2, 4))
+    k[:, 0, 0], k[:, 1, 1], k[:, 0, 2], k[:, 1, 3] = Y[:, 0] / z, Y[:, 1] / z, 1.0, 1.0
+    return out, k
+
+
+def _cross_matrices(v: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) [v_i]x with [v]x w = v x w."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    return out - out.transpose(0, 2, 1)
 
 
 def intrinsics_of(k: np.ndarray, skew: float = 0.0) -> np.ndarray:
@@ -266,16 +333,7 @@ def box_worst_move(moved: np.ndarray) -> np.ndarray:
 
 def summarize(problem: Problem, lin: Linearization, t0: np.ndarray) -> Uncertainty:
     """The Uncertainty of an error model: scale range, rotation, direction, image bound."""
-    def quantities(theta):
-        _, t, P = lin.geometry(theta)
-        q = [theta[lin.rotation]]
-        if np.linalg.norm(t0) > 0:
-            q.append(_tangent_basis(t0).T @ (t / np.linalg.norm(t)))
-        if lin.scene_scale is not None:
-            q.append([np.log(lin.scene_scale(P))])
-        return np.concatenate(q)
-
-    G = jacobian(quantities, lin.theta0)
+    G = quantity_jacobian(lin, t0)
     rotation = half_width(G[0:3], lin)
     direction = half_width(G[3:5], lin) if np.linalg.norm(t0) > 0 else 0.0
     log_scale = half_width(G[-1:], lin) if lin.scene_scale is not None else 0.0
@@ -283,6 +341,30 @@ def summarize(problem: Problem, lin: Linearization, t0: np.ndarray) -> Uncertain
                        float(np.degrees(min(rotation, np.pi))), float(np.degrees(min(direction, np.pi))),
                        _image_bound(lin), float(np.sqrt(lin.sigma2)),
                        tuple(float(v) for v in problem.calibration_uncertainty))
+
+
+def quantity_jacobian(lin: Linearization, t0: np.ndarray) -> np.ndarray:
+    """d q / d theta at theta0 for q = (the initial view's rotation vector, the direction of
+    t_ini in the tangent basis of t0 (when t0 != 0), the log of the scene's scale (metric)):
+    the rotation rows select w, the direction rows are B'(I - u u') / ||t||, the scale row is
+    the gradient of log scene_scale in the points (central differences on the points alone,
+    cheap) times d points / d theta."""
+    p = lin.theta0.size
+    rows = [np.eye(p)[lin.rotation]]
+    _, t, P = lin.geometry(lin.theta0)
+    if np.linalg.norm(t0) > 0:
+        u = t / np.linalg.norm(t)
+        direction = np.zeros((2, p))
+        direction[:, p - 3:] = _tangent_basis(t0).T @ (np.eye(3) - np.outer(u, u)) / np.linalg.norm(t)
+        rows.append(direction)
+    if lin.scene_scale is not None:
+        shape = P.shape
+        flat = P.ravel()
+        steps = np.eye(flat.size) * (SCALE_STEP * np.maximum(1.0, np.abs(flat)))[:, None]
+        gradient = [np.log(lin.scene_scale((flat + e).reshape(shape)) / lin.scene_scale((flat - e).reshape(shape)))
+                    / (2.0 * e.max()) for e in steps]
+        rows.append(np.array(gradient) @ lin.dP.reshape(P.size, p))
+    return np.vstack(rows)
 
 
 def _image_bound(lin: Linearization) -> float:

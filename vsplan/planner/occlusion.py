@@ -165,11 +165,12 @@ def initial_sight_lines(problems: list[Problem], points: np.ndarray, coefficient
     camera's own half-spaces only (it has made its detour). Where the hull of its samples on a
     piece and q_i clears the sphere, m points at the hull's closest point; elsewhere m is the
     direction from c to the piece (the mean of its samples' directions) turned toward q_i just
-    enough that m'(q_i - c) >= rho.
+    enough that m'(q_i - c) >= rho (`point_side_normal`).
 
-    c is the first problem's sphere center and rho the largest `robust_radius` over the
-    problems (one per certified scale, vsplan.robust), so that m'(q_i - c_s) >= rho_s holds at
-    every scale: a normal that clears q_i at one scale only would make the step infeasible.
+    The problems are the problem at each certified scale (vsplan.robust; c and rho are their
+    means, the sphere between the range's ends): q_i must be on the plane's side at every
+    scale, m'(q_i - c_s) >= rho_s, or the step is infeasible (a plane that clears q_i at one
+    scale only is turned further).
 
     Returns:
         (normals, breaks) per obstacle, or None when the sight lines are not constrained.
@@ -178,16 +179,36 @@ def initial_sight_lines(problems: list[Problem], points: np.ndarray, coefficient
         return None
     points = np.reshape(points, (-1, 3))
     out = []
-    for k, ob in enumerate(problems[0].obstacles):
-        c, rho = np.asarray(ob.center, float), robust_radius(problems, k)
+    for k in range(len(problems[0].obstacles)):
+        spheres = [(np.asarray(q.obstacles[k].center, float), inflated_radius(q, q.obstacles[k].radius)) for q in problems]
+        c, rho = np.mean([c for c, _ in spheres], axis=0), float(np.mean([rho for _, rho in spheres]))
         samples = piece_samples(coefficients, breaks[k])
         normals, distances = hull_normals(samples, points, c)
-        for p, i in zip(*np.nonzero(distances < rho)):
+        for p, i in zip(*np.nonzero((distances < rho) | ~point_sides(normals, points, spheres))):
             toward = unit(np.sum([unit(w) for w in samples[p] - c], axis=0))
-            q = points[i] - c
-            normals[p, i] = turned_toward(toward, unit(q), (1.0 + 1e-9) * rho / max(np.linalg.norm(q), 1e-300))
+            normals[p, i] = point_side_normal(toward, points[i], spheres, robust_radius(problems, k))
         out.append(normals)
     return out, list(breaks)
+
+
+def point_sides(normals: np.ndarray, points: np.ndarray, spheres: list[tuple[np.ndarray, float]]) -> np.ndarray:
+    """(pieces, n) whether m_pi'(q_i - c_s) >= rho_s for every sphere (c_s, rho_s) given."""
+    return np.all([np.einsum("pix,ix->pi", normals, points - c) >= rho for c, rho in spheres], axis=0)
+
+
+def point_side_normal(toward: np.ndarray, q: np.ndarray, spheres: list[tuple[np.ndarray, float]],
+                      robust: float) -> np.ndarray:
+    """The unit vector near `toward` that keeps q on its side of every sphere (c_s, rho_s),
+    m'(q - c_s) >= rho_s: turned toward each q - c_s in turn, twice; failing that, turned
+    toward q - c_0 for the radius `robust` (`robust_radius` about c_0, which implies them all)."""
+    m = toward
+    for _ in range(2):
+        for c, rho in spheres:
+            m = turned_toward(m, unit(q - c), (1.0 + 1e-9) * rho / max(np.linalg.norm(q - c), 1e-300))
+    if point_sides(m[None, None], q[None], spheres)[0, 0]:
+        return m
+    c0 = spheres[0][0]
+    return turned_toward(toward, unit(q - c0), (1.0 + 1e-9) * robust / max(np.linalg.norm(q - c0), 1e-300))
 
 
 def robust_radius(problems: list[Problem], k: int) -> float:
@@ -252,7 +273,7 @@ def occlusion_families(problem: Problem, traj: TrajectoryData, points: np.ndarra
 def reaimed_sight_lines(problems: list[Problem], traj: TrajectoryData, points: np.ndarray, x: np.ndarray,
                         sight: SightLines | None) -> SightLines | None:
     """Aim each sight-line normal at the solution x (the hull of its samples on the piece and
-    q_i, for the first problem's sphere), where x satisfies the new half-space on the whole
+    q_i, for the mean of the problems' sphere centers), where x satisfies the new half-space on the whole
     sub-interval and q_i does too for every problem given (the problem at each certified scale,
     vsplan.robust), so that the next step stays feasible and the cost cannot increase."""
     if sight is None:
@@ -260,9 +281,10 @@ def reaimed_sight_lines(problems: list[Problem], traj: TrajectoryData, points: n
     points = np.reshape(points, (-1, 3))
     coefficients = traj.C0 + (traj.M @ x).reshape(traj.C0.shape)
     new = []
-    for k, ob in enumerate(problems[0].obstacles):
+    for k in range(len(problems[0].obstacles)):
         breaks = sight[1][k]
-        candidates, _ = hull_normals(piece_samples(coefficients, breaks), points, np.asarray(ob.center, float))
+        center = np.mean([q.obstacles[k].center for q in problems], axis=0)
+        candidates, _ = hull_normals(piece_samples(coefficients, breaks), points, center)
         keep = np.ones(candidates.shape[:2], bool)
         for problem in problems:
             c, rho = np.asarray(problem.obstacles[k].center, float), inflated_radius(problem, problem.obstacles[k].radius)
