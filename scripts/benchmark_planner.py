@@ -2,7 +2,7 @@
 n points x translation degree, against the straightforward Drake formulation; with --rotation,
 the freed rotation (gamma >= 2) on the shipped corner examples and a grid of corner turns.
 
-    python scripts/benchmark_planner.py [--quick] [--out docs/benchmark_planner.json]
+    python scripts/benchmark_planner.py [--quick] [--match fig1] [--out docs/benchmark_planner.json]
     python scripts/benchmark_planner.py --rotation [--out docs/benchmark_rotation.json]
     python scripts/benchmark_planner.py --fig2 [--runs 200] [--out docs/benchmark_fig2.json]
 
@@ -50,8 +50,13 @@ from vsplan.problem import load_problem, problem_from_dict, with_planner
 
 def vsplan_timings(problem, reps: int) -> dict:
     plan(problem)  # warm-up
-    runs = [plan(problem) for _ in range(reps)]
+    runs, cpu = [], []
+    for _ in range(reps):
+        start = time.process_time()
+        runs.append(plan(problem))
+        cpu.append(1e3 * (time.process_time() - start))
     out = {k: statistics.median(r.timings_ms[k] for r in runs) for k in runs[0].timings_ms}
+    out["cpu"] = statistics.median(cpu)
     out["status"] = runs[-1].status
     out["steps"] = runs[-1].solver["steps"]
     out["certificates"] = runs[-1].solver.get("certificates", {})
@@ -274,6 +279,7 @@ def main() -> None:
     parser.add_argument("--fig2", action="store_true", help="planning time over the Fig. 2 Monte-Carlo instead")
     parser.add_argument("--runs", type=int, default=200, help="runs of each Fig. 2 batch (--fig2)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
+    parser.add_argument("--match", default="", help="only the cases whose name contains this text")
     args = parser.parse_args()
     if args.fig2:
         fig2_benchmark(args.runs, args.out)
@@ -288,7 +294,7 @@ def main() -> None:
     cases.append(("fig1 without the sphere (9 points, degree 2)", problem_from_dict(d)))
     cases += [(f"random {n} points, degree {deg}", grid_problem(n, deg)) for n in (9, 36, 144) for deg in (2, 4, 6)]
     rows = []
-    for name, problem in tqdm(cases, desc="benchmark", unit="case"):
+    for name, problem in tqdm([c for c in cases if args.match in c[0]], desc="benchmark", unit="case"):
         large = problem.n_points >= 144
         r = max(3, reps // (7 if large else 1))
         row = {"case": name, **vsplan_timings(problem, r)}
@@ -305,7 +311,7 @@ def main() -> None:
 
 def print_table(rows: list[dict]) -> None:
     head = (f"{'case':<46}{'status':>11}{'steps':>6}{'estim':>8}{'build':>8}{'solve':>8}{'verify':>8}"
-            f"{'total':>8} | {'plain b':>9}{'plain s':>9}{'plain tot':>10}{'ratio':>7}")
+            f"{'total':>8}{'cpu':>8} | {'plain b':>9}{'plain s':>9}{'plain tot':>10}{'ratio':>7}")
     print(head)
     print("-" * len(head))
     for r in rows:
@@ -313,9 +319,10 @@ def print_table(rows: list[dict]) -> None:
                  f"{r['straightforward_total_ms']:>10.1f}{r['ratio']:>7.1f}" if "ratio" in r
                  else f"{'-':>9}{'-':>9}{'-':>10}{'-':>7}")
         print(f"{r['case']:<46}{r['status']:>11}{r['steps']:>6}{r['estimate']:>8.1f}{r['build']:>8.1f}"
-              f"{r['solve']:>8.1f}{r['verify']:>8.1f}{r['total']:>8.1f} | {plain}")
-    print("times in ms (medians); plain b / s = build / solve of one straightforward SDP with every "
-          "constraint; plain tot = estimate + steps x (b + s) + verify; ratio = plain tot / total")
+              f"{r['solve']:>8.1f}{r['verify']:>8.1f}{r['total']:>8.1f}{r['cpu']:>8.1f} | {plain}")
+    print("times in ms (medians); cpu = the process's CPU time of plan() (steadier on a shared machine); "
+          "plain b / s = build / solve of one straightforward SDP with every constraint; plain tot = "
+          "estimate + steps x (b + s) + verify; ratio = plain tot / total")
 
 
 if __name__ == "__main__":

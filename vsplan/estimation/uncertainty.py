@@ -210,7 +210,7 @@ def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rot
     k0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     focal_rel, principal_px = problem.calibration_uncertainty
     J, Jk = residual_jacobians(K, *geometry(theta0), dP, rotation)
-    N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10, hermitian=True)
+    N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10)  # by SVD: the eigh of hermitian=True is 10-100x slower with threaded BLAS
     box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
     shift = -(N_inv @ (J.T @ Jk)) * box
     residual = view_residuals(problem, geometry, theta0, k0)
@@ -374,7 +374,9 @@ def _image_bound(lin: Linearization) -> float:
     Jp = lin.J.reshape(points, 2, -1)
     C = np.einsum("aip,ajp->aij", (lin.J @ lin.cov).reshape(points, 2, -1), Jp)  # 2x2 blocks of J cov J'
 
-    noise = np.sqrt(chi2.ppf(CONFIDENCE, 2)) * np.sqrt(np.maximum(np.linalg.eigvalsh(C)[:, -1], 0.0))
+    half_trace, half_gap = 0.5 * (C[:, 0, 0] + C[:, 1, 1]), 0.5 * (C[:, 0, 0] - C[:, 1, 1])
+    largest = half_trace + np.hypot(half_gap, C[:, 0, 1])  # of each symmetric 2x2 block
+    noise = np.sqrt(chi2.ppf(CONFIDENCE, 2)) * np.sqrt(np.maximum(largest, 0.0))
     moved = lin.Jk * lin.box + lin.J @ lin.shift  # (2 points, 4)
     calib = np.linalg.norm(np.abs(moved).reshape(points, 2, -1).sum(axis=2), axis=1)
     return float((noise + calib).max())
