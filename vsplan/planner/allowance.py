@@ -3,9 +3,11 @@ checks (vsplan.path_checks) added to the plan's, and the plan re-made with wider
 they pass.
 
 - `robust`: the real run's obstacle, sight-line and workspace margins with the deviation are
-  checked along the path. When one falls short, the plan is re-made with the obstacle clearance
-  (or the workspace distances) widened by GROWTH times the shortfall, at most ROUNDS times; a
-  plan that still falls short is not certified, and the reason names the margin.
+  checked along the path. When one falls short, the plan is re-made with that margin (the
+  camera's obstacle clearance, the sight lines' clearance or the workspace distances) widened by
+  GROWTH times its shortfall plus MIN_WIDENING, at most ROUNDS times; a shortfall at an end
+  point is refused at once (no plan moves it), and a plan that still falls short is not
+  certified: the reason names the margin.
 - `robust_path`: the obstacle clearance is widened by the whole path allowance (the largest
   deviation bound) until the plan's own allowance is within it; the checks are added as well.
 """
@@ -15,10 +17,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
+import numpy as np
+
 from vsplan.estimation.uncertainty import Linearization
 from vsplan.path_checks import NEGLIGIBLE, path_checks, path_checks_apply
 from vsplan.path_deviation import DeviationBounds, deviation_bounds
 from vsplan.planner.state import Outcome, Planning
+from vsplan.polynomials import evaluate
+from vsplan.trajectory import line_decision_vector
 from vsplan.robust import with_allowance
 from vsplan.verification import Check, Verification
 
@@ -26,17 +32,56 @@ from vsplan.verification import Check, Verification
 ROUNDS = 3
 #: Margins are widened by this times the shortfall (or allowance) last measured (the new path moves).
 GROWTH = 1.1
-#: Kinds of the path checks that the obstacle clearance widens (the workspace's is widened apart).
-OBSTACLE_KINDS = ("obstacle_path", "occlusion_path")
+#: The least widening of a margin that falls short, problem units (1 mm in meters): a plan that
+#: rides its widened margin must not fall short again by the solver's round-off.
+MIN_WIDENING = 1e-3
+#: Kinds of the checks made here, each widening its own margin: the camera's obstacle clearance,
+#: the sight lines' clearance, the workspace distances.
+PATH_KINDS = ("obstacle_path", "occlusion_path", "workspace_path")
+
+
+def solve_with_path_checks(base: Planning, solve: Callable[[Planning], tuple[Planning, Outcome]]
+                           ) -> tuple[Planning, Outcome, float | None]:
+    """(run, outcome, allowance): `solve` of the base run and, in the robust modes, its path
+    checks (`path_allowance_step`). With `robust` the first plan is made with the camera's
+    clearance already widened by what the straight line predicts (`predicted_widening`), which
+    spares most plans a re-plan; when that plan is not certified, the base is solved as it is."""
+    predicted = predicted_widening(base)
+    if predicted > 0.0:
+        run, outcome = solve(replace(base, problem=with_allowance(base.problem, predicted), separation=None))
+        if outcome[0] == "certified":
+            return path_allowance_step(run, outcome, base, solve, predicted)
+    run, outcome = solve(base)
+    return path_allowance_step(run, outcome, base, solve)
+
+
+def predicted_widening(base: Planning) -> float:
+    """The camera clearance the path deviation is expected to need (`robust`, obstacles): for
+    each sphere that the straight line passes closer than its clearance plus the bound of ||d||
+    where it comes closest, that bound; the largest, or 0 (problem units)."""
+    p, lin = base.problem, base.est.linearization
+    if p.planner.uncertainty != "robust" or not p.obstacles or lin is None or base.family.n_free == 0:
+        return 0.0
+    line = base.coefficients(line_decision_vector(base.family))
+    bounds = deviation_bounds(p, lin, base.est.points_D, line, base.traj.rotation)
+    t = evaluate(line, bounds.a)
+    widening = 0.0
+    for ob in p.obstacles:
+        distance = np.linalg.norm(t - np.asarray(ob.center), axis=1)
+        i = int(np.argmin(distance))
+        if distance[i] - ob.radius - p.planner.obstacle_clearance < bounds.bounds[i, 0]:
+            widening = max(widening, float(bounds.bounds[i, 0]))
+    return widening if widening >= NEGLIGIBLE else 0.0
 
 
 def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
-                        resolve: Callable[[Planning], tuple[Planning, Outcome]]
+                        resolve: Callable[[Planning], tuple[Planning, Outcome]], widened: float = 0.0
                         ) -> tuple[Planning, Outcome, float | None]:
     """(run, outcome, allowance) of a plan in a robust mode with obstacles or a workspace: the
     outcome's verification with the path checks, the plan re-made by `resolve` from `base`
     with wider margins when they fall short (module docstring), and the path allowance (None
-    when nothing metric is uncertain or the plan is not certified)."""
+    when nothing metric is uncertain or the plan is not certified). `widened`: the camera's
+    clearance the outcome was already planned with beyond the base's."""
     p = base.problem
     lin = base.est.linearization
     if outcome[0] != "certified" or not path_checks_apply(p, lin):
@@ -48,16 +93,16 @@ def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
         run, outcome, bounds = whole_path_allowance(run, outcome, base, resolve, bounds)
         if outcome[0] != "certified":
             return run, outcome, bounds.allowance
-    return checked_along_path(run, outcome, base, resolve, bounds)
+    return checked_along_path(run, outcome, base, resolve, bounds, widened)
 
 
 def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
-                       resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds
-                       ) -> tuple[Planning, Outcome, float]:
-    """The outcome with the path checks; while one fails, the plan re-made with the obstacle
-    clearance and the workspace distances widened by GROWTH times their shortfalls."""
+                       resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds,
+                       widened: float = 0.0) -> tuple[Planning, Outcome, float]:
+    """The outcome with the path checks; while one fails, the plan re-made with each margin that
+    falls short widened (module docstring)."""
     p, units = base.problem, base.est.units
-    widen_obstacles = widen_workspace = 0.0
+    widen = {kind: 0.0 for kind in PATH_KINDS} | {"obstacle_path": widened}
     for attempt in range(ROUNDS + 1):
         checks = path_checks(p, base.est.uncertainty, bounds, run.est.points_D, run.coefficients(outcome[2]),
                              run.traj.rotation)
@@ -65,7 +110,7 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         failed = [c for c in checks if not c.passed]
         if not failed:
             note = (f"; with the path deviation (up to {length(bounds.allowance, units)}, linearized 99 %) "
-                    f"the real run keeps its margins ({describe_widening(widen_obstacles, widen_workspace, units)})")
+                    f"the real run keeps its margins ({describe_widening(widen, units)})")
             return run, (outcome[0], outcome[1] + note, *outcome[2:]), bounds.allowance
         ends = [c for c in failed if c.at in (0.0, 1.0)]
         if ends:
@@ -75,14 +120,15 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
                          "its end points", *outcome[2:]), bounds.allowance
         if attempt == ROUNDS:
             break
-        widen_obstacles += GROWTH * shortfall(failed, OBSTACLE_KINDS)
-        widen_workspace += GROWTH * shortfall(failed, ("workspace_path",))
-        run, outcome = resolve(replace(base, problem=with_allowance(p, widen_obstacles, widen_workspace),
-                                       separation=None))
+        for kind in PATH_KINDS:
+            missing = shortfall(failed, kind)
+            widen[kind] += GROWTH * missing + MIN_WIDENING if missing > 0 else 0.0
+        widened = with_allowance(p, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
+        run, outcome = resolve(replace(base, problem=widened, separation=None))
         if outcome[0] != "certified":
             return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, with the "
                          "path deviation, linearized 99 %) and no plan was certified with "
-                         f"{describe_widening(widen_obstacles, widen_workspace, units)}: {outcome[1]}",
+                         f"{describe_widening(widen, units)}: {outcome[1]}",
                          *outcome[2:]), bounds.allowance
         bounds = measured(run, outcome, base.est.linearization)
     return run, ("infeasible", f"the real path may break a margin after {ROUNDS} re-plans with wider margins "
@@ -97,7 +143,7 @@ def whole_path_allowance(run: Planning, outcome: Outcome, base: Planning,
     p, units = base.problem, base.est.units
     for _ in range(ROUNDS):
         asked = GROWTH * bounds.allowance
-        run, outcome = resolve(replace(base, problem=with_allowance(p, asked), separation=None))
+        run, outcome = resolve(replace(base, problem=with_allowance(p, asked, sight=asked), separation=None))
         if outcome[0] != "certified":
             return run, (outcome[0], f"with a path allowance of {length(asked, units)} added to the "
                          f"obstacle clearance (planner.uncertainty: robust_path): {outcome[1]}",
@@ -123,19 +169,19 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
     return (*outcome[:3], Verification(kept + checks))
 
 
-#: Kinds of the checks made here.
-PATH_KINDS = OBSTACLE_KINDS + ("workspace_path",)
+def shortfall(failed: list[Check], kind: str) -> float:
+    """The largest required - value among the failed checks of the kind (0 without one)."""
+    return max([c.required - c.value for c in failed if c.kind == kind], default=0.0)
 
 
-def shortfall(failed: list[Check], kinds: tuple[str, ...]) -> float:
-    """The largest required - value among the failed checks of the kinds (0 without one)."""
-    return max([c.required - c.value for c in failed if c.kind in kinds], default=0.0)
+#: The margin each kind widens, in words.
+MARGIN_NAMES = {"obstacle_path": "the obstacle clearance", "occlusion_path": "the sight-line clearance",
+                "workspace_path": "the workspace distances"}
 
 
-def describe_widening(obstacles: float, workspace: float, units: str) -> str:
+def describe_widening(widen: dict, units: str) -> str:
     """The margins' widening in words."""
-    parts = ([f"the obstacle clearance widened by {length(obstacles, units)}"] if obstacles else []) + (
-        [f"the workspace distances widened by {length(workspace, units)}"] if workspace else [])
+    parts = [f"{MARGIN_NAMES[kind]} widened by {length(value, units)}" for kind, value in widen.items() if value]
     return " and ".join(parts) or "as planned"
 
 
