@@ -62,7 +62,7 @@ def test_fixed_sight_line_family_is_exact(start, point, center, radius):
     lines keep the clearance (up to rounding at the boundary)."""
     t = np.array([start, -start])  # from `start` to the origin, as every plan ends
     problem = SimpleNamespace(obstacles=[SimpleNamespace(center=tuple(center), radius=radius)],
-                              planner=SimpleNamespace(occlusion=True, obstacle_clearance=0.01))
+                              planner=SimpleNamespace(occlusion=True, obstacle_clearance=0.01, sight_clearance=0.01))
     family = fixed_sight_line_family(problem, point[None], TrajectoryData(t, np.zeros((6, 0)), np.zeros((2, 4))))
     lowest = polynomial_minima(family.coefficients(np.zeros(0)))[0].min()
     gap = sight_line_minimum(t, point, center)[0] - inflated_radius(problem, radius)

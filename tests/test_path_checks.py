@@ -99,7 +99,7 @@ def random_problem(seed: int):
     return problem_from_dict(d), scene
 
 
-@pytest.mark.parametrize("seed", [1, 2, 5, 12, 15])
+@pytest.mark.parametrize("seed", [1, 2, 3, 5, 12, 15])
 def test_random_scenes_certified_by_default_keep_their_clearance_in_reality(seed):
     problem, scene = random_problem(seed)
     result = plan(problem)
@@ -111,10 +111,10 @@ def test_random_scenes_certified_by_default_keep_their_clearance_in_reality(seed
         assert "path deviation" in result.reason
 
 
-@pytest.mark.parametrize("seed", [1, 15])
+@pytest.mark.parametrize("seed", [1, 3])
 def test_the_nominal_plans_of_those_scenes_break_their_clearance_in_reality(seed):
     """The known answer that makes the test above able to fail: certified for the estimate, the
-    camera that really sees the tracked images comes within the 10 mm (8.3 and 7.5 mm)."""
+    camera that really sees the tracked images comes within the 10 mm (8.3 and 7.9 mm)."""
     problem, scene = random_problem(seed)
     nominal = plan(with_planner(problem, uncertainty="nominal"))
     assert nominal.certified
