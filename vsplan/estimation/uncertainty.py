@@ -210,7 +210,7 @@ def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rot
     k0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     focal_rel, principal_px = problem.calibration_uncertainty
     J, Jk = residual_jacobians(K, *geometry(theta0), dP, rotation)
-    N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10)  # by SVD: the eigh of hermitian=True is 10-100x slower with threaded BLAS
+    N_inv = normal_inverse(J)
     box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
     shift = -(N_inv @ (J.T @ Jk)) * box
     residual = view_residuals(problem, geometry, theta0, k0)
@@ -241,6 +241,18 @@ def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: n
     K = intrinsics_of(k, problem.intrinsics[0, 1])
     return np.concatenate([(project(K, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
                            (project(K, R, t, P)[0] - problem.points_initial).ravel()])
+
+
+#: Parameters up to which (J'J)^+ is taken by SVD rather than by the symmetric eigensolver.
+SVD_MAX_PARAMETERS = 64
+
+
+def normal_inverse(J: np.ndarray) -> np.ndarray:
+    """(J'J)^+ (relative cutoff 1e-10). Small systems by SVD: with a threaded BLAS on a loaded
+    machine the symmetric eigensolver took 2-18 ms on 33 parameters (0.2 ms by SVD); from
+    SVD_MAX_PARAMETERS on by it (twice as fast as SVD at 438 parameters, one thread)."""
+    N = J.T @ J
+    return np.linalg.pinv(N, rcond=1e-10, hermitian=N.shape[0] > SVD_MAX_PARAMETERS)
 
 
 def residual_jacobians(K: np.ndarray, R: np.ndarray, t: np.ndarray, P: np.ndarray, dP: np.ndarray,
