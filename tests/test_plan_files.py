@@ -68,7 +68,7 @@ def test_a_plan_file_verifies_from_the_file_alone(capsys, tmp_path, fig1_plan):
     assert code == 0, out + err
     assert out.splitlines()[-1] == "certificate  HOLDS"
     depth = fig1_plan.margins["min_depth"]
-    assert f"  depth        {depth:>10.4g} m" in out
+    assert f"  {'depth':<15}{depth:>10.4g} m" in out
     assert f"{len(fig1_plan.checks)} of {len(fig1_plan.checks)} checks pass" in out
 
 
