@@ -1,6 +1,7 @@
 """Sight lines from the camera center to the target points (issue 9, item 3): the exact check,
 the planner's certificate, and the end points."""
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -130,6 +131,40 @@ def test_fig1_stays_certified_with_its_sight_lines(fig1_plan):
     assert fig1_plan.planner["occlusion"] is True
 
 
+@pytest.mark.parametrize("seed", [4, 5, 7])
+def test_noisy_fig1_with_its_model_is_certified_with_clear_sight_lines(seed):
+    """1 px of noise, the dice's model given (scale range about +-0.6 %): these seeds were
+    infeasible while the first sight-line normals cleared the points at the estimate's scale
+    only (at the range's upper end they did not, a negative constant in the program). The real
+    path's sight lines keep the clearance too (the path deviation, vsplan.path_checks)."""
+    problem = problem_from_dict(replace(fig1_scene(), model=True).to_problem(1.0, None, seed))
+    result = plan(problem)
+    assert result.status == "certified"
+    assert result.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
+    assert result.margins["min_path_sight_line_clearance"] >= problem.planner.obstacle_clearance
+
+
+def test_first_sight_line_normals_clear_the_points_at_every_certified_scale():
+    """Scales 0.97 and 1.03 (a 6 % range): every (piece, point) normal has the point on its
+    side at both, and the fallback radius about the first center implies both."""
+    from vsplan.planner.occlusion import initial_sight_lines, robust_radius
+    from vsplan.robust import scaled_problem
+    d = fig1_scene().to_problem()
+    problem = problem_from_dict(d)
+    est = estimate(problem)
+    problems = [scaled_problem(problem, s) for s in (0.97, 1.03)]
+    radius = robust_radius(problems, 0)
+    c = np.asarray(problems[0].obstacles[0].center)
+    assert radius == pytest.approx(inflated_radius(problems[1], problems[1].obstacles[0].radius)
+                                   + np.linalg.norm(np.asarray(problems[1].obstacles[0].center) - c))
+    line = np.array([est.t_ini, -est.t_ini])
+    normals, breaks = initial_sight_lines(problems, est.points_D, line, [np.linspace(0, 1, 17)])
+    for q in problems:
+        ob = q.obstacles[0]
+        slack = np.einsum("pix,ix->pi", normals[0], est.points_D - np.asarray(ob.center)) - inflated_radius(q, ob.radius)
+        assert slack.min() >= 0.0
+
+
 def test_fig3_cubic_is_refused_because_it_sees_point_8_through_sphere_1():
     problem = problem_from_dict(fig3_scene().to_problem())
     assert problem.planner.occlusion is False  # the paper's problem: the camera only
@@ -184,3 +219,72 @@ def test_fig2_free_model_run_never_sees_a_dot_through_the_sphere(tmp_path):
     gaps = [segment_distances(ob[:3], X[None, :3, 3], q)[0] - ob[3]
             for X in log["X_DC"] for ob in log["obstacles"] for q in log["points_D"]]
     assert min(gaps) > 0.0 and summary["frames_with_lost_features"] == 0
+
+
+def test_freed_rotation_steps_carry_the_sight_lines():
+    """Fig. 1 with a 60 px image margin: freeing the rotation (gamma = 2) shortens the certified
+    gamma = 1 path. A step without the sight lines' half-spaces moves the sight line to point 8
+    to 8.3 mm of the sphere (10 mm required) and is refused, so nothing improves; with them the
+    step is certified and every accepted iterate keeps every sight line clear."""
+    from vsplan.planner.planning import optimize, start_planning
+    from vsplan.planner.rotation_scp import START, free_rotation
+    problem = with_planner(problem_from_dict(fig1_scene().to_problem()), rotation_degree=2, margin_px=60.0)
+    run = start_planning(problem)
+    status, _, x, verification = optimize(run)
+    assert status == "certified" and run.separation[2] is not None
+    best, rot = free_rotation(run, 2, x, verification)
+    assert best.certified and best.detail != START and best.cost < rot.iterates[0].cost - 1e-3
+    c, radius = np.asarray(problem.obstacles[0].center), problem.obstacles[0].radius
+    for it in rot.iterates:
+        assert it.verification.worst("occlusion").value >= problem.planner.obstacle_clearance
+        for q in run.est.points_D:
+            assert sampled_minimum(rot.coefficients(it.x), q, c)[0] - radius >= problem.planner.obstacle_clearance - 1e-9
+    run.separation = (*run.separation[:2], None)  # the same planes, the sight lines left out of the steps
+    unguarded, _ = free_rotation(run, 2, x, verification)
+    assert unguarded.detail == START  # every step occluded a sight line and was refused
+    freed = plan(problem)
+    assert freed.status == "certified" and "accepted sequential steps" in freed.reason
+    assert freed.margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1), st.booleans())
+def test_closest_hull_points_match_nonnegative_least_squares(seed, thin):
+    """The batched closest points of the hulls against scipy's NNLS on barycentric weights
+    (a heavily weighted sum-to-one row), also for the thin hulls of a short arc and a far point."""
+    from scipy.optimize import nnls
+
+    from vsplan.planner.occlusion import closest_hull_points
+    rng = np.random.default_rng(seed)
+    vertices = rng.normal(size=(8, 6, 3))
+    if thin:
+        a = np.linspace(0.0, 1.0, 5)[None, :, None]
+        vertices[:, :5] = rng.normal(size=(8, 1, 3)) + 0.01 * a * rng.normal(size=(8, 1, 3)) + 1e-4 * a ** 2
+    center = 0.5 * rng.normal(size=3)
+    got = closest_hull_points(vertices, center)
+    for v, x in zip(vertices, got):
+        rel = v - center
+        weight = 1e3 * (1.0 + np.abs(rel).max())
+        w, _ = nnls(np.vstack([rel.T, np.full(len(rel), weight)]), np.array([0.0, 0.0, 0.0, weight]))
+        expected = np.linalg.norm(rel.T @ (w / w.sum()))
+        assert np.linalg.norm(x - center) == pytest.approx(expected, rel=1e-6, abs=1e-9)
+
+
+def test_fig1_tries_the_side_that_keeps_the_sight_lines_clear_first(fig1_problem, fig1_plan):
+    """The natural detour side of Fig. 1 (bend 0) sees points through the sphere: the two sides
+    that keep the sight lines clear are tried first, then the others by their clearance, and
+    the plan takes four convex programs (a camera-only step, then three with the sight lines,
+    the active set kept), not seven."""
+    from vsplan.planner.occlusion import clear_sides_first, detour_reference, sampled_sight_line_clearance
+    from vsplan.planner.planning import start_planning
+    from vsplan.planner.separation import initial_separation
+    run = start_planning(fig1_problem)
+    sides = [initial_separation(run, 16, bend) for bend in range(4)]
+    clearance = [sampled_sight_line_clearance(fig1_problem, run.est.points_D,
+                                              run.coefficients(detour_reference(fig1_problem, run.family, *s)))
+                 for s in sides]
+    assert clearance[3] < clearance[0] < 0.0 < clearance[1] and clearance[2] > 0.0
+    ordered = clear_sides_first(fig1_problem, run.family, run.est.points_D, sides)
+    assert [next(j for j, s in enumerate(sides) if s is side) for side in ordered] == [1, 2, 0, 3]
+    assert fig1_plan.status == "certified" and fig1_plan.solver["steps"] == 4
+    assert fig1_plan.margins["min_sight_line_clearance"] == pytest.approx(0.0102226, abs=1e-6)

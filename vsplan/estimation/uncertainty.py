@@ -14,7 +14,9 @@ error are propagated to first order:
   S dk with S = -(J'J)^+ J' dr/dk, so q moves by at most the largest ||g S dk|| over the box,
   attained at a corner (`box_worst_move`; sum_j |g' S_j| |dk_j| for a scalar).
 
-The two half-widths are added. The quantities: the scene's scale (log of the RMS distance of the
+Both Jacobians are analytic (`residual_jacobians`: the pinhole projection's derivatives through
+d points_D / d theta), and so are those of the quantities (`quantity_jacobian`). The two
+half-widths are added. The quantities: the scene's scale (log of the RMS distance of the
 points from the desired camera center; metric problems only, since in the normalized unit
 ||t_ini|| = 1 a similarity has no scale left), the rotation of the initial view (rotation vector)
 and the direction of t_ini. The scale gives `scale_range` = [exp(-w), exp(w)] for s = estimated
@@ -35,11 +37,14 @@ from scipy.stats import chi2
 
 from vsplan.estimation.ambiguity import (CONFIDENCE, degrees_of_freedom, effective_variance,
                                          model_degrees_of_freedom)
+from vsplan.estimation.jacobians import cross_matrices, residual_jacobians
 from vsplan.geometry import project
 from vsplan.problem import Problem
 
-#: Relative step of the forward differences (parameters and intrinsics).
+#: Relative step of the forward differences (`jacobian`).
 STEP = 1e-7
+#: Relative step of the central differences of the scene's log scale in the points.
+SCALE_STEP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -86,6 +91,7 @@ class Linearization:
         rotation: the entries of theta that are the initial view's rotation-vector error.
         J, Jk: the residuals' Jacobians in theta and in k.
         sigma2: sigma_eff^2, px^2.
+        dP: (n, 3, p) d points_D / d theta at theta0 (t_ini is the last three entries).
     """
 
     geometry: Callable
@@ -99,6 +105,7 @@ class Linearization:
     J: np.ndarray
     Jk: np.ndarray
     sigma2: float
+    dP: np.ndarray | None = None
 
 
 def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarray,
@@ -157,8 +164,10 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
         i, j = problem.scale["points"]
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
 
+    dP = np.zeros((n, 3, theta0.size))  # d points / d theta: the first 3n entries are the points
+    dP[np.arange(n)[:, None], np.arange(3)[None], 3 * np.arange(n)[:, None] + np.arange(3)[None]] = 1.0
     return _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
-                          scene_scale if metric else None)
+                          scene_scale if metric else None, dP)
 
 
 def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
@@ -178,30 +187,36 @@ def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, 
     def scene_scale(points):
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1)))
 
-    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), dof, scene_scale)
+    dP = np.zeros((len(points_D), 3, theta0.size))  # d points / d theta at theta0
+    dP[known, :, 0:3] = -cross_matrices(points_D[known] - center)
+    dP[known, :, 3:6] = np.eye(3)
+    free = np.flatnonzero(~known)
+    dP[free[:, None], np.arange(3)[None], 6 + 3 * np.arange(m)[:, None] + np.arange(3)[None]] = 1.0
+    return _linearization(problem, geometry, theta0, slice(6 + 3 * m, 9 + 3 * m), dof, scene_scale, dP)
 
 
 def _linearization(problem: Problem, geometry: Callable, theta0: np.ndarray, rotation: slice,
-                   dof: int, scene_scale: Callable | None) -> Linearization:
+                   dof: int, scene_scale: Callable | None, dP: np.ndarray) -> Linearization:
     """J, the noise covariance and the calibration box's shift of theta (module docstring).
 
     Args:
         geometry: theta -> (R_ini, t_ini, points_D), with R_ini = exp([w]x) R_ini_hat for the
-            entries w = theta[rotation] (so that they are the rotation vector of the error).
-        theta0: the estimate's parameters.
+            entries w = theta[rotation] (so that they are the rotation vector of the error) and
+            t_ini the last three entries of theta.
+        theta0: the estimate's parameters (w = 0).
         dof: the residuals' degrees of freedom (for `noise_variance`).
+        dP: (n, 3, p) d points_D / d theta at theta0.
     """
     K = problem.intrinsics
     k0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     focal_rel, principal_px = problem.calibration_uncertainty
-    J = jacobian(lambda th: view_residuals(problem, geometry, th, k0), theta0)
-    Jk = jacobian(lambda k: view_residuals(problem, geometry, theta0, k), k0)
-    N_inv = np.linalg.pinv(J.T @ J, rcond=1e-10, hermitian=True)
+    J, Jk = residual_jacobians(K, *geometry(theta0), dP, rotation)
+    N_inv = normal_inverse(J)
     box = np.array([focal_rel * k0[0], focal_rel * k0[1], principal_px, principal_px])
     shift = -(N_inv @ (J.T @ Jk)) * box
     residual = view_residuals(problem, geometry, theta0, k0)
     sigma2 = noise_variance(problem.noise_px, residual, J, N_inv, Jk * box + J @ shift, dof)
-    return Linearization(geometry, theta0, k0, sigma2 * N_inv, shift, box, scene_scale, rotation, J, Jk, sigma2)
+    return Linearization(geometry, theta0, k0, sigma2 * N_inv, shift, box, scene_scale, rotation, J, Jk, sigma2, dP)
 
 
 def noise_variance(noise_px: float, residual: np.ndarray, J: np.ndarray, N_inv: np.ndarray,
@@ -227,6 +242,18 @@ def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: n
     K = intrinsics_of(k, problem.intrinsics[0, 1])
     return np.concatenate([(project(K, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
                            (project(K, R, t, P)[0] - problem.points_initial).ravel()])
+
+
+#: Parameters up to which (J'J)^+ is taken by SVD rather than by the symmetric eigensolver.
+SVD_MAX_PARAMETERS = 64
+
+
+def normal_inverse(J: np.ndarray) -> np.ndarray:
+    """(J'J)^+ (relative cutoff 1e-10). Small systems by SVD: with a threaded BLAS on a loaded
+    machine the symmetric eigensolver took 2-18 ms on 33 parameters (0.2 ms by SVD); from
+    SVD_MAX_PARAMETERS on by it (twice as fast as SVD at 438 parameters, one thread)."""
+    N = J.T @ J
+    return np.linalg.pinv(N, rcond=1e-10, hermitian=N.shape[0] > SVD_MAX_PARAMETERS)
 
 
 def intrinsics_of(k: np.ndarray, skew: float = 0.0) -> np.ndarray:
@@ -266,16 +293,7 @@ def box_worst_move(moved: np.ndarray) -> np.ndarray:
 
 def summarize(problem: Problem, lin: Linearization, t0: np.ndarray) -> Uncertainty:
     """The Uncertainty of an error model: scale range, rotation, direction, image bound."""
-    def quantities(theta):
-        _, t, P = lin.geometry(theta)
-        q = [theta[lin.rotation]]
-        if np.linalg.norm(t0) > 0:
-            q.append(_tangent_basis(t0).T @ (t / np.linalg.norm(t)))
-        if lin.scene_scale is not None:
-            q.append([np.log(lin.scene_scale(P))])
-        return np.concatenate(q)
-
-    G = jacobian(quantities, lin.theta0)
+    G = quantity_jacobian(lin, t0)
     rotation = half_width(G[0:3], lin)
     direction = half_width(G[3:5], lin) if np.linalg.norm(t0) > 0 else 0.0
     log_scale = half_width(G[-1:], lin) if lin.scene_scale is not None else 0.0
@@ -285,6 +303,30 @@ def summarize(problem: Problem, lin: Linearization, t0: np.ndarray) -> Uncertain
                        tuple(float(v) for v in problem.calibration_uncertainty))
 
 
+def quantity_jacobian(lin: Linearization, t0: np.ndarray) -> np.ndarray:
+    """d q / d theta at theta0 for q = (the initial view's rotation vector, the direction of
+    t_ini in the tangent basis of t0 (when t0 != 0), the log of the scene's scale (metric)):
+    the rotation rows select w, the direction rows are B'(I - u u') / ||t||, the scale row is
+    the gradient of log scene_scale in the points (central differences on the points alone,
+    cheap) times d points / d theta."""
+    p = lin.theta0.size
+    rows = [np.eye(p)[lin.rotation]]
+    _, t, P = lin.geometry(lin.theta0)
+    if np.linalg.norm(t0) > 0:
+        u = t / np.linalg.norm(t)
+        direction = np.zeros((2, p))
+        direction[:, p - 3:] = _tangent_basis(t0).T @ (np.eye(3) - np.outer(u, u)) / np.linalg.norm(t)
+        rows.append(direction)
+    if lin.scene_scale is not None:
+        shape = P.shape
+        flat = P.ravel()
+        steps = np.eye(flat.size) * (SCALE_STEP * np.maximum(1.0, np.abs(flat)))[:, None]
+        gradient = [np.log(lin.scene_scale((flat + e).reshape(shape)) / lin.scene_scale((flat - e).reshape(shape)))
+                    / (2.0 * e.max()) for e in steps]
+        rows.append(np.array(gradient) @ lin.dP.reshape(P.size, p))
+    return np.vstack(rows)
+
+
 def _image_bound(lin: Linearization) -> float:
     """Largest 99 % displacement of a fitted image point: its 2-D noise ellipse's long axis,
     plus the calibration box's move of the refit images ((I - J N^+ J') dr/dk), pixels."""
@@ -292,7 +334,9 @@ def _image_bound(lin: Linearization) -> float:
     Jp = lin.J.reshape(points, 2, -1)
     C = np.einsum("aip,ajp->aij", (lin.J @ lin.cov).reshape(points, 2, -1), Jp)  # 2x2 blocks of J cov J'
 
-    noise = np.sqrt(chi2.ppf(CONFIDENCE, 2)) * np.sqrt(np.maximum(np.linalg.eigvalsh(C)[:, -1], 0.0))
+    half_trace, half_gap = 0.5 * (C[:, 0, 0] + C[:, 1, 1]), 0.5 * (C[:, 0, 0] - C[:, 1, 1])
+    largest = half_trace + np.hypot(half_gap, C[:, 0, 1])  # of each symmetric 2x2 block
+    noise = np.sqrt(chi2.ppf(CONFIDENCE, 2)) * np.sqrt(np.maximum(largest, 0.0))
     moved = lin.Jk * lin.box + lin.J @ lin.shift  # (2 points, 4)
     calib = np.linalg.norm(np.abs(moved).reshape(points, 2, -1).sum(axis=2), axis=1)
     return float((noise + calib).max())

@@ -58,6 +58,8 @@ class Step:
         verification: independent check of the extracted trajectory (None unless solved).
         certificates: {"sos": count, "bernstein": count} of the constraints.
         timed_out: the solver stopped at the planner's time limit.
+        active: per family, the members certified in the SDP (the others by Bernstein), once
+            certified by `convex_step.solve_step`.
     """
 
     status: str
@@ -67,6 +69,7 @@ class Step:
     verification: Verification | None = None
     certificates: dict = field(default_factory=dict)
     timed_out: bool = False
+    active: list | None = None
 
     @property
     def certified(self) -> bool:
@@ -86,9 +89,10 @@ class Planning:
         timer: time spent per phase.
         steps: convex programs solved so far.
         certificates: certificate counts of the concluding step.
-        separation: the obstacles' separating planes (normals, breaks) of the best certified
-            step (None without obstacles, without a certified step, or without free
-            coefficients, where the exact distance polynomials are certified instead).
+        separation: the obstacles' separating planes (normals, breaks, sight lines) of the
+            best certified step, the sight lines' normals as `occlusion.SightLines` (None
+            without planner.occlusion); None without obstacles, without a certified step, or
+            without free coefficients, where the exact distance polynomials are certified instead.
     """
 
     problem: Problem
