@@ -22,9 +22,9 @@ from vsplan.geometry import aligned_euler_parameters
 from vsplan.planner.allowance import solve_with_path_checks
 from vsplan.planner.convex_step import solve_step
 from vsplan.planner.endpoints import endpoint_failure
-from vsplan.planner.families import constraint_families, fixed_trajectory_families, labeled, scaled_problems
-from vsplan.planner.occlusion import (clear_sides_first, initial_sight_lines, occluding, occlusion_families,
-                                      reaimed_sight_lines)
+from vsplan.planner.families import (constraint_families, fixed_trajectory_families, scaled_problems,
+                                     sight_line_families)
+from vsplan.planner.occlusion import clear_sides_first, initial_sight_lines, occluding, reaimed_sight_lines
 from vsplan.planner.rotation_scp import freed_rotation
 from vsplan.planner.separation import (BENDS, OBSTACLE_PIECES, initial_separation,
                                        obstacle_families, reaimed_normals)
@@ -155,7 +155,7 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
             [q for _, q, _ in scaled_problems(run.problem, run.est)], points, run.coefficients(last.x), breaks)
     for _ in range(run.problem.planner.max_iterations):
         last = solve_step(run, fixed + obstacle_families(run, normals, breaks)
-                          + sight_line_families(run, points, sight), x_ref,
+                          + sight_line_families(run.problem, run.est, run.traj, sight), x_ref,
                           warm=None if last is None else last.active)
         if not last.certified:
             break
@@ -169,13 +169,6 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
                                     points, last.x, sight)
         normals = reaimed_normals(run, last.x, normals, breaks)
     return best, last
-
-
-def sight_line_families(run: Planning, points: np.ndarray, sight) -> list[PolynomialFamily]:
-    """The sight lines' half-spaces (`occlusion.occlusion_families`) at every certified scale:
-    the same planes for the spheres as the estimate sees them at each end (vsplan.robust)."""
-    return [labeled(f, s, count) for s, q, count in scaled_problems(run.problem, run.est)
-            for f in occlusion_families(q, run.traj, points, sight)]
 
 
 def conclude(run: Planning, step: Step) -> Outcome:
