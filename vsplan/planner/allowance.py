@@ -23,6 +23,7 @@ import numpy as np
 from vsplan.estimation.uncertainty import Linearization
 from vsplan.path_checks import NEGLIGIBLE, path_checks, path_checks_apply
 from vsplan.path_deviation import DeviationBounds, deviation_bounds
+from vsplan.planner.endpoints import endpoint_failure
 from vsplan.planner.state import Outcome, Planning
 from vsplan.polynomials import evaluate
 from vsplan.trajectory import line_decision_vector
@@ -121,12 +122,16 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
                          "its end points", *outcome[2:]), bounds.allowance
         if attempt == ROUNDS:
             break
+        wanted = dict(widen)
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
             if missing > 0:  # beyond what the plan already keeps, so that it must move
-                widen[kind] += exact_slack(outcome[3], EXACT_KIND[kind]) + GROWTH * missing + MIN_WIDENING
-        wider = with_allowance(p, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
-        run, outcome = resolve(replace(base, problem=wider, separation=None))
+                wanted[kind] += exact_slack(outcome[3], EXACT_KIND[kind]) + GROWTH * missing + MIN_WIDENING
+        widen = within_end_points(base, widen, wanted)
+        if widen is None:
+            return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, linearized "
+                         "99 %), and the end views leave no room to widen it", *outcome[2:]), bounds.allowance
+        run, outcome = resolve(replace(base, problem=widened_problem(p, widen), separation=None))
         if outcome[0] != "certified":
             return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, "
                          "linearized 99 %) and no plan was certified with "
@@ -135,6 +140,38 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         bounds = measured(run, outcome, base.est.linearization)
     return run, ("infeasible", f"the real path may break a margin after {ROUNDS} re-plans with wider margins "
                  f"({failed[0].describe()}, linearized 99 %)", *outcome[2:]), bounds.allowance
+
+
+def widened_problem(problem, widen: dict):
+    """The problem with each margin widened by its entry of `widen` (problem units)."""
+    return with_allowance(problem, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
+
+
+#: Bisection steps that fit a widening within what the end views keep.
+END_BISECTIONS = 8
+
+
+def within_end_points(base: Planning, current: dict, wanted: dict) -> dict | None:
+    """The widening `wanted`, each margin's increase over `current` cut back (by bisection)
+    until the end views still meet it (vsplan.planner.endpoints: an end view that fails a
+    margin makes every re-plan infeasible); None when no margin that falls short can grow."""
+    def fits(widen):
+        return endpoint_failure(widened_problem(base.problem, widen), base.est, base.traj) is None
+
+    def grown(kind, fraction):
+        return current | {kind: current[kind] + fraction * (wanted[kind] - current[kind])}
+
+    out = dict(current)
+    for kind in (k for k in PATH_KINDS if wanted[k] > current[k]):
+        fraction = 1.0
+        if not fits(grown(kind, 1.0)):
+            lo, hi = 0.0, 1.0
+            for _ in range(END_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if fits(grown(kind, mid)) else (lo, mid)
+            fraction = lo
+        out[kind] = grown(kind, fraction)[kind]
+    return None if out == current or not fits(out) else out
 
 
 def whole_path_allowance(run: Planning, outcome: Outcome, base: Planning,
