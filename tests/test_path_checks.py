@@ -9,6 +9,7 @@ refused.
 """
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,7 +21,9 @@ from vsplan.estimation.uncertainty import box_worst_move
 from vsplan.examples import fig1_scene, random_sphere_problem
 from vsplan.ground_truth import tracked_clearance
 from vsplan.path_checks import path_checks
-from vsplan.path_deviation import DeviationBounds
+from vsplan.estimation.uncertainty import linearize
+from vsplan.path_deviation import DeviationBounds, deviation_bounds
+from vsplan.plan_verification import audit_plan_file
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 from vsplan.estimation.uncertainty import Uncertainty
@@ -43,7 +46,8 @@ def bounds_with(moved: np.ndarray, spread: np.ndarray | None = None, samples: in
     spread = np.zeros((3, 3)) if spread is None else spread
     S = np.broadcast_to(spread, (samples, 1, 3, 3))
     M = np.broadcast_to(moved, (samples, 1, 3, 4))
-    return DeviationBounds(np.linspace(0, 1, samples), np.full((samples, 1), box_worst_move(moved)), S, M)
+    return DeviationBounds(np.linspace(0, 1, samples), np.full((samples, 1), box_worst_move(moved)), S, M,
+                           np.zeros((1, 3, 3)), np.zeros((1, 3, 4)))
 
 
 def test_the_bound_along_a_direction_is_the_exact_worst_corner_plus_the_noise():
@@ -148,3 +152,54 @@ def test_a_workspace_half_space_loses_the_bound_along_its_direction():
         (check,) = [c for c in path_checks(problem, Uncertainty(), bounds_with(moved), np.zeros((0, 3)),
                                            translation, rotation) if c.kind == "workspace_path"]
         assert check.value == pytest.approx(expected, abs=1e-9) and check.index == 0
+
+
+def test_the_bound_at_a_sample_is_its_own_and_between_samples_the_larger():
+    """d(1) = 0 at the goal: the envelope there must be that sample's own bound, not its
+    neighbor's."""
+    b = DeviationBounds(np.linspace(0, 1, 5), np.array([[4.0], [3.0], [2.0], [1.0], [0.0]]),
+                        np.zeros((5, 1, 3, 3)), np.zeros((5, 1, 3, 4)), np.zeros((1, 3, 3)), np.zeros((1, 3, 4)))
+    np.testing.assert_array_equal(b.envelope(np.array([0.0, 0.25, 1.0]))[:, 0], [4.0, 3.0, 0.0])
+    np.testing.assert_array_equal(b.envelope(np.array([0.1, 0.9, 0.999]))[:, 0], [4.0, 1.0, 1.0])
+
+
+def two_view_problem():
+    """Fig. 1 without the model, its CAD pair giving meters, 1 px noise, K_hat in a box."""
+    d = fig1_scene().to_problem(1.0, None, 3)
+    d["calibration_uncertainty"] = {"focal_rel": 0.03, "principal_px": 6}
+    return with_planner(problem_from_dict(d), on_ambiguity="best")
+
+
+@pytest.mark.parametrize("metric", [True, False])
+def test_the_two_view_deviation_does_not_depend_on_the_scale_gauge(metric):
+    """A two-view estimate fixes its scale only by the CAD pair (or ||t_ini|| = 1): adding
+    uncertainty along the pure-scale direction of its parameters (points and t_ini scaled
+    together, which no image sees) must not change the path deviation's bounds."""
+    problem = two_view_problem()
+    if not metric:
+        problem = problem_from_dict({k: v for k, v in problem.to_dict().items() if k not in ("scale", "obstacles")})
+    result = plan(with_planner(problem, uncertainty="nominal", occlusion=False))
+    lin = linearize(problem, result.estimation["method"], result.rotation_at(0.0), result.translation[0],
+                    result.points_D)
+    assert lin.unit is not None and (lin.scene_scale is not None) == metric
+    gauge = np.concatenate([result.points_D.ravel(), np.zeros(3), result.translation[0]])
+    assert np.abs(lin.J @ gauge).max() < 1e-6 * np.abs(lin.J).max()  # no image sees it
+    loose = replace(lin, cov=lin.cov + 0.01 * np.outer(gauge, gauge), shift=lin.shift + 0.1 * gauge[:, None])
+    tight, wide = (deviation_bounds(problem, m, result.points_D, result.translation, result.rotation)
+                   for m in (lin, loose))
+    assert tight.allowance > 0
+    # (without the unit factor the gauge's 0.1 per box axis alone moves the bounds by about 10 cm)
+    np.testing.assert_allclose(wide.bounds, tight.bounds, rtol=2e-3, atol=1e-6)
+    np.testing.assert_allclose(wide.target_moved, tight.target_moved, rtol=2e-3, atol=1e-5)
+
+
+def test_plans_refused_by_the_path_checks_verify_from_their_file(tmp_path):
+    """A refused plan carries the path check that refused it; `vsplan verify` recomputes the same
+    checks (count, kinds, minima), and a certified one's hold."""
+    for seed in (1, 3, 12):
+        problem, _ = random_problem(seed)
+        result = plan(problem)
+        result.save(tmp_path / f"plan_{seed}.json")
+        audit = audit_plan_file(tmp_path / f"plan_{seed}.json")
+        assert audit.disagreements == [], (seed, audit.disagreements)
+        assert audit.holds == result.certified

@@ -1,5 +1,5 @@
 """The real run's margins with the path deviation: what `planner.uncertainty: robust` checks
-beyond the scale range (docs/method.md, "Beyond the scale: the path allowance").
+beyond the scale range (docs/method.md, "Beyond the scale: the path deviation").
 
 At a scale s of the range (vsplan.robust) the camera center and the camera points o_j follow
 x_j(a) = t(a) / s + R(a) o_j + d_j(a) relative to the real target, the deviation d_j bounded to
@@ -11,11 +11,13 @@ first order by vsplan.path_deviation. At DENSE abscissae and every verification 
   function's exact worst corner of the calibration box plus its 99 % noise interval);
 - the sight line from the camera center to a target point q_i / s: with p* its point closest to
   c and u the unit vector from c to p*, every point of the segment has u'(p - c) >= ||p* - c||;
-  moving the camera end by d moves a point p by (1 - mu) d, mu in [0, 1], so every point of the
-  real segment has u'(p - c) >= ||p* - c|| - max(0, -u'd), and the clearance loses at most the
-  bound of -u'd_0, as for the camera. A sight line whose closest point is the camera itself is
-  the camera's check (left out when the sight-line clearance is not the larger), so that a
-  camera shortfall does not widen the sight lines' clearance too;
+  the real segment's ends are the camera moved by d_0 and the true point, q_i / s moved by e_i
+  (the points' own error beyond the scale), so a point p moves by (1 - mu) d_0 + mu e_i, mu in
+  [0, 1], every point of the real segment has u'(p - c) >= ||p* - c|| - max(B(-u'd_0), B(-u'e_i))
+  with B the 99 % bound, and that is the clearance's loss. A sight line whose closest point is the
+  camera itself is the camera's check (left out when the sight-line clearance is not the larger;
+  when every sight line to a sphere is so, there is no sight-line check for it), so that a camera
+  shortfall does not widen the sight lines' clearance too;
 - workspace half-space k: d'(x_0 - o) - w >= d'(x^_0 - o) - w - max(-d'd_0).
 
 Each check keeps its smallest value over the abscissae and scales. Between two samples of the
@@ -86,10 +88,11 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
         u = offset / np.maximum(distance, 1e-300)[..., None]
         value = (distance - ob.radius - bounds.along(a, u)).min(axis=1)
         out.append(_minimum(f"obstacle {k} with the path deviation", "obstacle_path", a, value, clearance, k))
-        if problem.planner.occlusion and len(targets):
+        sight = (_sight_margins(bounds, a, x[:, 0], targets, c, camera_covered)
+                 if problem.planner.occlusion and len(targets) else None)
+        if sight is not None and np.isfinite(sight).any():
             out.append(_minimum(f"sight lines clear of obstacle {k} with the path deviation", "occlusion_path",
-                                a, _sight_margins(bounds, a, x[:, 0], targets, c, camera_covered) - ob.radius,
-                                problem.planner.sight_clearance, k))
+                                a, sight - ob.radius, problem.planner.sight_clearance, k))
     for k, h in enumerate(problem.workspace):
         d = np.asarray(h.direction, float)  # a unit vector (vsplan.problem)
         loss = bounds.along(a, np.broadcast_to(d, x.shape))[:, 0]
@@ -103,15 +106,16 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
 def _sight_margins(bounds: DeviationBounds, a: np.ndarray, camera: np.ndarray, targets: np.ndarray,
                    c: np.ndarray, camera_covered: bool) -> np.ndarray:
     """(A,) the smallest lower bound over the targets of the real sight lines' distance from c:
-    ||p* - c|| less the bound of -u'd_0 (module docstring), camera (A, 3), targets (n, 3); with
-    camera_covered, the sight lines closest at the camera are left to the camera's check."""
+    ||p* - c|| less the larger bound of -u'd_0 and -u'e_i (module docstring), camera (A, 3),
+    targets (n, 3) at the scale checked; with camera_covered, the sight lines closest at the
+    camera are left to the camera's check (inf)."""
     v = targets[None] - camera[:, None]  # (A, n, 3)
     w = c - camera[:, None]
     mu = np.clip(np.sum(w * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300), 0.0, 1.0)
     closest = camera[:, None] + mu[..., None] * v - c
     distance = np.linalg.norm(closest, axis=-1)
     u = closest / np.maximum(distance, 1e-300)[..., None]
-    margins = distance - bounds.along(a, u, point=0)
+    margins = distance - np.maximum(bounds.along(a, u, point=0), bounds.target_along(u))
     if camera_covered:
         margins = np.where(mu > 0.0, margins, np.inf)
     return margins.min(axis=1)

@@ -54,12 +54,16 @@ class DeviationBounds:
             point, problem units.
         spread: (S, m, 3, 3) d's covariance under the pixel noise, problem units squared.
         moved: (S, m, 3, 4) d's move per unit of each box-scaled intrinsic error.
+        target_spread, target_moved: (n, 3, 3) and (n, 3, 4), the same for e_i, how far each
+            true target point is from its estimate at the true scale.
     """
 
     a: np.ndarray
     bounds: np.ndarray
     spread: np.ndarray
     moved: np.ndarray
+    target_spread: np.ndarray
+    target_moved: np.ndarray
 
     @property
     def allowance(self) -> float:
@@ -67,11 +71,12 @@ class DeviationBounds:
         return float(self.bounds.max()) if self.bounds.size else 0.0
 
     def neighbors(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The sample indices on either side of each abscissa of a (equal at a sample's own
-        place only when it is an end)."""
+        """The sample indices on either side of each abscissa of a, both the sample itself at a
+        sample (so that the ends, where d(1) = 0, get their own bound)."""
         a = np.clip(np.asarray(a, float), 0.0, 1.0)
-        right = np.clip(np.searchsorted(self.a, a, side="left"), 1, len(self.a) - 1)
-        return right - 1, right
+        last = len(self.a) - 1
+        left = np.clip(np.searchsorted(self.a, a, side="right") - 1, 0, last)
+        return left, np.clip(np.searchsorted(self.a, a, side="left"), 0, last)
 
     def envelope(self, a: np.ndarray) -> np.ndarray:
         """(len(a), m) the bound of ||d|| over a's sampling interval: the larger of the bounds
@@ -88,11 +93,22 @@ class DeviationBounds:
             spread, moved = self.spread[i], self.moved[i]
             if point is not None:
                 spread, moved = spread[:, point:point + 1], moved[:, point:point + 1]
-            noise = np.sum(u * (spread @ u[..., None])[..., 0], axis=-1)
-            box = np.abs((u[..., None, :] @ moved)[..., 0, :]).sum(axis=-1)
-            return np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(noise, 0.0)) + box
+            return directional_bound(u, spread, moved)
         left, right = self.neighbors(a)
         return np.maximum(at(left), at(right))
+
+    def target_along(self, u: np.ndarray) -> np.ndarray:
+        """(..., n) the 99 % bound of -u'e_i for directions u (..., n, 3), one per target point."""
+        return directional_bound(u, self.target_spread, self.target_moved)
+
+
+def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """The 99 % bound of -u'v for a vector v of covariance `spread` (..., 3, 3) under the noise
+    and move `moved` (..., 3, 4) per unit of each box-scaled intrinsic error: the noise's 1-D
+    interval plus the box's worst corner (sum_j |u'M_j|, exact for a linear function)."""
+    noise = np.sum(u * (spread @ u[..., None])[..., 0], axis=-1)
+    box = np.abs((u[..., None, :] @ moved)[..., 0, :]).sum(axis=-1)
+    return np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(noise, 0.0)) + box
 
 
 def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.ndarray,
@@ -121,20 +137,32 @@ def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.n
     views0 = view_residuals(problem, lin.geometry, lin.theta0, lin.k0)
     n = len(points_D)
 
+    def scales(theta, P):
+        """(lambda, scale): theta's geometry into problem units, and the true path t * scale."""
+        unit = 1.0 if lin.unit is None else lin.unit(theta)
+        return unit, (1.0 if size0 is None else lin.scene_scale(P) / size0)
+
     def deviation(theta, k):
         _, _, P = lin.geometry(theta)
         moved_views = (view_residuals(problem, lin.geometry, theta, k) - views0).reshape(2, n, 2)
         target = images + (1.0 - a)[:, None, None] * moved_views[1] + a[:, None, None] * moved_views[0]
         r = _residuals(intrinsics_of(k, problem.intrinsics[0, 1]), R, t, P, target)  # (S, 2n)
         x = -np.einsum("spr,sr->sp", steps, r)  # (S, 6): rotation vector, center move
-        scale = 1.0 if size0 is None else lin.scene_scale(P) / size0  # the true path is t * scale
-        lever = np.einsum("sij,mj->smi", R, offsets)  # R(a) o_j, (S, m, 3)
-        return ((t * (1.0 - scale))[:, None] + x[:, None, 3:] + np.cross(x[:, None, :3], lever)).ravel()
+        unit, scale = scales(theta, P)
+        lever = np.einsum("sij,mj->smi", R, offsets)  # R(a) o_j, (S, m, 3), o_j physical
+        return ((t * (unit - scale))[:, None] + unit * x[:, None, 3:] + np.cross(x[:, None, :3], lever)).ravel()
+
+    def target_error(theta):
+        _, _, P = lin.geometry(theta)
+        unit, scale = scales(theta, P)
+        return (unit * P - scale * points_D).ravel()
 
     shape = (len(a), len(offsets), 3, -1)
     G = jacobian(lambda th: deviation(th, lin.k0), lin.theta0).reshape(shape)
     H = (jacobian(lambda k: deviation(lin.theta0, k), lin.k0) * lin.box).reshape(shape)
-    return DeviationBounds(a, half_width(G, lin, H), G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H)
+    E = jacobian(target_error, lin.theta0).reshape(n, 3, -1)
+    return DeviationBounds(a, half_width(G, lin, H), G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H,
+                           E @ lin.cov @ np.swapaxes(E, -1, -2), E @ lin.shift)
 
 
 def path_allowance(problem: Problem, lin: Linearization | None, points_D: np.ndarray,

@@ -75,7 +75,8 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
     bounds = deviation_bounds(problem, lin, plan.points_D, plan.translation, plan.rotation)
     allowance = bounds.allowance if bounds and problem.planner.uncertainty == "robust_path" and problem.obstacles else 0.0
     verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty, allowance)
-    if plan.certified and path_checks_apply(problem, lin) and bounds.allowance >= NEGLIGIBLE:
+    planned = plan.certified or any(str(c.get("kind", "")).endswith("_path") for c in plan.checks)
+    if planned and path_checks_apply(problem, lin) and bounds.allowance >= NEGLIGIBLE:
         verification.checks += path_checks(problem, uncertainty, bounds, plan.points_D, plan.translation,
                                            plan.rotation)
     return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))

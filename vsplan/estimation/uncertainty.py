@@ -28,7 +28,7 @@ calibration box): the planner widens the image margin by it mid-path.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -92,6 +92,10 @@ class Linearization:
         J, Jk: the residuals' Jacobians in theta and in k.
         sigma2: sigma_eff^2, px^2.
         dP: (n, 3, p) d points_D / d theta at theta0 (t_ini is the last three entries).
+        unit: theta -> lambda, the factor that brings the geometry of theta into problem units
+            (1 at theta0): a two-view estimate fixes its scale only by the CAD pair (metric) or
+            by ||t_ini|| = 1 (normalized), so its parameters keep a pure-scale direction that
+            lambda takes out; None for the model-based estimate (its model is metric).
     """
 
     geometry: Callable
@@ -106,6 +110,7 @@ class Linearization:
     Jk: np.ndarray
     sigma2: float
     dP: np.ndarray | None = None
+    unit: Callable | None = None
 
 
 def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarray,
@@ -164,10 +169,18 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
         i, j = problem.scale["points"]
         return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
 
+    def unit(theta):
+        if metric:
+            i, j = problem.scale["points"]
+            P = theta[:3 * n].reshape(n, 3)
+            return np.linalg.norm(points_D[i] - points_D[j]) / np.linalg.norm(P[i] - P[j])
+        return np.linalg.norm(t_ini) / np.linalg.norm(theta[3 * n + 3:])
+
     dP = np.zeros((n, 3, theta0.size))  # d points / d theta: the first 3n entries are the points
     dP[np.arange(n)[:, None], np.arange(3)[None], 3 * np.arange(n)[:, None] + np.arange(3)[None]] = 1.0
-    return _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
-                          scene_scale if metric else None, dP)
+    lin = _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
+                         scene_scale if metric else None, dP)
+    return replace(lin, unit=unit)
 
 
 def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,

@@ -28,7 +28,7 @@ from vsplan.planner.state import Outcome, Planning
 from vsplan.polynomials import evaluate
 from vsplan.trajectory import line_decision_vector
 from vsplan.robust import with_allowance
-from vsplan.verification import Check, Verification
+from vsplan.verification import Check, Verification, verify
 
 #: Re-plans tried with the widened margins.
 ROUNDS = 3
@@ -90,21 +90,34 @@ def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
         return run, outcome, None
     bounds = measured(run, outcome, lin)
     if bounds.allowance < NEGLIGIBLE:
-        return run, outcome, 0.0
+        return run, on_users_problem(base, run, outcome), 0.0
+    widen = {kind: 0.0 for kind in PATH_KINDS} | {"obstacle_path": widened}
     if p.planner.uncertainty == "robust_path" and p.obstacles:
-        run, outcome, bounds = whole_path_allowance(run, outcome, base, resolve, bounds)
+        run, outcome, bounds, asked = whole_path_allowance(run, outcome, base, resolve, bounds)
         if outcome[0] != "certified":
-            return run, outcome, bounds.allowance
-    return checked_along_path(run, outcome, base, resolve, bounds, widened)
+            return run, on_users_problem(base, run, outcome), bounds.allowance
+        widen |= {"obstacle_path": asked, "occlusion_path": asked}
+    run, outcome, allowance = checked_along_path(run, outcome, base, resolve, bounds, widen)
+    return run, on_users_problem(base, run, outcome), allowance
+
+
+def on_users_problem(base: Planning, run: Planning, outcome: Outcome) -> Outcome:
+    """The outcome with its exact checks evaluated on the problem as the user gave it (a re-plan
+    with wider margins records them against its own; the slack of a widened workspace differs),
+    its path checks kept: what `vsplan verify` recomputes from the plan file."""
+    if run.problem is base.problem:
+        return outcome
+    exact = verify(base.problem, run.est.points_D, run.coefficients(outcome[2]), run.traj.rotation,
+                   run.est.uncertainty)
+    return (*outcome[:3], Verification(exact.checks + [c for c in outcome[3].checks if c.kind in PATH_KINDS]))
 
 
 def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
                        resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds,
-                       widened: float = 0.0) -> tuple[Planning, Outcome, float]:
+                       widen: dict) -> tuple[Planning, Outcome, float]:
     """The outcome with the path checks; while one fails, the plan re-made with each margin that
-    falls short widened (module docstring)."""
+    falls short widened (module docstring) beyond `widen`, the widening it was planned with."""
     p, units = base.problem, base.est.units
-    widen = {kind: 0.0 for kind in PATH_KINDS} | {"obstacle_path": widened}
     for attempt in range(ROUNDS + 1):
         checks = path_checks(p, base.est.uncertainty, bounds, run.est.points_D, run.coefficients(outcome[2]),
                              run.traj.rotation)
@@ -126,7 +139,7 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
             if missing > 0:  # beyond what the plan already keeps, so that it must move
-                wanted[kind] += exact_slack(outcome[3], EXACT_KIND[kind]) + GROWTH * missing + MIN_WIDENING
+                wanted[kind] += exact_slack(outcome[3], failed, kind) + GROWTH * missing + MIN_WIDENING
         widen = within_end_points(base, widen, wanted)
         if widen is None:
             return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, linearized "
@@ -176,9 +189,10 @@ def within_end_points(base: Planning, current: dict, wanted: dict) -> dict | Non
 
 def whole_path_allowance(run: Planning, outcome: Outcome, base: Planning,
                          resolve: Callable[[Planning], tuple[Planning, Outcome]], bounds: DeviationBounds
-                         ) -> tuple[Planning, Outcome, DeviationBounds]:
-    """robust_path: the plan re-made with the obstacle clearance widened by GROWTH times its
-    allowance until the plan's own allowance is within it (at most ROUNDS times)."""
+                         ) -> tuple[Planning, Outcome, DeviationBounds, float]:
+    """robust_path: the plan re-made with the obstacle and sight-line clearances widened by
+    GROWTH times its allowance until the plan's own allowance is within it (at most ROUNDS
+    times); also the widening last asked."""
     p, units = base.problem, base.est.units
     for _ in range(ROUNDS):
         asked = GROWTH * bounds.allowance
@@ -186,15 +200,15 @@ def whole_path_allowance(run: Planning, outcome: Outcome, base: Planning,
         if outcome[0] != "certified":
             return run, (outcome[0], f"with a path allowance of {length(asked, units)} added to the "
                          f"obstacle clearance (planner.uncertainty: robust_path): {outcome[1]}",
-                         *outcome[2:]), bounds
+                         *outcome[2:]), bounds, asked
         bounds = measured(run, outcome, base.est.linearization)
         if bounds.allowance <= asked:
             return run, (outcome[0], f"{outcome[1]}; the obstacle clearance includes a path allowance of "
                          f"{length(asked, units)} ({length(bounds.allowance, units)} needed)",
-                         *outcome[2:]), bounds
+                         *outcome[2:]), bounds, asked
     return run, ("infeasible", f"the path allowance did not settle within {ROUNDS} re-plans "
                  f"(last {length(bounds.allowance, units)}; planner.uncertainty: robust_path)",
-                 *outcome[2:]), bounds
+                 *outcome[2:]), bounds, asked
 
 
 def measured(run: Planning, outcome: Outcome, lin: Linearization) -> DeviationBounds:
@@ -212,11 +226,16 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
 EXACT_KIND = {"obstacle_path": "obstacle", "occlusion_path": "occlusion", "workspace_path": "workspace"}
 
 
-def exact_slack(verification: Verification, kind: str) -> float:
-    """How much more than its (widened) requirement the plan keeps on the exact checks of a
-    kind, at the tightest one (0 without one)."""
-    worst = verification.worst(kind)
-    return max(worst.value - worst.required, 0.0) if worst is not None else 0.0
+def exact_slack(verification: Verification, failed: list[Check], kind: str) -> float:
+    """How much more than its (widened) requirement the plan keeps, on the exact checks of the
+    sphere or half-space of each failed path check of the kind (the tightest of them), the
+    largest over those (0 without one)."""
+    slacks = []
+    for check in (c for c in failed if c.kind == kind):
+        same = [c.value - c.required for c in verification.checks
+                if c.kind == EXACT_KIND[kind] and c.index == check.index]
+        slacks.append(max(min(same), 0.0) if same else 0.0)
+    return max(slacks, default=0.0)
 
 
 def shortfall(failed: list[Check], kind: str) -> float:
