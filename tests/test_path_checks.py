@@ -127,17 +127,23 @@ def test_the_nominal_plans_of_those_scenes_break_their_clearance_in_reality(seed
 
 def test_a_sight_line_loses_only_the_bound_across_it():
     """The sight line from t(a) = (0.1, a - 0.5, 0) to (0.1, 1, 0) passes 10 cm from the sphere's
-    center for a < 0.5, its closest point inside the segment: a move across (x) is lost, one
-    along z is not; from a = 0.5 on its closest point is the camera, left to the camera's check."""
+    center for a < 0.5, its closest point inside the segment, at mu = (0.5 - a) / (1.5 - a): a
+    camera move across (x) is lost in proportion 1 - mu (all of it as a -> 0.5), one along z is
+    not; a move of the target across is lost in proportion mu (a third at a = 0). From a = 0.5 on
+    the closest point is the camera, left to the camera's check."""
     problem, translation, rotation = line_past_sphere()
     problem = with_planner(problem, occlusion=True)
     target = np.array([[0.1, 1.0, 0.0]])
-    for moved, expected in ((np.array([[0.01, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]]), 0.04),
-                            (np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0.03, 0, 0, 0]]), 0.05)):
+    across = np.array([[0.01, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]])
+    for moved, expected in ((across, 0.04), (np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0.03, 0, 0, 0]]), 0.05)):
         (check,) = [c for c in path_checks(problem, Uncertainty(), bounds_with(moved), target, translation, rotation)
                     if c.kind == "occlusion_path"]
-        assert check.value == pytest.approx(expected, abs=1e-9)
+        assert check.value == pytest.approx(expected, abs=5e-5) and check.value >= expected - 1e-12
         assert check.at < 0.5
+    b = replace(bounds_with(np.zeros((3, 4))), target_moved=2.0 * across[None])
+    (check,) = [c for c in path_checks(problem, Uncertainty(), b, target, translation, rotation)
+                if c.kind == "occlusion_path"]
+    assert check.value == pytest.approx(0.05 - 0.02 / 3, abs=1e-3) and check.at == pytest.approx(0.0)
 
 
 def test_a_workspace_half_space_loses_the_bound_along_its_direction():

@@ -12,9 +12,11 @@ first order by vsplan.path_deviation. At DENSE abscissae and every verification 
 - the sight line from the camera center to a target point q_i / s: with p* its point closest to
   c and u the unit vector from c to p*, every point of the segment has u'(p - c) >= ||p* - c||;
   the real segment's ends are the camera moved by d_0 and the true point, q_i / s moved by e_i
-  (the points' own error beyond the scale), so a point p moves by (1 - mu) d_0 + mu e_i, mu in
-  [0, 1], every point of the real segment has u'(p - c) >= ||p* - c|| - max(B(-u'd_0), B(-u'e_i))
-  with B the 99 % bound, and that is the clearance's loss. A sight line whose closest point is the
+  (the points' own error beyond the scale), so its point p(mu), mu in [0, 1], moves by
+  (1 - mu) d_0 + mu e_i, and with u the unit vector from c to p(mu) the real point keeps
+  ||p' - c|| >= ||p(mu) - c|| - (1 - mu) B(-u'd_0) - mu B(-u'e_i), B the 99 % directional bound;
+  the smallest over the segment's points (SEGMENT_SAMPLES and its closest one) bounds the real
+  clearance. A sight line whose closest point is the
   camera itself is the camera's check (left out when the sight-line clearance is not the larger;
   when every sight line to a sphere is so, there is no sight-line check for it), so that a camera
   shortfall does not widen the sight lines' clearance too;
@@ -40,6 +42,8 @@ from vsplan.verification import Check
 
 #: Abscissae of the planned positions, ends included.
 DENSE = 257
+#: Points of each sight line at which its real clearance is bounded (besides its closest one).
+SEGMENT_SAMPLES = 33
 #: Path allowances below this are round-off of noise-free data, problem units.
 NEGLIGIBLE = 1e-6
 
@@ -105,19 +109,25 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
 
 def _sight_margins(bounds: DeviationBounds, a: np.ndarray, camera: np.ndarray, targets: np.ndarray,
                    c: np.ndarray, camera_covered: bool) -> np.ndarray:
-    """(A,) the smallest lower bound over the targets of the real sight lines' distance from c:
-    ||p* - c|| less the larger bound of -u'd_0 and -u'e_i (module docstring), camera (A, 3),
-    targets (n, 3) at the scale checked; with camera_covered, the sight lines closest at the
-    camera are left to the camera's check (inf)."""
+    """(A,) the smallest lower bound over the targets of the real sight lines' distance from c
+    (module docstring), camera (A, 3), targets (n, 3) at the scale checked: at SEGMENT_SAMPLES
+    points p(mu) of each segment and its closest one, ||p - c|| less (1 - mu) B(-u'd_0) +
+    mu B(-u'e_i) with u the unit vector from c to p. With camera_covered, the sight lines closest
+    at the camera are left to the camera's check (inf)."""
     v = targets[None] - camera[:, None]  # (A, n, 3)
-    w = c - camera[:, None]
-    mu = np.clip(np.sum(w * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300), 0.0, 1.0)
-    closest = camera[:, None] + mu[..., None] * v - c
-    distance = np.linalg.norm(closest, axis=-1)
-    u = closest / np.maximum(distance, 1e-300)[..., None]
-    margins = distance - np.maximum(bounds.along(a, u, point=0), bounds.target_along(u))
+    closest_mu = np.clip(np.sum((c - camera[:, None]) * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300),
+                         0.0, 1.0)
+    mu = np.concatenate([np.broadcast_to(np.linspace(0.0, 1.0, SEGMENT_SAMPLES), (*closest_mu.shape, SEGMENT_SAMPLES)),
+                         closest_mu[..., None]], axis=-1)  # (A, n, M)
+    offset = camera[:, None, None] + mu[..., None] * v[:, :, None] - c  # (A, n, M, 3)
+    distance = np.linalg.norm(offset, axis=-1)
+    u = offset / np.maximum(distance, 1e-300)[..., None]
+    A, n, M = mu.shape
+    camera_loss = bounds.along(a, u.reshape(A, n * M, 3), point=0).reshape(A, n, M)
+    target_loss = bounds.target_along(np.moveaxis(u, 2, 1)).swapaxes(1, 2)  # targets on the n axis
+    margins = (distance - (1.0 - mu) * camera_loss - mu * target_loss).min(axis=-1)  # (A, n)
     if camera_covered:
-        margins = np.where(mu > 0.0, margins, np.inf)
+        margins = np.where(closest_mu > 0.0, margins, np.inf)
     return margins.min(axis=1)
 
 
