@@ -6,25 +6,41 @@ planner's camera points like every other constraint. The normals start from the 
 bent around the sphere and are then re-aimed at the previous solution, only where the current
 solution satisfies the new half-space, so that each step stays feasible and the cost never
 increases.
+
+With camera points (a housing rigid with the camera), one plane per sub-interval must keep the
+whole set of points out of the sphere, and at a = 0 and 1 those points cannot move: planes bent
+for the camera center alone can cut through the fixed housing at the desired view and make the
+first step infeasible. The initial planes are then aimed at the camera points of a reference
+detour (the straight line bent by the smallest bump a(1 - a) on the detour side for which every
+sub-interval's points can be separated from the sphere), each the plane that separates its
+sub-interval's points by the most (`separating_direction`); re-aiming uses the same rule on the
+current solution.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import nnls
 
 from vsplan.certificates import normalize, polynomial_minima
 from vsplan.constraints import (PolynomialFamily, TrajectoryData, concatenated,
                                 obstacle_halfspace_polynomials)
+from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.planner.families import labeled, scaled_problems
 from vsplan.planner.occlusion import unit
 from vsplan.planner.state import BACKOFF_UNITS, Planning
 from vsplan.problem import Problem
-from vsplan.trajectory import evaluate
+from vsplan.trajectory import evaluate, line_decision_vector
 
 #: Sub-interval counts tried for the separating half-spaces of each obstacle.
 OBSTACLE_PIECES = (16, 32)
 #: Detour sides tried for the initial planes (see `initial_separation`).
 BENDS = 4
+#: Abscissae per sub-interval at which camera points are separated from a sphere.
+PIECE_SAMPLES = 5
+#: Mid-path heights of the reference detour tried for camera points, in units of the sphere's
+#: radius plus clearance (`reference_detour`).
+DETOUR_HEIGHTS = np.linspace(0.0, 4.0, 41)
 
 
 def obstacle_families(run: Planning, normals: list[np.ndarray], breaks: list[np.ndarray]
@@ -98,10 +114,82 @@ def initial_separation(run: Planning, pieces: int, bend: int):
         w = line - c
         alpha, beta = w @ d, w @ b
         phi = np.arctan2(beta + rho, alpha)
-        normals.append(np.cos(phi)[:, None] * d + np.sin(phi)[:, None] * b)
+        bent = np.cos(phi)[:, None] * d + np.sin(phi)[:, None] * b
+        normals.append(bent if not len(run.problem.planner.camera_points) else
+                       reference_detour(run, len(normals), b, breaks, bent))
     if bend > 0 and not any_near:
         return None
     return normals, [breaks] * len(normals)
+
+
+def reference_detour(run: Planning, k: int, side: np.ndarray, breaks: np.ndarray,
+                     bent: np.ndarray) -> np.ndarray:
+    """Initial normals of obstacle k for the camera points: those of the reference detour
+    t(a) = line(a) + 4 h a (1 - a) side with the smallest height h (DETOUR_HEIGHTS) for which
+    every sub-interval's camera center and camera points, at every certified scale, are
+    separated from the sphere (radius plus clearance) by one plane (`piece_normals`); `bent`
+    (the center's) when no height does.
+
+    Args:
+        run: the planning run (straight line, rotation r(a), camera points, scales).
+        k: obstacle index.
+        side: unit detour side, F_des.
+        breaks: (pieces + 1,) sub-interval ends.
+        bent: (pieces, 3) the camera center's bent normals.
+    """
+    line = run.coefficients(line_decision_vector(run.family))
+    rho = run.problem.obstacles[k].radius + run.problem.planner.obstacle_clearance
+    for h in DETOUR_HEIGHTS * rho:
+        def detour(a, h=h):
+            return evaluate(line, a) + (4.0 * h * a * (1.0 - a))[:, None] * side
+        normals, separated = piece_normals(run, k, detour, breaks)
+        if separated.all():
+            return normals
+    return bent
+
+
+def piece_normals(run: Planning, k: int, path, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per sub-interval, the unit normal that separates obstacle k from the camera center and
+    the camera points of `path` (a -> (S, 3) camera centers) at PIECE_SAMPLES abscissae, at
+    every certified scale, by the most (`separating_direction`), and whether it separates
+    them by the radius plus the clearance (plus the backoff).
+
+    Returns:
+        (normals (pieces, 3), separated (pieces,) bool).
+    """
+    lo, hi = breaks[:-1], breaks[1:]
+    a = np.linspace(lo, hi, PIECE_SAMPLES).T.reshape(-1)
+    rows = relative_body_points(run, k, path(a), a).reshape(len(lo), -1, 3)
+    found = [separating_direction(piece) for piece in rows]
+    return np.array([n for n, _ in found]), np.array([m >= 1.0 for _, m in found])
+
+
+def relative_body_points(run: Planning, k: int, t: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """(S, scales * (m + 1), 3) the camera center and its m camera points at the centers t (S, 3)
+    and abscissae a (S,), relative to obstacle k's center and divided by its radius plus
+    clearance plus the backoff, at every certified scale (so that a plane n separates them all
+    when n'v >= 1 for every row v; vsplan.robust)."""
+    R = rotation_from_euler_parameters(evaluate(run.traj.rotation, a))
+    rows = []
+    for _, q, _ in scaled_problems(run.problem, run.est):
+        ob = q.obstacles[k]
+        offsets = np.vstack([np.zeros(3), np.reshape(q.planner.camera_points, (-1, 3))])
+        points = t[:, None] + np.einsum("sij,mj->smi", R, offsets)
+        rows.append((points - np.asarray(ob.center)) / (ob.radius + q.planner.obstacle_clearance + BACKOFF_UNITS))
+    return np.concatenate(rows, axis=1)
+
+
+def separating_direction(V: np.ndarray) -> tuple[np.ndarray, float]:
+    """The unit n that maximizes min_j n'v_j over the rows v_j of V (m, 3), and that minimum.
+
+    n is the direction of the point of the rows' convex hull nearest to the origin (the
+    minimum-norm point, by non-negative least squares on the convex weights, their sum
+    weighted heavily); the minimum returned is computed exactly for that n."""
+    weight = 1e3 * (1.0 + np.abs(V).max())
+    w, _ = nnls(np.vstack([V.T, np.full(len(V), weight)]), np.r_[np.zeros(3), weight])
+    nearest = V.T @ w
+    n = point_normal(nearest, np.zeros(3))
+    return n, float(np.min(V @ n))
 
 
 def family_width(run: Planning) -> int:
@@ -140,9 +228,12 @@ def reaimed_normals(run: Planning, x: np.ndarray, normals: list[np.ndarray],
         rel = C.copy()
         rel[0] -= np.asarray(ob.center)
         lo, hi = breaks[k][:-1], breaks[k][1:]
-        samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
-        candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
-        candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
+        if len(run.problem.planner.camera_points):
+            candidates = piece_normals(run, k, lambda a: evaluate(C, a), breaks[k])[0]
+        else:
+            samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
+            candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
+            candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
         family = robust_obstacle_family(run, k, candidates, breaks[k], backoff=0.0)
         slack = polynomial_minima(family.coefficients(x))[0].reshape(-1, len(lo), family_width(run))
         slack = slack.transpose(1, 0, 2).reshape(len(lo), -1)

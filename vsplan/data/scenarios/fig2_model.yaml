@@ -17,7 +17,6 @@ target:
   dice: paper
   scale_points: [0, 8]   # two dots 0.2 m apart: the CAD distance that fixes the scale
   model: true            # the dots' positions are known: the planner gets them as model_points
-  viewing_angle: "off"   # measured so (docs/batch.md): the arm's sight check refuses oblique dots before moving
 cameras:
   initial: {position: [-0.22, -0.25, 0.25], target: [0.0, 0.0, 0.03], roll_deg: 28.6}
   desired: {position: [-0.40, -0.02, 0.32], target: [0.0, 0.0, 0.03]}
@@ -30,7 +29,6 @@ camera:
 planner:
   translation_degree: 2
   obstacle_clearance: 0.02
-  uncertainty: nominal    # measured so (docs/batch.md); robust with the viewing angle is infeasible here (see there)
 robot:
   mode: arm
 controller:
