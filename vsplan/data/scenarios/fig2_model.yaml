@@ -17,6 +17,7 @@ target:
   dice: paper
   scale_points: [0, 8]   # two dots 0.2 m apart: the CAD distance that fixes the scale
   model: true            # the dots' positions are known: the planner gets them as model_points
+  viewing_angle: "off"   # the arm's sight check (true path, 71 deg) decides: docs/simulation.md says why
 cameras:
   initial: {position: [-0.22, -0.25, 0.25], target: [0.0, 0.0, 0.03], roll_deg: 28.6}
   desired: {position: [-0.40, -0.02, 0.32], target: [0.0, 0.0, 0.03]}
@@ -29,6 +30,7 @@ camera:
 planner:
   translation_degree: 2
   obstacle_clearance: 0.02
+  uncertainty: nominal    # robust refuses seed 0 before moving: docs/simulation.md says why
 robot:
   mode: arm
 controller:
