@@ -175,19 +175,20 @@ def fig2_model_first_plan():
     return r, station, initial, problem, first, check_arm_run(r, station, initial, first, problem)
 
 
-def test_a_plan_that_loses_a_dot_is_replanned_on_another_side_and_passes(fig2_model_first_plan):
+def test_a_plan_that_loses_a_dot_is_replanned_toward_its_normal_and_passes(fig2_model_first_plan):
     r, station, initial, problem, first, check = fig2_model_first_plan
     # The certified plan's real path sees a dot of the third die (face normal toward the
     # image's top) at more than 71 deg from its face: the rendered loop would lose it.
-    assert first.certified and not check.ok and check.failure == "viewing" and check.point in (5, 6, 7, 8)
+    assert first.certified and not check.ok and check.failure == "viewing" and check.point == 8
     scene = Scene(ArmCollisionModel(station.arm.X_WBase(), r.obstacles_W), r.X_WC_desired,
                   sight_targets(r))
     around = plan_around_arm(problem, first, check, scene, lambda p: plan(problem_from_dict(p)),
                              lambda p, q: check_arm_run(r, station, initial, p, q))
     assert around.plan.certified and around.check.ok, around.attempts
     assert 1 <= len(around.attempts) <= REPLAN_ATTEMPTS
-    assert around.attempts[-1]["change"].startswith("detour side ")
-    assert around.problem["workspace"][-1]["at"] is not None
+    # One new plan: the camera moved 30 mm along dot 8's face normal where it was lost.
+    assert [a["change"] for a in around.attempts] == ["camera moved 30 mm along the normal of point 8 at a = 0.42"]
+    assert around.problem["workspace"][-1]["at"] == pytest.approx(check.point_abscissa, abs=1e-6)
     # Independently of the check: along the path the arm will follow, every dot is seen within
     # 71 deg of its face and every link keeps the 20 mm clearance.
     X_DC0 = r.X_WC_desired.inverse().multiply(r.X_WC_initial)

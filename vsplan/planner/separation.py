@@ -86,6 +86,9 @@ def initial_separation(run: Planning, pieces: int, bend: int):
     through b to +d: n = cos(phi) d + sin(phi) b with phi = atan2(beta + rho, alpha). `bend`
     selects b: 0 the natural side, 1 its opposite, 2 and 3 the two sides at right angles.
 
+    With camera points, the normals are those of the reference detour on side b
+    (`reference_detour`), which separate the camera points too, also where they cannot move.
+
     Without a line (t_ini = t_des, zero parallax) every normal points from the center to t_ini,
     and there is only the natural bend.
 
@@ -127,8 +130,11 @@ def reference_detour(run: Planning, k: int, side: np.ndarray, breaks: np.ndarray
     """Initial normals of obstacle k for the camera points: those of the reference detour
     t(a) = line(a) + 4 h a (1 - a) side with the smallest height h (DETOUR_HEIGHTS) for which
     every sub-interval's camera center and camera points, at every certified scale, are
-    separated from the sphere (radius plus clearance) by one plane (`piece_normals`); `bent`
-    (the center's) when no height does.
+    separated from the sphere (radius plus clearance) by one plane (`piece_normals`). When no
+    height does, those of the first height that separates the most sub-intervals (each the
+    plane that separates its points by the most; the first and the last, when not separated,
+    the plane that separates the fixed points at a = 0 or 1 by the most); `bent` (the
+    center's) when none separates any.
 
     Args:
         run: the planning run (straight line, rotation r(a), camera points, scales).
@@ -139,13 +145,21 @@ def reference_detour(run: Planning, k: int, side: np.ndarray, breaks: np.ndarray
     """
     line = run.coefficients(line_decision_vector(run.family))
     rho = run.problem.obstacles[k].radius + run.problem.planner.obstacle_clearance
+    best, most = bent, 0
     for h in DETOUR_HEIGHTS * rho:
         def detour(a, h=h):
             return evaluate(line, a) + (4.0 * h * a * (1.0 - a))[:, None] * side
         normals, separated = piece_normals(run, k, detour, breaks)
         if separated.all():
             return normals
-    return bent
+        if separated.sum() > most:
+            best, most, kept = normals, int(separated.sum()), separated
+    if most:
+        for piece, a in ((0, 0.0), (-1, 1.0)):  # where nothing can move, the end's own plane
+            if not kept[piece]:
+                ends = np.array([a])
+                best[piece] = separating_direction(relative_body_points(run, k, evaluate(line, ends), ends)[0])[0]
+    return best
 
 
 def piece_normals(run: Planning, k: int, path, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -218,19 +232,20 @@ def detour_side(perpendicular: np.ndarray, d: np.ndarray, rho: float, bend: int)
 
 def reaimed_normals(run: Planning, x: np.ndarray, normals: list[np.ndarray],
                     breaks: list[np.ndarray]) -> list[np.ndarray]:
-    """Aim each normal at the current solution on its sub-interval (the mean direction from the
-    center to five points of the piece), when the current solution (camera center and camera
-    points) satisfies the re-aimed half-space on the whole sub-interval, so that it stays
-    feasible and the cost cannot increase."""
+    """Aim each normal at the current solution on its sub-interval, when the current solution
+    (camera center and camera points) satisfies the re-aimed half-space on the whole
+    sub-interval, so that it stays feasible and the cost cannot increase. The aim: the mean
+    direction from the center to five points of the piece; with camera points, the plane that
+    separates the piece's camera center and points by the most (`piece_normals`)."""
     C = run.coefficients(x)
     new = []
     for k, ob in enumerate(run.problem.obstacles):
-        rel = C.copy()
-        rel[0] -= np.asarray(ob.center)
         lo, hi = breaks[k][:-1], breaks[k][1:]
         if len(run.problem.planner.camera_points):
             candidates = piece_normals(run, k, lambda a: evaluate(C, a), breaks[k])[0]
         else:
+            rel = C.copy()
+            rel[0] -= np.asarray(ob.center)
             samples = evaluate(rel, np.linspace(lo, hi, 5).T.reshape(-1)).reshape(len(lo), 5, 3)
             candidates = (samples / np.linalg.norm(samples, axis=2, keepdims=True)).sum(axis=1)
             candidates /= np.linalg.norm(candidates, axis=1, keepdims=True)
