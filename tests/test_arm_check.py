@@ -186,9 +186,10 @@ def test_a_plan_that_loses_a_dot_is_replanned_toward_its_normal_and_passes(fig2_
                              lambda p, q: check_arm_run(r, station, initial, p, q))
     assert around.plan.certified and around.check.ok, around.attempts
     assert 1 <= len(around.attempts) <= REPLAN_ATTEMPTS
-    # One new plan: the camera moved 30 mm along dot 8's face normal where it was lost.
-    assert [a["change"] for a in around.attempts] == ["camera moved 30 mm along the normal of point 8 at a = 0.42"]
-    assert around.problem["workspace"][-1]["at"] == pytest.approx(check.point_abscissa, abs=1e-6)
+    # First the camera moves 30 mm along dot 8's face normal where it was lost (that plan's
+    # housing then passes too close, so the clearance grows and another side is taken).
+    assert around.attempts[0]["change"] == "camera moved 30 mm along the normal of point 8 at a = 0.42"
+    assert any(w["at"] == pytest.approx(check.point_abscissa, abs=1e-6) for w in around.problem["workspace"])
     # Independently of the check: along the path the arm will follow, every dot is seen within
     # 71 deg of its face and every link keeps the 20 mm clearance.
     X_DC0 = r.X_WC_desired.inverse().multiply(r.X_WC_initial)
