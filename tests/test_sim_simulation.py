@@ -100,12 +100,13 @@ def test_rendered_arm_follows_the_fig2_plan(tmp_path):
 def test_arm_without_camera_link_points_is_replanned_with_them(tmp_path):
     """Planning for the camera center alone: the housing would pass through the sphere. The arm
     check sees it on the joint path before anything moves, and the run is planned again with the
-    points of the camera-rigid links; that plan passes and is executed (0.5 s of it here)."""
+    points of the camera-rigid links; that plan sees dot 8 too obliquely, so the camera moves
+    along its normal; that plan passes and is executed (0.5 s of it here)."""
     summary = simulate(_scenario("fig2", robot__camera_link_points=False,
                                  controller__tracking_time_s=4.0, duration_s=0.5), tmp_path)
     first = summary["replans"][0]
     assert first["change"] == "points of the camera-rigid links" and first["plan_status"] == "certified"
-    assert len(summary["replans"]) == 1
+    assert [r["change"] for r in summary["replans"][1:]] == ["camera moved 30 mm along the normal of point 8 at a = 0.41"]
     check = summary["arm_check"]
     assert check["ok"] and check["certified_links"] == ["wrist_3_link", "camera_link"]
     assert check["min_clearance_m"] >= 0.02 - 1e-3
