@@ -52,6 +52,23 @@ def test_large_dark_regions_and_slivers_are_not_dots():
     assert len(dark_blob_centroids(img)) == 0
 
 
+def test_a_dot_two_pixels_thin_is_a_dot():
+    # The darkness of dot 8 in a 0.7-scale render of fig2_arm_obstacle_moved's run 1 (t = 5.23
+    # s): 8 + 8 pixels above the contrast, elongation 4.37 as points (the 4.0 limit lost it for
+    # a frame), 3.79 as unit pixels.
+    darkness = np.array([[23, 126, 154, 178, 202, 202, 178, 154, 118],
+                         [90, 154, 178, 202, 202, 178, 154, 126, 23]])
+    img = np.full((480, 640, 4), 240, np.uint8)
+    img[200:202, 300:309, :3] = (240 - darkness)[..., None]
+    found = dark_blob_centroids(img)
+    assert len(found) == 1
+    mask = darkness > 50
+    rows, cols = np.nonzero(mask)
+    weights = darkness[mask].astype(float)
+    expected = [300.5 + np.average(cols, weights=weights), 200.5 + np.average(rows, weights=weights)]
+    np.testing.assert_allclose(found[0], expected, atol=0.05)
+
+
 @settings(max_examples=30, deadline=None)
 @given(st.permutations(list(range(5))), st.lists(st.floats(-3, 3), min_size=10, max_size=10))
 def test_association_is_order_free_and_gated(perm, jitter):

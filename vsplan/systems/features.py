@@ -139,7 +139,9 @@ def _blob_centroid(darkness: np.ndarray, rgb: np.ndarray, labels: np.ndarray, st
     if np.sum(weights * chroma) > params.max_chroma * m["m00"]:
         return None  # dark but colored: an obstacle's shading, not a black dot
     mu = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
-    cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
+    # Second moments of the blob as unit pixels, not points (each adds 1/12 px^2 per axis): a
+    # dot seen obliquely at a coarse render is two pixels thin, and as points it looks a sliver.
+    cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"] + np.eye(2) / 12.0
     eig = np.linalg.eigvalsh(cov)
     if eig[0] <= 0 or np.sqrt(eig[1] / eig[0]) > params.max_elongation:
         return None
