@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from vsplan.errors import VsplanError
+from vsplan.sim.replan import REPLAN_ATTEMPTS
 from vsplan.sim.scenario import shipped_scenarios
 from vsplan.sim.simulation import simulate
 
@@ -101,12 +102,14 @@ def test_arm_without_camera_link_points_is_replanned_with_them(tmp_path):
     """Planning for the camera center alone: the housing would pass through the sphere. The arm
     check sees it on the joint path before anything moves, and the run is planned again with the
     points of the camera-rigid links; that plan sees dot 8 too obliquely, so the camera moves
-    along its normal; that plan passes and is executed (0.5 s of it here)."""
+    along its normal (then other sides if needed); the plan that passes is executed (0.5 s of it
+    here)."""
     summary = simulate(_scenario("fig2", robot__camera_link_points=False,
                                  controller__tracking_time_s=4.0, duration_s=0.5), tmp_path)
     first = summary["replans"][0]
     assert first["change"] == "points of the camera-rigid links" and first["plan_status"] == "certified"
-    assert [r["change"] for r in summary["replans"][1:]] == ["camera moved 30 mm along the normal of point 8 at a = 0.41"]
+    assert summary["replans"][1]["change"] == "camera moved 30 mm along the normal of point 8 at a = 0.41"
+    assert len(summary["replans"]) <= REPLAN_ATTEMPTS
     check = summary["arm_check"]
     assert check["ok"] and check["certified_links"] == ["wrist_3_link", "camera_link"]
     assert check["min_clearance_m"] >= 0.02 - 1e-3
