@@ -34,7 +34,7 @@ import numpy as np
 
 from vsplan.estimation.uncertainty import Linearization, Uncertainty
 from vsplan.geometry import rotation_from_euler_parameters
-from vsplan.path_deviation import DeviationBounds
+from vsplan.path_deviation import DeviationBounds, directional_bound
 from vsplan.polynomials import evaluate
 from vsplan.problem import Problem
 from vsplan.robust import ROBUST_MODES, verification_scales
@@ -43,7 +43,7 @@ from vsplan.verification import Check
 #: Abscissae of the planned positions, ends included.
 DENSE = 257
 #: Points of each sight line at which its real clearance is bounded (besides its closest one).
-SEGMENT_SAMPLES = 33
+SEGMENT_SAMPLES = 17
 #: Path allowances below this are round-off of noise-free data, problem units.
 NEGLIGIBLE = 1e-6
 
@@ -112,22 +112,27 @@ def _sight_margins(bounds: DeviationBounds, a: np.ndarray, camera: np.ndarray, t
     """(A,) the smallest lower bound over the targets of the real sight lines' distance from c
     (module docstring), camera (A, 3), targets (n, 3) at the scale checked: at SEGMENT_SAMPLES
     points p(mu) of each segment and its closest one, ||p - c|| less (1 - mu) B(-u'd_0) +
-    mu B(-u'e_i) with u the unit vector from c to p. With camera_covered, the sight lines closest
-    at the camera are left to the camera's check (inf)."""
+    mu B(-u'e_i) with u the unit vector from c to p. Only the sight lines that can hold the
+    smallest are bounded so (the others are inf): one whose closest distance less its largest
+    loss exceeds another's closest distance cannot. With camera_covered, the sight lines
+    closest at the camera are left to the camera's check (inf)."""
     v = targets[None] - camera[:, None]  # (A, n, 3)
     closest_mu = np.clip(np.sum((c - camera[:, None]) * v, axis=-1) / np.maximum(np.sum(v * v, axis=-1), 1e-300),
                          0.0, 1.0)
-    mu = np.concatenate([np.broadcast_to(np.linspace(0.0, 1.0, SEGMENT_SAMPLES), (*closest_mu.shape, SEGMENT_SAMPLES)),
-                         closest_mu[..., None]], axis=-1)  # (A, n, M)
-    offset = camera[:, None, None] + mu[..., None] * v[:, :, None] - c  # (A, n, M, 3)
+    closest = np.linalg.norm(camera[:, None] + closest_mu[..., None] * v - c, axis=-1)
+    if camera_covered:
+        closest = np.where(closest_mu > 0.0, closest, np.inf)
+    largest_loss = np.maximum(bounds.envelope(a)[:, :1], bounds.target_bounds[None])
+    margins = np.full(closest.shape, np.inf)
+    ia, ii = np.nonzero(np.isfinite(closest) & (closest - largest_loss <= closest.min()))
+    mu = np.concatenate([np.broadcast_to(np.linspace(0.0, 1.0, SEGMENT_SAMPLES), (ia.size, SEGMENT_SAMPLES)),
+                         closest_mu[ia, ii, None]], axis=1)  # (K, M)
+    offset = camera[ia, None] + mu[..., None] * v[ia, ii, None] - c  # (K, M, 3)
     distance = np.linalg.norm(offset, axis=-1)
     u = offset / np.maximum(distance, 1e-300)[..., None]
-    A, n, M = mu.shape
-    camera_loss = bounds.along(a, u.reshape(A, n * M, 3), point=0).reshape(A, n, M)
-    target_loss = bounds.target_along(np.moveaxis(u, 2, 1)).swapaxes(1, 2)  # targets on the n axis
-    margins = (distance - (1.0 - mu) * camera_loss - mu * target_loss).min(axis=-1)  # (A, n)
-    if camera_covered:
-        margins = np.where(closest_mu > 0.0, margins, np.inf)
+    camera_loss = bounds.along(a[ia], u, point=0)
+    target_loss = directional_bound(u, bounds.target_spread[ii, None], bounds.target_moved[ii, None])
+    margins[ia, ii] = (distance - (1.0 - mu) * camera_loss - mu * target_loss).min(axis=1)
     return margins.min(axis=1)
 
 

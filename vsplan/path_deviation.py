@@ -31,7 +31,7 @@ from scipy.stats import chi2
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
                                 image_numerators)
 from vsplan.estimation.ambiguity import CONFIDENCE
-from vsplan.estimation.uncertainty import (Linearization, half_width, intrinsics_of, jacobian,
+from vsplan.estimation.uncertainty import (Linearization, box_worst_move, half_width, intrinsics_of, jacobian,
                                            view_residuals)
 from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.polynomials import evaluate
@@ -39,6 +39,8 @@ from vsplan.problem import Problem
 
 #: Abscissae at which the deviation is evaluated, ends included.
 SAMPLES = 17
+#: The 99 % two-sided quantile of a standard normal (the 1-D interval of `directional_bound`).
+Z99 = float(np.sqrt(chi2.ppf(CONFIDENCE, 1)))
 #: Step of the pose Jacobian's central differences (radians, problem units).
 STEP = 1e-6
 
@@ -90,25 +92,37 @@ class DeviationBounds:
         (sum of |u'M_j|, exact for a linear function), the larger of the two neighboring
         samples'. u's k directions belong to the k = m points, or all to `point` when given."""
         def at(i):
-            spread, moved = self.spread[i], self.moved[i]
-            if point is not None:
-                spread, moved = spread[:, point:point + 1], moved[:, point:point + 1]
-            return directional_bound(u, spread, moved)
+            if point is None:
+                return directional_bound(u, self.spread[i], self.moved[i])
+            return directional_bound(u, self.spread[i, point], self.moved[i, point], shared=True)
         left, right = self.neighbors(a)
         return np.maximum(at(left), at(right))
 
-    def target_along(self, u: np.ndarray) -> np.ndarray:
-        """(..., n) the 99 % bound of -u'e_i for directions u (..., n, 3), one per target point."""
-        return directional_bound(u, self.target_spread, self.target_moved)
+    @property
+    def target_bounds(self) -> np.ndarray:
+        """(n,) the 99 % bound of ||e_i|| (noise along the worst direction plus the box's worst
+        corner), problem units."""
+        spread = np.linalg.eigvalsh(self.target_spread)[:, -1]
+        return Z99 * np.sqrt(np.maximum(spread, 0.0)) + box_worst_move(self.target_moved)
 
 
-def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """The 99 % bound of -u'v for a vector v of covariance `spread` (..., 3, 3) under the noise
-    and move `moved` (..., 3, 4) per unit of each box-scaled intrinsic error: the noise's 1-D
-    interval plus the box's worst corner (sum_j |u'M_j|, exact for a linear function)."""
-    noise = np.sum(u * (spread @ u[..., None])[..., 0], axis=-1)
-    box = np.abs((u[..., None, :] @ moved)[..., 0, :]).sum(axis=-1)
-    return np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(noise, 0.0)) + box
+def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray, shared: bool = False) -> np.ndarray:
+    """The 99 % bound of -u'v for a vector v of covariance `spread` under the noise and move
+    `moved` per unit of each box-scaled intrinsic error: the noise's 1-D interval plus the box's
+    worst corner (sum_j |u'M_j|, exact for a linear function).
+
+    Args:
+        u: (..., k, 3) directions.
+        spread, moved: (..., k, 3, 3) and (..., k, 3, 4), one per direction; with `shared`,
+            (..., 3, 3) and (..., 3, 4), one for all k directions.
+    """
+    if shared:
+        noise = np.sum(u * (u @ np.swapaxes(spread, -1, -2)), axis=-1)
+        box = np.abs(u @ moved).sum(axis=-1)
+    else:
+        noise = np.sum(u * (spread @ u[..., None])[..., 0], axis=-1)
+        box = np.abs((u[..., None, :] @ moved)[..., 0, :]).sum(axis=-1)
+    return Z99 * np.sqrt(np.maximum(noise, 0.0)) + box
 
 
 def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.ndarray,
