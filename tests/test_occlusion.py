@@ -288,3 +288,29 @@ def test_fig1_tries_the_side_that_keeps_the_sight_lines_clear_first(fig1_problem
     assert [next(j for j, s in enumerate(sides) if s is side) for side in ordered] == [1, 2, 0, 3]
     assert fig1_plan.status == "certified" and fig1_plan.solver["steps"] == 4
     assert fig1_plan.margins["min_sight_line_clearance"] == pytest.approx(0.0102226, abs=1e-6)
+
+
+def test_the_sight_lines_keep_their_own_clearance():
+    """`sight_line_clearance` apart from the camera's `obstacle_clearance`: the certificate and
+    the exact checks ask each its own, the sampled sight lines keep it, and an end view whose
+    sight line cannot keep it is refused with that clearance named."""
+    problem = fig1_with_sphere_near_sight_line(2, 0.0)
+    narrow = plan(with_planner(problem, sight_line_clearance=0.005))
+    assert narrow.status == "certified", narrow.reason
+    assert {c["required"] for c in narrow.checks if c["kind"] == "occlusion"} == {0.005}
+    assert {c["required"] for c in narrow.checks if c["kind"] == "obstacle"} == {problem.planner.obstacle_clearance}
+    c, radius = np.asarray(problem.obstacles[0].center), problem.obstacles[0].radius
+    sight = min(sampled_minimum(narrow.translation, q, c)[0] for q in narrow.points_D) - radius
+    assert 0.005 - 1e-9 <= sight < problem.planner.obstacle_clearance  # it uses the room it was given
+    assert plan(problem).margins["min_sight_line_clearance"] >= problem.planner.obstacle_clearance
+    wide = plan(with_planner(problem, sight_line_clearance=0.012))  # point 5's initial sight line: 10.2 mm
+    assert wide.status == "infeasible"
+    assert "sight-line clearance 0.012" in wide.reason and "already fails at a = 0" in wide.reason
+
+
+def test_sight_line_clearance_is_a_non_negative_number_or_null():
+    d = fig1_scene().to_problem()
+    with pytest.raises(VsplanError, match="'planner.sight_line_clearance' must be non-negative"):
+        problem_from_dict({**d, "planner": {"sight_line_clearance": -0.01}})
+    assert problem_from_dict({**d, "planner": {"sight_line_clearance": None}}).planner.sight_clearance == 0.01
+    assert problem_from_dict({**d, "planner": {"sight_line_clearance": 0.0}}).planner.sight_clearance == 0.0

@@ -209,3 +209,28 @@ def test_plans_refused_by_the_path_checks_verify_from_their_file(tmp_path):
         audit = audit_plan_file(tmp_path / f"plan_{seed}.json")
         assert audit.disagreements == [], (seed, audit.disagreements)
         assert audit.holds == result.certified
+
+
+@pytest.mark.parametrize("mode", ["robust", "robust_path"])
+def test_a_widened_workspace_and_clearance_verify_from_the_file(mode, tmp_path):
+    """Random scene 1 with a workspace half-space at a = 0.5 near the detour: the path checks widen
+    the workspace and (robust_path) the clearance by the allowance; the plan file records its
+    exact checks against the user's problem, so `vsplan verify` finds no disagreement, and
+    robust_path keeps the allowance in the clearance."""
+    d, _ = random_sphere_problem(1, np.random.default_rng(1001))
+    base = problem_from_dict(d)
+    t = plan(with_planner(base, uncertainty="nominal")).translation[0]
+    off = np.asarray(d["obstacles"][0]["center"]) - 0.45 * t
+    off -= off @ t / (t @ t) * t
+    normal = np.cross(t, off) / np.linalg.norm(np.cross(t, off))
+    d["workspace"] = [{"direction": normal.tolist(), "origin": (0.5 * t).tolist(), "distance": -0.02, "at": 0.5}]
+    d["planner"] = dict(d["planner"], uncertainty=mode)
+    result = plan(problem_from_dict(d))
+    assert result.certified, result.reason
+    assert {c["kind"] for c in result.checks} >= {"obstacle_path", "workspace_path"}
+    result.save(tmp_path / "plan.json")
+    audit = audit_plan_file(tmp_path / "plan.json")
+    assert audit.holds and audit.disagreements == [], audit.reasons()
+    if mode == "robust_path":
+        allowance = result.estimation["uncertainty"]["path_allowance"]
+        assert result.margins["min_obstacle_clearance"] >= d["planner"]["obstacle_clearance"] + allowance - 1e-9
