@@ -15,7 +15,7 @@ and k. The true views differ from the estimate's reprojections by J d(theta) + J
 do the end points of the tracked trajectory, with weights 1 - a and a. For SAMPLES abscissae and
 every point rigidly attached to the camera (its center and the planner's camera points) this
 keeps d's noise covariance and its move per unit of each box axis (`DeviationBounds`), from
-which the 99 % bound of ||d|| (`uncertainty.half_width`: the noise along the worst direction plus
+which the 99 % bound of ||d|| (`uncertainty.norm_bound`: the noise along the worst direction plus
 the box's worst corner) and of d along a direction (`DeviationBounds.along`) follow; the largest
 bound of ||d|| is the path allowance. vsplan.path_checks uses them.
 """
@@ -26,12 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2
 
 from vsplan.constraints import (TrajectoryData, camera_frame_polynomials, image_corrections,
                                 image_numerators)
-from vsplan.estimation.ambiguity import CONFIDENCE
-from vsplan.estimation.uncertainty import (Linearization, box_worst_move, half_width, intrinsics_of, jacobian,
+from vsplan.estimation.uncertainty import (Z99, Linearization, intrinsics_of, jacobian, norm_bound,
                                            view_residuals)
 from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.polynomials import evaluate
@@ -39,8 +37,6 @@ from vsplan.problem import Problem
 
 #: Abscissae at which the deviation is evaluated, ends included.
 SAMPLES = 17
-#: The 99 % two-sided quantile of a standard normal (the 1-D interval of `directional_bound`).
-Z99 = float(np.sqrt(chi2.ppf(CONFIDENCE, 1)))
 #: Step of the pose Jacobian's central differences (radians, problem units).
 STEP = 1e-6
 
@@ -102,8 +98,7 @@ class DeviationBounds:
     def target_bounds(self) -> np.ndarray:
         """(n,) the 99 % bound of ||e_i|| (noise along the worst direction plus the box's worst
         corner), problem units."""
-        spread = np.linalg.eigvalsh(self.target_spread)[:, -1]
-        return Z99 * np.sqrt(np.maximum(spread, 0.0)) + box_worst_move(self.target_moved)
+        return norm_bound(self.target_spread, self.target_moved)
 
 
 def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray, shared: bool = False) -> np.ndarray:
@@ -175,15 +170,9 @@ def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.n
     G = jacobian(lambda th: deviation(th, lin.k0), lin.theta0).reshape(shape)
     H = (jacobian(lambda k: deviation(lin.theta0, k), lin.k0) * lin.box).reshape(shape)
     E = jacobian(target_error, lin.theta0).reshape(n, 3, -1)
-    return DeviationBounds(a, half_width(G, lin, H), G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H,
-                           E @ lin.cov @ np.swapaxes(E, -1, -2), E @ lin.shift)
-
-
-def path_allowance(problem: Problem, lin: Linearization | None, points_D: np.ndarray,
-                   translation: np.ndarray, rotation: np.ndarray) -> float:
-    """The largest of the `deviation_bounds`, problem units; 0 without an error model."""
-    bounds = deviation_bounds(problem, lin, points_D, translation, rotation)
-    return 0.0 if bounds is None else bounds.allowance
+    spread, moved = G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H
+    return DeviationBounds(a, norm_bound(spread, moved), spread, moved, E @ lin.cov @ np.swapaxes(E, -1, -2),
+                           E @ lin.shift)
 
 
 def planned_images(problem: Problem, points_D: np.ndarray, traj: TrajectoryData, a: np.ndarray) -> np.ndarray:

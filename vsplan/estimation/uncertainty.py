@@ -287,11 +287,20 @@ def half_width(g: np.ndarray, lin: Linearization, direct: np.ndarray | None = No
         (...) half-widths in the quantities' unit (a float for a single quantity).
     """
     g = np.asarray(g, float)
-    spread = np.linalg.eigvalsh(g @ lin.cov @ np.swapaxes(g, -1, -2))[..., -1]
-    noise = np.sqrt(chi2.ppf(CONFIDENCE, 1)) * np.sqrt(np.maximum(spread, 0.0))
-    moved = g @ lin.shift + (0.0 if direct is None else direct)
-    out = noise + box_worst_move(moved)
+    out = norm_bound(g @ lin.cov @ np.swapaxes(g, -1, -2), g @ lin.shift + (0.0 if direct is None else direct))
     return float(out) if out.ndim == 0 else out
+
+
+#: The 99 % two-sided quantile of a standard normal: a quantity's own 1-D interval.
+Z99 = float(np.sqrt(chi2.ppf(CONFIDENCE, 1)))
+
+
+def norm_bound(spread: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """The 99 % half-width of q-vector quantities from their noise covariance `spread`
+    (..., q, q) and their move `moved` (..., q, 4) per unit of each box-scaled intrinsic error:
+    the noise's 1-D interval along the worst direction plus the box's worst corner."""
+    largest = np.linalg.eigvalsh(spread)[..., -1]
+    return Z99 * np.sqrt(np.maximum(largest, 0.0)) + box_worst_move(moved)
 
 
 #: The 16 corners of the box [-1, 1]^4 of the box-scaled intrinsics error, (4, 16).
