@@ -46,6 +46,11 @@ DENSE = 257
 SEGMENT_SAMPLES = 17
 #: Path allowances below this are round-off of noise-free data, problem units.
 NEGLIGIBLE = 1e-6
+#: The kinds of the checks made here; each widens its own margin in vsplan.planner.allowance
+#: (the camera's obstacle clearance, the sight lines' clearance, the workspace distances).
+PATH_KINDS = ("obstacle_path", "occlusion_path", "workspace_path")
+#: The exact check of each path check's margin (vsplan.verification).
+EXACT_KIND = {"obstacle_path": "obstacle", "occlusion_path": "occlusion", "workspace_path": "workspace"}
 
 
 def path_checks_apply(problem: Problem, lin: Linearization | None) -> bool:
@@ -73,9 +78,13 @@ def path_checks(problem: Problem, uncertainty: Uncertainty, bounds: DeviationBou
     t = evaluate(np.asarray(translation, float), a)
     lever = np.einsum("sij,mj->smi", rotation_from_euler_parameters(evaluate(np.asarray(rotation, float), a)),
                       np.vstack([np.zeros(3), np.reshape(problem.planner.camera_points, (-1, 3))]))
-    per_scale = [_checks_at_scale(problem, bounds, a, (t / s)[:, None] + lever, np.asarray(points_D, float) / s)
-                 for s in verification_scales(problem, uncertainty)]
-    return [min(group, key=lambda c: c.value - c.required) for group in zip(*per_scale)]
+    worst: dict[tuple[str, int], Check] = {}  # per kind and index, over the scales
+    for s in verification_scales(problem, uncertainty):
+        for check in _checks_at_scale(problem, bounds, a, (t / s)[:, None] + lever, np.asarray(points_D, float) / s):
+            kept = worst.setdefault((check.kind, check.index), check)
+            if check.value - check.required < kept.value - kept.required:
+                worst[(check.kind, check.index)] = check
+    return list(worst.values())
 
 
 def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x: np.ndarray,
@@ -99,7 +108,7 @@ def _checks_at_scale(problem: Problem, bounds: DeviationBounds, a: np.ndarray, x
                                 a, sight - ob.radius, problem.planner.sight_clearance, k))
     for k, h in enumerate(problem.workspace):
         d = np.asarray(h.direction, float)  # a unit vector (vsplan.problem)
-        loss = bounds.along(a, np.broadcast_to(d, x.shape))[:, 0]
+        loss = bounds.along(a, np.broadcast_to(d, (len(a), 1, 3)), point=0)[:, 0]
         slack = (x[:, 0] - np.asarray(h.origin, float)) @ d - h.distance - loss
         if h.at is not None:
             slack = np.where(a == h.at, slack, np.inf)

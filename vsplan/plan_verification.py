@@ -13,7 +13,7 @@ from pathlib import Path
 
 from vsplan.errors import VsplanError
 from vsplan.estimation.uncertainty import Linearization, Uncertainty, linearize, uncertainty_of
-from vsplan.path_checks import NEGLIGIBLE, path_checks, path_checks_apply
+from vsplan.path_checks import NEGLIGIBLE, PATH_KINDS, path_checks, path_checks_apply
 from vsplan.path_deviation import deviation_bounds
 from vsplan.plans import Plan, read_plan_file
 from vsplan.problem import Problem, problem_from_dict, with_planner
@@ -75,7 +75,7 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
     bounds = deviation_bounds(problem, lin, plan.points_D, plan.translation, plan.rotation)
     allowance = bounds.allowance if bounds and problem.planner.uncertainty == "robust_path" and problem.obstacles else 0.0
     verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty, allowance)
-    planned = plan.certified or any(str(c.get("kind", "")).endswith("_path") for c in plan.checks)
+    planned = plan.certified or any(c.get("kind") in PATH_KINDS for c in plan.checks)
     if planned and path_checks_apply(problem, lin) and bounds.allowance >= NEGLIGIBLE:
         verification.checks += path_checks(problem, uncertainty, bounds, plan.points_D, plan.translation,
                                            plan.rotation)

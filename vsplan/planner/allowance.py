@@ -21,7 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from vsplan.estimation.uncertainty import Linearization
-from vsplan.path_checks import NEGLIGIBLE, path_checks, path_checks_apply
+from vsplan.path_checks import EXACT_KIND, NEGLIGIBLE, PATH_KINDS, path_checks, path_checks_apply
 from vsplan.path_deviation import DeviationBounds, deviation_bounds
 from vsplan.planner.endpoints import endpoint_failure
 from vsplan.planner.state import Outcome, Planning
@@ -37,9 +37,6 @@ GROWTH = 1.1
 #: The least widening of a margin that falls short, problem units (1 mm in meters): a plan that
 #: rides its widened margin must not fall short again by the solver's round-off.
 MIN_WIDENING = 1e-3
-#: Kinds of the checks made here, each widening its own margin: the camera's obstacle clearance,
-#: the sight lines' clearance, the workspace distances.
-PATH_KINDS = ("obstacle_path", "occlusion_path", "workspace_path")
 
 
 def solve_with_path_checks(base: Planning, solve: Callable[[Planning], tuple[Planning, Outcome]]
@@ -220,10 +217,6 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
     """The outcome whose verification has the path checks (replacing any earlier ones)."""
     kept = [c for c in outcome[3].checks if c.kind not in PATH_KINDS]
     return (*outcome[:3], Verification(kept + checks))
-
-
-#: The exact check of each path check's margin (vsplan.verification).
-EXACT_KIND = {"obstacle_path": "obstacle", "occlusion_path": "occlusion", "workspace_path": "workspace"}
 
 
 def exact_slack(verification: Verification, failed: list[Check], kind: str) -> float:
