@@ -113,14 +113,6 @@ class Linearization:
     unit: Callable | None = None
 
 
-def estimate_uncertainty(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarray,
-                         points_D: np.ndarray) -> Uncertainty:
-    """The uncertainty of an estimate (R_ini, t_ini, points_D in F_des, problem units) of the
-    given method, from the problem's views, noise_px and calibration_uncertainty alone (so that
-    `vsplan verify` recomputes it from the plan file)."""
-    return uncertainty_of(problem, linearize(problem, method, R_ini, t_ini, points_D), t_ini)
-
-
 def uncertainty_of(problem: Problem, lin: Linearization | None, t_ini: np.ndarray) -> Uncertainty:
     """The Uncertainty of an error model (`linearize`); nothing metric without one."""
     if lin is None:
