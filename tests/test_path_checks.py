@@ -234,3 +234,28 @@ def test_a_widened_workspace_and_clearance_verify_from_the_file(mode, tmp_path):
     if mode == "robust_path":
         allowance = result.estimation["uncertainty"]["path_allowance"]
         assert result.margins["min_obstacle_clearance"] >= d["planner"]["obstacle_clearance"] + allowance - 1e-9
+
+
+def test_the_pose_deviation_moves_the_camera_points_rigidly():
+    """DeviationBounds' pose deviation [w; d_0] is the one its camera points make: d_j = d_0 +
+    w x R(a) o_j for every point o_j rigid with the camera, in the noise's covariance and in the
+    box's move alike, and its center part is the center's own."""
+    problem, _ = random_problem(1)
+    offsets = np.array([[0.05, 0.0, 0.0], [0.0, -0.04, 0.03]])
+    problem = with_planner(problem, camera_points=offsets.tolist())
+    result = plan(with_planner(problem, uncertainty="nominal"))
+    lin = linearize(problem, result.estimation["method"], result.rotation_at(0.0), result.translation[0],
+                    result.points_D)
+    b = deviation_bounds(problem, lin, result.points_D, result.translation, result.rotation)
+    assert b.pose_spread.shape == (len(b.a), 6, 6) and b.pose_moved.shape == (len(b.a), 6, 4)
+    np.testing.assert_allclose(b.pose_moved[:, 3:], b.moved[:, 0], atol=1e-12)
+    np.testing.assert_allclose(b.pose_spread[:, 3:, 3:], b.spread[:, 0], atol=1e-15)
+    for s, a in enumerate(b.a):
+        R = result.rotation_at(a)
+        for j, o in enumerate(offsets, start=1):
+            lever = R @ o
+            A = np.hstack([-np.array([[0, -lever[2], lever[1]], [lever[2], 0, -lever[0]],
+                                      [-lever[1], lever[0], 0]]), np.eye(3)])  # d_j = A [w; d_0]
+            np.testing.assert_allclose(A @ b.pose_moved[s], b.moved[s, j], atol=1e-9)
+            np.testing.assert_allclose(A @ b.pose_spread[s] @ A.T, b.spread[s, j], atol=1e-12)
+    assert np.abs(b.pose_moved[1:-1, :3]).max() > 1e-4  # the rotation does deviate mid-path

@@ -22,7 +22,7 @@ bound of ||d|| is the path allowance. vsplan.path_checks uses them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -54,6 +54,10 @@ class DeviationBounds:
         moved: (S, m, 3, 4) d's move per unit of each box-scaled intrinsic error.
         target_spread, target_moved: (n, 3, 3) and (n, 3, 4), the same for e_i, how far each
             true target point is from its estimate at the true scale.
+        pose_spread, pose_moved: (S, 6, 6) and (S, 6, 4), the same for the camera's pose
+            deviation [w; d_0]: w the rotation vector of the real camera's orientation
+            exp([w]x) R(a) (radians), d_0 the center's move (problem units), both in F_des.
+            Empty (S = 0) where a caller built the bounds without them.
     """
 
     a: np.ndarray
@@ -62,6 +66,8 @@ class DeviationBounds:
     moved: np.ndarray
     target_spread: np.ndarray
     target_moved: np.ndarray
+    pose_spread: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 6)))
+    pose_moved: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 4)))
 
     @property
     def allowance(self) -> float:
@@ -159,20 +165,24 @@ def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.n
         x = -np.einsum("spr,sr->sp", steps, r)  # (S, 6): rotation vector, center move
         unit, scale = scales(theta, P)
         lever = np.einsum("sij,mj->smi", R, offsets)  # R(a) o_j, (S, m, 3), o_j physical
-        return ((t * (unit - scale))[:, None] + unit * x[:, None, 3:] + np.cross(x[:, None, :3], lever)).ravel()
+        points = (t * (unit - scale))[:, None] + unit * x[:, None, 3:] + np.cross(x[:, None, :3], lever)
+        return np.concatenate([points, x[:, None, :3]], axis=1).ravel()  # the last "point": w
 
     def target_error(theta):
         _, _, P = lin.geometry(theta)
         unit, scale = scales(theta, P)
         return (unit * P - scale * points_D).ravel()
 
-    shape = (len(a), len(offsets), 3, -1)
+    shape = (len(a), len(offsets) + 1, 3, -1)
     G = jacobian(lambda th: deviation(th, lin.k0), lin.theta0).reshape(shape)
     H = (jacobian(lambda k: deviation(lin.theta0, k), lin.k0) * lin.box).reshape(shape)
     E = jacobian(target_error, lin.theta0).reshape(n, 3, -1)
     spread, moved = G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H
+    pose_G = np.concatenate([G[:, -1], G[:, 0]], axis=1)  # (S, 6, p): [w; d_0]
+    pose_H = np.concatenate([H[:, -1], H[:, 0]], axis=1)
+    spread, moved = spread[:, :-1], moved[:, :-1]
     return DeviationBounds(a, norm_bound(spread, moved), spread, moved, E @ lin.cov @ np.swapaxes(E, -1, -2),
-                           E @ lin.shift)
+                           E @ lin.shift, pose_G @ lin.cov @ np.swapaxes(pose_G, -1, -2), pose_G @ lin.shift + pose_H)
 
 
 def planned_images(problem: Problem, points_D: np.ndarray, traj: TrajectoryData, a: np.ndarray) -> np.ndarray:
