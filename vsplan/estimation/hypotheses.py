@@ -85,8 +85,22 @@ class Candidate:
         return self.X[:, 2]
 
 
+@dataclass(frozen=True)
+class LostPoint:
+    """A refinement stopped because it sent a point to infinity (LOG_DEPTH_MAX).
+
+    Attributes:
+        cost: sum of squared pixel reprojection errors of both views at that iterate, px^2.
+        point: the index of the point sent farthest.
+    """
+
+    cost: float
+    point: int
+
+
 def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
-                       sources: tuple[str, ...], H_norm: np.ndarray | None) -> list[Candidate]:
+                       sources: tuple[str, ...], H_norm: np.ndarray | None,
+                       lost: list[LostPoint] | None = None) -> list[Candidate]:
     """All distinct refined poses, best (smallest cost) first.
 
     Args:
@@ -94,26 +108,27 @@ def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
         K: (3, 3) K_hat (its focal lengths turn normalized residuals into pixels).
         sources: "essential" and/or "homography": which starts to use.
         H_norm: (3, 3) homography x_ini ~ H x_des in normalized coordinates, or None.
+        lost: where the refinements that send a point to infinity are recorded, when given.
     """
     starts = []
     if "essential" in sources:
         starts += [(R, t, "essential") for R, t in essential_starts(x_des, x_ini)]
     if "homography" in sources and H_norm is not None:
         starts += [(R, t, "homography") for R, t in homography_starts(H_norm)]
-    found = _refine_all(starts, x_des, x_ini, K, [])
+    found = _refine_all(starts, x_des, x_ini, K, [], lost)
     for c in list(found[:PARTNER_SOURCES]):
         _refine_all([(R, t, "partner") for R, t in partner_starts(c, x_des, x_ini)],
-                    x_des, x_ini, K, found)
+                    x_des, x_ini, K, found, lost)
     return sorted(found, key=lambda c: c.cost)
 
 
-def _refine_all(starts, x_des, x_ini, K, found: list[Candidate]) -> list[Candidate]:
+def _refine_all(starts, x_des, x_ini, K, found: list[Candidate], lost: list[LostPoint] | None) -> list[Candidate]:
     tried: list[tuple[np.ndarray, np.ndarray]] = []
     for R, t, source in starts:
         if any(_same_pose(R, t, R2, t2, 1e-3) for R2, t2 in tried):
             continue
         tried.append((R, t))
-        c = bundle_adjust(R, t, x_des, x_ini, K, source, known=found)
+        c = bundle_adjust(R, t, x_des, x_ini, K, source, known=found, lost=lost)
         if c is not None and not any(_same_minimum(c, other) for other in found):
             found.append(c)
         found.sort(key=lambda c: c.cost)
@@ -147,7 +162,13 @@ def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
 
 def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
     """Essential matrices of the normalized eight-point estimate (n >= 8), five-point RANSAC
-    (thresholds 1 and 4 px at unit focal length 1/1000) and LMedS, every solution of each.
+    (thresholds 1, 4 and 10 px at unit focal length 1/1000) and LMedS, every solution of each.
+
+    The widest consensus is for K_hat's error, not the noise: focal lengths 5 % off move the
+    epipolar lines of widely separated views by pixels, and the tighter thresholds then keep a
+    wrong consensus of most points. Seen on a random 12-point scene (tests/test_estimation_refusals.py):
+    every tighter start was 88-101 deg off and no pose kept every point in front, while the
+    10 px consensus starts 10 deg from the truth.
 
     When the eight-point estimate is the only essential matrix of the data (every point on its
     epipolar lines to round-off, EXACT_EPIPOLAR, and the linear system of n >= 9 points has a
@@ -164,7 +185,7 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             found.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
             if _unique_and_exact(found[0], x_des, x_ini):
                 return found
-    for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.LMEDS, 1e-3)):
+    for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.RANSAC, 1e-2), (cv2.LMEDS, 1e-3)):
         cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
                                     threshold=threshold, maxIters=1000)
@@ -224,7 +245,8 @@ def pnp(X: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray,
-                  K: np.ndarray, source: str, known: list[Candidate] = ()) -> Candidate | None:
+                  K: np.ndarray, source: str, known: list[Candidate] = (),
+                  lost: list[LostPoint] | None = None) -> Candidate | None:
     """Refine (R, t, depths) by least squares on the pixel reprojection error of both views.
 
     Args:
@@ -232,6 +254,8 @@ def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.nda
             duplicate tolerances (DUPLICATE_DEG, DUPLICATE_DEPTH) of one of them stops there:
             it has entered that converged minimum's neighborhood, where the descent ends in the
             minimum itself, which would then be dropped as the same minimum.
+        lost: where a refinement that loses a point to infinity (LOG_DEPTH_MAX) records its cost
+            there and the point (LostPoint), when given.
 
     Returns:
         The refined Candidate, or None when a point ends behind a camera (or at infinity) or the
@@ -246,7 +270,12 @@ def bundle_adjust(R: np.ndarray, t: np.ndarray, x_des: np.ndarray, x_ini: np.nda
     x0 = np.concatenate([cv2.Rodrigues(R)[0].ravel(), np.zeros(2), np.log(depths), np.zeros(2 * n)])
     try:
         x, r = _least_squares(model, x0)
-    except (_AtInfinity, _KnownMinimum):
+    except _KnownMinimum:
+        return None
+    except _AtInfinity as stop:
+        if lost is not None:
+            lost.append(LostPoint(float(np.sum(model.residuals(stop.params) ** 2)),
+                                  int(np.argmax(stop.params[5:5 + n]))))
         return None
     Rk, tk, X = model.unpack(x)
     depth_ini = (X @ Rk.T + tk)[:, 2]
@@ -268,7 +297,15 @@ def _least_squares(model: _TwoViewResiduals, x0: np.ndarray) -> tuple[np.ndarray
 
 
 class _AtInfinity(Exception):
-    """An accepted iterate put a point beyond the largest depth (log depth above LOG_DEPTH_MAX)."""
+    """An accepted iterate put a point beyond the largest depth (log depth above LOG_DEPTH_MAX).
+
+    Attributes:
+        params: that iterate's parameters.
+    """
+
+    def __init__(self, params: np.ndarray):
+        super().__init__()
+        self.params = np.array(params, float)
 
 
 class _KnownMinimum(Exception):
@@ -335,7 +372,7 @@ class _TwoViewResiduals:
         perturbation exp([w]x) R (radians in the initial camera frame) instead."""
         n, f, k = self.n, self.f, self._k
         if not left and params[5:5 + n].max() > LOG_DEPTH_MAX:
-            raise _AtInfinity  # least squares asks for the Jacobian at accepted iterates only
+            raise _AtInfinity(params)  # least squares asks for the Jacobian at accepted iterates only
         R, dR, tt, t, X = self._evaluate(params)
         if not left and any(_near_minimum(R, t, X[:, 2], c) for c in self.known):
             raise _KnownMinimum

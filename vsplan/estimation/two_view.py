@@ -23,9 +23,9 @@ from scipy.stats import chi2
 
 from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (CONFIDENCE, competing_poses_sentence, confidence_difference,
-                                         difference, effective_variance, rejection_threshold_px2,
-                                         level_in_words, rms_px)
-from vsplan.estimation.hypotheses import Candidate, refined_candidates
+                                         degrees_of_freedom, difference, effective_variance,
+                                         level_in_words, rejection_threshold_px2, rms_px)
+from vsplan.estimation.hypotheses import Candidate, LostPoint, refined_candidates
 from vsplan.estimation.uncertainty import linearize, uncertainty_of
 from vsplan.estimation.result import (AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, SCALE_UNUSED,
                                       ZERO_PARALLAX, Estimate, reprojection_rms)
@@ -67,11 +67,10 @@ def estimate_two_view(problem: Problem) -> Estimate:
         choice, ("homography",) if n < MIN_POINTS["essential"] else ("essential", "homography"))
     H_norm = np.linalg.inv(K) @ H @ K if np.isfinite(h_rms) else None
     x_des, x_ini = m_des[:, :2] / m_des[:, 2:3], m_ini[:, :2] / m_ini[:, 2:3]
-    found = refined_candidates(x_des, x_ini, K, sources, H_norm)
+    lost: list[LostPoint] = []
+    found = refined_candidates(x_des, x_ini, K, sources, H_norm, lost)
     if not found:
-        raise VsplanError("no pose puts every point in front of both cameras: the two views do not "
-                          "fit one rigid scene seen through K_hat (points in a different order, a "
-                          "moving object, K_hat far off, or more noise than noise_px)")
+        raise VsplanError(no_pose_reason(problem.noise_px, lost, n))
     best = found[0]
     R_ini, t_ini, points, units = _in_problem_units(problem, best)
     rms = reprojection_rms(K, R_ini, t_ini, points, p_ini, p_des)
@@ -86,6 +85,33 @@ def estimate_two_view(problem: Problem) -> Estimate:
     return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, notes, codes,
                     ambiguity=ambiguity, candidates=len(found),
                     uncertainty=uncertainty_of(problem, lin, t_ini), linearization=lin)
+
+
+def no_pose_reason(noise_px: float, lost: list[LostPoint], n: int) -> str:
+    """Why no refined pose keeps every point in front of both cameras, in one line.
+
+    A refinement that sends a point to infinity while it reprojects the points within the noise
+    (the 99 % chi-square bound of the true pose's cost, vsplan.estimation.ambiguity) shows that
+    the views do not pin the depths: the translation between them is too small for the noise.
+    Otherwise the views do not fit one rigid scene seen through K_hat.
+
+    Args:
+        noise_px: the problem's noise, pixels (standard deviation).
+        lost: the refinements stopped at a point at infinity (hypotheses.LostPoint).
+        n: the number of points.
+    """
+    bound = noise_px ** 2 * chi2.ppf(CONFIDENCE, degrees_of_freedom(n))
+    fits = [stop for stop in lost if stop.cost <= bound]
+    if fits:
+        stop = min(fits, key=lambda s: s.cost)
+        return (f"the two views do not pin the points' depths at this noise: a fit within the noise "
+                f"({rms_px(stop.cost, n):.2f} px RMS, noise_px = {noise_px:g}) sends point {stop.point} to "
+                "infinity, so the translation between the views is too small for the noise (or the "
+                "point lies near the epipole); more parallax, less noise or the object's model "
+                "(model_points) would pin them")
+    return ("no pose puts every point in front of both cameras: the two views do not fit one rigid "
+            "scene seen through K_hat (points in a different order, a moving object, K_hat far off, "
+            "or more noise than noise_px)")
 
 
 def _method(choice: str, h_rms: float, threshold: float, n: int) -> tuple[str, str]:
