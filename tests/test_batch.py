@@ -82,23 +82,34 @@ def test_config_errors_name_the_key(data, message):
     assert "\n" not in str(error.value)
 
 
-def test_shipped_configs_load_and_the_monte_carlo_is_the_paper_setting():
-    assert {"tiny", "fig2_montecarlo", "fig2_noise_calibration", "fig2_planning"} <= set(shipped_configs())
-    for name in shipped_configs():
-        load_config(name)
-    config = load_config("fig2_montecarlo")
+@pytest.mark.parametrize("name, planner", [
+    ("fig2_montecarlo", {"on_ambiguity": "refuse", "uncertainty": "robust"}),  # vsplan's defaults
+    ("fig2_montecarlo_paper", {"on_ambiguity": "best", "uncertainty": "nominal"}),  # the paper's practice
+])
+def test_shipped_configs_load_and_the_monte_carlo_is_the_paper_setting(name, planner):
+    """Both model-free Monte-Carlos vary only the noise seed of the paper's Fig. 2 (noise 1 px,
+    K_hat of eq. 38); fig2_montecarlo plans with vsplan's defaults, fig2_montecarlo_paper as the
+    paper does (for the estimate)."""
+    assert {"tiny", "fig2_montecarlo", "fig2_montecarlo_paper", "fig2_noise_calibration",
+            "fig2_planning"} <= set(shipped_configs())
+    for shipped in shipped_configs():
+        load_config(shipped)
+    config = load_config(name)
     assert config.runs >= 200 and config.mode == "free" and config.closed_loop
     fig2 = load_scenario("fig2_free")
     run = make_run(config, 17)
     spec = scenario_from_dict(run.scenario).camera
     assert spec.noise_px == fig2.camera.noise_px == 1.0
     assert spec.K_hat == fig2.camera.K_hat == [[430, 0, 338], [0, 275, 250], [0, 0, 1]]
-    # only the noise seed (and the name) differ from the shipped scenario
+    assert {k: run.scenario["planner"][k] for k in planner} == planner
+    # only the noise seed, the name and the planner's two choices differ from the shipped scenario
     base = copy.deepcopy(config.base)
     other = copy.deepcopy(run.scenario)
     for d in (base, other):
         d.pop("name"), d["camera"].pop("seed"), d["camera"].pop("K_hat")
         d["robot"] = {**d.get("robot", {}), "mode": "free"}
+        for key in planner:
+            d["planner"].pop(key, None)
     assert other == base
 
 

@@ -11,10 +11,10 @@ from matplotlib.figure import Figure
 
 from vsplan.batch import config_from_dict
 from vsplan.batch.plots import plot_distributions, plot_rates
-from vsplan.batch.report import format_summary, markdown, summarize
+from vsplan.batch.report import format_summary, markdown, rate_in_words, summarize
 from vsplan.batch.run import execute, plan_columns, plan_failure, plan_scenario
 from vsplan.batch.sampling import make_run
-from vsplan.batch.stats import group_value, wilson
+from vsplan.batch.stats import group_value, rate, wilson
 from vsplan.plans import plan_from_dict
 from vsplan.sim.scenario import resolve, scenario_from_dict
 
@@ -125,3 +125,13 @@ def test_plots_are_figure_objects():
     lines = rates.axes[0].get_lines()
     assert len(rates.axes) == 2 and lines  # certified and success panels, one point per level
     assert list(lines[0].get_xdata()) == [0.0, 1.0]
+
+
+def test_a_rate_over_no_run_reads_as_none_not_nan():
+    """Success of certified runs when nothing is certified (a batch whose every estimate is
+    ambiguous) is "none (0/0)", not "nan %"; other rates keep their counts and interval."""
+    rows = [{"certified": False}] * 3  # Wilson: 0/3 has upper bound z^2 / (3 + z^2) = 0.5615
+    assert rate_in_words(rate([], "certified")) == "none (0/0)"
+    assert rate_in_words(rate(rows, "certified"), interval=True) == "0.0 % (0/3; 95 % CI 0.0-56.1 %)"
+    assert rate_in_words(rate([{"ok": True}, {"ok": False}], "ok")) == "50.0 % (1/2)"
+    assert rate_in_words(None) == "-"

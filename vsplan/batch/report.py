@@ -49,6 +49,20 @@ _KIND_LABELS = {
 }
 
 
+def rate_in_words(entry: dict | None, interval: bool = False) -> str:
+    """A rate of vsplan.batch.stats.rate as "12.5 % (5/40)" (with its Wilson 95 % interval when
+    asked); "none (0/0)" when no run counts, e.g. success of certified runs when none is certified."""
+    if not entry:
+        return "-"
+    if not entry["n"]:
+        return "none (0/0)"
+    text = f"{100 * entry['rate']:.1f} % ({entry['count']}/{entry['n']}"
+    if interval:
+        lo, hi = entry["ci95"]
+        text += f"; 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %"
+    return text + ")"
+
+
 def plural(count: int, word: str) -> str:
     """'1 run', '2 runs', '0 runs'."""
     return f"{count} {word}{'' if count == 1 else 's'}"
@@ -107,25 +121,19 @@ def summarize(config: BatchConfig, rows: list[dict], damaged_lines: list[int] | 
 
 def markdown(summary: dict) -> str:
     """The summary as a markdown report."""
-    def pct(entry: dict | None) -> str:
-        if not entry:
-            return "-"
-        lo, hi = entry["ci95"]
-        return f"{100 * entry['rate']:.1f} % ({entry['count']}/{entry['n']}; 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
-
     s = summary
     lines = [f"# Batch `{s['name']}`", "",
              f"{s['rows']} of {s['runs']} runs, mode {s['mode']}, closed loop {'on' if s['closed_loop'] else 'off'}, "
              f"config hash `{s['config_hash']}`.", "",
              "| | |", "|---|---|",
-             f"| certified | {pct(s['certified'])} |"]
+             f"| certified | {rate_in_words(s['certified'], True)} |"]
     if s["closed_loop"]:
-        lines += [f"| success | {pct(s['success'])} |",
-                  f"| success of certified runs | {pct(s['success_given_certified'])} |"]
+        lines += [f"| success | {rate_in_words(s['success'], True)} |",
+                  f"| success of certified runs | {rate_in_words(s['success_given_certified'], True)} |"]
     lines += [f"| outcomes | {', '.join(f'{k} {v}' for k, v in s['outcomes'].items() if v)} |",
               f"| ambiguous pose warned | {s['ambiguous_pose']['count']} runs, "
               f"{s['ambiguous_pose']['success']} of them succeeded |",
-              f"| true scale inside the estimate's scale range (metric plans) | {pct(s.get('scale_covered'))} |", ""]
+              f"| true scale inside the estimate's scale range (metric plans) | {rate_in_words(s.get('scale_covered'), True)} |", ""]
     lines += ["| quantity | n | min | 5 % | median | 95 % | max |", "|---|---|---|---|---|---|---|"]
     for column, label, unit in MARGIN_COLUMNS + TIMING_COLUMNS:
         q = s["margins"].get(column) or s["timings"].get(column)
@@ -180,16 +188,13 @@ def write_report(config: BatchConfig, rows: list[dict], out: Path,
 def format_summary(summary: dict, out_dir: str | Path, ran: int, wall_s: float, workers: int) -> str:
     """A few human-readable lines about a batch, for the command line: every failure group
     up to SHOWN_FAILURE_GROUPS, then how many more there are."""
-    def pct(entry: dict | None) -> str:
-        return "-" if not entry else f"{100 * entry['rate']:.1f} % ({entry['count']}/{entry['n']})"
-
     where = plural(workers, "Dask worker") if workers else "this process"
     lines = [f"batch        {summary['name']}: {summary['rows']} of {plural(summary['runs'], 'run')} "
              f"({plural(ran, 'run')} now in {wall_s:.1f} s on {where}), mode {summary['mode']}",
-             f"certified    {pct(summary['certified'])}"]
+             f"certified    {rate_in_words(summary['certified'])}"]
     if summary["closed_loop"]:
-        lines.append(f"success      {pct(summary['success'])}; of certified runs "
-                     f"{pct(summary['success_given_certified'])}")
+        lines.append(f"success      {rate_in_words(summary['success'])}; of certified runs "
+                     f"{rate_in_words(summary['success_given_certified'])}")
     lines.append("outcomes     " + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v))
     failures = summary["failures"]
     for group in failures[:SHOWN_FAILURE_GROUPS]:
