@@ -24,7 +24,12 @@ NEGLIGIBLE = 1e-13
 
 
 def _powers_first(c: np.ndarray, axis: int) -> np.ndarray:
-    return np.moveaxis(np.asarray(c, float), axis, 0)
+    c = np.asarray(c, float)
+    return c if axis == 0 else np.moveaxis(c, axis, 0)
+
+
+def _powers_back(c: np.ndarray, axis: int) -> np.ndarray:
+    return c if axis == 0 else np.moveaxis(c, 0, axis)
 
 
 def product(a: np.ndarray, b: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -41,19 +46,24 @@ def product(a: np.ndarray, b: np.ndarray, axis: int = 0) -> np.ndarray:
     out = np.zeros((A.shape[0] + B.shape[0] - 1, *np.broadcast_shapes(A.shape[1:], B.shape[1:])))
     for k in range(A.shape[0]):
         out[k:k + B.shape[0]] += A[k] * B
-    return np.moveaxis(out, 0, axis)
+    return _powers_back(out, axis)
 
 
 def difference(a: np.ndarray, b: np.ndarray, axis: int = 0) -> np.ndarray:
     """Coefficients of a(x) - b(x) for polynomials of any two degrees (the shorter is padded)."""
     A, B = _powers_first(a, axis), _powers_first(b, axis)
     n = max(A.shape[0], B.shape[0])
-    return np.moveaxis(_padded(A, n) - _padded(B, n), 0, axis)
+    return _powers_back(_padded(A, n) - _padded(B, n), axis)
 
 
 def _padded(c: np.ndarray, length: int) -> np.ndarray:
-    """c (powers first) with zero coefficients appended up to `length` powers."""
-    return np.pad(c, [(0, length - c.shape[0])] + [(0, 0)] * (c.ndim - 1))
+    """c (powers first) with zero coefficients appended up to `length` powers (c itself when it
+    has as many)."""
+    if c.shape[0] == length:
+        return c
+    out = np.zeros((length, *c.shape[1:]))
+    out[:c.shape[0]] = c
+    return out
 
 
 def derivative(c: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -101,7 +111,7 @@ def reparametrize(c: np.ndarray, start: float, stop: float, axis: int = 0) -> np
     mapped onto s in [0, 1] (e.g. the obstacle pieces of §3.2). Shape as c."""
     C = _powers_first(c, axis)
     T = reparametrization_matrix(C.shape[0] - 1, float(start), float(stop))
-    return np.moveaxis(np.tensordot(T, C, axes=(1, 0)), 0, axis)
+    return _powers_back(np.tensordot(T, C, axes=(1, 0)), axis)
 
 
 @lru_cache(maxsize=None)
@@ -134,7 +144,7 @@ def bernstein_coefficients(c: np.ndarray, degree: int | None = None, axis: int =
     n = C.shape[0] - 1 if degree is None else degree
     if n < C.shape[0] - 1:
         raise ValueError(f"Bernstein degree {n} is below the polynomial's degree {C.shape[0] - 1}")
-    return np.moveaxis(np.tensordot(bernstein_matrix(n), _padded(C, n + 1), axes=(1, 0)), 0, axis)
+    return _powers_back(np.tensordot(bernstein_matrix(n), _padded(C, n + 1), axes=(1, 0)), axis)
 
 
 def minima(c: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:

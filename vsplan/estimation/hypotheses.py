@@ -281,40 +281,55 @@ class _TwoViewResiduals:
     log depths, desired-ray offsets): 3n + 5, as many as the problem has unknowns.
 
     The pose and points of the last parameters are kept: least squares asks for the Jacobian
-    at the point whose residuals it has just evaluated."""
+    at the point whose residuals it has just evaluated. Only the Jacobian's non-zeros are
+    computed (per initial-view row: three rotation, two translation columns, the point's log
+    depth and its two ray offsets; the ray-offset rows are constant), in one product per call,
+    since MINPACK calls it once per iteration and its cost is numpy's per-call overhead."""
 
     def __init__(self, x_des: np.ndarray, x_ini: np.ndarray, f: np.ndarray, t0: np.ndarray,
                  known: list[Candidate] = ()):
         self.x_des, self.x_ini, self.f, self.t0, self.n = x_des, x_ini, f, t0, len(x_des)
         self.known = known
+        if known:  # stacked for one vectorized duplicate test per Jacobian
+            self._known_R = np.array([c.R for c in known]).reshape(len(known), 9)
+            self._known_t = np.array([c.t for c in known])
+            self._known_log_depths = np.log(np.array([c.depths for c in known]))
         self.basis = np.linalg.svd(t0.reshape(1, 3))[2][1:].T  # (3, 2), orthogonal to t0
         n = self.n
+        k = np.arange(n)
         self._rays = np.ones((n, 3))
-        self._k = np.arange(n)
+        self._f_rows = np.tile(f, n)  # (2n,) focal length of each residual row
         self._template = np.zeros((4 * n, 3 * n + 5))  # the ray-offset rows are constant
-        self._template[2 * n + 2 * self._k, 5 + n + 2 * self._k] = f[0]
-        self._template[2 * n + 2 * self._k + 1, 6 + n + 2 * self._k] = f[1]
-        self._ray_columns = (5 + n + 2 * self._k)[:, None] + np.arange(2)  # (n, 2)
+        self._template[2 * n + 2 * k, 5 + n + 2 * k] = f[0]
+        self._template[2 * n + 2 * k + 1, 6 + n + 2 * k] = f[1]
+        columns = np.empty((n, 8), int)  # the non-zero columns of point k's initial-view rows
+        columns[:, :5] = np.arange(5)
+        columns[:, 5], columns[:, 6], columns[:, 7] = 5 + k, 5 + n + 2 * k, 6 + n + 2 * k
+        rows = 2 * k[:, None] + np.arange(2)  # (n, 2)
+        self._nonzero = (rows[:, :, None], columns[:, None, :])
+        self._factors = np.empty((n, 3, 8))  # dY/d(parameter) of the non-zeros, per point
         self._key, self._state = None, None
         self._jacobian_key, self._jacobian = None, None  # least squares asks for x0's twice
 
     def _evaluate(self, params):
-        """(R, dR/dw (3, 3, 3), unnormalized t, unit t, X) at the parameters (cached)."""
+        """(R, dR/dw arranged so that X dR is (n, 9) with entries (k, 3j + i) = (dR/dw_i X_k)_j,
+        unnormalized t, unit t, X) at the parameters (cached)."""
         key = params.tobytes()
         if key != self._key:
             n = self.n
             R, dR = cv2.Rodrigues(params[:3])
             tt = self.t0 + self.basis @ params[3:5]
             d = np.exp(np.minimum(np.maximum(params[5:5 + n], -LOG_DEPTH_MAX), LOG_DEPTH_MAX))
-            rays = self._rays.copy()
-            rays[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
-            self._key, self._state = key, (R, dR.reshape(3, 3, 3), tt, tt / np.linalg.norm(tt), rays * d[:, None])
+            X = self._rays.copy()
+            X[:, :2] += params[5 + n:].reshape(n, 2) + self.x_des - 1.0
+            X *= d[:, None]
+            self._key, self._state = key, (R, dR.reshape(9, 3).T, tt, tt / np.sqrt(tt @ tt), X)
         return self._state
 
     def structure(self) -> BlockArrow:
         """Each point's rows (initial-view pixels, ray offsets) and columns (log depth, ray
         offsets) of the Jacobian after the five pose columns."""
-        n, k = self.n, self._k
+        n, k = self.n, np.arange(self.n)
         rows = np.column_stack([2 * k, 2 * k + 1, 2 * n + 2 * k, 2 * n + 2 * k + 1])
         return BlockArrow(5, rows, np.column_stack([5 + k, 5 + n + 2 * k, 6 + n + 2 * k]))
 
@@ -325,45 +340,56 @@ class _TwoViewResiduals:
     def residuals(self, params):
         R, _, _, t, X = self._evaluate(params)
         Y = X @ R.T + t
+        r = np.empty(4 * self.n)
         with np.errstate(divide="ignore", invalid="ignore"):
-            r = ((Y[:, :2] / Y[:, 2:3] - self.x_ini) * self.f).ravel()
-        offsets = (params[5 + self.n:].reshape(self.n, 2) * self.f).ravel()
-        return np.concatenate([np.where(np.isfinite(r), r, 1e6), offsets])
+            r[:2 * self.n] = ((Y[:, :2] / Y[:, 2:3] - self.x_ini) * self.f).ravel()
+        r[2 * self.n:] = params[5 + self.n:] * self._f_rows
+        return np.where(np.isfinite(r), r, 1e6)
 
     def jacobian(self, params, left: bool = False):
         """(4n, 3n + 5) Jacobian; with `left`, the rotation columns are with respect to a left
         perturbation exp([w]x) R (radians in the initial camera frame) instead."""
-        n, f, k = self.n, self.f, self._k
+        n, f = self.n, self.f
         if not left and params[5:5 + n].max() > LOG_DEPTH_MAX:
             raise _AtInfinity  # least squares asks for the Jacobian at accepted iterates only
         R, dR, tt, t, X = self._evaluate(params)
-        if not left and any(_near_minimum(R, t, X[:, 2], c) for c in self.known):
+        if not left and self.known and self._near_known(R, t, X[:, 2]):
             raise _KnownMinimum
         if not left and self._jacobian_key == self._key:
             return self._jacobian.copy()
         RX = X @ R.T
         Y = RX + t
         z = np.where(np.abs(Y[:, 2]) > 1e-12, Y[:, 2], 1e-12)
-        dproj = np.zeros((n, 2, 3))  # d(pixel residual)/dY
         inverse = 1.0 / z
+        dproj = np.zeros((n, 2, 3))  # d(pixel residual)/dY
         dproj[:, 0, 0], dproj[:, 1, 1] = f[0] * inverse, f[1] * inverse
         dproj[:, :, 2] = -f * Y[:, :2] * (inverse * inverse)[:, None]
+        G = self._factors
+        if left:  # -[RX]x
+            G[:, :, :3] = 0.0
+            G[:, 0, 1], G[:, 0, 2], G[:, 1, 2] = RX[:, 2], -RX[:, 1], RX[:, 0]
+            G[:, 1, 0], G[:, 2, 0], G[:, 2, 1] = -RX[:, 2], RX[:, 1], -RX[:, 0]
+        else:  # column i: (dR/dw_i) X
+            G[:, :, :3] = (X @ dR).reshape(n, 3, 3).transpose(0, 2, 1)
+        G[:, :, 3:5] = (self.basis - np.outer(t, t @ self.basis)) / np.sqrt(tt @ tt)
+        G[:, :, 5] = RX
+        G[:, :, 6:] = R[:, :2] * X[:, 2, None, None]
         J = self._template.copy()
-        rows = J[:2 * n].reshape(n, 2, 3 * n + 5)
-        if left:
-            skew = np.zeros((n, 3, 3))
-            skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -RX[:, 2], RX[:, 1], -RX[:, 0]
-            rows[:, :, 0:3] = -dproj @ (skew - skew.transpose(0, 2, 1))
-        else:  # column i: dproj (dR/dw_i) X
-            rows[:, :, 0:3] = dproj @ (X @ dR.reshape(9, 3).T).reshape(n, 3, 3).transpose(0, 2, 1)
-        rows[:, :, 3:5] = dproj @ ((self.basis - np.outer(t, t @ self.basis)) / np.sqrt(tt @ tt))
-        rows[k, :, 5 + k] = (dproj @ RX[:, :, None])[:, :, 0]
-        dray = (dproj @ R[:, :2]) * X[:, 2, None, None]  # (n, 2 rows, 2 columns)
-        rows[k[:, None], :, self._ray_columns] = dray.transpose(0, 2, 1)
+        J[self._nonzero] = dproj @ G
         if not left:
             self._jacobian_key, self._jacobian = self._key, J
             return J.copy()
         return J
+
+    def _near_known(self, R, t, depths) -> bool:
+        """Whether (R, t, depths) is within the duplicate tolerances of a known minimum
+        (_near_minimum of each, vectorized)."""
+        cos_tol = np.cos(np.radians(DUPLICATE_DEG))
+        near = (self._known_t @ t > cos_tol) & ((self._known_R @ R.ravel() - 1) / 2 > cos_tol)
+        if not near.any():
+            return False
+        gap = np.max(np.abs(np.log(depths) - self._known_log_depths[near]), axis=1)
+        return bool(np.any(gap < DUPLICATE_DEPTH))
 
 
 def _depths(R, t, x_des, x_ini) -> np.ndarray | None:

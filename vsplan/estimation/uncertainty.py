@@ -43,8 +43,6 @@ from vsplan.problem import Problem
 
 #: Relative step of the forward differences (`jacobian`).
 STEP = 1e-7
-#: Relative step of the central differences of the scene's log scale in the points.
-SCALE_STEP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -88,6 +86,8 @@ class Linearization:
         shift: (p, 4) theta's move for the calibration box's half-width along each axis of k.
         box: (4,) the box's half-widths, pixels.
         scene_scale: points -> the scene's size (None in the normalized unit).
+        scale_pair: the points (i, j) whose distance divides the scene's size (the two-view
+            estimate's CAD pair), or None (the size alone: the model-based estimate).
         rotation: the entries of theta that are the initial view's rotation-vector error.
         J, Jk: the residuals' Jacobians in theta and in k.
         sigma2: sigma_eff^2, px^2.
@@ -111,6 +111,7 @@ class Linearization:
     sigma2: float
     dP: np.ndarray | None = None
     unit: Callable | None = None
+    scale_pair: tuple[int, int] | None = None
 
 
 def uncertainty_of(problem: Problem, lin: Linearization | None, t_ini: np.ndarray) -> Uncertainty:
@@ -172,7 +173,8 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
     dP[np.arange(n)[:, None], np.arange(3)[None], 3 * np.arange(n)[:, None] + np.arange(3)[None]] = 1.0
     lin = _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
                          scene_scale if metric else None, dP)
-    return replace(lin, unit=unit)
+    pair = tuple(problem.scale["points"]) if problem.scale is not None else None
+    return replace(lin, unit=unit, scale_pair=pair)
 
 
 def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
@@ -321,8 +323,7 @@ def quantity_jacobian(lin: Linearization, t0: np.ndarray) -> np.ndarray:
     """d q / d theta at theta0 for q = (the initial view's rotation vector, the direction of
     t_ini in the tangent basis of t0 (when t0 != 0), the log of the scene's scale (metric)):
     the rotation rows select w, the direction rows are B'(I - u u') / ||t||, the scale row is
-    the gradient of log scene_scale in the points (central differences on the points alone,
-    cheap) times d points / d theta."""
+    the gradient of log scene_scale in the points (`log_scale_gradient`) times d points / d theta."""
     p = lin.theta0.size
     rows = [np.eye(p)[lin.rotation]]
     _, t, P = lin.geometry(lin.theta0)
@@ -332,13 +333,21 @@ def quantity_jacobian(lin: Linearization, t0: np.ndarray) -> np.ndarray:
         direction[:, p - 3:] = _tangent_basis(t0).T @ (np.eye(3) - np.outer(u, u)) / np.linalg.norm(t)
         rows.append(direction)
     if lin.scene_scale is not None:
-        shape = P.shape
-        flat = P.ravel()
-        steps = np.eye(flat.size) * (SCALE_STEP * np.maximum(1.0, np.abs(flat)))[:, None]
-        gradient = [np.log(lin.scene_scale((flat + e).reshape(shape)) / lin.scene_scale((flat - e).reshape(shape)))
-                    / (2.0 * e.max()) for e in steps]
-        rows.append(np.array(gradient) @ lin.dP.reshape(P.size, p))
+        rows.append(log_scale_gradient(P, lin.scale_pair).reshape(1, -1) @ lin.dP.reshape(P.size, p))
     return np.vstack(rows)
+
+
+def log_scale_gradient(points: np.ndarray, pair: tuple[int, int] | None) -> np.ndarray:
+    """(n, 3) gradient in the points of the log of the scene's size sqrt(mean ||p_k||^2),
+    divided by ||p_i - p_j|| for the pair (i, j) when given (the scene_scale of the
+    linearizations): p_k / sum ||p_l||^2, less (p_i - p_j) / ||p_i - p_j||^2 at i (plus at j)."""
+    gradient = points / np.sum(points ** 2)
+    if pair is not None:
+        i, j = pair
+        delta = points[i] - points[j]
+        gradient[i] -= delta / (delta @ delta)
+        gradient[j] += delta / (delta @ delta)
+    return gradient
 
 
 def _image_bound(lin: Linearization) -> float:

@@ -17,6 +17,7 @@ without a convex program).
 
 from __future__ import annotations
 
+from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
@@ -67,7 +68,7 @@ def closest_hull_points(vertices: np.ndarray, center: np.ndarray) -> np.ndarray:
     scale2 = max(float(np.max(np.sum(rel ** 2, axis=-1), initial=0.0)), 1e-300)
     best, best_d2 = np.zeros((N, 3)), np.full(N, np.inf)
     for k in (1, 2, 3):
-        subsets = np.array(list(combinations(range(m), k)))
+        subsets = _subsets(m, k)
         if not len(subsets):
             continue
         faces = rel[:, subsets]  # (N, s, k, 3)
@@ -77,9 +78,9 @@ def closest_hull_points(vertices: np.ndarray, center: np.ndarray) -> np.ndarray:
         else:
             D = faces[:, :, 1:] - v0[:, :, None]  # (N, s, k - 1, 3)
             lam = affine_projection(D, v0)
-            x = v0 + np.einsum("nsi,nsij->nsj", lam, D)
+            x = v0 + (lam[..., None, :] @ D)[..., 0, :]
             weights = np.concatenate([1.0 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
-        optimal = np.einsum("nmj,nsj->nsm", rel, x) - np.sum(x * x, axis=-1)[..., None]
+        optimal = x @ rel.transpose(0, 2, 1) - np.sum(x * x, axis=-1)[..., None]
         valid = (weights.min(axis=-1) >= -1e-9) & (optimal.min(axis=-1) >= -1e-12 * scale2)
         d2 = np.where(valid, np.sum(x * x, axis=-1), np.inf)
         j = np.argmin(d2, axis=1)
@@ -90,20 +91,30 @@ def closest_hull_points(vertices: np.ndarray, center: np.ndarray) -> np.ndarray:
     return center + best
 
 
+@lru_cache(maxsize=None)
+def _subsets(m: int, k: int) -> np.ndarray:
+    """(s, k) every k of m indices (itertools.combinations), read-only."""
+    subsets = np.array(list(combinations(range(m), k)), int).reshape(-1, k)
+    subsets.flags.writeable = False
+    return subsets
+
+
 def affine_projection(D: np.ndarray, v0: np.ndarray) -> np.ndarray:
     """lambda minimizing ||v0 + D' lambda|| for stacked edge vectors D (..., j, 3), j = 1 or 2,
     by the normal equations (Cramer's rule for j = 2); NaN where the edges are degenerate
     (a segment or a flat triangle: its edges are tried on their own)."""
-    G = np.einsum("...ik,...jk->...ij", D, D)
-    b = -np.einsum("...ik,...k->...i", D, v0)
+    d0 = D[..., 0, :]
+    b0 = -np.sum(d0 * v0, axis=-1)
+    g00 = np.sum(d0 * d0, axis=-1)
     if D.shape[-2] == 1:
-        g = G[..., 0, 0]
-        return np.where(g > 1e-24, b[..., 0] / np.where(g > 1e-24, g, 1.0), np.nan)[..., None]
-    det = G[..., 0, 0] * G[..., 1, 1] - G[..., 0, 1] ** 2
-    ok = det > 1e-12 * G[..., 0, 0] * G[..., 1, 1]
+        return np.where(g00 > 1e-24, b0 / np.where(g00 > 1e-24, g00, 1.0), np.nan)[..., None]
+    d1 = D[..., 1, :]
+    b1 = -np.sum(d1 * v0, axis=-1)
+    g01, g11 = np.sum(d0 * d1, axis=-1), np.sum(d1 * d1, axis=-1)
+    det = g00 * g11 - g01 ** 2
+    ok = det > 1e-12 * g00 * g11
     det = np.where(ok, det, 1.0)
-    lam = np.stack([(b[..., 0] * G[..., 1, 1] - b[..., 1] * G[..., 0, 1]) / det,
-                    (b[..., 1] * G[..., 0, 0] - b[..., 0] * G[..., 0, 1]) / det], axis=-1)
+    lam = np.stack([(b0 * g11 - b1 * g01) / det, (b1 * g00 - b0 * g01) / det], axis=-1)
     return np.where(ok[..., None], lam, np.nan)
 
 
