@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from vsplan.errors import VsplanError
@@ -313,3 +313,52 @@ def test_schur_complement_step_equals_the_dense_normal_equations_solve():
     dp, dq = schur_step(*structure.blocks(J, r), damping[:shared], damping[structure.cols])
     np.testing.assert_allclose(dp, dense[:shared], rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(dq, dense[structure.cols], rtol=1e-10, atol=1e-12)
+
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 10_000), st.integers(5, 24))
+def test_refinement_jacobian_matches_central_differences(seed, n):
+    """The refinement's Jacobian (only its non-zeros computed) is the derivative of its residuals
+    in its parameters and, with `left`, in a left rotation exp([w]x) R, at a perturbed pose,
+    depths and ray offsets of random scenes with noise; the vectorized known-minimum test agrees
+    with _near_minimum."""
+    import cv2
+    from dataclasses import replace
+    from vsplan.estimation import hypotheses as H
+    problem = problem_from_dict(random_scene(n, seed).to_problem(noise_px=0.5, seed=seed))
+    K = problem.intrinsics
+    f = np.array([K[0, 0], K[1, 1]])
+    x_des, x_ini = normalized_views(problem)
+    found = H.refined_candidates(x_des, x_ini, K, ("essential",), None)
+    assume(found)
+    c = found[0]
+    rng = np.random.default_rng(seed)
+    model = H._TwoViewResiduals(x_des, x_ini, f, c.t)
+    rotation = cv2.Rodrigues(c.R)[0].ravel()
+    x = np.concatenate([rotation, rng.normal(0, 0.01, 2), np.log(c.depths) + rng.normal(0, 0.05, n),
+                        rng.normal(0, 1e-3, 2 * n)])
+    h = 1e-6
+
+    def central(fun, y):
+        return np.column_stack([(fun(y + e) - fun(y - e)) / (2 * h) for e in h * np.eye(y.size)])
+
+    J = model.jacobian(x)
+    numeric = central(model.residuals, x)
+    assert np.abs(J - numeric).max() <= 1e-5 * np.abs(numeric).max()
+
+    def turned(w):  # residuals at exp([w]x) R, the other parameters as in x
+        return model.residuals(np.concatenate([cv2.Rodrigues(cv2.Rodrigues(w)[0] @ c.R)[0].ravel(), x[3:]]))
+
+    J_left = model.jacobian(x, left=True)
+    assert np.abs(J_left[:, :3] - central(turned, np.zeros(3))).max() <= 1e-5 * np.abs(numeric).max()
+    np.testing.assert_allclose(J_left[:, 3:], J[:, 3:], rtol=0, atol=1e-12 * np.abs(J).max())
+    other = replace(c, R=cv2.Rodrigues(np.array([3e-3, 0.0, 0.0]))[0] @ c.R)  # 0.17 deg off c
+    outcomes = []
+    for known in ([c], [other], [other, c]):
+        near = H._TwoViewResiduals(x_des, x_ini, f, c.t, known)
+        for params in (x, np.concatenate([rotation, np.zeros(2), np.log(c.depths) + 5e-4, np.zeros(2 * n)])):
+            R, _, _, t, P = near._evaluate(params)
+            outcomes.append(near._near_known(R, t, P[:, 2]))
+            assert outcomes[-1] == any(H._near_minimum(R, t, P[:, 2], k) for k in known)
+    assert outcomes == [False, True, False, False, False, True]
