@@ -38,7 +38,6 @@ from scipy.stats import chi2
 from vsplan.estimation.ambiguity import (CONFIDENCE, degrees_of_freedom, effective_variance,
                                          model_degrees_of_freedom)
 from vsplan.estimation.jacobians import cross_matrices, residual_jacobians
-from vsplan.geometry import project
 from vsplan.problem import Problem
 
 #: Relative step of the forward differences (`jacobian`).
@@ -156,18 +155,27 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
         R = _rotated(R_ini, theta[3 * n:3 * n + 3])
         return R, theta[3 * n + 3:], theta[:3 * n].reshape(n, 3)
 
+    # scene_scale and unit are called hundreds of times per plan by the finite differences of
+    # vsplan.path_deviation: plain sums rather than np.mean and np.linalg.norm.
     def scene_scale(points):
+        size = np.sqrt(np.sum(points * points) / len(points))
         if problem.scale is None:
-            return np.sqrt(np.mean(np.sum(points ** 2, axis=1)))
+            return size
         i, j = problem.scale["points"]
-        return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
+        delta = points[i] - points[j]
+        return size / np.sqrt(delta @ delta)
 
     def unit(theta):
         if metric:
             i, j = problem.scale["points"]
             P = theta[:3 * n].reshape(n, 3)
-            return np.linalg.norm(points_D[i] - points_D[j]) / np.linalg.norm(P[i] - P[j])
-        return np.linalg.norm(t_ini) / np.linalg.norm(theta[3 * n + 3:])
+            return distance0 / np.sqrt((P[i] - P[j]) @ (P[i] - P[j]))
+        t = theta[3 * n + 3:]
+        return norm0 / np.sqrt(t @ t)
+
+    norm0 = np.linalg.norm(t_ini)
+    distance0 = np.linalg.norm(points_D[problem.scale["points"][0]] - points_D[problem.scale["points"][1]]) \
+        if metric else None
 
     dP = np.zeros((n, 3, theta0.size))  # d points / d theta: the first 3n entries are the points
     dP[np.arange(n)[:, None], np.arange(3)[None], 3 * np.arange(n)[:, None] + np.arange(3)[None]] = 1.0
@@ -247,8 +255,9 @@ def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: n
     (first 2n) and the initial view (last 2n)."""
     R, t, P = geometry(theta)
     K = intrinsics_of(k, problem.intrinsics[0, 1])
-    return np.concatenate([(project(K, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
-                           (project(K, R, t, P)[0] - problem.points_initial).ravel()])
+    f_des, f_ini = P @ K.T, ((P - t) @ R) @ K.T  # eq. 3 in both views (R_des = I, t_des = 0)
+    return np.concatenate([(f_des[:, :2] / f_des[:, 2:3] - problem.points_desired).ravel(),
+                           (f_ini[:, :2] / f_ini[:, 2:3] - problem.points_initial).ravel()])
 
 
 #: Parameters up to which (J'J)^+ is taken by SVD rather than by the symmetric eigensolver.
