@@ -38,13 +38,10 @@ from scipy.stats import chi2
 from vsplan.estimation.ambiguity import (CONFIDENCE, degrees_of_freedom, effective_variance,
                                          model_degrees_of_freedom)
 from vsplan.estimation.jacobians import cross_matrices, residual_jacobians
-from vsplan.geometry import project
 from vsplan.problem import Problem
 
 #: Relative step of the forward differences (`jacobian`).
 STEP = 1e-7
-#: Relative step of the central differences of the scene's log scale in the points.
-SCALE_STEP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -88,6 +85,8 @@ class Linearization:
         shift: (p, 4) theta's move for the calibration box's half-width along each axis of k.
         box: (4,) the box's half-widths, pixels.
         scene_scale: points -> the scene's size (None in the normalized unit).
+        scale_pair: the points (i, j) whose distance divides the scene's size (the two-view
+            estimate's CAD pair), or None (the size alone: the model-based estimate).
         rotation: the entries of theta that are the initial view's rotation-vector error.
         J, Jk: the residuals' Jacobians in theta and in k.
         sigma2: sigma_eff^2, px^2.
@@ -111,6 +110,7 @@ class Linearization:
     sigma2: float
     dP: np.ndarray | None = None
     unit: Callable | None = None
+    scale_pair: tuple[int, int] | None = None
 
 
 def uncertainty_of(problem: Problem, lin: Linearization | None, t_ini: np.ndarray) -> Uncertainty:
@@ -155,24 +155,34 @@ def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarra
         R = _rotated(R_ini, theta[3 * n:3 * n + 3])
         return R, theta[3 * n + 3:], theta[:3 * n].reshape(n, 3)
 
+    # scene_scale and unit are called hundreds of times per plan by the finite differences of
+    # vsplan.path_deviation: plain sums rather than np.mean and np.linalg.norm.
     def scene_scale(points):
+        size = np.sqrt(np.sum(points * points) / len(points))
         if problem.scale is None:
-            return np.sqrt(np.mean(np.sum(points ** 2, axis=1)))
+            return size
         i, j = problem.scale["points"]
-        return np.sqrt(np.mean(np.sum(points ** 2, axis=1))) / np.linalg.norm(points[i] - points[j])
+        delta = points[i] - points[j]
+        return size / np.sqrt(delta @ delta)
 
     def unit(theta):
         if metric:
             i, j = problem.scale["points"]
             P = theta[:3 * n].reshape(n, 3)
-            return np.linalg.norm(points_D[i] - points_D[j]) / np.linalg.norm(P[i] - P[j])
-        return np.linalg.norm(t_ini) / np.linalg.norm(theta[3 * n + 3:])
+            return distance0 / np.sqrt((P[i] - P[j]) @ (P[i] - P[j]))
+        t = theta[3 * n + 3:]
+        return norm0 / np.sqrt(t @ t)
+
+    norm0 = np.linalg.norm(t_ini)
+    distance0 = np.linalg.norm(points_D[problem.scale["points"][0]] - points_D[problem.scale["points"][1]]) \
+        if metric else None
 
     dP = np.zeros((n, 3, theta0.size))  # d points / d theta: the first 3n entries are the points
     dP[np.arange(n)[:, None], np.arange(3)[None], 3 * np.arange(n)[:, None] + np.arange(3)[None]] = 1.0
     lin = _linearization(problem, geometry, theta0, slice(3 * n, 3 * n + 3), dof,
                          scene_scale if metric else None, dP)
-    return replace(lin, unit=unit)
+    pair = tuple(problem.scale["points"]) if problem.scale is not None else None
+    return replace(lin, unit=unit, scale_pair=pair)
 
 
 def model_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray, points_D: np.ndarray,
@@ -245,8 +255,9 @@ def view_residuals(problem: Problem, geometry: Callable, theta: np.ndarray, k: n
     (first 2n) and the initial view (last 2n)."""
     R, t, P = geometry(theta)
     K = intrinsics_of(k, problem.intrinsics[0, 1])
-    return np.concatenate([(project(K, np.eye(3), np.zeros(3), P)[0] - problem.points_desired).ravel(),
-                           (project(K, R, t, P)[0] - problem.points_initial).ravel()])
+    f_des, f_ini = P @ K.T, ((P - t) @ R) @ K.T  # eq. 3 in both views (R_des = I, t_des = 0)
+    return np.concatenate([(f_des[:, :2] / f_des[:, 2:3] - problem.points_desired).ravel(),
+                           (f_ini[:, :2] / f_ini[:, 2:3] - problem.points_initial).ravel()])
 
 
 #: Parameters up to which (J'J)^+ is taken by SVD rather than by the symmetric eigensolver.
@@ -321,8 +332,7 @@ def quantity_jacobian(lin: Linearization, t0: np.ndarray) -> np.ndarray:
     """d q / d theta at theta0 for q = (the initial view's rotation vector, the direction of
     t_ini in the tangent basis of t0 (when t0 != 0), the log of the scene's scale (metric)):
     the rotation rows select w, the direction rows are B'(I - u u') / ||t||, the scale row is
-    the gradient of log scene_scale in the points (central differences on the points alone,
-    cheap) times d points / d theta."""
+    the gradient of log scene_scale in the points (`log_scale_gradient`) times d points / d theta."""
     p = lin.theta0.size
     rows = [np.eye(p)[lin.rotation]]
     _, t, P = lin.geometry(lin.theta0)
@@ -332,13 +342,21 @@ def quantity_jacobian(lin: Linearization, t0: np.ndarray) -> np.ndarray:
         direction[:, p - 3:] = _tangent_basis(t0).T @ (np.eye(3) - np.outer(u, u)) / np.linalg.norm(t)
         rows.append(direction)
     if lin.scene_scale is not None:
-        shape = P.shape
-        flat = P.ravel()
-        steps = np.eye(flat.size) * (SCALE_STEP * np.maximum(1.0, np.abs(flat)))[:, None]
-        gradient = [np.log(lin.scene_scale((flat + e).reshape(shape)) / lin.scene_scale((flat - e).reshape(shape)))
-                    / (2.0 * e.max()) for e in steps]
-        rows.append(np.array(gradient) @ lin.dP.reshape(P.size, p))
+        rows.append(log_scale_gradient(P, lin.scale_pair).reshape(1, -1) @ lin.dP.reshape(P.size, p))
     return np.vstack(rows)
+
+
+def log_scale_gradient(points: np.ndarray, pair: tuple[int, int] | None) -> np.ndarray:
+    """(n, 3) gradient in the points of the log of the scene's size sqrt(mean ||p_k||^2),
+    divided by ||p_i - p_j|| for the pair (i, j) when given (the scene_scale of the
+    linearizations): p_k / sum ||p_l||^2, less (p_i - p_j) / ||p_i - p_j||^2 at i (plus at j)."""
+    gradient = points / np.sum(points ** 2)
+    if pair is not None:
+        i, j = pair
+        delta = points[i] - points[j]
+        gradient[i] -= delta / (delta @ delta)
+        gradient[j] += delta / (delta @ delta)
+    return gradient
 
 
 def _image_bound(lin: Linearization) -> float:
