@@ -13,8 +13,9 @@ objective; its end-to-end time is estimate + steps x (build + solve of that SDP)
 the ratio compares the two end-to-end times.
 
 --fig2 times `vsplan.plan` (each run once, after one warm-up) on the first `--runs` runs of the
-Fig. 2 Monte-Carlo batches `fig2_montecarlo` (model-free) and `fig2_montecarlo_model` (the dice
-given as the model): each run's problem is built as the batch builds it (vsplan.batch: taught
+Fig. 2 Monte-Carlo batches `fig2_montecarlo` (model-free, vsplan's defaults: the estimate and its
+ambiguity verdict), `fig2_montecarlo_paper` (model-free, planned for the estimate) and
+`fig2_montecarlo_model` (the dice given as the model): each run's problem is built as the batch builds it (vsplan.batch: taught
 views with the run's noise and K_hat), and only the planning is timed. It prints the median and
 95th percentile of the plan's total and of its estimate (wall), of the process's CPU time per
 plan, and the statuses.
@@ -221,7 +222,7 @@ def rotation_benchmark(out: Path | None) -> None:
         out.write_text(json.dumps(rows, indent=2) + "\n")
 
 
-FIG2_BATCHES = ("fig2_montecarlo", "fig2_montecarlo_model")
+FIG2_BATCHES = ("fig2_montecarlo", "fig2_montecarlo_paper", "fig2_montecarlo_model")
 
 
 def fig2_problems(batch: str, runs: int):
