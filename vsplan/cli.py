@@ -256,7 +256,9 @@ def margin_lines(margins: dict, checks: list[dict], unit: str) -> list[str]:
                           ("min_viewing_margin_deg", "viewing angle", "deg"),
                           ("min_path_obstacle_clearance", "real gap", unit),
                           ("min_path_sight_line_clearance", "real sight", unit),
-                          ("min_path_workspace_slack", "real workspace", unit)):
+                          ("min_path_workspace_slack", "real workspace", unit),
+                          ("min_path_depth", "real depth", unit),
+                          ("min_path_viewing_margin_deg", "real viewing", "deg")):
         if key in margins:
             lines.append(f"  {label:<15}{margins[key]:>10.4g} {u:<5} at a = {margins[key + '_at']:.3f}  "
                          f"({margins[key + '_constraint']})")

@@ -332,6 +332,93 @@ def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: floa
     return d, scene
 
 
+def random_depth_problem(seed: int, rng: np.random.Generator, slack_m: float = 0.0,
+                         end_ratio: float = 1.15) -> tuple[dict, Scene]:
+    """(problem dictionary, scene) with a tight depth margin (tests/test_path_checks.py,
+    scripts/check_random_scenes.py): the first `random_scene(12, 200 + 100 seed + k)`, k = 0, 1,
+    ..., whose true views see every point at least end_ratio times deeper than the straight line
+    between them comes (so that the scale range leaves the end views room), with its points given
+    as the model, 1 px uniform noise, K_hat off like `random_sphere_problem` (declared box
+    10 % / 20 px), no obstacle, and planner.min_depth that smallest true depth along the straight
+    line (its Euler parameters interpolated linearly, as the planner's gamma = 1) less slack_m
+    (meters)."""
+    for k in range(100):
+        scene = replace(random_scene(12, 200 + 100 * seed + k), model=True, scale_points=None)
+        if end_depth(scene) >= end_ratio * straight_line_depth(scene):
+            break
+    K = offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
+    d = scene.to_problem(1.0, K, seed)
+    d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    d["planner"] = {"min_depth": float(straight_line_depth(scene) - slack_m)}
+    return d, scene
+
+
+def end_depth(scene: Scene) -> float:
+    """The smallest true depth of the scene's points in its two views, meters."""
+    R, t = scene.X_DC_initial().rotation().matrix(), scene.X_DC_initial().translation()
+    P = scene.points_D()
+    return float(min(((P - t) @ R[:, 2]).min(), P[:, 2].min()))
+
+
+def straight_line_depth(scene: Scene, samples: int = 101) -> float:
+    """The smallest true depth of the scene's points from the straight line between its true
+    views, the rotation's Euler parameters interpolated linearly (gamma = 1), meters."""
+    from vsplan.geometry import aligned_euler_parameters, rotation_from_euler_parameters
+
+    X_ini = scene.X_DC_initial()
+    xi_ini, xi_des = aligned_euler_parameters(X_ini.rotation().matrix(), np.eye(3))
+    a = np.linspace(0.0, 1.0, samples)
+    R = rotation_from_euler_parameters((1 - a)[:, None] * xi_ini + a[:, None] * xi_des)
+    t = (1 - a)[:, None] * X_ini.translation()
+    return float(np.einsum("anj,aj->an", scene.points_D()[None] - t[:, None], R[:, :, 2]).min())
+
+
+def random_viewing_problem(seed: int, rng: np.random.Generator, max_deg: float = 60.0, room_deg: float = 2.0,
+                           radius_m: float = 0.08) -> tuple[dict, Scene, np.ndarray]:
+    """(problem dictionary, scene, normals_W) with a tight viewing angle (tests/test_viewing.py,
+    scripts/check_random_scenes.py): `random_scene(12, 300 + seed)` with its points given as the
+    model, a sphere of radius_m 1 cm off the straight line at half way (so that the path detours
+    by about its radius), 1 px uniform noise, K_hat off like `random_sphere_problem` (declared
+    box 10 % / 20 px), clearance 10 mm (sight lines not checked), and every point given a unit normal (model frame = W)
+    tilted from the bisector of its true lines of sight toward a random direction until the
+    larger of its two true views' angles is max_deg - room_deg; `viewing_angle: {max_deg, frame:
+    model}`. max_deg is raised to a whole degree where the two views of a point are so far apart
+    that its bisector is seen beyond max_deg - room_deg - 1."""
+    scene = random_scene(12, 300 + seed)
+    c0, c1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
+    off = rng.normal(size=3)
+    off -= off @ (c1 - c0) / np.dot(c1 - c0, c1 - c0) * (c1 - c0)
+    center = 0.5 * (c0 + c1) + 0.01 * _unit(off)
+    scene = replace(scene, model=True, obstacles_W=[Sphere(tuple(center), radius_m)], scale_points=None)
+    K = offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
+    d = scene.to_problem(1.0, K, seed)
+    d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    d["planner"] = {"obstacle_clearance": 0.01, "occlusion": False}
+    half = max(0.5 * np.degrees(np.arccos(np.clip(_unit(c0 - q) @ _unit(c1 - q), -1.0, 1.0))) for q in scene.points_W)
+    max_deg = max(max_deg, float(np.ceil(half + room_deg + 1.0)))
+    normals = np.array([_tilted_normal(q, c0, c1, rng.normal(size=3), max_deg - room_deg) for q in scene.points_W])
+    d["viewing_angle"] = {"max_deg": max_deg, "frame": "model", "normals": np.round(normals, 12).tolist()}
+    return d, scene, normals
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _tilted_normal(q: np.ndarray, c0: np.ndarray, c1: np.ndarray, side: np.ndarray, angle_deg: float) -> np.ndarray:
+    """The unit bisector of the lines of sight q -> c0, q -> c1 turned toward `side` (its part
+    perpendicular to the bisector) until the larger angle to the two lines is angle_deg."""
+    u0, u1 = (c - q for c in (c0, c1))
+    u0, u1 = u0 / np.linalg.norm(u0), u1 / np.linalg.norm(u1)
+    b = (u0 + u1) / np.linalg.norm(u0 + u1)
+    w = side - (side @ b) * b
+    w /= np.linalg.norm(w)
+    tilts = np.radians(np.linspace(0.0, 89.0, 8901))
+    n = np.cos(tilts)[:, None] * b + np.sin(tilts)[:, None] * w
+    worst = np.degrees(np.arccos(np.clip(np.minimum(n @ u0, n @ u1), -1.0, 1.0)))
+    return n[np.flatnonzero(worst <= angle_deg)[-1]]
+
+
 #: Names of the example problems shipped in vsplan/data.
 SHIPPED_EXAMPLES = ("fig1", "fig3", "corner_turn", "corner_reach")
 

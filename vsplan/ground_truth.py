@@ -26,7 +26,16 @@ def true_scale(points_estimated_D: np.ndarray, points_true_D: np.ndarray) -> flo
 
 def tracked_centers(plan: Plan, problem: Problem, scene: Scene, samples: int = 41) -> tuple[np.ndarray, np.ndarray]:
     """(a, centers): the camera centers (samples, 3) in the true F_des, meters, that see the
-    tracked image trajectory through the true geometry at the abscissae a.
+    tracked image trajectory through the true geometry at the abscissae a (`tracked_poses`)."""
+    a, _, centers = tracked_poses(plan, problem, scene, samples)
+    return a, centers
+
+
+def tracked_poses(plan: Plan, problem: Problem, scene: Scene, samples: int = 41
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a, rotations, centers): the poses (samples, 3, 3) and (samples, 3) in the true F_des,
+    meters, of the camera that sees the tracked image trajectory through the true geometry at the
+    abscissae a.
 
     The tracked trajectory is the planned one with its end points moved onto the true views (as
     the controller tracks it); the camera that sees it is the PnP pose of the true points through
@@ -37,14 +46,16 @@ def tracked_centers(plan: Plan, problem: Problem, scene: Scene, samples: int = 4
     images = (plan.image_points(a) + (1 - a)[:, None, None] * (true_ini - problem.points_initial)
               + a[:, None, None] * (true_des - problem.points_desired))
     P = scene.points_D()
-    centers = []
+    rotations, centers = [], []
     for ak, p in zip(a, images):
         R, t = plan.rotation_at(ak), plan.translation_at(ak)
         rvec, tvec = cv2.Rodrigues(R.T)[0], -R.T @ t
         _, rvec, tvec = cv2.solvePnP(P, p.astype(float), scene.K, None, rvec, tvec, True,
                                      flags=cv2.SOLVEPNP_ITERATIVE)
-        centers.append(-cv2.Rodrigues(rvec)[0].T @ tvec.ravel())
-    return a, np.array(centers)
+        R_CD = cv2.Rodrigues(rvec)[0]
+        rotations.append(R_CD.T)
+        centers.append(-R_CD.T @ tvec.ravel())
+    return a, np.array(rotations), np.array(centers)
 
 
 def tracked_path_deviation(plan: Plan, problem: Problem, scene: Scene, samples: int = 41) -> float:
@@ -62,3 +73,24 @@ def tracked_clearance(plan: Plan, problem: Problem, scene: Scene, samples: int =
     _, centers = tracked_centers(plan, problem, scene, samples)
     return float(min((np.linalg.norm(centers - np.asarray(ob.center), axis=1) - ob.radius).min()
                      for ob in problem.obstacles))
+
+
+def tracked_depth(plan: Plan, problem: Problem, scene: Scene, samples: int = 81) -> float:
+    """Smallest depth along the optical axis of any true point from the camera that sees the
+    tracked images (`tracked_poses`), meters: the real run's depth, which a certified plan keeps
+    at least planner.min_depth."""
+    _, R, centers = tracked_poses(plan, problem, scene, samples)
+    return float(np.einsum("snj,sj->sn", scene.points_D()[None] - centers[:, None], R[:, :, 2]).min())
+
+
+def tracked_viewing_angles(plan: Plan, problem: Problem, scene: Scene, normals_W: np.ndarray,
+                           samples: int = 81) -> np.ndarray:
+    """(samples, n) the angles, degrees, between each true point's true normal (normals_W, (n, 3)
+    in the world frame) and its line of sight from the camera that sees the tracked images
+    (`tracked_poses`): the real run's viewing angles, which a certified plan keeps within
+    viewing_angle.max_deg."""
+    from vsplan.viewing import angle_deg
+
+    _, _, centers = tracked_poses(plan, problem, scene, samples)
+    normals_D = np.asarray(normals_W, float) @ scene.X_DW().rotation().matrix().T
+    return angle_deg(centers[:, None] - scene.points_D()[None], normals_D[None])

@@ -34,6 +34,7 @@ from vsplan.estimation.uncertainty import (Z99, Linearization, intrinsics_of, ja
 from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.polynomials import evaluate
 from vsplan.problem import Problem
+from vsplan.viewing import model_rotation
 
 #: Abscissae at which the deviation is evaluated, ends included.
 SAMPLES = 17
@@ -58,6 +59,17 @@ class DeviationBounds:
             deviation [w; d_0]: w the rotation vector of the real camera's orientation
             exp([w]x) R(a) (radians), d_0 the center's move (problem units), both in F_des.
             Empty (S = 0) where a caller built the bounds without them.
+        pose_cross: (S, S, 6, 6) the noise covariance of the pose deviation at sample s with
+            that at sample t (pose_spread its diagonal s = t).
+        pose_target_cross: (S, n, 6, 3) the noise covariance of the pose deviation at sample s
+            with e_i (the same parameters drive both).
+        normal_spread, normal_moved: (3, 3) and (3, 4), the same for omega, the rotation vector
+            of the error of the estimated model rotation R_DO (`vsplan.viewing.model_rotation`,
+            the true R_DO is exp([omega]x) R_DO, F_des); zero without `model`-frame normals.
+        pose_normal_cross, target_normal_cross: (S, 6, 3) and (n, 3, 3), the noise covariance
+            of omega with the pose deviation and with e_i.
+        The joint vector x_i(s) = [w; d_0; e_i; omega] of point i at sample s (`joint_spread`,
+        `joint_cross`, `joint_moved`) is what the depth and viewing-angle path checks bound.
     """
 
     a: np.ndarray
@@ -68,6 +80,12 @@ class DeviationBounds:
     target_moved: np.ndarray
     pose_spread: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 6)))
     pose_moved: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 4)))
+    pose_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6, 6)))
+    pose_target_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6, 3)))
+    normal_spread: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    normal_moved: np.ndarray = field(default_factory=lambda: np.zeros((3, 4)))
+    pose_normal_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 3)))
+    target_normal_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
 
     @property
     def allowance(self) -> float:
@@ -105,6 +123,58 @@ class DeviationBounds:
         """(n,) the 99 % bound of ||e_i|| (noise along the worst direction plus the box's worst
         corner), problem units."""
         return norm_bound(self.target_spread, self.target_moved)
+
+
+    def joint_cross(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """(len(s), n, 12, 12) the noise covariance of x_i(s) = [w; d_0; e_i; omega] (class
+        docstring) with x_i(t), for sample indices s and t (len(s),); s = t gives x_i's own."""
+        s, t = np.asarray(s, int), np.asarray(t, int)
+        n = len(self.target_spread)
+        out = np.zeros((len(s), n, 12, 12))
+        out[:, :, :6, :6] = self.pose_cross[s, t][:, None]
+        out[:, :, :6, 6:9] = self.pose_target_cross[s]
+        out[:, :, 6:9, :6] = np.swapaxes(self.pose_target_cross[t], -1, -2)
+        out[:, :, :6, 9:] = self.pose_normal_cross[s][:, None]
+        out[:, :, 9:, :6] = np.swapaxes(self.pose_normal_cross[t], -1, -2)[:, None]
+        out[:, :, 6:9, 6:9] = self.target_spread[None]
+        out[:, :, 6:9, 9:] = self.target_normal_cross[None]
+        out[:, :, 9:, 6:9] = np.swapaxes(self.target_normal_cross, -1, -2)[None]
+        out[:, :, 9:, 9:] = self.normal_spread
+        return out
+
+    def joint_moved(self, s: np.ndarray) -> np.ndarray:
+        """(len(s), n, 12, 4) x_i(s)'s move per unit of each box-scaled intrinsic error."""
+        s = np.asarray(s, int)
+        n = len(self.target_spread)
+        return np.concatenate([np.broadcast_to(self.pose_moved[s][:, None], (len(s), n, 6, 4)),
+                               np.broadcast_to(self.target_moved[None], (len(s), n, 3, 4)),
+                               np.broadcast_to(self.normal_moved, (len(s), n, 3, 4))], axis=2)
+
+    def linear_bound(self, a: np.ndarray, u: np.ndarray, end: int | None = None,
+                     v: np.ndarray | None = None) -> np.ndarray:
+        """(len(a), n) the 99 % bound of |u'x_i(a)| (u: (len(a), n, 12)): the noise's 1-D interval
+        plus the box's worst corner, the larger of the two neighboring samples' (as `along`).
+
+        With `end` (a sample index) and v (len(a), n, 12), the bound of |u'x_i(a) - v'x_i(end)|
+        instead, x_i(a) interpolated linearly between its neighboring samples: a combination of
+        three samples of the same parameters, whose noise interval uses their cross covariance
+        (`joint_cross`), so that it vanishes at the end itself."""
+        left, right = self.neighbors(a)
+        if end is None:
+            return np.maximum(self.combination_bound([(left, u)]), self.combination_bound([(right, u)]))
+        gap = self.a[right] - self.a[left]
+        weight = np.divide(np.clip(a, 0.0, 1.0) - self.a[left], gap, out=np.zeros(len(left)), where=gap > 0)[:, None, None]
+        return self.combination_bound([(left, (1.0 - weight) * u), (right, weight * u),
+                                       (np.full_like(left, end), -np.asarray(v))])
+
+    def combination_bound(self, terms: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """(A, n) the 99 % bound of |sum_k c_k'x_i(s_k)| for terms (s_k (A,) sample indices,
+        c_k (A, n, 12) coefficients): the noise interval of the sum (every cross covariance)
+        plus the box's worst corner."""
+        spread = sum(np.einsum("ank,ankl,anl->an", c, self.joint_cross(s, t), d)
+                     for s, c in terms for t, d in terms)
+        moved = sum(np.einsum("ank,ankj->anj", c, self.joint_moved(s)) for s, c in terms)
+        return Z99 * np.sqrt(np.maximum(spread, 0.0)) + np.abs(moved).sum(axis=-1)
 
 
 def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray, shared: bool = False) -> np.ndarray:
@@ -180,9 +250,29 @@ def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.n
     spread, moved = G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H
     pose_G = np.concatenate([G[:, -1], G[:, 0]], axis=1)  # (S, 6, p): [w; d_0]
     pose_H = np.concatenate([H[:, -1], H[:, 0]], axis=1)
+    N = _model_rotation_jacobian(problem, lin)  # (3, p)
     spread, moved = spread[:, :-1], moved[:, :-1]
-    return DeviationBounds(a, norm_bound(spread, moved), spread, moved, E @ lin.cov @ np.swapaxes(E, -1, -2),
-                           E @ lin.shift, pose_G @ lin.cov @ np.swapaxes(pose_G, -1, -2), pose_G @ lin.shift + pose_H)
+    pose_cov, target_cov, normal_cov = pose_G @ lin.cov, E @ lin.cov, N @ lin.cov
+    pose_cross = np.einsum("sap,tbp->stab", pose_cov, pose_G)
+    return DeviationBounds(a, norm_bound(spread, moved), spread, moved, target_cov @ np.swapaxes(E, -1, -2),
+                           E @ lin.shift, pose_cross[np.arange(len(a)), np.arange(len(a))],
+                           pose_G @ lin.shift + pose_H, pose_cross,
+                           np.einsum("sap,ibp->siab", pose_cov, E), normal_cov @ N.T, N @ lin.shift,
+                           pose_cov @ N.T, target_cov @ N.T)
+
+
+def _model_rotation_jacobian(problem: Problem, lin: Linearization) -> np.ndarray:
+    """(3, p) d omega / d theta: the rotation vector of R_DO(theta) R_DO(theta0)' of the model
+    rotation fitted to the geometry of theta (vsplan.viewing.model_rotation, independent of the
+    geometry's unit); zero without `model`-frame normals (those in `desired` are given in the
+    true F_des)."""
+    p = len(lin.theta0)
+    view = problem.viewing_angle
+    if view is None or view.frame != "model" or problem.model_points is None:
+        return np.zeros((3, p))
+    R0 = model_rotation(problem.model_points, lin.geometry(lin.theta0)[2])
+    return jacobian(lambda th: Rotation.from_matrix(model_rotation(problem.model_points, lin.geometry(th)[2])
+                                                    @ R0.T).as_rotvec(), lin.theta0)
 
 
 def planned_images(problem: Problem, points_D: np.ndarray, traj: TrajectoryData, a: np.ndarray) -> np.ndarray:

@@ -77,19 +77,25 @@ def image_widening_px(problem: Problem, uncertainty: Uncertainty) -> float:
     return w if w >= NEGLIGIBLE_PX else 0.0
 
 
-def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, sight: float = 0.0) -> Problem:
+def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, sight: float = 0.0,
+                   depth: float = 0.0, viewing_deg: float = 0.0) -> Problem:
     """The problem with the camera's obstacle clearance widened by `obstacles`, the sight lines'
-    by `sight` and every workspace half-space d'(t - o) >= w (||d|| = 1) moved inward by
-    `workspace` (w + workspace), problem units: the margins a path deviation of that size needs
-    (vsplan.planner.allowance)."""
+    by `sight`, every workspace half-space d'(t - o) >= w (||d|| = 1) moved inward by
+    `workspace` (w + workspace), min_depth raised by `depth` (problem units) and the viewing
+    limit max_deg lowered by `viewing_deg` (degrees): the margins a path deviation of that size
+    needs (vsplan.planner.allowance)."""
     o = problem.planner
-    if obstacles > 0.0 or sight > 0.0:
+    if obstacles > 0.0 or sight > 0.0 or depth > 0.0:
         problem = replace(problem, planner=replace(o, obstacle_clearance=o.obstacle_clearance + obstacles,
-                                                   sight_line_clearance=o.sight_clearance + sight))
+                                                   sight_line_clearance=o.sight_clearance + sight,
+                                                   min_depth=o.min_depth + depth))
     if workspace > 0.0:
         problem = replace(problem, workspace=tuple(
             replace(h, distance=h.distance + workspace)
             for h in problem.workspace))
+    if viewing_deg > 0.0 and problem.viewing_angle is not None:
+        problem = replace(problem, viewing_angle=replace(problem.viewing_angle,
+                                                         max_deg=problem.viewing_angle.max_deg - viewing_deg))
     return problem
 
 

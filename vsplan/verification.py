@@ -98,7 +98,8 @@ class Verification:
                           ("occlusion", "min_sight_line_clearance"), ("viewing", "min_viewing_margin_deg"),
                           ("obstacle_path", "min_path_obstacle_clearance"),
                           ("occlusion_path", "min_path_sight_line_clearance"),
-                          ("workspace_path", "min_path_workspace_slack")):
+                          ("workspace_path", "min_path_workspace_slack"), ("depth_path", "min_path_depth"),
+                          ("viewing_path", "min_path_viewing_margin_deg")):
             worst = self.worst(kind)
             if worst is not None:
                 out[key] = worst.value

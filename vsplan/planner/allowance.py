@@ -2,9 +2,10 @@
 checks (vsplan.path_checks) added to the plan's, and the plan re-made with wider margins until
 they pass.
 
-- `robust`: the real run's obstacle, sight-line and workspace margins with the deviation are
-  checked along the path. When one falls short, the plan is re-made with that margin (the
-  camera's obstacle clearance, the sight lines' clearance or the workspace distances) widened by
+- `robust`: the real run's obstacle, sight-line, workspace, depth and viewing-angle margins with
+  the deviation are checked along the path. When one falls short, the plan is re-made with that
+  margin (the camera's obstacle clearance, the sight lines' clearance, the workspace distances,
+  min_depth raised or the viewing limit max_deg lowered) widened by
   what the plan already keeps beyond it on its exact check, plus GROWTH times the shortfall plus
   MIN_WIDENING (so that the plan must move), at most ROUNDS times; a shortfall at an end
   point is refused at once (no plan moves it), and a plan that still falls short is not
@@ -37,6 +38,8 @@ GROWTH = 1.1
 #: The least widening of a margin that falls short, problem units (1 mm in meters): a plan that
 #: rides its widened margin must not fall short again by the solver's round-off.
 MIN_WIDENING = 1e-3
+#: The least lowering of the viewing limit that falls short, degrees.
+MIN_WIDENING_DEG = 0.1
 
 
 def solve_with_path_checks(base: Planning, solve: Callable[[Planning], tuple[Planning, Outcome]]
@@ -136,7 +139,8 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
             if missing > 0:  # beyond what the plan already keeps, so that it must move
-                wanted[kind] += exact_slack(outcome[3], failed, kind) + GROWTH * missing + MIN_WIDENING
+                wanted[kind] += (exact_slack(outcome[3], failed, kind) + GROWTH * missing
+                                 + (MIN_WIDENING_DEG if kind == "viewing_path" else MIN_WIDENING))
         widen = within_end_points(base, widen, wanted)
         if widen is None:
             return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, linearized "
@@ -153,8 +157,10 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
 
 
 def widened_problem(problem, widen: dict):
-    """The problem with each margin widened by its entry of `widen` (problem units)."""
-    return with_allowance(problem, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
+    """The problem with each margin widened by its entry of `widen` (problem units; the viewing
+    limit's in degrees)."""
+    return with_allowance(problem, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"],
+                          widen["depth_path"], widen["viewing_path"])
 
 
 #: Bisection steps that fit a widening within what the end views keep.
@@ -238,12 +244,15 @@ def shortfall(failed: list[Check], kind: str) -> float:
 
 #: The margin each kind widens, in words.
 MARGIN_NAMES = {"obstacle_path": "the obstacle clearance", "occlusion_path": "the sight-line clearance",
-                "workspace_path": "the workspace distances"}
+                "workspace_path": "the workspace distances", "depth_path": "min_depth",
+                "viewing_path": "the viewing limit"}
 
 
 def describe_widening(widen: dict, units: str) -> str:
     """The margins' widening in words."""
-    parts = [f"{MARGIN_NAMES[kind]} widened by {length(value, units)}" for kind, value in widen.items() if value]
+    parts = [f"{MARGIN_NAMES[kind]} lowered by {value:.2f} deg" if kind == "viewing_path" else
+             f"{MARGIN_NAMES[kind]} {'raised' if kind == 'depth_path' else 'widened'} by {length(value, units)}"
+             for kind, value in widen.items() if value]
     return " and ".join(parts) or "as planned"
 
 
