@@ -104,9 +104,10 @@ def path_checks(problem: Problem, uncertainty: Uncertainty, bounds: DeviationBou
     worst: dict[tuple[str, int], Check] = {}  # per kind and index, over the scales
     for s in verification_scales(problem, uncertainty):
         x, targets = (t / s)[:, None] + lever, points_D / s
-        checks = _checks_at_scale(problem, bounds, a, x, targets) + _depth_checks(problem, bounds, a, x[:, 0], R[:, :, 2],
-                                                                                  targets)
-        if normals is not None:
+        checks = _checks_at_scale(problem, bounds, a, x, targets)
+        if bounds.has_joint:
+            checks += _depth_checks(problem, bounds, a, x[:, 0], R[:, :, 2], targets)
+        if bounds.has_joint and normals is not None:
             checks += _viewing_checks(problem.viewing_angle.max_deg, bounds, a, x[:, 0], targets, normals)
         for check in checks:
             kept = worst.setdefault((check.kind, check.index), check)

@@ -125,6 +125,12 @@ class DeviationBounds:
         return norm_bound(self.target_spread, self.target_moved)
 
 
+    @property
+    def has_joint(self) -> bool:
+        """Whether the bounds carry the joint error model of x_i (`deviation_bounds` always does;
+        bounds built by hand without it get no depth or viewing-angle path checks)."""
+        return self.pose_cross.size > 0
+
     def joint_cross(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         """(len(s), n, 12, 12) the noise covariance of x_i(s) = [w; d_0; e_i; omega] (class
         docstring) with x_i(t), for sample indices s and t (len(s),); s = t gives x_i's own."""
@@ -152,20 +158,22 @@ class DeviationBounds:
 
     def linear_bound(self, a: np.ndarray, u: np.ndarray, end: int | None = None,
                      v: np.ndarray | None = None) -> np.ndarray:
-        """(len(a), n) the 99 % bound of |u'x_i(a)| (u: (len(a), n, 12)): the noise's 1-D interval
-        plus the box's worst corner, the larger of the two neighboring samples' (as `along`).
+        """(len(a), n) the 99 % bound of |u'x_i(a)| (u: (len(a), n, 12)), x_i(a) interpolated
+        linearly between its two neighboring samples (first order in a, as x_i is smooth; a
+        combination of the two samples, with their cross covariance: at most the larger of
+        their bounds): the noise's 1-D interval plus the box's worst corner.
 
         With `end` (a sample index) and v (len(a), n, 12), the bound of |u'x_i(a) - v'x_i(end)|
-        instead, x_i(a) interpolated linearly between its neighboring samples: a combination of
-        three samples of the same parameters, whose noise interval uses their cross covariance
-        (`joint_cross`), so that it vanishes at the end itself."""
+        instead: a combination of three samples of the same parameters, which vanishes at the
+        end itself."""
         left, right = self.neighbors(a)
-        if end is None:
-            return np.maximum(self.combination_bound([(left, u)]), self.combination_bound([(right, u)]))
         gap = self.a[right] - self.a[left]
-        weight = np.divide(np.clip(a, 0.0, 1.0) - self.a[left], gap, out=np.zeros(len(left)), where=gap > 0)[:, None, None]
-        return self.combination_bound([(left, (1.0 - weight) * u), (right, weight * u),
-                                       (np.full_like(left, end), -np.asarray(v))])
+        weight = np.divide(np.clip(a, 0.0, 1.0) - self.a[left], gap, out=np.zeros(len(left)),
+                           where=gap > 0)[:, None, None]
+        terms = [(left, (1.0 - weight) * u), (right, weight * u)]
+        if end is not None:
+            terms.append((np.full_like(left, end), -np.asarray(v)))
+        return self.combination_bound(terms)
 
     def combination_bound(self, terms: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """(A, n) the 99 % bound of |sum_k c_k'x_i(s_k)| for terms (s_k (A,) sample indices,

@@ -55,11 +55,14 @@ class ViewingAngle:
         max_deg: largest angle between a point's surface normal and its line of sight, degrees.
         normals: (n, 3) unit normals, NaN rows for points without one.
         frame: "model" (the frame of `model_points`) or "desired" (F_des).
+        lowering_deg: the planner's own mid-path lowering of every limit, degrees (a re-plan's
+            widening, vsplan.planner.allowance; not part of the problem file).
     """
 
     max_deg: float
     normals: np.ndarray
     frame: str
+    lowering_deg: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -81,9 +81,10 @@ def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, s
                    depth: float = 0.0, viewing_deg: float = 0.0) -> Problem:
     """The problem with the camera's obstacle clearance widened by `obstacles`, the sight lines'
     by `sight`, every workspace half-space d'(t - o) >= w (||d|| = 1) moved inward by
-    `workspace` (w + workspace), min_depth raised by `depth` (problem units) and the viewing
-    limit max_deg lowered by `viewing_deg` (degrees): the margins a path deviation of that size
-    needs (vsplan.planner.allowance)."""
+    `workspace` (w + workspace), min_depth raised by `depth` (problem units) and every viewing
+    limit lowered mid-path by `viewing_deg` (degrees, the profile 4 a (1 - a) of
+    vsplan.viewing.viewing_polynomials, so that a limit set by a measured view can be lowered
+    too): the margins a path deviation of that size needs (vsplan.planner.allowance)."""
     o = problem.planner
     if obstacles > 0.0 or sight > 0.0 or depth > 0.0:
         problem = replace(problem, planner=replace(o, obstacle_clearance=o.obstacle_clearance + obstacles,
@@ -94,8 +95,8 @@ def with_allowance(problem: Problem, obstacles: float, workspace: float = 0.0, s
             replace(h, distance=h.distance + workspace)
             for h in problem.workspace))
     if viewing_deg > 0.0 and problem.viewing_angle is not None:
-        problem = replace(problem, viewing_angle=replace(problem.viewing_angle,
-                                                         max_deg=problem.viewing_angle.max_deg - viewing_deg))
+        view = problem.viewing_angle
+        problem = replace(problem, viewing_angle=replace(view, lowering_deg=view.lowering_deg + viewing_deg))
     return problem
 
 

@@ -164,8 +164,9 @@ def trajectory_ends(C: np.ndarray) -> np.ndarray:
 def viewing_polynomials(traj: TrajectoryData, problem: Problem, points_D: np.ndarray,
                         backoff: float) -> PolynomialFamily:
     """The pyramid faces h_j'(t(a) - q_i) - backoff >= 0 of every point with a normal (kind
-    "viewing"), edges toward the trajectory's end points; for a trajectory without free
-    coefficients, the cone itself (module docstring).
+    "viewing"), edges toward the trajectory's end points, each lowered mid-path by the problem's
+    `lowering_deg` (`_lowering_profile`); for a trajectory without free coefficients, the cone
+    itself (module docstring).
 
     Args:
         traj: the trajectory family; its end points t(0), t(1) are those of C0.
@@ -179,14 +180,29 @@ def viewing_polynomials(traj: TrajectoryData, problem: Problem, points_D: np.nda
             rows += _cone_rows(traj.C0, q, n, np.deg2rad(limit), backoff)
             labels += [f"viewing angle of point {i} (side)", f"viewing angle of point {i} (cone)"]
             continue
+        lowered = _lowering_profile(problem.viewing_angle.lowering_deg, np.linalg.norm(ends - q, axis=1).min())
         for j, h in enumerate(pyramid_faces(n, np.deg2rad(limit), ends - q)):
-            rows.append(halfspace_polynomial(traj, h, q, backoff))
+            offset, gain = halfspace_polynomial(traj, h, q, backoff)
+            width = max(offset.size, lowered.size)
+            rows.append((np.pad(offset, (0, width - offset.size)) - np.pad(lowered, (0, width - lowered.size)),
+                         np.pad(gain, ((0, width - gain.shape[0]), (0, 0)))))
             labels.append(f"viewing angle of point {i} (face {j})")
     width = max([traj.C0.shape[0]] + [r[0].size for r in rows])
     offsets, gains = np.zeros((len(rows), width)), np.zeros((len(rows), width, traj.n_free))
     for k, (offset, gain) in enumerate(rows):
         offsets[k, :offset.size], gains[k, :gain.shape[0]] = offset, gain
     return PolynomialFamily(offsets, gains, labels, "viewing")
+
+
+def _lowering_profile(lowering_deg: float, distance: float) -> np.ndarray:
+    """Power-basis coefficients of sin(lowering) rho 4 a (1 - a), the faces' added distance that
+    keeps a line of sight of length rho at least `lowering_deg` inside each face mid-path (zero
+    at the measured views; a re-plan's widening, vsplan.robust.with_allowance); rho is the
+    point's nearer end distance (a path that comes closer keeps more)."""
+    if lowering_deg <= 0.0:
+        return np.zeros(1)
+    c = 4.0 * np.sin(np.deg2rad(lowering_deg)) * distance
+    return np.array([0.0, c, -c])
 
 
 def _cone_rows(C: np.ndarray, q: np.ndarray, n: np.ndarray, theta: float, backoff: float) -> list:

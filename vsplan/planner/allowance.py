@@ -5,9 +5,9 @@ they pass.
 - `robust`: the real run's obstacle, sight-line, workspace, depth and viewing-angle margins with
   the deviation are checked along the path. When one falls short, the plan is re-made with that
   margin (the camera's obstacle clearance, the sight lines' clearance, the workspace distances,
-  min_depth raised or the viewing limit max_deg lowered) widened by
-  what the plan already keeps beyond it on its exact check, plus GROWTH times the shortfall plus
-  MIN_WIDENING (so that the plan must move), at most ROUNDS times; a shortfall at an end
+  min_depth) widened by what the plan already keeps beyond it on its exact check, plus GROWTH
+  times the shortfall plus MIN_WIDENING (so that the plan must move), or the viewing limits
+  lowered mid-path by what `viewing_lowering` asks, at most ROUNDS times; a shortfall at an end
   point is refused at once (no plan moves it), and a plan that still falls short is not
   certified: the reason names the margin.
 - `robust_path`: the obstacle clearance is widened by the whole path allowance (the largest
@@ -30,6 +30,7 @@ from vsplan.polynomials import evaluate
 from vsplan.trajectory import line_decision_vector
 from vsplan.robust import with_allowance
 from vsplan.verification import Check, Verification, verify
+from vsplan.viewing import angle_deg, trajectory_ends, viewing_limits
 
 #: Re-plans tried with the widened margins.
 ROUNDS = 3
@@ -138,9 +139,10 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         wanted = dict(widen)
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
-            if missing > 0:  # beyond what the plan already keeps, so that it must move
-                wanted[kind] += (exact_slack(outcome[3], failed, kind) + GROWTH * missing
-                                 + (MIN_WIDENING_DEG if kind == "viewing_path" else MIN_WIDENING))
+            if kind == "viewing_path" and missing > 0:
+                wanted[kind] += viewing_lowering(run, outcome, failed, widen[kind])
+            elif missing > 0:  # beyond what the plan already keeps, so that it must move
+                wanted[kind] += exact_slack(outcome[3], failed, kind) + GROWTH * missing + MIN_WIDENING
         widen = within_end_points(base, widen, wanted)
         if widen is None:
             return run, ("infeasible", f"the real path may break a margin ({failed[0].describe()}, linearized "
@@ -223,6 +225,22 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
     """The outcome whose verification has the path checks (replacing any earlier ones)."""
     kept = [c for c in outcome[3].checks if c.kind not in PATH_KINDS]
     return (*outcome[:3], Verification(kept + checks))
+
+
+def viewing_lowering(run: Planning, outcome: Outcome, failed: list[Check], lowering: float) -> float:
+    """The further mid-path lowering of the viewing limits (degrees, vsplan.robust.with_allowance)
+    that each failed viewing-angle path check asks: at its abscissa a, the planned angle's slack
+    to its limit (as lowered so far) plus GROWTH times the shortfall plus MIN_WIDENING_DEG,
+    divided by the lowering's profile 4 a (1 - a) there; the largest."""
+    C = run.coefficients(outcome[2])
+    limits = {i: (q, n, limit) for i, q, n, limit in viewing_limits(run.problem, run.est.points_D, trajectory_ends(C))}
+    asked = []
+    for check in (c for c in failed if c.kind == "viewing_path" and c.index in limits):
+        q, n, limit = limits[check.index]
+        profile = 4.0 * check.at * (1.0 - check.at)
+        slack = max(limit - lowering * profile - float(angle_deg(evaluate(C, check.at) - q, n)), 0.0)
+        asked.append((slack + GROWTH * (check.required - check.value) + MIN_WIDENING_DEG) / max(profile, 1e-3))
+    return max(asked, default=MIN_WIDENING_DEG)
 
 
 def exact_slack(verification: Verification, failed: list[Check], kind: str) -> float:
