@@ -259,3 +259,179 @@ def test_the_pose_deviation_moves_the_camera_points_rigidly():
             np.testing.assert_allclose(A @ b.pose_moved[s], b.moved[s, j], atol=1e-9)
             np.testing.assert_allclose(A @ b.pose_spread[s] @ A.T, b.spread[s, j], atol=1e-12)
     assert np.abs(b.pose_moved[1:-1, :3]).max() > 1e-4  # the rotation does deviate mid-path
+
+
+def joint_bounds(n: int, pose_moved: np.ndarray, target_moved: np.ndarray | None = None,
+                 pose_spread: np.ndarray | None = None, samples: int = 5) -> DeviationBounds:
+    """Constant deviation bounds with the joint error model: the pose deviation [w; d_0] moves by
+    pose_moved (6, 4) per box axis (noise covariance pose_spread (6, 6), the same at every sample
+    and uncorrelated across samples' noise beyond that), every target point by target_moved
+    (3, 4), no model rotation error."""
+    pose_spread = np.zeros((6, 6)) if pose_spread is None else pose_spread
+    target_moved = np.zeros((3, 4)) if target_moved is None else target_moved
+    moved = np.broadcast_to(pose_moved[3:], (samples, 1, 3, 4))
+    base = DeviationBounds(np.linspace(0, 1, samples), np.full((samples, 1), box_worst_move(pose_moved[3:])),
+                           np.broadcast_to(pose_spread[3:, 3:], (samples, 1, 3, 3)), moved, np.zeros((n, 3, 3)),
+                           np.broadcast_to(target_moved, (n, 3, 4)))
+    cross = np.zeros((samples, samples, 6, 6))
+    cross[np.arange(samples), np.arange(samples)] = pose_spread
+    return replace(base, pose_spread=cross[np.arange(samples), np.arange(samples)],
+                   pose_moved=np.broadcast_to(pose_moved, (samples, 6, 4)), pose_cross=cross,
+                   pose_target_cross=np.zeros((samples, n, 6, 3)), pose_normal_cross=np.zeros((samples, 6, 3)),
+                   target_normal_cross=np.zeros((n, 3, 3)))
+
+
+def line_under_a_point(min_depth: float = 0.5):
+    """Fig. 1's problem (no obstacle) seen along t(a) = (a - 0.5, 0, 0) with R = I, and its
+    points replaced by q_0 = (0, 0, 1) (the others far off): point 0's depth is 1 everywhere."""
+    d = fig1_scene().to_problem()
+    d["planner"] = {"min_depth": min_depth, "occlusion": False}
+    problem = problem_from_dict(d)
+    points = np.tile([0.0, 0.0, 5.0], (problem.n_points, 1))
+    points[0] = [0.0, 0.0, 1.0]
+    return (problem, points, np.array([[-0.5, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+            np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]]))
+
+
+def test_the_depth_loses_the_center_move_along_the_axis_and_the_turn_times_the_offset():
+    """d_0 moves 1 cm along the optical axis (box axis 0), the camera turns by 0.02 rad about y
+    (box axis 1): the depth of q_0 loses 0.01 + |t_x| 0.02 (r_3 x v = (0, -t_x, 0)), least at
+    the ends: 1 - 0.01 - 0.01 = 0.98; with 0.01 rad about z (the optical axis) nothing more."""
+    problem, points, translation, rotation = line_under_a_point()
+    pose = np.zeros((6, 4))
+    pose[5, 0], pose[1, 1], pose[2, 2] = 0.01, 0.02, 0.01
+    checks = path_checks(problem, Uncertainty(), joint_bounds(len(points), pose), points, translation, rotation)
+    (check,) = [c for c in checks if c.kind == "depth_path" and c.index == 0]
+    assert check.value == pytest.approx(0.98, abs=1e-12) and check.at in (0.0, 1.0)
+    assert check.required == 0.5 and check.passed
+
+
+def test_a_target_point_moving_with_the_camera_keeps_its_depth():
+    """e_0 moves exactly as d_0 (the same box axis): the depth does not change, so the joint
+    bound is 0 where two separate bounds would add to 2 cm; the noise of d_0 alone adds its
+    99 % interval."""
+    problem, points, translation, rotation = line_under_a_point()
+    pose, target = np.zeros((6, 4)), np.zeros((3, 4))
+    pose[5, 0], target[2, 0] = 0.01, 0.01
+    spread = np.zeros((6, 6))
+    spread[5, 5] = 1e-6
+    for var, loss in ((None, 0.0), (spread, np.sqrt(chi2.ppf(0.99, 1)) * 1e-3)):
+        b = joint_bounds(len(points), pose, target, var)
+        (check,) = [c for c in path_checks(problem, Uncertainty(), b, points, translation, rotation)
+                    if c.kind == "depth_path" and c.index == 0]
+        assert check.value == pytest.approx(1.0 - loss, abs=1e-12)
+
+
+def test_a_depth_shortfall_is_reported_against_min_depth():
+    problem, points, translation, rotation = line_under_a_point(min_depth=0.995)
+    pose = np.zeros((6, 4))
+    pose[5, 0] = 0.01
+    checks = path_checks(problem, Uncertainty(), joint_bounds(len(points), pose), points, translation, rotation)
+    (check,) = [c for c in checks if c.kind == "depth_path" and c.index == 0]
+    assert check.value == pytest.approx(0.99) and not check.passed
+
+
+def random_depth(seed: int):
+    from vsplan.examples import random_depth_problem
+
+    d, scene = random_depth_problem(seed, np.random.default_rng(seed))
+    return problem_from_dict(d), scene
+
+
+@pytest.mark.parametrize("seed", [4, 5, 8, 12])
+def test_the_nominal_plans_of_tight_depth_scenes_break_it_in_reality(seed):
+    """min_depth at the true straight line's smallest depth: the nominal plan, made for the
+    estimate, comes closer than min_depth for the camera that really sees its tracked images."""
+    from vsplan.ground_truth import tracked_depth
+
+    problem, scene = random_depth(seed)
+    result = plan(with_planner(problem, uncertainty="nominal"))
+    assert result.certified
+    assert tracked_depth(result, problem, scene) < problem.planner.min_depth
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_tight_depth_scenes_certified_by_default_keep_it_in_reality(seed):
+    from vsplan.ground_truth import tracked_depth
+
+    problem, scene = random_depth(seed)
+    result = plan(problem)
+    if result.certified:
+        assert result.margins["min_path_depth"] >= problem.planner.min_depth
+        assert tracked_depth(result, problem, scene) >= problem.planner.min_depth
+    else:
+        assert "depth" in result.reason
+
+
+def test_plans_refused_by_the_depth_check_verify_from_their_file(tmp_path):
+    """Tight depth scene 6: its initial view may already be too close for the real camera, so
+    the plan is refused at once, and the file's checks (depth_path among them) are what `vsplan
+    verify` recomputes; scene 2 (a re-plan raised min_depth) verifies and holds."""
+    for seed, certified in ((6, False), (2, True)):
+        problem, _ = random_depth(seed)
+        result = plan(problem)
+        assert result.certified == certified, result.reason
+        assert any(c["kind"] == "depth_path" for c in result.checks)
+        if not certified:
+            assert "depth of point" in result.reason and "initial view" in result.reason
+        result.save(tmp_path / f"plan_{seed}.json")
+        audit = audit_plan_file(tmp_path / f"plan_{seed}.json")
+        assert audit.disagreements == [], (seed, audit.disagreements)
+        assert audit.holds == certified
+
+
+def line_under_a_normal(max_deg: float):
+    """line_under_a_point with point 0 given the normal (0, 0, -1) (frame desired, toward the
+    path): the line of sight (t_x, 0, -1) is seen at atan(|t_x|), 26.565 deg at the ends."""
+    from vsplan.problem import ViewingAngle
+
+    problem, points, translation, rotation = line_under_a_point()
+    normals = np.full((problem.n_points, 3), np.nan)
+    normals[0] = [0.0, 0.0, -1.0]
+    return replace(problem, viewing_angle=ViewingAngle(max_deg, normals, "desired")), points, translation, rotation
+
+
+def viewing_path_check(problem, points, translation, rotation, pose, normal_moved=None):
+    b = joint_bounds(len(points), pose)
+    if normal_moved is not None:
+        b = replace(b, normal_moved=normal_moved)
+    (check,) = [c for c in path_checks(problem, Uncertainty(), b, points, translation, rotation)
+                if c.kind == "viewing_path"]
+    return check
+
+
+def test_the_viewing_angle_loses_the_turn_of_the_line_of_sight_and_of_the_normal():
+    """d_0 moves 1 cm along x: the angle atan(t_x) changes by 0.01 / (1 + t_x^2), 0.008 rad at
+    the ends, so the margin to 30 deg is 30 - 26.565 - 0.458 deg there; the model rotation's
+    error of 0.01 rad about y (another box axis) turns the normal by 0.01 rad in the plane of the
+    line of sight: 0.573 deg more."""
+    problem, points, translation, rotation = line_under_a_normal(30.0)
+    pose = np.zeros((6, 4))
+    pose[3, 0] = 0.01
+    ends = 30.0 - np.degrees(np.arctan(0.5))
+    check = viewing_path_check(problem, points, translation, rotation, pose)
+    assert check.value == pytest.approx(ends - np.degrees(0.008), abs=1e-9) and check.at in (0.0, 1.0)
+    normal = np.zeros((3, 4))
+    normal[1, 1] = 0.01
+    check = viewing_path_check(problem, points, translation, rotation, pose, normal)
+    assert check.value == pytest.approx(ends - np.degrees(0.008) - np.degrees(0.01), abs=1e-9)
+
+
+def test_a_point_measured_at_the_limit_keeps_the_measured_views_angle():
+    """max_deg 26 deg, below the estimate's 26.565 deg at both ends: the bound from max_deg fails
+    there, but every point was measured within max_deg in both real views, so the margin at the
+    ends is 0 (the real angle there is the measured one) and the path, which turns toward the
+    normal, keeps a positive one even with max_deg 20. A path t(a) = (0.5, 0.8 a (1 - a), 0)
+    that bulges away from it (28.3 deg half way) falls short mid-path."""
+    problem, points, translation, rotation = line_under_a_normal(26.0)
+    pose = np.zeros((6, 4))
+    pose[3, 0] = 0.01
+    check = viewing_path_check(problem, points, translation, rotation, pose)
+    assert check.value == pytest.approx(0.0, abs=1e-12) and check.at in (0.0, 1.0) and check.passed
+    problem = replace(problem, viewing_angle=replace(problem.viewing_angle, max_deg=20.0))
+    assert viewing_path_check(problem, points, translation, rotation, pose).passed
+    bulge = np.array([[0.5, 0.0, 0.0], [0.0, 0.8, 0.0], [0.0, -0.8, 0.0]])
+    problem = replace(problem, viewing_angle=replace(problem.viewing_angle, max_deg=27.0))
+    check = viewing_path_check(problem, points, bulge, rotation, pose)
+    assert not check.passed and 0.3 < check.at < 0.7
+    assert check.value < 27.0 - np.degrees(np.arctan(np.hypot(0.5, 0.2)))

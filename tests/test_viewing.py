@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from vsplan.constraints import TrajectoryData
 from vsplan.examples import fig1_scene, paper_dice
 from vsplan.planner import plan
-from vsplan.problem import problem_from_dict
+from vsplan.problem import problem_from_dict, with_planner
 from vsplan.scene_problem import target_normals_W, viewing_angle_entry
 from vsplan.verification import verify
 from vsplan.viewing import (
@@ -223,7 +223,8 @@ def test_the_simulator_gives_the_planner_the_dots_normals_with_the_model():
     np.testing.assert_allclose(view["normals"][5], Z)  # a dot of the face 4 on top of its die
     assert view["normals"][0][0] == pytest.approx(-np.cos(0.1))  # face 2, die turned by -0.1 rad
     result = plan(problem_from_dict(d))  # K_hat of eq. 38: dot 0 estimated beyond 70 deg at a = 0
-    assert result.certified, result.reason
+    assert result.certified, result.reason  # after a re-plan with the limits lowered mid-path
+    assert "viewing limit lowered" in result.reason
     names = [c["name"] for c in result.checks if c["kind"] == "viewing"]
     assert float(names[0].split("margin to ")[1].split(" deg")[0]) > 73.0
     assert all(name.endswith("(margin to 70 deg)") for name in names[2:])
@@ -239,3 +240,58 @@ def test_an_unknown_viewing_setting_is_one_line():
     with pytest.raises(VsplanError, match=r"^unknown viewing_angle 'yes' in 'target.viewing_angle' "
                                           r"\(expected auto, on, off\)$"):
         scenario_problem("", viewing_angle="yes")
+
+
+def random_viewing(seed: int):
+    from vsplan.examples import random_viewing_problem
+
+    d, scene, normals = random_viewing_problem(seed, np.random.default_rng(seed))
+    return problem_from_dict(d), scene, normals
+
+
+def test_the_nominal_plan_of_a_tight_viewing_scene_breaks_it_in_reality():
+    """Random viewing scene 1 (true views 2 deg within the limit, a detour around an 8 cm
+    sphere): the nominal plan rides the estimate's limit and the camera that really sees its
+    tracked images sees a dot beyond max_deg."""
+    from vsplan.ground_truth import tracked_viewing_angles
+
+    problem, scene, normals = random_viewing(1)
+    result = plan(with_planner(problem, uncertainty="nominal"))
+    assert result.certified
+    assert tracked_viewing_angles(result, problem, scene, normals).max() > problem.viewing_angle.max_deg
+
+
+@pytest.mark.parametrize("seed", range(7))
+def test_tight_viewing_scenes_certified_by_default_keep_it_in_reality(seed):
+    """Every default-certified plan keeps every dot within max_deg for the real camera; scene 1
+    needs its limits lowered mid-path to be certified."""
+    from vsplan.ground_truth import tracked_viewing_angles
+
+    problem, scene, normals = random_viewing(seed)
+    result = plan(problem)
+    if seed == 1:
+        assert result.certified and "viewing limit lowered" in result.reason
+    if result.certified:
+        assert result.margins["min_path_viewing_margin_deg"] >= 0.0
+        assert tracked_viewing_angles(result, problem, scene, normals).max() <= problem.viewing_angle.max_deg
+
+
+def test_plans_refused_by_the_viewing_check_verify_from_their_file(tmp_path):
+    """Fig. 2 (free camera, the dice's model) with the viewing limit at 62 deg: the robust plan
+    falls short on its viewing-angle path check and no re-plan is certified, and its file
+    verifies with no disagreement; at 70 deg (after a re-plan that lowers the limits mid-path)
+    it is certified, carries the check and holds."""
+    from vsplan.plan_verification import audit_plan_file
+
+    d = scenario_problem("fig2_free_model")
+    for max_deg, certified in ((62.0, False), (70.0, True)):
+        d["viewing_angle"]["max_deg"] = max_deg
+        result = plan(problem_from_dict(d))
+        assert result.certified == certified, result.reason
+        if certified:
+            assert any(c["kind"] == "viewing_path" for c in result.checks)
+        else:
+            assert "viewing angle of point" in result.reason and "path deviation" in result.reason
+        result.save(tmp_path / f"plan_{max_deg:g}.json")
+        audit = audit_plan_file(tmp_path / f"plan_{max_deg:g}.json")
+        assert audit.disagreements == [] and audit.holds == certified, audit.reasons()
