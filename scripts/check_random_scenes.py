@@ -1,47 +1,96 @@
-"""Ground truth on random scenes: does a certified plan keep its clearance for the camera that
+"""Ground truth on random scenes: does a certified plan keep its margins for the camera that
 really sees the tracked images? (docs/method.md, "Uncertainty in the certificate").
 
-Each scene: `vsplan.examples.random_sphere_problem` (a random 12-point scene with its points
-given as the model, a 4 cm sphere near the straight line, 1 px uniform noise, K_hat off by up to
-5 % and 10 px, declared box 10 % / 20 px), clearance 10 mm. Every certified plan is followed by the camera that sees its tracked images
-through the true points and K (PnP, vsplan.ground_truth.tracked_clearance), and its
-smallest distance to the sphere surface is reported, for `robust` and `robust_path`.
+Three kinds of scene, each followed by the camera that sees its tracked images through the true
+points and K (PnP, vsplan.ground_truth):
 
-    python scripts/check_random_scenes.py [--scenes 30]
+- `sphere` (default): `vsplan.examples.random_sphere_problem` (a random 12-point scene with its
+  points given as the model, a 4 cm sphere near the straight line, 1 px uniform noise, K_hat off
+  by up to 5 % and 10 px, declared box 10 % / 20 px), clearance 10 mm: the smallest distance to
+  the sphere's surface (`tracked_clearance`), for `robust` and `robust_path`;
+- `depth`: `random_depth_problem` (min_depth at the true straight line's smallest depth): the
+  smallest real depth less min_depth (`tracked_depth`), for `nominal` and `robust`;
+- `viewing`: `random_viewing_problem` (true views 2 deg within a 60 deg limit, an 8 cm sphere
+  to detour around): max_deg less the largest real viewing angle (`tracked_viewing_angles`), for
+  `nominal` and `robust`.
+
+`--before` switches the depth and viewing-angle path checks off (what `robust` did before
+them), to compare.
+
+    python scripts/check_random_scenes.py [--kind sphere|depth|viewing] [--scenes 30] [--before]
 """
 
 from __future__ import annotations
 
 import argparse
+
 import numpy as np
 
 from vsplan.errors import VsplanError
-from vsplan.examples import random_sphere_problem
-from vsplan.ground_truth import tracked_clearance
+from vsplan.examples import random_depth_problem, random_sphere_problem, random_viewing_problem
+from vsplan.ground_truth import tracked_clearance, tracked_depth, tracked_viewing_angles
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 
 CLEARANCE_M = 0.01
+MODES = {"sphere": ("robust", "robust_path"), "depth": ("nominal", "robust"), "viewing": ("nominal", "robust")}
+UNITS = {"sphere": "mm", "depth": "mm", "viewing": "deg"}
+
+
+def scene_of(kind: str, seed: int, rng: np.random.Generator):
+    """(problem, real margin of a plan) of random scene `seed` of the kind."""
+    if kind == "sphere":
+        d, scene = random_sphere_problem(seed, rng, CLEARANCE_M)
+        problem = problem_from_dict(d)
+        return problem, lambda result: 1e3 * tracked_clearance(result, problem, scene)
+    if kind == "depth":
+        d, scene = random_depth_problem(seed, rng)
+        problem = problem_from_dict(d)
+        return problem, lambda result: 1e3 * (tracked_depth(result, problem, scene) - problem.planner.min_depth)
+    d, scene, normals = random_viewing_problem(seed, rng)
+    problem = problem_from_dict(d)
+    return problem, lambda result: (problem.viewing_angle.max_deg
+                                    - tracked_viewing_angles(result, problem, scene, normals).max())
+
+
+def switch_off_new_checks() -> None:
+    """The depth and viewing-angle path checks off (for --before)."""
+    import vsplan.path_checks as checks
+
+    checks._depth_checks = lambda *args, **kwargs: []
+    checks._viewing_checks = lambda *args, **kwargs: []
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--kind", choices=tuple(MODES), default="sphere", help="kind of scene (default sphere)")
     parser.add_argument("--scenes", type=int, default=30, help="random scenes (default 30)")
+    parser.add_argument("--before", action="store_true", help="without the depth and viewing-angle path checks")
     args = parser.parse_args()
+    if args.before:
+        switch_off_new_checks()
     rng = np.random.default_rng(11)
+    unit = UNITS[args.kind]
+    kept = {mode: [] for mode in MODES[args.kind]}
     for seed in range(args.scenes):
         try:
-            d, scene = random_sphere_problem(seed, rng, CLEARANCE_M)
-            problem = problem_from_dict(d)
+            problem, real = scene_of(args.kind, seed, rng)
         except VsplanError as error:
             print(f"scene {seed}: refused ({error})")
             continue
         cells = []
-        for mode in ("robust", "robust_path"):
+        for mode in MODES[args.kind]:
             result = plan(with_planner(problem, uncertainty=mode))
-            cells.append(f"{mode}: {1e3 * tracked_clearance(result, problem, scene):6.1f} mm" if result.certified
-                         else f"{mode}: {result.status}")
-        print(f"scene {seed:2d}: " + ", ".join(cells))
+            if result.certified:
+                kept[mode].append(real(result))
+                cells.append(f"{mode}: {kept[mode][-1]:6.2f} {unit}")
+            else:
+                cells.append(f"{mode}: {result.status}")
+        print(f"scene {seed:2d}: " + ", ".join(cells), flush=True)
+    for mode, values in kept.items():
+        broken = sum(v < 0 for v in values)
+        worst = f", worst real margin {min(values):.2f} {unit}, {broken} broken" if values else ""
+        print(f"{mode}: {len(values)}/{args.scenes} certified{worst}")
 
 
 if __name__ == "__main__":
