@@ -177,12 +177,33 @@ class DeviationBounds:
 
     def combination_bound(self, terms: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """(A, n) the 99 % bound of |sum_k c_k'x_i(s_k)| for terms (s_k (A,) sample indices,
-        c_k (A, n, 12) coefficients): the noise interval of the sum (every cross covariance)
-        plus the box's worst corner."""
-        spread = sum(np.einsum("ank,ankl,anl->an", c, self.joint_cross(s, t), d)
-                     for s, c in terms for t, d in terms)
-        moved = sum(np.einsum("ank,ankj->anj", c, self.joint_moved(s)) for s, c in terms)
+        c_k (A, n, 12) coefficients): the noise interval of the sum (every cross covariance,
+        `joint_cross`, evaluated by blocks) plus the box's worst corner (`joint_moved`)."""
+        spread = sum(self._quadratic(s, c, t, d) for s, c in terms for t, d in terms)
+        moved = sum((c[..., None, :6] @ self.pose_moved[s][:, None])[..., 0, :]
+                    + (c[..., None, 6:9] @ self.target_moved)[..., 0, :] + c[..., 9:] @ self.normal_moved
+                    for s, c in terms)
         return Z99 * np.sqrt(np.maximum(spread, 0.0)) + np.abs(moved).sum(axis=-1)
+
+    def _quadratic(self, s: np.ndarray, u: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(A, n) u'C v with C = `joint_cross`(s, t), block by block (no (A, n, 12, 12) array)."""
+        up, ue, un = u[..., :6], u[..., 6:9], u[..., 9:]
+        vp, ve, vn = v[..., :6], v[..., 6:9], v[..., 9:]
+        pt_s, pt_t = self.pose_target_cross[s], self.pose_target_cross[t]  # (A, n, 6, 3)
+        pn_s = self.pose_normal_cross[s][:, None]  # (A, 1, 6, 3)
+        pn_t = self.pose_normal_cross[t][:, None]
+        tn = self.target_normal_cross
+        out = (_form(up, self.pose_cross[s, t][:, None], vp) + _form(up, pt_s, ve) + _form(vp, pt_t, ue)
+               + _form(ue, self.target_spread, ve))
+        if un.any() or vn.any():  # the model rotation's terms (the depth has none)
+            out += (_form(up, pn_s, vn) + _form(ue, tn, vn) + _form(vp, pn_t, un) + _form(ve, tn, un)
+                    + _form(un, self.normal_spread, vn))
+        return out
+
+
+def _form(u: np.ndarray, M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """u'M v over the last axes, u (..., p), M (..., p, q) broadcast, v (..., q)."""
+    return np.sum(u * (M @ v[..., None])[..., 0], axis=-1)
 
 
 def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray, shared: bool = False) -> np.ndarray:
