@@ -224,7 +224,7 @@ def test_the_simulator_gives_the_planner_the_dots_normals_with_the_model():
     assert view["normals"][0][0] == pytest.approx(-np.cos(0.1))  # face 2, die turned by -0.1 rad
     result = plan(problem_from_dict(d))  # K_hat of eq. 38: dot 0 estimated beyond 70 deg at a = 0
     assert result.certified, result.reason  # after a re-plan with the limits lowered mid-path
-    assert "viewing limit lowered" in result.reason
+    assert "viewing limits lowered mid-path" in result.reason
     names = [c["name"] for c in result.checks if c["kind"] == "viewing"]
     assert float(names[0].split("margin to ")[1].split(" deg")[0]) > 73.0
     assert all(name.endswith("(margin to 70 deg)") for name in names[2:])
@@ -270,7 +270,7 @@ def test_tight_viewing_scenes_certified_by_default_keep_it_in_reality(seed):
     problem, scene, normals = random_viewing(seed)
     result = plan(problem)
     if seed == 1:
-        assert result.certified and "viewing limit lowered" in result.reason
+        assert result.certified and "viewing limits lowered mid-path" in result.reason
     if result.certified:
         assert result.margins["min_path_viewing_margin_deg"] >= 0.0
         assert tracked_viewing_angles(result, problem, scene, normals).max() <= problem.viewing_angle.max_deg

@@ -17,7 +17,11 @@ every point rigidly attached to the camera (its center and the planner's camera 
 keeps d's noise covariance and its move per unit of each box axis (`DeviationBounds`), from
 which the 99 % bound of ||d|| (`uncertainty.norm_bound`: the noise along the worst direction plus
 the box's worst corner) and of d along a direction (`DeviationBounds.along`) follow; the largest
-bound of ||d|| is the path allowance. vsplan.path_checks uses them.
+bound of ||d|| is the path allowance. Beside them it keeps the joint error model of
+x_i = [w; d_0; e_i; omega] (the camera's rotation and center, the true point's error, the fitted
+model rotation's error), every cross covariance included, since the same parameters drive them
+all: a linear function of x_i, or a difference of two abscissae's, gets one exact first-order
+bound (`DeviationBounds.linear_bound`). vsplan.path_checks uses them.
 """
 
 from __future__ import annotations

@@ -25,8 +25,11 @@ The verification (`viewing_checks`) finds the largest angle exactly: n'(t(a) - q
 
 Normals are given in the model frame of `model_points` (frame `model`: rotated into F_des by the
 estimated desired-view pose of the model, a Kabsch fit of the estimated points to the model
-points, `model_rotation`) or in F_des (frame `desired`). Not covered: the error of the estimated
-pose in the normals' direction.
+points, `model_rotation`) or in F_des (frame `desired`). These limits hold in the estimated
+geometry; the estimate's error (the real camera's, the points' and the model rotation's, which
+turns `model`-frame normals) is checked by the path check "viewing_path" of the robust modes
+(vsplan.path_checks), and a re-plan lowers every limit mid-path by the problem's `lowering_deg`
+(`viewing_polynomials`).
 """
 
 from __future__ import annotations

@@ -231,7 +231,8 @@ def viewing_lowering(run: Planning, outcome: Outcome, failed: list[Check], lower
     """The further mid-path lowering of the viewing limits (degrees, vsplan.robust.with_allowance)
     that each failed viewing-angle path check asks: at its abscissa a, the planned angle's slack
     to its limit (as lowered so far) plus GROWTH times the shortfall plus MIN_WIDENING_DEG,
-    divided by the lowering's profile 4 a (1 - a) there; the largest."""
+    divided by the lowering's profile 4 a (1 - a) there; the largest, at most what brings the
+    limit to 0 deg half way."""
     C = run.coefficients(outcome[2])
     limits = {i: (q, n, limit) for i, q, n, limit in viewing_limits(run.problem, run.est.points_D, trajectory_ends(C))}
     asked = []
@@ -240,7 +241,8 @@ def viewing_lowering(run: Planning, outcome: Outcome, failed: list[Check], lower
         profile = 4.0 * check.at * (1.0 - check.at)
         slack = max(limit - lowering * profile - float(angle_deg(evaluate(C, check.at) - q, n)), 0.0)
         asked.append((slack + GROWTH * (check.required - check.value) + MIN_WIDENING_DEG) / max(profile, 1e-3))
-    return max(asked, default=MIN_WIDENING_DEG)
+    # at most down to 0 deg half way (the profile's peak)
+    return min(max(asked, default=MIN_WIDENING_DEG), max(run.problem.viewing_angle.max_deg - lowering, 0.0))
 
 
 def exact_slack(verification: Verification, failed: list[Check], kind: str) -> float:
@@ -263,12 +265,12 @@ def shortfall(failed: list[Check], kind: str) -> float:
 #: The margin each kind widens, in words.
 MARGIN_NAMES = {"obstacle_path": "the obstacle clearance", "occlusion_path": "the sight-line clearance",
                 "workspace_path": "the workspace distances", "depth_path": "min_depth",
-                "viewing_path": "the viewing limit"}
+                "viewing_path": "the viewing limits"}
 
 
 def describe_widening(widen: dict, units: str) -> str:
     """The margins' widening in words."""
-    parts = [f"{MARGIN_NAMES[kind]} lowered by {value:.2f} deg" if kind == "viewing_path" else
+    parts = [f"{MARGIN_NAMES[kind]} lowered mid-path by up to {value:.2f} deg" if kind == "viewing_path" else
              f"{MARGIN_NAMES[kind]} {'raised' if kind == 'depth_path' else 'widened'} by {length(value, units)}"
              for kind, value in widen.items() if value]
     return " and ".join(parts) or "as planned"
