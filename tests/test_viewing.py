@@ -295,3 +295,30 @@ def test_plans_refused_by_the_viewing_check_verify_from_their_file(tmp_path):
         result.save(tmp_path / f"plan_{max_deg:g}.json")
         audit = audit_plan_file(tmp_path / f"plan_{max_deg:g}.json")
         assert audit.disagreements == [] and audit.holds == certified, audit.reasons()
+
+
+@pytest.mark.parametrize("seed", [0, 2, 3])
+def test_the_model_rotations_error_is_within_its_bound(seed):
+    """The fitted model rotation R_DO of a random viewing scene (model frame = W) is off the
+    true R_DW by less than the 99 % bound of omega that the path deviation keeps
+    (DeviationBounds.normal_spread, normal_moved), which is not zero; `desired`-frame normals
+    get none (they are given in the true F_des)."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from vsplan.estimation.uncertainty import norm_bound
+    from vsplan.path_deviation import deviation_bounds
+    from vsplan.plan_verification import recomputed_linearization
+
+    problem, scene, _ = random_viewing(seed)
+    result = plan(with_planner(problem, uncertainty="nominal"))
+    lin = recomputed_linearization(result, problem)
+    bounds = deviation_bounds(problem, lin, result.points_D, result.translation, result.rotation)
+    bound = float(norm_bound(bounds.normal_spread, bounds.normal_moved))
+    error = Rotation.from_matrix(scene.X_DW().rotation().matrix()
+                                 @ model_rotation(problem.model_points, result.points_D).T).magnitude()
+    assert 0.0 < error < bound
+    desired = replace(problem, viewing_angle=replace(problem.viewing_angle, frame="desired"))
+    flat = deviation_bounds(desired, lin, result.points_D, result.translation, result.rotation)
+    assert not flat.normal_moved.any() and not flat.normal_spread.any()
