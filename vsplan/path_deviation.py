@@ -72,8 +72,9 @@ class DeviationBounds:
             the true R_DO is exp([omega]x) R_DO, F_des); zero without `model`-frame normals.
         pose_normal_cross, target_normal_cross: (S, 6, 3) and (n, 3, 3), the noise covariance
             of omega with the pose deviation and with e_i.
-        The joint vector x_i(s) = [w; d_0; e_i; omega] of point i at sample s (`joint_spread`,
-        `joint_cross`, `joint_moved`) is what the depth and viewing-angle path checks bound.
+        The joint vector x_i(s) = [w; d_0; e_i; omega] of point i at sample s, with these
+        blocks its noise covariance with x_i(t) and its box move, is what the depth and
+        viewing-angle path checks bound (`linear_bound`).
     """
 
     a: np.ndarray
@@ -128,37 +129,11 @@ class DeviationBounds:
         corner), problem units."""
         return norm_bound(self.target_spread, self.target_moved)
 
-
     @property
     def has_joint(self) -> bool:
         """Whether the bounds carry the joint error model of x_i (`deviation_bounds` always does;
         bounds built by hand without it get no depth or viewing-angle path checks)."""
         return self.pose_cross.size > 0
-
-    def joint_cross(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """(len(s), n, 12, 12) the noise covariance of x_i(s) = [w; d_0; e_i; omega] (class
-        docstring) with x_i(t), for sample indices s and t (len(s),); s = t gives x_i's own."""
-        s, t = np.asarray(s, int), np.asarray(t, int)
-        n = len(self.target_spread)
-        out = np.zeros((len(s), n, 12, 12))
-        out[:, :, :6, :6] = self.pose_cross[s, t][:, None]
-        out[:, :, :6, 6:9] = self.pose_target_cross[s]
-        out[:, :, 6:9, :6] = np.swapaxes(self.pose_target_cross[t], -1, -2)
-        out[:, :, :6, 9:] = self.pose_normal_cross[s][:, None]
-        out[:, :, 9:, :6] = np.swapaxes(self.pose_normal_cross[t], -1, -2)[:, None]
-        out[:, :, 6:9, 6:9] = self.target_spread[None]
-        out[:, :, 6:9, 9:] = self.target_normal_cross[None]
-        out[:, :, 9:, 6:9] = np.swapaxes(self.target_normal_cross, -1, -2)[None]
-        out[:, :, 9:, 9:] = self.normal_spread
-        return out
-
-    def joint_moved(self, s: np.ndarray) -> np.ndarray:
-        """(len(s), n, 12, 4) x_i(s)'s move per unit of each box-scaled intrinsic error."""
-        s = np.asarray(s, int)
-        n = len(self.target_spread)
-        return np.concatenate([np.broadcast_to(self.pose_moved[s][:, None], (len(s), n, 6, 4)),
-                               np.broadcast_to(self.target_moved[None], (len(s), n, 3, 4)),
-                               np.broadcast_to(self.normal_moved, (len(s), n, 3, 4))], axis=2)
 
     def linear_bound(self, a: np.ndarray, u: np.ndarray, end: int | None = None,
                      v: np.ndarray | None = None) -> np.ndarray:
@@ -182,7 +157,7 @@ class DeviationBounds:
     def combination_bound(self, terms: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """(A, n) the 99 % bound of |sum_k c_k'x_i(s_k)| for terms (s_k (A,) sample indices,
         c_k (A, n, 12) coefficients): the noise interval of the sum (every cross covariance,
-        `joint_cross`, evaluated by blocks) plus the box's worst corner (`joint_moved`)."""
+        `_quadratic`) plus the box's worst corner (the blocks' moves)."""
         spread = sum(self._quadratic(s, c, t, d) for s, c in terms for t, d in terms)
         moved = sum((c[..., None, :6] @ self.pose_moved[s][:, None])[..., 0, :]
                     + (c[..., None, 6:9] @ self.target_moved)[..., 0, :] + c[..., 9:] @ self.normal_moved
@@ -190,7 +165,10 @@ class DeviationBounds:
         return Z99 * np.sqrt(np.maximum(spread, 0.0)) + np.abs(moved).sum(axis=-1)
 
     def _quadratic(self, s: np.ndarray, u: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """(A, n) u'C v with C = `joint_cross`(s, t), block by block (no (A, n, 12, 12) array)."""
+        """(A, n) u'C v, C the noise covariance of x_i(s) with x_i(t) (class docstring), block by
+        block: [[pose_cross(s, t), pose_target_cross(s), pose_normal_cross(s)], [pose_target_cross(t)',
+        target_spread, target_normal_cross], [pose_normal_cross(t)', target_normal_cross',
+        normal_spread]]."""
         up, ue, un = u[..., :6], u[..., 6:9], u[..., 9:]
         vp, ve, vn = v[..., :6], v[..., 6:9], v[..., 9:]
         pt_s, pt_t = self.pose_target_cross[s], self.pose_target_cross[t]  # (A, n, 6, 3)
