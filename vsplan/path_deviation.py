@@ -17,7 +17,11 @@ every point rigidly attached to the camera (its center and the planner's camera 
 keeps d's noise covariance and its move per unit of each box axis (`DeviationBounds`), from
 which the 99 % bound of ||d|| (`uncertainty.norm_bound`: the noise along the worst direction plus
 the box's worst corner) and of d along a direction (`DeviationBounds.along`) follow; the largest
-bound of ||d|| is the path allowance. vsplan.path_checks uses them.
+bound of ||d|| is the path allowance. Beside them it keeps the joint error model of
+x_i = [w; d_0; e_i; omega] (the camera's rotation and center, the true point's error, the fitted
+model rotation's error), every cross covariance included, since the same parameters drive them
+all: a linear function of x_i, or a difference of two abscissae's, gets one exact first-order
+bound (`DeviationBounds.linear_bound`). vsplan.path_checks uses them.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from vsplan.estimation.uncertainty import (Z99, Linearization, intrinsics_of, ja
 from vsplan.geometry import rotation_from_euler_parameters
 from vsplan.polynomials import evaluate
 from vsplan.problem import Problem
+from vsplan.viewing import model_rotation
 
 #: Abscissae at which the deviation is evaluated, ends included.
 SAMPLES = 17
@@ -58,6 +63,18 @@ class DeviationBounds:
             deviation [w; d_0]: w the rotation vector of the real camera's orientation
             exp([w]x) R(a) (radians), d_0 the center's move (problem units), both in F_des.
             Empty (S = 0) where a caller built the bounds without them.
+        pose_cross: (S, S, 6, 6) the noise covariance of the pose deviation at sample s with
+            that at sample t (pose_spread its diagonal s = t).
+        pose_target_cross: (S, n, 6, 3) the noise covariance of the pose deviation at sample s
+            with e_i (the same parameters drive both).
+        normal_spread, normal_moved: (3, 3) and (3, 4), the same for omega, the rotation vector
+            of the error of the estimated model rotation R_DO (`vsplan.viewing.model_rotation`,
+            the true R_DO is exp([omega]x) R_DO, F_des); zero without `model`-frame normals.
+        pose_normal_cross, target_normal_cross: (S, 6, 3) and (n, 3, 3), the noise covariance
+            of omega with the pose deviation and with e_i.
+        The joint vector x_i(s) = [w; d_0; e_i; omega] of point i at sample s, with these
+        blocks its noise covariance with x_i(t) and its box move, is what the depth and
+        viewing-angle path checks bound (`linear_bound`).
     """
 
     a: np.ndarray
@@ -68,6 +85,12 @@ class DeviationBounds:
     target_moved: np.ndarray
     pose_spread: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 6)))
     pose_moved: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 4)))
+    pose_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6, 6)))
+    pose_target_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6, 3)))
+    normal_spread: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    normal_moved: np.ndarray = field(default_factory=lambda: np.zeros((3, 4)))
+    pose_normal_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 6, 3)))
+    target_normal_cross: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
 
     @property
     def allowance(self) -> float:
@@ -105,6 +128,64 @@ class DeviationBounds:
         """(n,) the 99 % bound of ||e_i|| (noise along the worst direction plus the box's worst
         corner), problem units."""
         return norm_bound(self.target_spread, self.target_moved)
+
+    @property
+    def has_joint(self) -> bool:
+        """Whether the bounds carry the joint error model of x_i (`deviation_bounds` always does;
+        bounds built by hand without it get no depth or viewing-angle path checks)."""
+        return self.pose_cross.size > 0
+
+    def linear_bound(self, a: np.ndarray, u: np.ndarray, end: int | None = None,
+                     v: np.ndarray | None = None) -> np.ndarray:
+        """(len(a), n) the 99 % bound of |u'x_i(a)| (u: (len(a), n, 12)), x_i(a) interpolated
+        linearly between its two neighboring samples (first order in a, as x_i is smooth; a
+        combination of the two samples, with their cross covariance: at most the larger of
+        their bounds): the noise's 1-D interval plus the box's worst corner.
+
+        With `end` (a sample index) and v (len(a), n, 12), the bound of |u'x_i(a) - v'x_i(end)|
+        instead: a combination of three samples of the same parameters, which vanishes at the
+        end itself."""
+        left, right = self.neighbors(a)
+        gap = self.a[right] - self.a[left]
+        weight = np.divide(np.clip(a, 0.0, 1.0) - self.a[left], gap, out=np.zeros(len(left)),
+                           where=gap > 0)[:, None, None]
+        terms = [(left, (1.0 - weight) * u), (right, weight * u)]
+        if end is not None:
+            terms.append((np.full_like(left, end), -np.asarray(v)))
+        return self.combination_bound(terms)
+
+    def combination_bound(self, terms: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """(A, n) the 99 % bound of |sum_k c_k'x_i(s_k)| for terms (s_k (A,) sample indices,
+        c_k (A, n, 12) coefficients): the noise interval of the sum (every cross covariance,
+        `_quadratic`) plus the box's worst corner (the blocks' moves)."""
+        spread = sum(self._quadratic(s, c, t, d) for s, c in terms for t, d in terms)
+        moved = sum((c[..., None, :6] @ self.pose_moved[s][:, None])[..., 0, :]
+                    + (c[..., None, 6:9] @ self.target_moved)[..., 0, :] + c[..., 9:] @ self.normal_moved
+                    for s, c in terms)
+        return Z99 * np.sqrt(np.maximum(spread, 0.0)) + np.abs(moved).sum(axis=-1)
+
+    def _quadratic(self, s: np.ndarray, u: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(A, n) u'C v, C the noise covariance of x_i(s) with x_i(t) (class docstring), block by
+        block: [[pose_cross(s, t), pose_target_cross(s), pose_normal_cross(s)], [pose_target_cross(t)',
+        target_spread, target_normal_cross], [pose_normal_cross(t)', target_normal_cross',
+        normal_spread]]."""
+        up, ue, un = u[..., :6], u[..., 6:9], u[..., 9:]
+        vp, ve, vn = v[..., :6], v[..., 6:9], v[..., 9:]
+        pt_s, pt_t = self.pose_target_cross[s], self.pose_target_cross[t]  # (A, n, 6, 3)
+        pn_s = self.pose_normal_cross[s][:, None]  # (A, 1, 6, 3)
+        pn_t = self.pose_normal_cross[t][:, None]
+        tn = self.target_normal_cross
+        out = (_form(up, self.pose_cross[s, t][:, None], vp) + _form(up, pt_s, ve) + _form(vp, pt_t, ue)
+               + _form(ue, self.target_spread, ve))
+        if un.any() or vn.any():  # the model rotation's terms (the depth has none)
+            out += (_form(up, pn_s, vn) + _form(ue, tn, vn) + _form(vp, pn_t, un) + _form(ve, tn, un)
+                    + _form(un, self.normal_spread, vn))
+        return out
+
+
+def _form(u: np.ndarray, M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """u'M v over the last axes, u (..., p), M (..., p, q) broadcast, v (..., q)."""
+    return np.sum(u * (M @ v[..., None])[..., 0], axis=-1)
 
 
 def directional_bound(u: np.ndarray, spread: np.ndarray, moved: np.ndarray, shared: bool = False) -> np.ndarray:
@@ -180,9 +261,29 @@ def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.n
     spread, moved = G @ lin.cov @ np.swapaxes(G, -1, -2), G @ lin.shift + H
     pose_G = np.concatenate([G[:, -1], G[:, 0]], axis=1)  # (S, 6, p): [w; d_0]
     pose_H = np.concatenate([H[:, -1], H[:, 0]], axis=1)
+    N = _model_rotation_jacobian(problem, lin)  # (3, p)
     spread, moved = spread[:, :-1], moved[:, :-1]
-    return DeviationBounds(a, norm_bound(spread, moved), spread, moved, E @ lin.cov @ np.swapaxes(E, -1, -2),
-                           E @ lin.shift, pose_G @ lin.cov @ np.swapaxes(pose_G, -1, -2), pose_G @ lin.shift + pose_H)
+    pose_cov, target_cov, normal_cov = pose_G @ lin.cov, E @ lin.cov, N @ lin.cov
+    pose_cross = np.einsum("sap,tbp->stab", pose_cov, pose_G)
+    return DeviationBounds(a, norm_bound(spread, moved), spread, moved, target_cov @ np.swapaxes(E, -1, -2),
+                           E @ lin.shift, pose_cross[np.arange(len(a)), np.arange(len(a))],
+                           pose_G @ lin.shift + pose_H, pose_cross,
+                           np.einsum("sap,ibp->siab", pose_cov, E), normal_cov @ N.T, N @ lin.shift,
+                           pose_cov @ N.T, target_cov @ N.T)
+
+
+def _model_rotation_jacobian(problem: Problem, lin: Linearization) -> np.ndarray:
+    """(3, p) d omega / d theta: the rotation vector of R_DO(theta) R_DO(theta0)' of the model
+    rotation fitted to the geometry of theta (vsplan.viewing.model_rotation, independent of the
+    geometry's unit); zero without `model`-frame normals (those in `desired` are given in the
+    true F_des)."""
+    p = len(lin.theta0)
+    view = problem.viewing_angle
+    if view is None or view.frame != "model" or problem.model_points is None:
+        return np.zeros((3, p))
+    R0 = model_rotation(problem.model_points, lin.geometry(lin.theta0)[2])
+    return jacobian(lambda th: Rotation.from_matrix(model_rotation(problem.model_points, lin.geometry(th)[2])
+                                                    @ R0.T).as_rotvec(), lin.theta0)
 
 
 def planned_images(problem: Problem, points_D: np.ndarray, traj: TrajectoryData, a: np.ndarray) -> np.ndarray:

@@ -2,11 +2,12 @@
 checks (vsplan.path_checks) added to the plan's, and the plan re-made with wider margins until
 they pass.
 
-- `robust`: the real run's obstacle, sight-line and workspace margins with the deviation are
-  checked along the path. When one falls short, the plan is re-made with that margin (the
-  camera's obstacle clearance, the sight lines' clearance or the workspace distances) widened by
-  what the plan already keeps beyond it on its exact check, plus GROWTH times the shortfall plus
-  MIN_WIDENING (so that the plan must move), at most ROUNDS times; a shortfall at an end
+- `robust`: the real run's obstacle, sight-line, workspace, depth and viewing-angle margins with
+  the deviation are checked along the path. When one falls short, the plan is re-made with that
+  margin (the camera's obstacle clearance, the sight lines' clearance, the workspace distances,
+  min_depth) widened by what the plan already keeps beyond it on its exact check, plus GROWTH
+  times the shortfall plus MIN_WIDENING (so that the plan must move), or the viewing limits
+  lowered mid-path by what `viewing_lowering` asks, at most ROUNDS times; a shortfall at an end
   point is refused at once (no plan moves it), and a plan that still falls short is not
   certified: the reason names the margin.
 - `robust_path`: the obstacle clearance is widened by the whole path allowance (the largest
@@ -29,6 +30,7 @@ from vsplan.polynomials import evaluate
 from vsplan.trajectory import line_decision_vector
 from vsplan.robust import with_allowance
 from vsplan.verification import Check, Verification, verify
+from vsplan.viewing import angle_deg, trajectory_ends, viewing_limits
 
 #: Re-plans tried with the widened margins.
 ROUNDS = 3
@@ -37,6 +39,8 @@ GROWTH = 1.1
 #: The least widening of a margin that falls short, problem units (1 mm in meters): a plan that
 #: rides its widened margin must not fall short again by the solver's round-off.
 MIN_WIDENING = 1e-3
+#: The least lowering of the viewing limit that falls short, degrees.
+MIN_WIDENING_DEG = 0.1
 
 
 def solve_with_path_checks(base: Planning, solve: Callable[[Planning], tuple[Planning, Outcome]]
@@ -135,7 +139,9 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
         wanted = dict(widen)
         for kind in PATH_KINDS:
             missing = shortfall(failed, kind)
-            if missing > 0:  # beyond what the plan already keeps, so that it must move
+            if kind == "viewing_path" and missing > 0:
+                wanted[kind] += viewing_lowering(run, outcome, failed, widen[kind])
+            elif missing > 0:  # beyond what the plan already keeps, so that it must move
                 wanted[kind] += exact_slack(outcome[3], failed, kind) + GROWTH * missing + MIN_WIDENING
         widen = within_end_points(base, widen, wanted)
         if widen is None:
@@ -153,8 +159,10 @@ def checked_along_path(run: Planning, outcome: Outcome, base: Planning,
 
 
 def widened_problem(problem, widen: dict):
-    """The problem with each margin widened by its entry of `widen` (problem units)."""
-    return with_allowance(problem, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"])
+    """The problem with each margin widened by its entry of `widen` (problem units; the viewing
+    limit's in degrees)."""
+    return with_allowance(problem, widen["obstacle_path"], widen["workspace_path"], widen["occlusion_path"],
+                          widen["depth_path"], widen["viewing_path"])
 
 
 #: Bisection steps that fit a widening within what the end views keep.
@@ -219,6 +227,24 @@ def with_checks(outcome: Outcome, checks: list[Check]) -> Outcome:
     return (*outcome[:3], Verification(kept + checks))
 
 
+def viewing_lowering(run: Planning, outcome: Outcome, failed: list[Check], lowering: float) -> float:
+    """The further mid-path lowering of the viewing limits (degrees, vsplan.robust.with_allowance)
+    that each failed viewing-angle path check asks: at its abscissa a, the planned angle's slack
+    to its limit (as lowered so far) plus GROWTH times the shortfall plus MIN_WIDENING_DEG,
+    divided by the lowering's profile 4 a (1 - a) there; the largest, at most what brings the
+    limit to 0 deg half way."""
+    C = run.coefficients(outcome[2])
+    limits = {i: (q, n, limit) for i, q, n, limit in viewing_limits(run.problem, run.est.points_D, trajectory_ends(C))}
+    asked = []
+    for check in (c for c in failed if c.kind == "viewing_path" and c.index in limits):
+        q, n, limit = limits[check.index]
+        profile = 4.0 * check.at * (1.0 - check.at)
+        slack = max(limit - lowering * profile - float(angle_deg(evaluate(C, check.at) - q, n)), 0.0)
+        asked.append((slack + GROWTH * (check.required - check.value) + MIN_WIDENING_DEG) / max(profile, 1e-3))
+    # at most down to 0 deg half way (the profile's peak)
+    return min(max(asked, default=MIN_WIDENING_DEG), max(run.problem.viewing_angle.max_deg - lowering, 0.0))
+
+
 def exact_slack(verification: Verification, failed: list[Check], kind: str) -> float:
     """How much more than its (widened) requirement the plan keeps, on the exact checks of the
     sphere or half-space of each failed path check of the kind (the tightest of them), the
@@ -238,12 +264,15 @@ def shortfall(failed: list[Check], kind: str) -> float:
 
 #: The margin each kind widens, in words.
 MARGIN_NAMES = {"obstacle_path": "the obstacle clearance", "occlusion_path": "the sight-line clearance",
-                "workspace_path": "the workspace distances"}
+                "workspace_path": "the workspace distances", "depth_path": "min_depth",
+                "viewing_path": "the viewing limits"}
 
 
 def describe_widening(widen: dict, units: str) -> str:
     """The margins' widening in words."""
-    parts = [f"{MARGIN_NAMES[kind]} widened by {length(value, units)}" for kind, value in widen.items() if value]
+    parts = [f"{MARGIN_NAMES[kind]} lowered mid-path by up to {value:.2f} deg" if kind == "viewing_path" else
+             f"{MARGIN_NAMES[kind]} {'raised' if kind == 'depth_path' else 'widened'} by {length(value, units)}"
+             for kind, value in widen.items() if value]
     return " and ".join(parts) or "as planned"
 
 
