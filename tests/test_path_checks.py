@@ -20,7 +20,8 @@ from scipy.stats import chi2
 from vsplan.estimation.uncertainty import box_worst_move
 from vsplan.examples import fig1_scene, random_sphere_problem
 from vsplan.ground_truth import tracked_clearance
-from vsplan.path_checks import path_checks
+from vsplan.estimation import estimate
+from vsplan.path_checks import PATH_KINDS, path_checks
 from vsplan.estimation.uncertainty import linearize
 from vsplan.path_deviation import DeviationBounds, deviation_bounds
 from vsplan.plan_verification import audit_plan_file
@@ -435,3 +436,19 @@ def test_a_point_measured_at_the_limit_keeps_the_measured_views_angle():
     check = viewing_path_check(problem, points, bulge, rotation, pose)
     assert not check.passed and 0.3 < check.at < 0.7
     assert check.value < 27.0 - np.degrees(np.arctan(np.hypot(0.5, 0.2)))
+
+
+def test_exact_data_get_no_path_checks_and_noisy_data_do():
+    """Noise-free Fig. 1 without a calibration box: the error model is exact (sigma_eff^2 at its
+    floor), nothing can deviate, so no path check is made; the same views with 0.3 px of noise
+    (or a declared box) get them."""
+    exact = problem_from_dict(fig1_scene().to_problem())
+    assert estimate(exact).linearization.exact
+    result = plan(exact)
+    assert result.certified and not {c["kind"] for c in result.checks} & set(PATH_KINDS)
+    noisy = problem_from_dict(fig1_scene().to_problem(noise_px=0.3, seed=2))
+    assert not estimate(noisy).linearization.exact
+    boxed = problem_from_dict(fig1_scene().to_problem() | {"calibration_uncertainty": {"focal_rel": 0.01, "principal_px": 1}})
+    assert not estimate(boxed).linearization.exact
+    result = plan(noisy)
+    assert {c["kind"] for c in result.checks} & set(PATH_KINDS), result.status

@@ -76,8 +76,9 @@ SMALL_SINE = 1e-6
 
 def path_checks_apply(problem: Problem, lin: Linearization | None) -> bool:
     """Whether a certified plan of the problem gets the path checks: a robust mode and an error
-    model (metric units, parallax); every problem has a depth margin."""
-    return problem.planner.uncertainty in ROBUST_MODES and lin is not None
+    model (metric units, parallax) that is not exact (`Linearization.exact`: noise-free data
+    and no calibration box leave nothing to deviate); every problem has a depth margin."""
+    return problem.planner.uncertainty in ROBUST_MODES and lin is not None and not lin.exact
 
 
 def path_checks(problem: Problem, uncertainty: Uncertainty, bounds: DeviationBounds | None,

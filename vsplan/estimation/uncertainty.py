@@ -112,6 +112,13 @@ class Linearization:
     unit: Callable | None = None
     scale_pair: tuple[int, int] | None = None
 
+    @property
+    def exact(self) -> bool:
+        """Whether the data carry no error to speak of: noise-free points that the estimate fits
+        to round-off (sigma_eff^2 at most EXACT_VARIANCE_PX2) and no calibration box. Nothing
+        derived from such a model can deviate (the path checks are skipped)."""
+        return self.sigma2 <= EXACT_VARIANCE_PX2 and not np.any(self.box)
+
 
 def uncertainty_of(problem: Problem, lin: Linearization | None, t_ini: np.ndarray) -> Uncertainty:
     """The Uncertainty of an error model (`linearize`); nothing metric without one."""
@@ -296,6 +303,8 @@ def half_width(g: np.ndarray, lin: Linearization, direct: np.ndarray | None = No
 
 #: The 99 % two-sided quantile of a standard normal: a quantity's own 1-D interval.
 Z99 = float(np.sqrt(chi2.ppf(CONFIDENCE, 1)))
+#: sigma_eff^2 of noise-free data fit to round-off (px^2; the estimate's floor is 1e-12).
+EXACT_VARIANCE_PX2 = 1e-10
 
 
 def norm_bound(spread: np.ndarray, moved: np.ndarray) -> np.ndarray:

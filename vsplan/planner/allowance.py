@@ -63,7 +63,8 @@ def predicted_widening(base: Planning) -> float:
     each sphere that the straight line passes closer than its clearance plus the bound of ||d||
     where it comes closest, that bound; the largest, or 0 (problem units)."""
     p, lin = base.problem, base.est.linearization
-    if p.planner.uncertainty != "robust" or not p.obstacles or lin is None or base.family.n_free == 0:
+    if (p.planner.uncertainty != "robust" or not p.obstacles or not path_checks_apply(p, lin)
+            or base.family.n_free == 0):
         return 0.0
     line = base.coefficients(line_decision_vector(base.family))
     bounds = deviation_bounds(p, lin, base.est.points_D, line, base.traj.rotation)
