@@ -36,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from vsplan.examples import Sphere as SphereObstacle
 from vsplan.sim.arm import CAMERA_FRAME, LINK_CAPSULES, add_arm
+from vsplan.sim.real_path import RealPathModel, pair_bounds, scaled_path
 from vsplan.sim.sight_check import SightTargets, sight_failure
 from vsplan.systems.reference import quintic_timing
 
@@ -49,6 +50,9 @@ IK_TOLERANCE = 1e-6
 #: shoulder (it turns about the vertical base axis) and the upper arm's joint housing (centered on
 #: the horizontal shoulder-lift axis). They are not checked against the table.
 FIXED_HEIGHT_CAPSULES = (0, 1)
+#: On the real path, the smallest lower bound of a link's clearance is found exactly up to the
+#: clearance plus this, meters (the pairs farther than that cannot reach it and are not bounded).
+REPORTED_M = 0.02
 #: Name of the table's collision geometry.
 TABLE = "table"
 
@@ -71,6 +75,14 @@ class ArmCheck:
         certified_links: links rigid with the camera (covered by the certificate when the
             plan has the camera points).
         verified_links: the other links (verified densely here).
+        real_path: what the real path's check found (robust plans with an error model, once
+            the planned path passed; None otherwise): `scales`, the smallest lower bound of a
+            link's clearance `min_clearance_m` with its `link`, `obstacle`, `abscissa`,
+            `scale` and `loss_m` (the first-order 99 % loss there), the same for the table
+            (`min_table_clearance_m`, `table_link`, `table_abscissa`, `table_scale`), the
+            largest loss of any pair `max_loss_m`, the smallest joint-limit margin with the
+            deviation `min_joint_limit_margin_rad`, and on the scaled paths
+            `min_singular_value` and `max_joint_speed_ratio` (real_path module docstring).
         q: (SAMPLES, 6) the joint path, radians; abscissae: (SAMPLES,) the a of each row.
     """
 
@@ -88,6 +100,7 @@ class ArmCheck:
     max_joint_speed_ratio: float = float("nan")
     certified_links: list[str] = field(default_factory=list)
     verified_links: list[str] = field(default_factory=list)
+    real_path: dict | None = None
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False)
     abscissae: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
@@ -95,7 +108,7 @@ class ArmCheck:
         """The summary's `arm_check` entry (JSON-ready; without the joint path)."""
         keys = ("ok", "reason", "failure", "min_clearance_m", "link", "obstacle", "abscissa",
                 "point", "point_abscissa", "min_table_clearance_m", "min_singular_value",
-                "max_joint_speed_ratio", "certified_links", "verified_links")
+                "max_joint_speed_ratio", "certified_links", "verified_links", "real_path")
         return {k: getattr(self, k) for k in keys}
 
 
@@ -113,7 +126,7 @@ class ArmCollisionModel:
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         add_arm(plant, X_WBase)
-        self.link_of, fixed_height = {}, []
+        self.link_of, self.body_of, fixed_height = {}, {}, []
         for k, (link, a, b, r) in enumerate(LINK_CAPSULES):
             a, b = np.asarray(a, float), np.asarray(b, float)
             X_LG = RigidTransform(RotationMatrix.MakeFromOneVector(b - a, 2), (a + b) / 2)
@@ -121,17 +134,18 @@ class ArmCollisionModel:
                                                   Capsule(r, float(np.linalg.norm(b - a))),
                                                   f"{link}_capsule{k}", CoulombFriction())
             self.link_of[gid] = link
+            self.body_of[gid] = int(plant.GetBodyByName(link).index())
             if k in FIXED_HEIGHT_CAPSULES:
                 fixed_height.append(gid)
-        self.obstacle_of, table_set = {}, GeometrySet()
+        self.obstacle_of, self.obstacle_pose, table_set = {}, {}, GeometrySet()
         for i, s in enumerate(obstacles_W):
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(np.asarray(s.center)),
                                                   Sphere(s.radius), f"obstacle{i}", CoulombFriction())
-            self.obstacle_of[gid] = i
+            self.obstacle_of[gid], self.obstacle_pose[gid] = i, (np.eye(3), np.asarray(s.center, float))
         if table:
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.01]),
                                                   Box(3.0, 3.0, 0.02), TABLE, CoulombFriction())
-            self.obstacle_of[gid] = TABLE
+            self.obstacle_of[gid], self.obstacle_pose[gid] = TABLE, (np.eye(3), np.array([0.0, 0.0, -0.01]))
             table_set = GeometrySet(gid)
         plant.Finalize()
         arm_set = GeometrySet(list(self.link_of))
@@ -144,6 +158,20 @@ class ArmCollisionModel:
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.frame_C = plant.GetFrameByName(CAMERA_FRAME)
+        self._joints = [plant.get_joint(j) for j in plant.GetJointIndices()
+                        if plant.get_joint(j).num_positions() == 1]
+        self._joints.sort(key=lambda joint: joint.position_start())
+        self._joint_frames = [(j.frame_on_child().GetFixedPoseInBodyFrame().rotation().matrix(),
+                               j.frame_on_child().GetFixedPoseInBodyFrame().translation(),
+                               np.asarray(j.revolute_axis(), float)) for j in self._joints]
+        self.extent = {}  # body index -> largest distance of its capsules from its origin, m
+        for link, a, b, r in LINK_CAPSULES:
+            body = int(plant.GetBodyByName(link).index())
+            self.extent[body] = max(self.extent.get(body, 0.0), max(np.linalg.norm(a), np.linalg.norm(b)) + r)
+        self.moved_by = {}  # body index -> (6,) which joints move it
+        for j, joint in enumerate(self._joints):
+            for body in plant.GetBodiesKinematicallyAffectedBy([joint.index()]):
+                self.moved_by.setdefault(int(body), np.zeros(len(self._joints), bool))[j] = True
 
     def distances(self, q: np.ndarray) -> list[tuple[str, int | str, float]]:
         """(link, obstacle index or "table", signed distance in meters) of every pair at q."""
@@ -156,6 +184,41 @@ class ArmCollisionModel:
             other = self.obstacle_of.get(pair.id_A, self.obstacle_of.get(pair.id_B))
             out.append((link, other, float(pair.distance)))
         return out
+
+    def witnesses(self, q: np.ndarray, max_distance: float = np.inf
+                  ) -> list[tuple[str, int | str, float, int, np.ndarray, np.ndarray]]:
+        """Every pair at q closer than max_distance with its witness: (link, obstacle index or
+        "table", signed distance in meters, the link's body index, the witness point on the link
+        in W, the unit normal in W from the obstacle toward the link, along which the distance
+        grows). The link's witness is the obstacle's (fixed in W) plus distance times the
+        normal."""
+        self.plant.SetPositions(self.plant_context, q)
+        query = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(self.context))
+        out = []
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+            if pair.id_A in self.link_of:
+                gid, other, p_O, n_W = pair.id_A, pair.id_B, pair.p_BCb, np.asarray(pair.nhat_BA_W)
+            else:
+                gid, other, p_O, n_W = pair.id_B, pair.id_A, pair.p_ACa, -np.asarray(pair.nhat_BA_W)
+            R, t = self.obstacle_pose[other]
+            out.append((self.link_of[gid], self.obstacle_of[other], float(pair.distance), self.body_of[gid],
+                        R @ p_O + t + pair.distance * n_W, n_W))
+        return out
+
+    def joint_axes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+        """At q: (6, 3) each revolute joint's unit axis and (6, 3) a point on it, W, in the order
+        of q, and the origin in W of every link body (`extent`'s keys). A point p of a body
+        moves by sum_j axis_j x (p - o_j) dq_j over the joints that move it (`moved_by`)."""
+        self.plant.SetPositions(self.plant_context, q)
+        poses = self.plant.get_body_poses_output_port().Eval(self.plant_context)
+        axes, origins = [], []
+        for joint, (R_BM, p_BM, axis_M) in zip(self._joints, self._joint_frames):
+            X_WB = poses[int(joint.child_body().index())]
+            R_WB = X_WB.rotation().matrix()
+            axes.append(R_WB @ (R_BM @ axis_M))
+            origins.append(R_WB @ p_BM + X_WB.translation())
+        return np.array(axes), np.array(origins), {b: poses[b].translation() for b in self.extent}
 
     def closest(self, q_samples: np.ndarray) -> dict[str, tuple[float, str, int | str | None, int]]:
         """The closest pair over joint samples, for the obstacles and for the table.
@@ -194,19 +257,40 @@ class ArmCollisionModel:
     def follow(self, X_WC: RigidTransform, q: np.ndarray, iterations: int = 30) -> np.ndarray | None:
         """Joint positions near q that put the camera at X_WC (Newton steps), or None."""
         q = np.array(q, float)
-        for _ in range(iterations):
-            error = pose_error(self.camera_pose(q), X_WC)
+        R_to, p_to = X_WC.rotation().matrix(), X_WC.translation()
+        world = self.plant.world_frame()
+        for k in range(iterations + 1):
+            self.plant.SetPositions(self.plant_context, q)
+            X = self.frame_C.CalcPoseInWorld(self.plant_context)
+            error = pose_error(X.rotation().matrix(), X.translation(), R_to, p_to)
             if np.linalg.norm(error) < IK_TOLERANCE:
                 return q
-            q = q + np.linalg.lstsq(self.camera_jacobian(q), error, rcond=1e-6)[0]
-        return q if np.linalg.norm(pose_error(self.camera_pose(q), X_WC)) < IK_TOLERANCE else None
+            if k < iterations:
+                J = self.plant.CalcJacobianSpatialVelocity(
+                    self.plant_context, JacobianWrtVariable.kV, self.frame_C, np.zeros(3), world, world)
+                q = q + _newton_step(J, error)
+        return None
 
 
-def pose_error(X_from: RigidTransform, X_to: RigidTransform) -> np.ndarray:
-    """(6,) [rotation vector; translation] taking X_from to X_to, expressed in W."""
-    R = X_to.rotation().multiply(X_from.rotation().inverse())
-    aa = R.ToAngleAxis()
-    return np.concatenate([aa.angle() * aa.axis(), X_to.translation() - X_from.translation()])
+def pose_error(R_from: np.ndarray, p_from: np.ndarray, R_to: np.ndarray, p_to: np.ndarray) -> np.ndarray:
+    """(6,) [rotation vector; translation] taking the pose (R_from, p_from) to (R_to, p_to),
+    expressed in W: the rotation vector of R_to R_from' and p_to - p_from."""
+    R = R_to @ R_from.T
+    vee = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    angle = float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
+    if angle > np.pi - 1e-3:  # the skew part vanishes near a half turn
+        aa = RotationMatrix(R).ToAngleAxis()
+        w = aa.angle() * aa.axis()
+    else:
+        w = vee * (angle / np.sin(angle) if angle > 1e-8 else 1.0)
+    return np.concatenate([w, p_to - p_from])
+
+
+def _newton_step(J: np.ndarray, error: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(J, error)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(J, error, rcond=1e-6)[0]
 
 
 def corrected_path(plan, X_WD: RigidTransform, X_DC0: RigidTransform,
@@ -264,7 +348,8 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
                    tracking_time_s: float, camera_points: bool = True, table: bool = True,
                    samples: int = SAMPLES,
                    min_singular_value: float = MIN_SINGULAR_VALUE,
-                   sight: SightTargets | None = None) -> ArmCheck:
+                   sight: SightTargets | None = None,
+                   real_path: RealPathModel | None = None) -> ArmCheck:
     """Checks that the arm can follow `plan` from q0 without touching anything.
 
     Args:
@@ -282,10 +367,13 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
         min_singular_value: smallest accepted singular value of the camera Jacobian.
         sight: the object points the camera must keep seeing (sight_check.sight_failure), or
             None not to check them.
+        real_path: the real path's scales and pose deviation (real_path.real_path_model), or
+            None to check the planned path only (nominal plans).
 
     Returns:
         The ArmCheck: the first failure in the order unreachable, collision, table, joint limit,
-        joint speed, singular, occluded, viewing.
+        joint speed, singular (the planned path), then the same on the real path (failure codes
+        with "_path"), then occluded, viewing.
     """
     model = ArmCollisionModel(X_WBase, obstacles_W, table)
     a = np.linspace(0.0, 1.0, samples)
@@ -300,6 +388,9 @@ def check_arm_plan(plan, X_WBase: RigidTransform, X_WD: RigidTransform, q0: np.n
                         f"the path at a = {a[unreachable]:.2f}", "unreachable",
                         abscissa=float(a[unreachable]), **base)
     check = _judge(model, q, a, clearance_m, tracking_time_s, min_singular_value, base)
+    if check.ok and real_path is not None:
+        check = _judge_real_path(check, model, plan, X_WD, q0, a, clearance_m, tracking_time_s,
+                                 min_singular_value, real_path)
     seen = None if sight is None or not check.ok else sight_failure(
         np.array([X.translation() for X in path]), a, sight, obstacles_W)
     if seen is None:
@@ -361,6 +452,95 @@ def _first_failure(found, dt, table_link, table_at, clearance_m, q, a, lo, hi, s
         return "singular", (f"the arm passes near a singularity at a = {a[k]:.2f} (smallest "
                             f"singular value of the camera Jacobian {sigma[k]:.4f} < {min_sv})")
     return None
+
+
+def _judge_real_path(check: ArmCheck, model: ArmCollisionModel, plan, X_WD: RigidTransform,
+                     q0: np.ndarray, a: np.ndarray, clearance_m: float, tracking_time_s: float,
+                     min_sv: float, real: RealPathModel) -> ArmCheck:
+    """The planned path's passing check with the real path's (real_path module docstring):
+    every link's first-order clearance, the joint limits with the deviation, the speeds and
+    the conditioning on the scaled paths, at every verification scale."""
+    found = {"scales": [float(s) for s in real.scales], "min_clearance_m": None, "link": "",
+             "obstacle": None, "abscissa": None, "scale": None, "loss_m": None,
+             "min_table_clearance_m": None, "table_link": "", "table_abscissa": None,
+             "table_scale": None, "max_loss_m": 0.0, "min_joint_limit_margin_rad": np.inf,
+             "min_singular_value": np.inf, "max_joint_speed_ratio": 0.0}
+    check.real_path = found
+    lo, hi = model.plant.GetPositionLowerLimits(), model.plant.GetPositionUpperLimits()
+    limit = model.plant.GetVelocityUpperLimits()
+    R_WD = X_WD.rotation().matrix()
+    sentences = {}
+    for s in real.scales:
+        q, unreachable = joint_path(model, scaled_path(plan, X_WD, s, a), q0)
+        if unreachable is not None:
+            return _fail(check, "unreachable_path", f"the arm cannot follow the real path at scale "
+                         f"{s:.3f}: no joint configuration continues it at a = {a[unreachable]:.2f}")
+        pairs, move = pair_bounds(model, q, a, real.bounds, R_WD, clearance_m + REPORTED_M)
+        found["max_loss_m"] = max(found["max_loss_m"], float(pairs.loss.max(initial=0.0)))
+        for table, key in ((False, "min_clearance_m"), (True, "min_table_clearance_m")):
+            kept = np.flatnonzero((pairs.other == TABLE) == table)
+            if not kept.size:
+                continue
+            i = kept[np.argmin(pairs.lower[kept])]
+            if found[key] is None or pairs.lower[i] < found[key]:
+                at = float(a[pairs.sample[i]])
+                found.update({key: float(pairs.lower[i])} | (
+                    {"table_link": pairs.link[i], "table_abscissa": at, "table_scale": float(s)} if table else
+                    {"link": pairs.link[i], "obstacle": pairs.other[i], "abscissa": at, "scale": float(s),
+                     "loss_m": float(pairs.loss[i])}))
+        margin = np.minimum(q - move - lo, hi - q - move)
+        if margin.min() < found["min_joint_limit_margin_rad"]:
+            found["min_joint_limit_margin_rad"] = float(margin.min())
+            k, j = np.unravel_index(np.argmin(margin), margin.shape)
+            sentences["joint_limit_path"] = (
+                f"joint {j + 1} may leave its position limits by {np.rad2deg(-margin[k, j]):.1f} deg "
+                f"at a = {a[k]:.2f} on the real path (scale {s:.3f}, linearized 99 %)")
+        speed = joint_speeds(q, a, tracking_time_s) / limit
+        if speed.max() > found["max_joint_speed_ratio"]:
+            found["max_joint_speed_ratio"] = float(speed.max())
+            k, j = np.unravel_index(np.argmax(speed), speed.shape)
+            sentences["joint_speed_path"] = (f"joint {j + 1} needs {speed[k, j]:.2f} times its velocity "
+                                             f"limit at a = {a[k]:.2f} on the real path (scale {s:.3f})")
+        sigma = np.array([np.linalg.svd(model.camera_jacobian(qk), compute_uv=False)[-1] for qk in q])
+        if sigma.min() < found["min_singular_value"]:
+            found["min_singular_value"] = float(sigma.min())
+            k = int(np.argmin(sigma))
+            sentences["singular_path"] = (
+                f"the arm passes near a singularity at a = {a[k]:.2f} on the real path (scale {s:.3f}; "
+                f"smallest singular value of the camera Jacobian {sigma[k]:.4f} < {min_sv})")
+    if found["min_clearance_m"] is not None and found["min_clearance_m"] < clearance_m:
+        return _fail(check, "collision_path", _real_clearance_sentence(
+            found["link"], f"obstacle {found['obstacle']}", found["min_clearance_m"], clearance_m,
+            found["abscissa"], found["scale"], found["loss_m"]))
+    if found["min_table_clearance_m"] is not None and found["min_table_clearance_m"] < clearance_m:
+        return _fail(check, "table_path", _real_clearance_sentence(
+            found["table_link"], "the table", found["min_table_clearance_m"], clearance_m,
+            found["table_abscissa"], found["table_scale"], None))
+    for kind, fails in (("joint_limit_path", found["min_joint_limit_margin_rad"] < 0.0),
+                        ("joint_speed_path", found["max_joint_speed_ratio"] > 1.0),
+                        ("singular_path", found["min_singular_value"] < min_sv)):
+        if fails:
+            return _fail(check, kind, sentences[kind])
+    if any(other != TABLE for other in model.obstacle_of.values()):
+        lower = found["min_clearance_m"]
+        kept = (f"{1e3 * lower:.1f} mm" if lower is not None
+                else f"more than {1e3 * (clearance_m + REPORTED_M):.0f} mm")
+        check.reason += (f"; on the real path (scales {found['scales'][0]:.3f}-{found['scales'][-1]:.3f}, "
+                         f"linearized 99 %) every link keeps {kept}")
+    return check
+
+
+def _fail(check: ArmCheck, failure: str, reason: str) -> ArmCheck:
+    check.ok, check.failure, check.reason = False, failure, reason
+    return check
+
+
+def _real_clearance_sentence(link: str, what: str, d: float, clearance_m: float, at: float,
+                             s: float, loss: float | None) -> str:
+    amount = f"enter {what} by {-1e3 * d:.1f} mm" if d < 0 else f"come within {1e3 * d:.1f} mm of {what}"
+    lost = "" if loss is None else f", {1e3 * loss:.1f} mm lost to the pose deviation"
+    return (f"{link} may {amount} at a = {at:.2f} on the real path ({1e3 * clearance_m:.0f} mm asked; "
+            f"scale {s:.3f}{lost}, linearized 99 %)")
 
 
 def _clearance_sentence(link: str, what: str, d: float, clearance_m: float, at: float) -> str:

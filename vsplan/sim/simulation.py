@@ -42,6 +42,7 @@ from vsplan.scene_problem import (
 )
 from vsplan.sim.arm import camera_link_points
 from vsplan.sim.arm_check import ArmCheck, ArmCollisionModel, check_arm_plan
+from vsplan.sim.real_path import real_path_model
 from vsplan.sim.replan import Replanning, Scene, covers_camera_links, plan_around_arm
 from vsplan.sim.scenario import (
     ResolvedScenario,
@@ -158,7 +159,9 @@ def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: T
 
     The links rigid with the camera are certified by the plan when make_problem gave it their
     points; every link is verified densely (arm_check.check_arm_plan) with the planner's
-    obstacle clearance.
+    obstacle clearance. A tracked plan made with a robust mode and an error model is also
+    checked on the real path: at the verification scales, with every link's first-order loss
+    under the camera's pose deviation (sim.real_path).
     """
     if station is None or r.spec.controller.reference == "goal":
         return None
@@ -166,9 +169,11 @@ def check_arm_run(r: ResolvedScenario, station: StationConfig | None, initial: T
     clearance = planner_options(problem.get("planner")).obstacle_clearance if r.obstacles_W else 0.0
     if plan.units != "m":
         clearance = 0.0  # a normalized plan's clearance is not in meters
+    real = real_path_model(plan, problem) if r.spec.controller.reference == "plan" else None
     return check_arm_plan(path, station.arm.X_WBase(), r.X_WC_desired, initial.q, r.obstacles_W,
                           clearance, r.spec.controller.tracking_time_s,
-                          camera_points=covers_camera_links(problem), sight=sight_targets(r))
+                          camera_points=covers_camera_links(problem), sight=sight_targets(r),
+                          real_path=real)
 
 
 def _output_folder(out_dir: str | Path) -> Path:
