@@ -1,17 +1,24 @@
 """Whole-arm check of a plan before anything moves (vsplan.sim.arm_check): known answers."""
 
 import copy
+import itertools
+import re
 
 import numpy as np
 import pytest
 import yaml
+from pydrake.math import RigidTransform, RotationMatrix
+from scipy.spatial.transform import Rotation
 
+from vsplan.estimation.uncertainty import Z99
 from vsplan.examples import Sphere
+from vsplan.path_deviation import DeviationBounds
 from vsplan.planner import plan
 from vsplan.plans import load_plan
 from vsplan.problem import problem_from_dict
 from vsplan.sim.arm import make_arm_plant, solve_camera_ik
 from vsplan.sim.arm_check import ArmCollisionModel, check_arm_plan, corrected_path, joint_speeds
+from vsplan.sim.real_path import pair_bounds, real_path_model
 from vsplan.sim.replan import REPLAN_ATTEMPTS, Scene, plan_around_arm
 from vsplan.sim.sight_check import (
     MAX_VIEW_DEG,
@@ -199,3 +206,134 @@ def test_a_plan_that_loses_a_dot_is_replanned_toward_its_normal_and_passes(fig2_
                              targets.normals_W)
     assert angles[:, 5:].max() <= MAX_VIEW_DEG
     assert around.check.min_clearance_m >= 0.02
+
+
+# ---------------------------------------------------------------- the real path (robust plans)
+
+@pytest.fixture(scope="module")
+def robust_fig2_model():
+    """The arm's Fig. 2 with the dice's model, planned `robust` with K_hat's error declared in a
+    10 % / 20 px box (eq. 38's error lies inside) and no obstacle: the plan, its problem, the
+    real path's model, the scene and the initial view."""
+    data = yaml.safe_load(open(shipped_scenarios()["fig2_model"]))
+    data["planner"]["uncertainty"] = "robust"
+    data["camera"]["K_hat_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    data["obstacles"] = []
+    r = resolve(scenario_from_dict(data))
+    station = make_station_config(r)
+    teacher = ArmTeacher(station, r.points_W)
+    desired, initial = teacher.view(r.X_WC_desired, "desired"), teacher.view(r.X_WC_initial, "initial")
+    problem = make_problem(r, desired.features_px, initial.features_px)
+    robust = plan(problem_from_dict(problem))
+    assert robust.certified, robust.reason
+    return r, station, initial, problem, robust, real_path_model(robust, problem)
+
+
+def _beside_wrist(r, station, initial, plan_, offset):
+    """A 3 cm sphere `offset` (W, meters) from wrist 2's capsule end halfway along the plan."""
+    nominal = check_arm_plan(plan_, station.arm.X_WBase(), r.X_WC_desired, initial.q, [], 0.02, 8.0)
+    model = ArmCollisionModel(station.arm.X_WBase(), [], table=False)
+    model.plant.SetPositions(model.plant_context, nominal.q[200])
+    X_WL = model.plant.GetBodyByName("wrist_2_link").EvalPoseInWorld(model.plant_context)
+    return Sphere(tuple(X_WL.multiply(np.array([0.0, 0.0, 0.05])) + np.asarray(offset)), 0.03), nominal.q[200]
+
+
+def _moved_camera(model, q, R_WD, v):
+    """Joints that put the camera at its pose at q moved by the pose deviation v = [w; d_0]
+    (F_des): orientation exp([R_WD w]x) R_WC, center p_WC + R_WD d_0 (re-solved IK)."""
+    X = model.camera_pose(q)
+    R = Rotation.from_rotvec(R_WD @ v[:3]).as_matrix() @ X.rotation().matrix()
+    moved = model.follow(RigidTransform(RotationMatrix(R), X.translation() + R_WD @ v[3:]), q)
+    assert moved is not None
+    return moved
+
+
+def _pose_bounds(spread, moved) -> DeviationBounds:
+    """Deviation bounds that hold only the pose deviation, the same at every sample."""
+    S = 17
+    return DeviationBounds(np.linspace(0.0, 1.0, S), np.zeros((S, 1)), np.zeros((S, 1, 3, 3)),
+                           np.zeros((S, 1, 3, 4)), np.zeros((0, 3, 3)), np.zeros((0, 3, 4)),
+                           np.broadcast_to(spread, (S, 6, 6)), np.broadcast_to(moved, (S, 6, 4)))
+
+
+def test_the_first_order_loss_is_the_distance_change_of_the_box_corner_and_of_the_noise(robust_fig2_model):
+    r, station, initial, _, robust, _ = robust_fig2_model
+    sphere, q = _beside_wrist(r, station, initial, robust, [0.0, 0.0, -0.13])
+    model = ArmCollisionModel(station.arm.X_WBase(), [sphere], table=False)
+    R_WD = r.X_WC_desired.rotation().matrix()
+    rng = np.random.default_rng(3)
+    M = np.vstack([0.004 * rng.standard_normal((3, 4)), 0.003 * rng.standard_normal((3, 4))])  # rad, m
+    pairs, move, _ = pair_bounds(model, q[None], np.array([0.5]), _pose_bounds(np.zeros((6, 6)), M),
+                                 R_WD, np.inf)
+    assert set(pairs.link) >= {"wrist_1_link", "wrist_2_link", "camera_link", "forearm_link"}
+    # The box's worst corner, found by re-solving IK at every corner: each pair's largest
+    # decrease is its loss and each joint's largest move its bound, to first order.
+    decrease, joint = np.zeros(len(pairs.link)), np.zeros(6)
+    for corner in itertools.product((-1.0, 1.0), repeat=4):
+        moved = _moved_camera(model, q, R_WD, M @ np.array(corner))
+        decrease = np.maximum(decrease, pairs.distance - [d for *_, d in model.distances(moved)])
+        joint = np.maximum(joint, np.abs(moved - q))
+    # mm-sized losses (the comparison is not round-off), except the shoulder's: its capsule lies
+    # on the base joint's axis, so its distance does not change to first order.
+    assert pairs.loss[pairs.link != "shoulder_link"].min() > 1e-3 > 1e-9 > pairs.loss[pairs.link == "shoulder_link"].max()
+    np.testing.assert_allclose(decrease, pairs.loss, rtol=0.03, atol=5e-5)
+    np.testing.assert_allclose(joint, move[0], rtol=0.03, atol=1e-4)
+    # The noise: the row g of d(distance) / d[w; d_0] by central differences of re-solved IK;
+    # the loss is Z99 sqrt(g' S g) (no box).
+    step = 1e-5
+    g = np.array([(np.array([d for *_, d in model.distances(_moved_camera(model, q, R_WD, step * e))])
+                   - [d for *_, d in model.distances(_moved_camera(model, q, R_WD, -step * e))]) / (2 * step)
+                  for e in np.eye(6)]).T  # (pairs, 6)
+    A = rng.standard_normal((6, 6)) * 1e-3
+    spread = A @ A.T
+    noisy, _, _ = pair_bounds(model, q[None], np.array([0.5]), _pose_bounds(spread, np.zeros((6, 4))), R_WD, np.inf)
+    np.testing.assert_allclose(noisy.loss, Z99 * np.sqrt(np.einsum("ki,ij,kj->k", g, spread, g)), rtol=1e-3, atol=1e-9)
+
+
+def test_a_plan_whose_planned_path_passes_is_refused_on_the_real_path(robust_fig2_model):
+    r, station, initial, problem, robust, real = robust_fig2_model
+    assert len(real.scales) == 3 and real.scales[0] < 0.95 and real.scales[-1] > 1.05
+    # A sphere under the wrist, 5 cm from every link on the planned path; on the real path (the
+    # scale range's ends, the pose deviation under K_hat's 10 % / 20 px box) a link may pass
+    # within the 2 cm clearance.
+    sphere, _ = _beside_wrist(r, station, initial, robust, [0.0, 0.0, -0.15])
+    args = (robust, station.arm.X_WBase(), r.X_WC_desired, initial.q, [sphere], 0.02, 8.0)
+    nominal = check_arm_plan(*args)
+    assert nominal.ok and nominal.real_path is None and 0.04 < nominal.min_clearance_m < 0.06, nominal.reason
+    check = check_arm_plan(*args, real_path=real)
+    assert not check.ok and check.failure == "collision_path" and check.on_real_path
+    found = check.real_path
+    assert found["link"] not in ("camera_link", "wrist_3_link") and found["obstacle"] == 0
+    assert 0.0 < found["min_clearance_m"] < 0.02 < found["loss_m"] and found["scale"] in real.scales
+    assert found["min_clearance_m"] < nominal.min_clearance_m - 0.02
+    assert re.fullmatch(rf"{found['link']} may come within \d+\.\d mm of obstacle 0 at a = 0\.\d\d on the real path "
+                        r"\(20 mm asked; scale \d\.\d{3}, \d+\.\d mm lost to the pose deviation, linearized 99 %\)",
+                        check.reason), check.reason
+    assert check.offending() == (found["link"], 0, found["min_clearance_m"])
+    # Replanned a bounded number of times: first a wider planner clearance (by the shortfall
+    # plus 5 mm), then higher degrees; the plan still fails (the sphere is not in its problem),
+    # so it is refused (simulate then runs nothing: refused_summary).
+    scene = Scene(ArmCollisionModel(station.arm.X_WBase(), [sphere]), r.X_WC_desired)
+    around = plan_around_arm(problem, robust, check, scene, lambda p: robust,
+                             lambda p, q: check_arm_plan(*args, real_path=real_path_model(p, q)))
+    assert not around.check.ok and around.check is check and around.plan is robust
+    changes = [attempt["change"] for attempt in around.attempts]
+    assert 1 <= len(changes) <= REPLAN_ATTEMPTS
+    wanted = 0.02 + (0.02 - found["min_clearance_m"]) + 0.005
+    assert changes[0] == f"planner clearance {1e3 * wanted:.1f} mm"
+    assert all(attempt["arm_check"].endswith("linearized 99 %)") for attempt in around.attempts
+               if attempt["arm_check"])
+
+
+def test_a_robust_plan_without_obstacles_passes_the_real_path_and_nominal_plans_are_not_checked_on_it(
+        robust_fig2_model):
+    r, station, initial, problem, robust, real = robust_fig2_model
+    check = check_arm_plan(robust, station.arm.X_WBase(), r.X_WC_desired, initial.q, [], 0.02, 8.0,
+                           real_path=real)
+    assert check.ok and check.real_path["min_clearance_m"] is None, check.reason
+    assert check.real_path["max_loss_m"] > 0.01 and check.real_path["min_table_clearance_m"] > 0.02
+    assert check.real_path["min_singular_value"] >= 0.02 and check.real_path["max_joint_speed_ratio"] < 1.0
+    nominal = copy.deepcopy(problem)
+    nominal["planner"]["uncertainty"] = "nominal"
+    assert real_path_model(plan(problem_from_dict(nominal)), nominal) is None
+    assert real_path_model(robust, problem).scales == real.scales

@@ -104,6 +104,18 @@ class ArmCheck:
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False)
     abscissae: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
+    @property
+    def on_real_path(self) -> bool:
+        """Whether the failure is the real path's (its code ends in "_path")."""
+        return self.failure.endswith("_path")
+
+    def offending(self) -> tuple[str, int | str | None, float | None]:
+        """The failing (or closest) link, its obstacle and the clearance (a lower bound on the
+        real path), meters: the real path's when the failure is."""
+        if self.on_real_path and self.real_path is not None:
+            return self.real_path["link"], self.real_path["obstacle"], self.real_path["min_clearance_m"]
+        return self.link, self.obstacle, self.min_clearance_m
+
     def to_dict(self) -> dict:
         """The summary's `arm_check` entry (JSON-ready; without the joint path)."""
         keys = ("ok", "reason", "failure", "min_clearance_m", "link", "obstacle", "abscissa",
@@ -475,7 +487,7 @@ def _judge_real_path(check: ArmCheck, model: ArmCollisionModel, plan, X_WD: Rigi
         if unreachable is not None:
             return _fail(check, "unreachable_path", f"the arm cannot follow the real path at scale "
                          f"{s:.3f}: no joint configuration continues it at a = {a[unreachable]:.2f}")
-        pairs, move = pair_bounds(model, q, a, real.bounds, R_WD, clearance_m + REPORTED_M)
+        pairs, move, sigma = pair_bounds(model, q, a, real.bounds, R_WD, clearance_m + REPORTED_M)
         found["max_loss_m"] = max(found["max_loss_m"], float(pairs.loss.max(initial=0.0)))
         for table, key in ((False, "min_clearance_m"), (True, "min_table_clearance_m")):
             kept = np.flatnonzero((pairs.other == TABLE) == table)
@@ -501,7 +513,6 @@ def _judge_real_path(check: ArmCheck, model: ArmCollisionModel, plan, X_WD: Rigi
             k, j = np.unravel_index(np.argmax(speed), speed.shape)
             sentences["joint_speed_path"] = (f"joint {j + 1} needs {speed[k, j]:.2f} times its velocity "
                                              f"limit at a = {a[k]:.2f} on the real path (scale {s:.3f})")
-        sigma = np.array([np.linalg.svd(model.camera_jacobian(qk), compute_uv=False)[-1] for qk in q])
         if sigma.min() < found["min_singular_value"]:
             found["min_singular_value"] = float(sigma.min())
             k = int(np.argmin(sigma))

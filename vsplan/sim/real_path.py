@@ -132,9 +132,11 @@ def pose_map(model, q: np.ndarray, R_WD: np.ndarray) -> np.ndarray:
 
 
 def pair_bounds(model, q: np.ndarray, abscissae: np.ndarray, bounds: DeviationBounds,
-                R_WD: np.ndarray, reach: float) -> tuple[PairBounds, np.ndarray]:
-    """The link-obstacle pairs' distances and first-order losses along the joint path q, and
-    each joint's 99 % move (N, 6) in radians (module docstring).
+                R_WD: np.ndarray, reach: float) -> tuple[PairBounds, np.ndarray, np.ndarray]:
+    """The link-obstacle pairs' distances and first-order losses along the joint path q, each
+    joint's 99 % move (N, 6) in radians (module docstring), and the smallest singular value of
+    the camera Jacobian (N,) (that of J_cam^-1 blkdiag(R_WD, R_WD) inverted, the block being a
+    rotation).
 
     Only the pairs whose lower bound can be below `reach` are kept: a link body B at a sample
     loses at most cap_B = sum_j (||o_B - o_j|| + extent_B) B_j over the joints j that move it
@@ -174,5 +176,5 @@ def pair_bounds(model, q: np.ndarray, abscissae: np.ndarray, bounds: DeviationBo
     along_joints = np.einsum("ki,kji->kj", n, np.cross(axes, p[:, None] - origins)) \
         * np.asarray(moved, bool).reshape(-1, 6)
     loss = deviation_rows(bounds, abscissae, np.einsum("kj,kjl->kl", along_joints, maps[sample]), sample)
-    return PairBounds(sample, np.asarray(links, object), np.asarray(others, object), np.asarray(distance, float),
-                      loss), joint_move
+    return (PairBounds(sample, np.asarray(links, object), np.asarray(others, object), np.asarray(distance, float),
+                       loss), joint_move, 1.0 / np.linalg.norm(maps, 2, axis=(1, 2)))

@@ -8,6 +8,10 @@ and planned again, a bounded number of times (REPLAN_ATTEMPTS), by what failed:
   real path differs from the planned one by the estimation error), the planner's
   `obstacle_clearance` grows by the missing amount plus CLEARANCE_STEP_M (at most
   MAX_EXTRA_CLEARANCE_M in all); the check keeps the scenario's clearance;
+* a link's bound on the real path that falls short (failure "collision_path", robust plans,
+  sim.real_path): the same, its points first for a camera-rigid link, and the larger
+  clearance for any link (the camera's detour grows with it, and the links near it follow);
+  when no larger clearance is left, as any other refusal;
 * a point seen too obliquely (sight_check), first: a workspace half-space at the failing
   abscissa moves the camera center NORMAL_STEP_M along the point's surface normal
   (_toward_normal);
@@ -151,7 +155,7 @@ def next_problem(problem: dict, plan, check: ArmCheck | None, scene: Scene, trie
     new = copy.deepcopy(problem)
     new.setdefault("planner", {})
     failure = None if check is None else check.failure
-    if failure == "collision":
+    if failure in ("collision", "collision_path"):
         step = _around_link(new, check, scene.model, tried, clearance_m)
         if step is not None:
             return step
@@ -200,11 +204,15 @@ def _higher_degree(new: dict, plan, check, scene, tried: set[str]) -> tuple[dict
 def _around_link(new: dict, check: ArmCheck, model: ArmCollisionModel, tried: set[str],
                  clearance_m: float) -> tuple[dict, str] | None:
     """A camera-rigid link: its points, the first time; then (the real path differs from the
-    planned one) a larger planner clearance. None for the other links."""
+    planned one) a larger planner clearance. Any other link on the real path (its bound falls
+    short by the estimate's error): the larger clearance. None for the other links on the
+    planned path."""
     planner = new["planner"]
-    if check.link not in model.camera_rigid_links():
+    link, _, closest = check.offending()
+    rigid = link in model.camera_rigid_links()
+    if not rigid and not check.on_real_path:
         return None
-    if "points of the camera-rigid links" not in tried:
+    if rigid and "points of the camera-rigid links" not in tried:
         tried.add("points of the camera-rigid links")
         given = {tuple(p) for p in np.round(np.asarray(planner.get("camera_points", []), float)
                                             .reshape(-1, 3), 9).tolist()}
@@ -213,7 +221,7 @@ def _around_link(new: dict, check: ArmCheck, model: ArmCollisionModel, tried: se
             planner["camera_points"] = [list(map(float, p)) for p in planner.get("camera_points", [])] + extra
             return new, "points of the camera-rigid links"
     current = planner_options(planner).obstacle_clearance
-    wanted = round(current + (clearance_m - check.min_clearance_m) + CLEARANCE_STEP_M, 6)
+    wanted = round(current + (clearance_m - closest) + CLEARANCE_STEP_M, 6)
     if wanted > clearance_m + MAX_EXTRA_CLEARANCE_M + 1e-9 or f"clearance {wanted}" in tried:
         return None
     tried.add(f"clearance {wanted}")
@@ -227,8 +235,8 @@ def _other_side(new: dict, plan, check: ArmCheck | None, scene: Scene,
     half-spaces added are remembered in `tried` as JSON); metric plans with obstacles only."""
     if not new.get("obstacles") or getattr(plan, "units", "m") != "m":
         return None
-    obstacle = (check.obstacle if check is not None and isinstance(check.obstacle, int)
-                else _nearest_obstacle(plan, new))
+    failed = check.offending()[1] if check is not None else None
+    obstacle = failed if isinstance(failed, int) else _nearest_obstacle(plan, new)
     for side in ranked_sides(detour_sides(plan, new, obstacle), check, scene):
         key = f"side {np.round(side, 3).tolist()} of obstacle {obstacle}"
         if key in tried:
