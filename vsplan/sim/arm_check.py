@@ -18,6 +18,7 @@ one and vanishes at the goal, as the endpoint-corrected image reference does.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -173,17 +174,20 @@ class ArmCollisionModel:
         self._joints = [plant.get_joint(j) for j in plant.GetJointIndices()
                         if plant.get_joint(j).num_positions() == 1]
         self._joints.sort(key=lambda joint: joint.position_start())
-        self._joint_frames = [(j.frame_on_child().GetFixedPoseInBodyFrame().rotation().matrix(),
-                               j.frame_on_child().GetFixedPoseInBodyFrame().translation(),
-                               np.asarray(j.revolute_axis(), float)) for j in self._joints]
-        self.extent = {}  # body index -> largest distance of its capsules from its origin, m
+        self._joint_children = [int(j.child_body().index()) for j in self._joints]
+        frames = [j.frame_on_child().GetFixedPoseInBodyFrame() for j in self._joints]
+        self._joint_axes_B = np.array([X.rotation().multiply(j.revolute_axis()) for X, j in zip(frames, self._joints)])
+        self._joint_points_B = np.array([X.translation() for X in frames])
+        #: the link bodies (LINK_CAPSULES' links), their extent (largest distance of their
+        #: capsules from their origin, meters) and the joints that move them ((B, 6) bool)
+        self.link_bodies = list(dict.fromkeys(int(plant.GetBodyByName(link).index()) for link, *_ in LINK_CAPSULES))
+        self.extent = np.zeros(len(self.link_bodies))
         for link, a, b, r in LINK_CAPSULES:
-            body = int(plant.GetBodyByName(link).index())
-            self.extent[body] = max(self.extent.get(body, 0.0), max(np.linalg.norm(a), np.linalg.norm(b)) + r)
-        self.moved_by = {}  # body index -> (6,) which joints move it
-        for j, joint in enumerate(self._joints):
-            for body in plant.GetBodiesKinematicallyAffectedBy([joint.index()]):
-                self.moved_by.setdefault(int(body), np.zeros(len(self._joints), bool))[j] = True
+            k = self.link_bodies.index(int(plant.GetBodyByName(link).index()))
+            self.extent[k] = max(self.extent[k], max(np.linalg.norm(a), np.linalg.norm(b)) + r)
+        affected = [{int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j.index()])} for j in self._joints]
+        self.moved_by = np.array([[b in bodies for bodies in affected] for b in self.link_bodies])
+        self.row_of = {b: k for k, b in enumerate(self.link_bodies)}
 
     def distances(self, q: np.ndarray) -> list[tuple[str, int | str, float]]:
         """(link, obstacle index or "table", signed distance in meters) of every pair at q."""
@@ -218,19 +222,17 @@ class ArmCollisionModel:
                         R @ p_O + t + pair.distance * n_W, n_W))
         return out
 
-    def joint_axes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+    def joint_axes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """At q: (6, 3) each revolute joint's unit axis and (6, 3) a point on it, W, in the order
-        of q, and the origin in W of every link body (`extent`'s keys). A point p of a body
-        moves by sum_j axis_j x (p - o_j) dq_j over the joints that move it (`moved_by`)."""
+        of q, and (B, 3) the origins in W of the link bodies (`link_bodies`' order). A point p of
+        a body moves by sum_j axis_j x (p - o_j) dq_j over the joints that move it
+        (`moved_by`)."""
         self.plant.SetPositions(self.plant_context, q)
         poses = self.plant.get_body_poses_output_port().Eval(self.plant_context)
-        axes, origins = [], []
-        for joint, (R_BM, p_BM, axis_M) in zip(self._joints, self._joint_frames):
-            X_WB = poses[int(joint.child_body().index())]
-            R_WB = X_WB.rotation().matrix()
-            axes.append(R_WB @ (R_BM @ axis_M))
-            origins.append(R_WB @ p_BM + X_WB.translation())
-        return np.array(axes), np.array(origins), {b: poses[b].translation() for b in self.extent}
+        X = np.array([poses[b].GetAsMatrix4() for b in self._joint_children])  # (6, 4, 4)
+        axes = np.einsum("jik,jk->ji", X[:, :3, :3], self._joint_axes_B)
+        origins = np.einsum("jik,jk->ji", X[:, :3, :3], self._joint_points_B) + X[:, :3, 3]
+        return axes, origins, np.array([poses[b].translation() for b in self.link_bodies])
 
     def closest(self, q_samples: np.ndarray) -> dict[str, tuple[float, str, int | str | None, int]]:
         """The closest pair over joint samples, for the obstacles and for the table.
@@ -287,15 +289,15 @@ class ArmCollisionModel:
 def pose_error(R_from: np.ndarray, p_from: np.ndarray, R_to: np.ndarray, p_to: np.ndarray) -> np.ndarray:
     """(6,) [rotation vector; translation] taking the pose (R_from, p_from) to (R_to, p_to),
     expressed in W: the rotation vector of R_to R_from' and p_to - p_from."""
-    R = R_to @ R_from.T
-    vee = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    angle = float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
-    if angle > np.pi - 1e-3:  # the skew part vanishes near a half turn
-        aa = RotationMatrix(R).ToAngleAxis()
-        w = aa.angle() * aa.axis()
+    R = (R_to @ R_from.T).tolist()
+    angle = math.acos(min(max(0.5 * (R[0][0] + R[1][1] + R[2][2] - 1.0), -1.0), 1.0))
+    if angle > math.pi - 1e-3:  # the skew part vanishes near a half turn
+        aa = RotationMatrix(np.array(R)).ToAngleAxis()
+        w = (aa.angle() * aa.axis()).tolist()
     else:
-        w = vee * (angle / np.sin(angle) if angle > 1e-8 else 1.0)
-    return np.concatenate([w, p_to - p_from])
+        f = 0.5 * (angle / math.sin(angle) if angle > 1e-8 else 1.0)
+        w = [f * (R[2][1] - R[1][2]), f * (R[0][2] - R[2][0]), f * (R[1][0] - R[0][1])]
+    return np.array(w + (p_to - p_from).tolist())
 
 
 def _newton_step(J: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -336,13 +338,15 @@ def corrected_path(plan, X_WD: RigidTransform, X_DC0: RigidTransform,
 def joint_path(model: ArmCollisionModel, path_W: list[RigidTransform],
                q0: np.ndarray) -> tuple[np.ndarray, int | None]:
     """The continuous joint path along `path_W` from q0: (N, 6) radians and the first sample
-    that could not be reached (None when every sample was)."""
-    q, rows = np.asarray(q0, float), []
+    that could not be reached (None when every sample was). Each sample's Newton steps start
+    from the two previous samples' linear extrapolation (one step fewer on smooth paths)."""
+    rows = []
     for k, X in enumerate(path_W):
-        q_next = model.follow(X, q)
+        seed = np.asarray(q0, float) if not rows else rows[-1] if len(rows) == 1 else 2.0 * rows[-1] - rows[-2]
+        q_next = model.follow(X, seed)
         if q_next is None:
             return np.array(rows).reshape(-1, 6), k
-        rows.append(q := q_next)
+        rows.append(q_next)
     return np.array(rows), None
 
 

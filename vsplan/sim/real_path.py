@@ -153,24 +153,25 @@ def pair_bounds(model, q: np.ndarray, abscissae: np.ndarray, bounds: DeviationBo
         reach: the lower bounds of interest, meters (the clearance and a reporting margin).
     """
     frames = [model.joint_axes(qk) for qk in q]
+    axes_all, origins_all = np.array([f[0] for f in frames]), np.array([f[1] for f in frames])  # (N, 6, 3)
+    bodies = np.array([f[2] for f in frames])  # (N, B, 3)
     maps = np.array([pose_map(model, qk, R_WD) for qk in q])  # (N, 6 joints, 6)
     joint_move = deviation_rows(bounds, abscissae, maps.reshape(-1, 6), np.repeat(np.arange(len(q)), 6)
                                 ).reshape(len(q), 6)
+    lever = np.linalg.norm(bodies[:, :, None] - origins_all[:, None], axis=-1) + model.extent[None, :, None]
+    cap = np.max(np.sum(lever * model.moved_by[None] * joint_move[:, None], axis=-1), axis=1)  # (N,)
     sample, links, others, distance, points, normals, moved = ([] for _ in range(7))
-    for k, (qk, (axis, origin, body_origin)) in enumerate(zip(q, frames)):
-        cap = max((np.linalg.norm(o - origin, axis=1) + model.extent[b]) @ (joint_move[k] * model.moved_by[b])
-                  for b, o in body_origin.items())
-        for link, other, d, body, p_W, n_W in model.witnesses(qk, reach + cap):
+    for k, qk in enumerate(q):
+        for link, other, d, body, p_W, n_W in model.witnesses(qk, reach + cap[k]):
             sample.append(k)
             links.append(link)
             others.append(other)
             distance.append(d)
             points.append(p_W)
             normals.append(n_W)
-            moved.append(model.moved_by[body])
+            moved.append(model.moved_by[model.row_of[body]])
     sample = np.asarray(sample, int)
-    axes = np.array([f[0] for f in frames]).reshape(-1, 6, 3)[sample]
-    origins = np.array([f[1] for f in frames]).reshape(-1, 6, 3)[sample]
+    axes, origins = axes_all[sample], origins_all[sample]
     n, p = np.asarray(normals).reshape(-1, 3), np.asarray(points).reshape(-1, 3)
     # n' J_p e_j = n . (axis_j x (p - o_j)) for the joints that move the link, then J_cam^-1 R.
     along_joints = np.einsum("ki,kji->kj", n, np.cross(axes, p[:, None] - origins)) \
