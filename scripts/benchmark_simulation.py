@@ -3,7 +3,9 @@
 Usage:
     python scripts/benchmark_simulation.py [--repeat N] [--json PATH]
 
-Runs the shipped scenarios end to end (simulate()) and times the pieces of the rendered loop:
+Runs the shipped scenarios end to end (simulate()) and times the whole-arm check of the arm
+scenarios (vsplan.sim.arm_check: the planned path alone, and with the real path of robust plans,
+vsplan.sim.real_path) against their runs' total wall time, and the pieces of the rendered loop:
 one RenderEngineVtk frame at 640x480 and at the coarse resolution the arm loop renders while
 the reference moves (camera.render_scale of the scenario, 448x336 by default), dot extraction on
 the whole image and in the tracker's window around the dots, one differential-IK step. Prints the machine
@@ -26,9 +28,13 @@ from importlib import metadata
 import numpy as np
 
 from vsplan.geometry import project
+from vsplan.planner import plan as plan_trajectory
+from vsplan.problem import problem_from_dict
 from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant, solve_camera_ik
+from vsplan.sim.real_path import real_path_model
 from vsplan.sim.scenario import load_scenario, make_station_config, resolve
-from vsplan.sim.simulation import simulate
+from vsplan.sim.simulation import check_arm_run, make_problem, simulate
+from vsplan.sim.teach import ArmTeacher
 from vsplan.sim.station import MakeServoingStation
 from vsplan.systems.camera_to_joints import CameraVelocityToJointCommand
 from vsplan.systems.features import GATE_PX, BlobParams, dark_blob_centroids, window_around
@@ -54,6 +60,37 @@ def time_scenarios(repeat: int) -> list[dict]:
                      "total_wall_time_s": best["total_wall_time_s"],
                      "success": best["success"]})
     return rows
+
+
+def time_arm_checks(rows: list[dict], repeat: int) -> list[dict]:
+    """The whole-arm check of each arm scenario's first plan (best of `repeat`): the planned
+    path alone (check_arm_run told the plan is nominal) and as simulate runs it (check_arm_run:
+    the real path too for robust plans with an error model, its model recomputed), with its
+    share of the scenario's total wall time in `rows` (time_scenarios)."""
+    out = []
+    for row in (row for row in rows if row["mode"] == "arm"):
+        r = resolve(load_scenario(row["scenario"]))
+        station = make_station_config(r)
+        seed = np.array(r.spec.robot.q_seed, float) if r.spec.robot.q_seed else None
+        teacher = ArmTeacher(station, r.points_W, seed)
+        desired, initial = teacher.view(r.X_WC_desired, "desired"), teacher.view(r.X_WC_initial, "initial")
+        problem = make_problem(r, desired.features_px, initial.features_px)
+        plan = plan_trajectory(problem_from_dict(problem))
+        real = real_path_model(plan, problem)
+        planned_only = {**problem, "planner": {**problem.get("planner", {}), "uncertainty": "nominal"}}
+        times = {"planned": [], "checked": []}
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            check_arm_run(r, station, initial, plan, planned_only)
+            t1 = time.perf_counter()
+            check = check_arm_run(r, station, initial, plan, problem)
+            times["planned"].append(t1 - t0)
+            times["checked"].append(time.perf_counter() - t1)
+        best = {key: min(value) for key, value in times.items()}
+        out.append({"scenario": row["scenario"], "real_path_scales": 0 if real is None else len(real.scales),
+                    "planned_path_s": best["planned"], "arm_check_s": best["checked"],
+                    "share_of_run": best["checked"] / row["total_wall_time_s"], "ok": check.ok})
+    return out
 
 
 def time_pieces(frames: int = 60) -> dict:
@@ -122,6 +159,7 @@ def main() -> None:
     print(f"machine at the start: {describe(start)}")
     pieces = time_pieces()
     rows = time_scenarios(args.repeat)
+    checks = time_arm_checks(rows, max(args.repeat, 3))
     end = machine()
     print(f"machine at the end:   {describe(end)}")
     print()
@@ -133,6 +171,12 @@ def main() -> None:
               f"{row['wall_time_s']:.2f} | {row['ms_per_frame']:.1f} | "
               f"{row['real_time_factor']:.1f}x | {row['total_wall_time_s']:.2f} | {row['success']} |")
     print()
+    print("| scenario | real path (scales) | planned path only (s) | arm check (s) | share of the run | passes |")
+    print("|---|---|---|---|---|---|")
+    for row in checks:
+        print(f"| {row['scenario']} | {row['real_path_scales'] or 'no'} | {row['planned_path_s']:.3f} | "
+              f"{row['arm_check_s']:.3f} | {100 * row['share_of_run']:.1f} % | {row['ok']} |")
+    print()
     width, height = pieces["coarse_size"]
     print(f"per frame: render {pieces['render_ms']:.1f} ms at 640x480, "
           f"{pieces['render_coarse_ms']:.1f} ms at {width}x{height}; dot extraction "
@@ -141,7 +185,7 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine_start": start, "machine_end": end, "scenarios": rows,
-                       "pieces": pieces}, f, indent=2)
+                       "arm_checks": checks, "pieces": pieces}, f, indent=2)
 
 
 if __name__ == "__main__":

@@ -266,6 +266,10 @@ def test_the_first_order_loss_is_the_distance_change_of_the_box_corner_and_of_th
     pairs, move, _ = pair_bounds(model, q[None], np.array([0.5]), _pose_bounds(np.zeros((6, 6)), M),
                                  R_WD, np.inf)
     assert set(pairs.link) >= {"wrist_1_link", "wrist_2_link", "camera_link", "forearm_link"}
+    axes, origins, bodies = model.joint_axes(q)  # the camera Jacobian from the joint axes
+    camera = bodies[model.link_bodies.index(model.camera_body)]
+    np.testing.assert_allclose(np.vstack([axes.T, np.cross(axes, camera - origins).T]), model.camera_jacobian(q),
+                               atol=1e-12)
     # The box's worst corner, found by re-solving IK at every corner: each pair's largest
     # decrease is its loss and each joint's largest move its bound, to first order.
     decrease, joint = np.zeros(len(pairs.link)), np.zeros(6)

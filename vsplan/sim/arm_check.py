@@ -188,6 +188,7 @@ class ArmCollisionModel:
         affected = [{int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j.index()])} for j in self._joints]
         self.moved_by = np.array([[b in bodies for bodies in affected] for b in self.link_bodies])
         self.row_of = {b: k for k, b in enumerate(self.link_bodies)}
+        self.camera_body = int(self.frame_C.body().index())  # its frame is the camera frame C
 
     def distances(self, q: np.ndarray) -> list[tuple[str, int | str, float]]:
         """(link, obstacle index or "table", signed distance in meters) of every pair at q."""
@@ -201,14 +202,15 @@ class ArmCollisionModel:
             out.append((link, other, float(pair.distance)))
         return out
 
-    def witnesses(self, q: np.ndarray, max_distance: float = np.inf
+    def witnesses(self, q: np.ndarray | None, max_distance: float = np.inf
                   ) -> list[tuple[str, int | str, float, int, np.ndarray, np.ndarray]]:
         """Every pair at q closer than max_distance with its witness: (link, obstacle index or
         "table", signed distance in meters, the link's body index, the witness point on the link
         in W, the unit normal in W from the obstacle toward the link, along which the distance
         grows). The link's witness is the obstacle's (fixed in W) plus distance times the
-        normal."""
-        self.plant.SetPositions(self.plant_context, q)
+        normal. q None: at the positions last set."""
+        if q is not None:
+            self.plant.SetPositions(self.plant_context, q)
         query = self.scene_graph.get_query_output_port().Eval(
             self.scene_graph.GetMyContextFromRoot(self.context))
         out = []

@@ -124,13 +124,6 @@ def deviation_rows(bounds: DeviationBounds, abscissae: np.ndarray, rows: np.ndar
                       directional_bound(rows, bounds.pose_spread[right], bounds.pose_moved[right]))
 
 
-def pose_map(model, q: np.ndarray, R_WD: np.ndarray) -> np.ndarray:
-    """(6, 6) dq / d[w; d_0]: J_cam(q)^-1 blkdiag(R_WD, R_WD) (module docstring)."""
-    block = np.zeros((6, 6))
-    block[:3, :3] = block[3:, 3:] = R_WD
-    return np.linalg.solve(model.camera_jacobian(q), block)
-
-
 def pair_bounds(model, q: np.ndarray, abscissae: np.ndarray, bounds: DeviationBounds,
                 R_WD: np.ndarray, reach: float) -> tuple[PairBounds, np.ndarray, np.ndarray]:
     """The link-obstacle pairs' distances and first-order losses along the joint path q, each
@@ -152,10 +145,14 @@ def pair_bounds(model, q: np.ndarray, abscissae: np.ndarray, bounds: DeviationBo
         R_WD: (3, 3) the rotation of F_des in W.
         reach: the lower bounds of interest, meters (the clearance and a reporting margin).
     """
+    block = np.zeros((6, 6))
+    block[:3, :3] = block[3:, 3:] = R_WD
     frames = [model.joint_axes(qk) for qk in q]
-    axes_all, origins_all = np.array([f[0] for f in frames]), np.array([f[1] for f in frames])  # (N, 6, 3)
-    bodies = np.array([f[2] for f in frames])  # (N, B, 3)
-    maps = np.array([pose_map(model, qk, R_WD) for qk in q])  # (N, 6 joints, 6)
+    axes_all, origins_all, bodies = (np.array([f[i] for f in frames]) for i in range(3))  # (N, 6|B, 3)
+    camera = bodies[:, model.link_bodies.index(model.camera_body)]
+    J_cam = np.concatenate([np.swapaxes(axes_all, 1, 2),
+                            np.swapaxes(np.cross(axes_all, camera[:, None] - origins_all), 1, 2)], axis=1)
+    maps = np.linalg.solve(J_cam, np.broadcast_to(block, J_cam.shape))  # (N, 6 joints, 6)
     joint_move = deviation_rows(bounds, abscissae, maps.reshape(-1, 6), np.repeat(np.arange(len(q)), 6)
                                 ).reshape(len(q), 6)
     lever = np.linalg.norm(bodies[:, :, None] - origins_all[:, None], axis=-1) + model.extent[None, :, None]
