@@ -122,7 +122,11 @@ class ArmCheck:
         keys = ("ok", "reason", "failure", "min_clearance_m", "link", "obstacle", "abscissa",
                 "point", "point_abscissa", "min_table_clearance_m", "min_singular_value",
                 "max_joint_speed_ratio", "certified_links", "verified_links", "real_path")
-        return {k: getattr(self, k) for k in keys}
+        out = {k: getattr(self, k) for k in keys}
+        if self.real_path is not None:  # a path it could not follow leaves the margins unknown
+            out["real_path"] = {k: None if isinstance(v, float) and not np.isfinite(v) else v
+                                for k, v in self.real_path.items()}
+        return out
 
 
 class ArmCollisionModel:
