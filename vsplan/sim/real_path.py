@@ -7,18 +7,19 @@ deviation [w; d_0] of vsplan.path_deviation (its real orientation exp([w]x) R(a)
 t(a) / s + d_0, F_des, meters), bounded to first order per abscissa sample (`DeviationBounds`:
 noise covariance `pose_spread`, move per box-scaled intrinsic error `pose_moved`).
 
-check_real_path follows X_WC,s(a) = X_WD X_DC,s(a) with the arm (IK from q0) at every
+arm_check.check_arm_plan, given a RealPathModel (real_path_model), follows X_WC,s(a) = X_WD X_DC,s(a) with the arm (IK from q0) at every
 verification scale (the range's ends and middle, robust.verification_scales) and bounds every
 link's clearance to first order. In W the camera's displacement is
 dX_WC = [R_WD w; R_WD d_0], in Drake's spatial-velocity order [omega; v] with v taken at the
 camera frame's origin (its center), so the joints move by dq = J_cam(q)^-1 dX_WC (J_cam the 6x6
-camera Jacobian). For a link-obstacle (or link-table) pair with witness point p on the link
+camera Jacobian; J_cam and J_p are built from the joint axes, column j of J_p being
+axis_j x (p - o_j) for the joints that move the link). For a link-obstacle (or link-table) pair with witness point p on the link
 and unit normal n from the obstacle toward the link, the signed distance changes by
 n' J_p(q) dq = g' [w; d_0] with g' = n' J_p J_cam^-1 blkdiag(R_WD, R_WD), and its 99 % loss is
 path_deviation.directional_bound of g (the noise's interval plus the calibration box's exact
 worst corner), the larger of the two neighboring deviation samples' (as DeviationBounds.along).
-Every pair at every sample is bounded so (the closest pair alone could hide a farther one with
-a larger loss). The joint limits get the same bound for each joint (row j of
+Every pair at every sample that can come within reach is bounded so (the closest pair alone
+could hide a farther one with a larger loss; pair_bounds says which cannot). The joint limits get the same bound for each joint (row j of
 J_cam^-1 blkdiag(R_WD, R_WD)); the joint speeds and the singular values are checked on the
 scaled paths without the deviation (they depend on its derivative, resp. not linearly on it).
 
