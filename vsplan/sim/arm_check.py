@@ -80,7 +80,8 @@ class ArmCheck:
             the planned path passed; None otherwise): `scales`, the smallest lower bound of a
             link's clearance `min_clearance_m` with its `link`, `obstacle`, `abscissa`,
             `scale` and `loss_m` (the first-order 99 % loss there), the same for the table
-            (`min_table_clearance_m`, `table_link`, `table_abscissa`, `table_scale`), the
+            (`min_table_clearance_m`, `table_link`, `table_abscissa`, `table_scale`,
+            `table_loss_m`), the
             largest loss of any pair `max_loss_m`, the smallest joint-limit margin with the
             deviation `min_joint_limit_margin_rad`, and on the scaled paths
             `min_singular_value` and `max_joint_speed_ratio` (real_path module docstring).
@@ -485,58 +486,26 @@ def _judge_real_path(check: ArmCheck, model: ArmCollisionModel, plan, X_WD: Rigi
     found = {"scales": [float(s) for s in real.scales], "min_clearance_m": None, "link": "",
              "obstacle": None, "abscissa": None, "scale": None, "loss_m": None,
              "min_table_clearance_m": None, "table_link": "", "table_abscissa": None,
-             "table_scale": None, "max_loss_m": 0.0, "min_joint_limit_margin_rad": np.inf,
-             "min_singular_value": np.inf, "max_joint_speed_ratio": 0.0}
-    check.real_path = found
-    lo, hi = model.plant.GetPositionLowerLimits(), model.plant.GetPositionUpperLimits()
-    limit = model.plant.GetVelocityUpperLimits()
-    R_WD = X_WD.rotation().matrix()
-    sentences = {}
+             "table_scale": None, "table_loss_m": None, "max_loss_m": 0.0,
+             "min_joint_limit_margin_rad": np.inf, "min_singular_value": np.inf,
+             "max_joint_speed_ratio": 0.0}
+    check.real_path, sentences = found, {}
     for s in real.scales:
         q, unreachable = joint_path(model, scaled_path(plan, X_WD, s, a), q0)
         if unreachable is not None:
             return _fail(check, "unreachable_path", f"the arm cannot follow the real path at scale "
                          f"{s:.3f}: no joint configuration continues it at a = {a[unreachable]:.2f}")
-        pairs, move, sigma = pair_bounds(model, q, a, real.bounds, R_WD, clearance_m + REPORTED_M)
-        found["max_loss_m"] = max(found["max_loss_m"], float(pairs.loss.max(initial=0.0)))
-        for table, key in ((False, "min_clearance_m"), (True, "min_table_clearance_m")):
-            kept = np.flatnonzero((pairs.other == TABLE) == table)
-            if not kept.size:
-                continue
-            i = kept[np.argmin(pairs.lower[kept])]
-            if found[key] is None or pairs.lower[i] < found[key]:
-                at = float(a[pairs.sample[i]])
-                found.update({key: float(pairs.lower[i])} | (
-                    {"table_link": pairs.link[i], "table_abscissa": at, "table_scale": float(s)} if table else
-                    {"link": pairs.link[i], "obstacle": pairs.other[i], "abscissa": at, "scale": float(s),
-                     "loss_m": float(pairs.loss[i])}))
-        margin = np.minimum(q - move - lo, hi - q - move)
-        if margin.min() < found["min_joint_limit_margin_rad"]:
-            found["min_joint_limit_margin_rad"] = float(margin.min())
-            k, j = np.unravel_index(np.argmin(margin), margin.shape)
-            sentences["joint_limit_path"] = (
-                f"joint {j + 1} may leave its position limits by {np.rad2deg(-margin[k, j]):.1f} deg "
-                f"at a = {a[k]:.2f} on the real path (scale {s:.3f}, linearized 99 %)")
-        speed = joint_speeds(q, a, tracking_time_s) / limit
-        if speed.max() > found["max_joint_speed_ratio"]:
-            found["max_joint_speed_ratio"] = float(speed.max())
-            k, j = np.unravel_index(np.argmax(speed), speed.shape)
-            sentences["joint_speed_path"] = (f"joint {j + 1} needs {speed[k, j]:.2f} times its velocity "
-                                             f"limit at a = {a[k]:.2f} on the real path (scale {s:.3f})")
-        if sigma.min() < found["min_singular_value"]:
-            found["min_singular_value"] = float(sigma.min())
-            k = int(np.argmin(sigma))
-            sentences["singular_path"] = (
-                f"the arm passes near a singularity at a = {a[k]:.2f} on the real path (scale {s:.3f}; "
-                f"smallest singular value of the camera Jacobian {sigma[k]:.4f} < {min_sv})")
-    if found["min_clearance_m"] is not None and found["min_clearance_m"] < clearance_m:
-        return _fail(check, "collision_path", _real_clearance_sentence(
-            found["link"], f"obstacle {found['obstacle']}", found["min_clearance_m"], clearance_m,
-            found["abscissa"], found["scale"], found["loss_m"]))
-    if found["min_table_clearance_m"] is not None and found["min_table_clearance_m"] < clearance_m:
-        return _fail(check, "table_path", _real_clearance_sentence(
-            found["table_link"], "the table", found["min_table_clearance_m"], clearance_m,
-            found["table_abscissa"], found["table_scale"], None))
+        pairs, move, sigma = pair_bounds(model, q, a, real.bounds, X_WD.rotation().matrix(),
+                                         clearance_m + REPORTED_M)
+        _keep_closest(found, pairs, a, s)
+        _keep_joint_margins(found, sentences, model, q, move, sigma, a, s, tracking_time_s, min_sv)
+    for kind, key, what in (("collision_path", "", f"obstacle {found['obstacle']}"),
+                            ("table_path", "table_", "the table")):
+        lower = found[f"min_{key}clearance_m"]
+        if lower is not None and lower < clearance_m:
+            return _fail(check, kind, _real_clearance_sentence(
+                found[f"{key}link"], what, lower, clearance_m, found[f"{key}abscissa"],
+                found[f"{key}scale"], found[f"{key}loss_m"]))
     for kind, fails in (("joint_limit_path", found["min_joint_limit_margin_rad"] < 0.0),
                         ("joint_speed_path", found["max_joint_speed_ratio"] > 1.0),
                         ("singular_path", found["min_singular_value"] < min_sv)):
@@ -551,17 +520,61 @@ def _judge_real_path(check: ArmCheck, model: ArmCollisionModel, plan, X_WD: Rigi
     return check
 
 
+def _keep_closest(found: dict, pairs, a: np.ndarray, s: float) -> None:
+    """The smallest lower bounds of the obstacles' and the table's pairs at scale s, kept in
+    `found` where they are the smallest so far."""
+    found["max_loss_m"] = max(found["max_loss_m"], float(pairs.loss.max(initial=0.0)))
+    for table, key in ((False, ""), (True, "table_")):
+        kept = np.flatnonzero((pairs.other == TABLE) == table)
+        if not kept.size:
+            continue
+        i = kept[np.argmin(pairs.lower[kept])]
+        if found[f"min_{key}clearance_m"] is None or pairs.lower[i] < found[f"min_{key}clearance_m"]:
+            found.update({f"min_{key}clearance_m": float(pairs.lower[i]), f"{key}link": pairs.link[i],
+                          f"{key}abscissa": float(a[pairs.sample[i]]), f"{key}scale": float(s),
+                          f"{key}loss_m": float(pairs.loss[i])})
+            if not table:
+                found["obstacle"] = pairs.other[i]
+
+
+def _keep_joint_margins(found: dict, sentences: dict, model: ArmCollisionModel, q: np.ndarray,
+                        move: np.ndarray, sigma: np.ndarray, a: np.ndarray, s: float,
+                        tracking_time_s: float, min_sv: float) -> None:
+    """The joint-limit margin with the deviation's 99 % joint moves, the speed ratio and the
+    smallest singular value on the path at scale s, kept in `found` (with their failure
+    sentences) where they are the worst so far."""
+    lo, hi = model.plant.GetPositionLowerLimits(), model.plant.GetPositionUpperLimits()
+    margin = np.minimum(q - move - lo, hi - q - move)
+    if margin.min() < found["min_joint_limit_margin_rad"]:
+        found["min_joint_limit_margin_rad"] = float(margin.min())
+        k, j = np.unravel_index(np.argmin(margin), margin.shape)
+        sentences["joint_limit_path"] = (
+            f"joint {j + 1} may leave its position limits by {np.rad2deg(-margin[k, j]):.1f} deg "
+            f"at a = {a[k]:.2f} on the real path (scale {s:.3f}, linearized 99 %)")
+    speed = joint_speeds(q, a, tracking_time_s) / model.plant.GetVelocityUpperLimits()
+    if speed.max() > found["max_joint_speed_ratio"]:
+        found["max_joint_speed_ratio"] = float(speed.max())
+        k, j = np.unravel_index(np.argmax(speed), speed.shape)
+        sentences["joint_speed_path"] = (f"joint {j + 1} needs {speed[k, j]:.2f} times its velocity "
+                                         f"limit at a = {a[k]:.2f} on the real path (scale {s:.3f})")
+    if sigma.min() < found["min_singular_value"]:
+        found["min_singular_value"] = float(sigma.min())
+        k = int(np.argmin(sigma))
+        sentences["singular_path"] = (
+            f"the arm passes near a singularity at a = {a[k]:.2f} on the real path (scale {s:.3f}; "
+            f"smallest singular value of the camera Jacobian {sigma[k]:.4f} < {min_sv})")
+
+
 def _fail(check: ArmCheck, failure: str, reason: str) -> ArmCheck:
     check.ok, check.failure, check.reason = False, failure, reason
     return check
 
 
 def _real_clearance_sentence(link: str, what: str, d: float, clearance_m: float, at: float,
-                             s: float, loss: float | None) -> str:
+                             s: float, loss: float) -> str:
     amount = f"enter {what} by {-1e3 * d:.1f} mm" if d < 0 else f"come within {1e3 * d:.1f} mm of {what}"
-    lost = "" if loss is None else f", {1e3 * loss:.1f} mm lost to the pose deviation"
     return (f"{link} may {amount} at a = {at:.2f} on the real path ({1e3 * clearance_m:.0f} mm asked; "
-            f"scale {s:.3f}{lost}, linearized 99 %)")
+            f"scale {s:.3f}, {1e3 * loss:.1f} mm lost to the pose deviation, linearized 99 %)")
 
 
 def _clearance_sentence(link: str, what: str, d: float, clearance_m: float, at: float) -> str:
