@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from scipy.stats import chi2
 
 from vsplan.estimation.uncertainty import box_worst_move
-from vsplan.examples import fig1_scene, random_sphere_problem
+from vsplan.examples import fig1_scene, random_scene, random_sphere_problem
 from vsplan.ground_truth import tracked_clearance
 from vsplan.estimation import estimate
 from vsplan.path_checks import PATH_KINDS, path_checks
@@ -452,3 +452,14 @@ def test_exact_data_get_no_path_checks_and_noisy_data_do():
     assert not estimate(boxed).linearization.exact
     result = plan(noisy)
     assert {c["kind"] for c in result.checks} & set(PATH_KINDS), result.status
+
+
+def test_five_points_cannot_show_their_noise_so_their_model_is_never_exact():
+    """Five points in two views fit exactly whatever their noise (no residual degree of freedom):
+    with 1 px of noise and noise_px declared 0 the fit is at round-off, yet the error model is
+    not taken as exact; six points show the same noise and are not exact either."""
+    for n, testable in ((5, False), (6, True)):
+        d = random_scene(n, 7).to_problem(1.0, None, 7)
+        d["noise_px"] = 0.0
+        lin = estimate(problem_from_dict(d)).linearization
+        assert lin.testable == testable and not lin.exact, n

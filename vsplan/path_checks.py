@@ -38,7 +38,9 @@ first order by vsplan.path_deviation. At DENSE abscissae and every verification 
   angles' changes (the same parameters at a and a_e, their cross covariance): 0 at the ends.
 
 Each check keeps its smallest value over the abscissae and scales. Between two samples of the
-deviation the larger of their bounds is used; the planned positions are evaluated at every
+deviation the larger of their bounds is used (for the depth and the viewing angle, the
+deviation interpolated linearly: `DeviationBounds.linear_bound`); neither is exact there, as
+the deviation is smooth but not linear in a. The planned positions are evaluated at every
 abscissa. This is a first-order bound checked on a grid, not a certificate: it is reported as
 the kinds "obstacle_path", "occlusion_path", "workspace_path", "depth_path" and "viewing_path"
 (the viewing margin in degrees, the others in true units).

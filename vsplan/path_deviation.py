@@ -124,6 +124,15 @@ class DeviationBounds:
         return np.maximum(at(left), at(right))
 
     @property
+    def largest(self) -> float:
+        """The largest 99 % bound of any error it models: ||d_j|| and ||e_i|| (problem units),
+        and the rotations w and omega (radians); below path_checks.NEGLIGIBLE nothing deviates."""
+        rotations = [norm_bound(self.pose_spread[:, :3, :3], self.pose_moved[:, :3]).ravel(),
+                     np.atleast_1d(norm_bound(self.normal_spread, self.normal_moved))]
+        return float(max(np.max(part, initial=0.0) for part in
+                         [self.bounds.ravel(), self.target_bounds.ravel()] + rotations))
+
+    @property
     def target_bounds(self) -> np.ndarray:
         """(n,) the 99 % bound of ||e_i|| (noise along the worst direction plus the box's worst
         corner), problem units."""
@@ -138,9 +147,12 @@ class DeviationBounds:
     def linear_bound(self, a: np.ndarray, u: np.ndarray, end: int | None = None,
                      v: np.ndarray | None = None) -> np.ndarray:
         """(len(a), n) the 99 % bound of |u'x_i(a)| (u: (len(a), n, 12)), x_i(a) interpolated
-        linearly between its two neighboring samples (first order in a, as x_i is smooth; a
-        combination of the two samples, with their cross covariance: at most the larger of
-        their bounds): the noise's 1-D interval plus the box's worst corner.
+        linearly between its two neighboring samples (a combination of the two samples, with
+        their cross covariance): the noise's 1-D interval plus the box's worst corner. x_i is
+        smooth but not linear in a, so between samples this is approximate: a review measured
+        it up to 9 % (1.1 mm of depth, 0.21 deg of viewing angle) below the bound evaluated at
+        129 samples on 8 tight scenes; 33 samples and the neighbors' larger bound brought that
+        to 1.2 % (docs/method.md).
 
         With `end` (a sample index) and v (len(a), n, 12), the bound of |u'x_i(a) - v'x_i(end)|
         instead: a combination of three samples of the same parameters, which vanishes at the
@@ -265,11 +277,13 @@ def deviation_bounds(problem: Problem, lin: Linearization | None, points_D: np.n
     spread, moved = spread[:, :-1], moved[:, :-1]
     pose_cov, target_cov, normal_cov = pose_G @ lin.cov, E @ lin.cov, N @ lin.cov
     pose_cross = np.einsum("sap,tbp->stab", pose_cov, pose_G)
-    return DeviationBounds(a, norm_bound(spread, moved), spread, moved, target_cov @ np.swapaxes(E, -1, -2),
-                           E @ lin.shift, pose_cross[np.arange(len(a)), np.arange(len(a))],
-                           pose_G @ lin.shift + pose_H, pose_cross,
-                           np.einsum("sap,ibp->siab", pose_cov, E), normal_cov @ N.T, N @ lin.shift,
-                           pose_cov @ N.T, target_cov @ N.T)
+    return DeviationBounds(a=a, bounds=norm_bound(spread, moved), spread=spread, moved=moved,
+                           target_spread=target_cov @ np.swapaxes(E, -1, -2), target_moved=E @ lin.shift,
+                           pose_spread=pose_cross[np.arange(len(a)), np.arange(len(a))],
+                           pose_moved=pose_G @ lin.shift + pose_H, pose_cross=pose_cross,
+                           pose_target_cross=np.einsum("sap,ibp->siab", pose_cov, E),
+                           normal_spread=normal_cov @ N.T, normal_moved=N @ lin.shift,
+                           pose_normal_cross=pose_cov @ N.T, target_normal_cross=target_cov @ N.T)
 
 
 def _model_rotation_jacobian(problem: Problem, lin: Linearization) -> np.ndarray:

@@ -76,7 +76,7 @@ def audit_plan_file(path: str | Path) -> PlanAudit:
     allowance = bounds.allowance if bounds and problem.planner.uncertainty == "robust_path" and problem.obstacles else 0.0
     verification = verify(problem, plan.points_D, plan.translation, plan.rotation, uncertainty, allowance)
     planned = plan.certified or any(c.get("kind") in PATH_KINDS for c in plan.checks)
-    if planned and path_checks_apply(problem, lin) and bounds.allowance >= NEGLIGIBLE:
+    if planned and path_checks_apply(problem, lin) and bounds.largest >= NEGLIGIBLE:
         verification.checks += path_checks(problem, uncertainty, bounds, plan.points_D, plan.translation,
                                            plan.rotation)
     return PlanAudit(plan, digest, verification, disagreements(plan.checks, verification))

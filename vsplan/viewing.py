@@ -201,7 +201,9 @@ def _lowering_profile(lowering_deg: float, distance: float) -> np.ndarray:
     """Power-basis coefficients of sin(lowering) rho 4 a (1 - a), the faces' added distance that
     keeps a line of sight of length rho at least `lowering_deg` inside each face mid-path (zero
     at the measured views; a re-plan's widening, vsplan.robust.with_allowance); rho is the
-    point's nearer end distance (a path that comes closer keeps more)."""
+    point's nearer end distance (a path that comes closer keeps more). A line of sight longer
+    than rho is kept only asin(sin(lowering) rho / L) inside: a heuristic for the re-plan,
+    whose path check decides again."""
     if lowering_deg <= 0.0:
         return np.zeros(1)
     c = 4.0 * np.sin(np.deg2rad(lowering_deg)) * distance

@@ -91,8 +91,9 @@ def no_pose_reason(noise_px: float, lost: list[LostPoint], n: int) -> str:
     """Why no refined pose keeps every point in front of both cameras, in one line.
 
     A refinement that sends a point to infinity while it reprojects the points within the noise
-    (the 99 % chi-square bound of the true pose's cost, vsplan.estimation.ambiguity) shows that
-    the views do not pin the depths: the translation between them is too small for the noise.
+    (the 99 % chi-square bound of a noisy fit's cost with n - 5 degrees of freedom, as in
+    vsplan.estimation.ambiguity) shows that the views do not pin the depths: the translation
+    between them is too small for the noise.
     Otherwise the views do not fit one rigid scene seen through K_hat.
 
     Args:

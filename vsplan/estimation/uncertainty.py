@@ -91,6 +91,8 @@ class Linearization:
         J, Jk: the residuals' Jacobians in theta and in k.
         sigma2: sigma_eff^2, px^2.
         dP: (n, 3, p) d points_D / d theta at theta0 (t_ini is the last three entries).
+        testable: whether the residuals keep a degree of freedom (two views: n > 5; the
+            model: 4n - 12 - 3m > 0), so that a fit to round-off shows noise-free data.
         unit: theta -> lambda, the factor that brings the geometry of theta into problem units
             (1 at theta0): a two-view estimate fixes its scale only by the CAD pair (metric) or
             by ||t_ini|| = 1 (normalized), so its parameters keep a pure-scale direction that
@@ -111,13 +113,16 @@ class Linearization:
     dP: np.ndarray | None = None
     unit: Callable | None = None
     scale_pair: tuple[int, int] | None = None
+    testable: bool = True
 
     @property
     def exact(self) -> bool:
         """Whether the data carry no error to speak of: noise-free points that the estimate fits
-        to round-off (sigma_eff^2 at most EXACT_VARIANCE_PX2) and no calibration box. Nothing
-        derived from such a model can deviate (the path checks are skipped)."""
-        return self.sigma2 <= EXACT_VARIANCE_PX2 and not np.any(self.box)
+        to round-off (sigma_eff^2 at most EXACT_VARIANCE_PX2) although the fit could show noise
+        (`testable`: at least one residual degree of freedom; five points in two views fit
+        exactly whatever their noise), and no calibration box. Nothing derived from such a model
+        can deviate (the path checks are skipped)."""
+        return self.testable and self.sigma2 <= EXACT_VARIANCE_PX2 and not np.any(self.box)
 
 
 def uncertainty_of(problem: Problem, lin: Linearization | None, t_ini: np.ndarray) -> Uncertainty:
@@ -140,9 +145,11 @@ def linearize(problem: Problem, method: str, R_ini: np.ndarray, t_ini: np.ndarra
     n = len(points_D)
     if method == "model":
         known = ~np.isnan(problem.model_points).any(axis=1)
-        dof = model_degrees_of_freedom(n, int((~known).sum()))
-        return model_linearization(problem, R_ini, t_ini, points_D, known, dof)
-    return two_view_linearization(problem, R_ini, t_ini, points_D, degrees_of_freedom(n), problem.scale is not None)
+        m = int((~known).sum())
+        lin = model_linearization(problem, R_ini, t_ini, points_D, known, model_degrees_of_freedom(n, m))
+        return replace(lin, testable=4 * n - 12 - 3 * m > 0)
+    lin = two_view_linearization(problem, R_ini, t_ini, points_D, degrees_of_freedom(n), problem.scale is not None)
+    return replace(lin, testable=n > 5)
 
 
 def two_view_linearization(problem: Problem, R_ini: np.ndarray, t_ini: np.ndarray,

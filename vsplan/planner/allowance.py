@@ -91,7 +91,7 @@ def path_allowance_step(run: Planning, outcome: Outcome, base: Planning,
     if outcome[0] != "certified" or not path_checks_apply(p, lin):
         return run, outcome, None
     bounds = measured(run, outcome, lin)
-    if bounds.allowance < NEGLIGIBLE:
+    if bounds.largest < NEGLIGIBLE:
         return run, on_users_problem(base, run, outcome), 0.0
     widen = {kind: 0.0 for kind in PATH_KINDS} | {"obstacle_path": widened}
     if p.planner.uncertainty == "robust_path" and p.obstacles:
