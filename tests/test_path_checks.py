@@ -389,7 +389,8 @@ def line_under_a_normal(max_deg: float):
     problem, points, translation, rotation = line_under_a_point()
     normals = np.full((problem.n_points, 3), np.nan)
     normals[0] = [0.0, 0.0, -1.0]
-    return replace(problem, viewing_angle=ViewingAngle(max_deg, normals, "desired")), points, translation, rotation
+    return (replace(problem, viewing_angle=ViewingAngle(max_deg, normals, "desired", path_check=True)), points,
+            translation, rotation)
 
 
 def viewing_path_check(problem, points, translation, rotation, pose, normal_moved=None):

@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsplan.constraints import TrajectoryData
+from vsplan.errors import VsplanError
 from vsplan.examples import fig1_scene, paper_dice
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
@@ -223,8 +224,8 @@ def test_the_simulator_gives_the_planner_the_dots_normals_with_the_model():
     np.testing.assert_allclose(view["normals"][5], Z)  # a dot of the face 4 on top of its die
     assert view["normals"][0][0] == pytest.approx(-np.cos(0.1))  # face 2, die turned by -0.1 rad
     result = plan(problem_from_dict(d))  # K_hat of eq. 38: dot 0 estimated beyond 70 deg at a = 0
-    assert result.certified, result.reason  # after a re-plan with the limits lowered mid-path
-    assert "viewing limits lowered mid-path" in result.reason
+    assert result.certified, result.reason  # the path check of the viewing angle is not asked for
+    assert not any(c["kind"] == "viewing_path" for c in result.checks)
     names = [c["name"] for c in result.checks if c["kind"] == "viewing"]
     assert float(names[0].split("margin to ")[1].split(" deg")[0]) > 73.0
     assert all(name.endswith("(margin to 70 deg)") for name in names[2:])
@@ -277,13 +278,15 @@ def test_tight_viewing_scenes_certified_by_default_keep_it_in_reality(seed):
 
 
 def test_plans_refused_by_the_viewing_check_verify_from_their_file(tmp_path):
-    """Fig. 2 (free camera, the dice's model) with the viewing limit at 62 deg: the robust plan
+    """Fig. 2 (free camera, the dice's model, `viewing_angle.path_check` on) with the viewing
+    limit at 62 deg: the robust plan
     falls short on its viewing-angle path check and no re-plan is certified, and its file
     verifies with no disagreement; at 70 deg (after a re-plan that lowers the limits mid-path)
     it is certified, carries the check and holds."""
     from vsplan.plan_verification import audit_plan_file
 
     d = scenario_problem("fig2_free_model")
+    d["viewing_angle"]["path_check"] = True
     for max_deg, certified in ((62.0, False), (70.0, True)):
         d["viewing_angle"]["max_deg"] = max_deg
         result = plan(problem_from_dict(d))
@@ -322,3 +325,16 @@ def test_the_model_rotations_error_is_within_its_bound(seed):
     desired = replace(problem, viewing_angle=replace(problem.viewing_angle, frame="desired"))
     flat = deviation_bounds(desired, lin, result.points_D, result.translation, result.rotation)
     assert not flat.normal_moved.any() and not flat.normal_spread.any()
+
+
+def test_the_viewing_path_check_is_asked_for_in_the_problem():
+    """`viewing_angle.path_check` (default false) turns the viewing_path check on; it round-trips
+    through the problem file and a non-boolean is refused in one line naming the key."""
+    d = scenario_problem("fig2_free_model")
+    assert not problem_from_dict(d).viewing_angle.path_check
+    d["viewing_angle"]["path_check"] = True
+    problem = problem_from_dict(d)
+    assert problem.viewing_angle.path_check and problem_from_dict(problem.to_dict()).viewing_angle.path_check
+    d["viewing_angle"]["path_check"] = "yes"
+    with pytest.raises(VsplanError, match="viewing_angle.path_check"):
+        problem_from_dict(d)

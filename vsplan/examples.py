@@ -397,7 +397,8 @@ def random_viewing_problem(seed: int, rng: np.random.Generator, max_deg: float =
     half = max(0.5 * np.degrees(np.arccos(np.clip(_unit(c0 - q) @ _unit(c1 - q), -1.0, 1.0))) for q in scene.points_W)
     max_deg = max(max_deg, float(np.ceil(half + room_deg + 1.0)))
     normals = np.array([_tilted_normal(q, c0, c1, rng.normal(size=3), max_deg - room_deg) for q in scene.points_W])
-    d["viewing_angle"] = {"max_deg": max_deg, "frame": "model", "normals": np.round(normals, 12).tolist()}
+    d["viewing_angle"] = {"max_deg": max_deg, "frame": "model", "normals": np.round(normals, 12).tolist(),
+                          "path_check": True}
     return d, scene, normals
 
 

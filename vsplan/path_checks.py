@@ -110,7 +110,7 @@ def path_checks(problem: Problem, uncertainty: Uncertainty, bounds: DeviationBou
         checks = _checks_at_scale(problem, bounds, a, x, targets)
         if bounds.has_joint:
             checks += _depth_checks(problem, bounds, a, x[:, 0], R[:, :, 2], targets)
-        if bounds.has_joint and normals is not None:
+        if bounds.has_joint and normals is not None and problem.viewing_angle.path_check:
             checks += _viewing_checks(problem.viewing_angle.max_deg, bounds, a, x[:, 0], targets, normals)
         for check in checks:
             kept = worst.setdefault((check.kind, check.index), check)

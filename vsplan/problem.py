@@ -21,7 +21,7 @@ import yaml
 
 from vsplan.errors import VsplanError
 from vsplan.fileformat import (
-    check_format, check_keys, choice, excerpt, integer, mapping, number, numbers, read_mapping,
+    boolean, check_format, check_keys, choice, excerpt, integer, mapping, number, numbers, read_mapping,
     sequence, string, unit_vector, write_text,
 )
 from vsplan.planner_options import PlannerOptions, check_planner, planner_options
@@ -55,6 +55,9 @@ class ViewingAngle:
         max_deg: largest angle between a point's surface normal and its line of sight, degrees.
         normals: (n, 3) unit normals, NaN rows for points without one.
         frame: "model" (the frame of `model_points`) or "desired" (F_des).
+        path_check: whether the robust modes also check the real run's angle with the path
+            deviation (vsplan.path_checks, "viewing_path") and re-plan when it falls short
+            (default false: the limit is certified for the estimate; docs/method.md says why).
         lowering_deg: the planner's own mid-path lowering of every limit, degrees (a re-plan's
             widening, vsplan.planner.allowance; not part of the problem file).
     """
@@ -62,6 +65,7 @@ class ViewingAngle:
     max_deg: float
     normals: np.ndarray
     frame: str
+    path_check: bool = False
     lowering_deg: float = 0.0
 
 
@@ -118,6 +122,8 @@ class Problem:
             v = self.viewing_angle
             d["viewing_angle"] = {"max_deg": v.max_deg, "frame": v.frame,
                                   "normals": [None if np.isnan(q).any() else q.tolist() for q in v.normals]}
+            if v.path_check:
+                d["viewing_angle"]["path_check"] = True
         return d
 
 
@@ -312,7 +318,7 @@ def _viewing_angle(value: Any, p: Problem) -> ViewingAngle | None:
     """`viewing_angle`: max_deg in (0, 90), one unit normal (or null) per point, frame."""
     if value is None:
         return None
-    e = check_keys(mapping(value, "viewing_angle"), "viewing_angle", {"max_deg", "normals", "frame"},
+    e = check_keys(mapping(value, "viewing_angle"), "viewing_angle", {"max_deg", "normals", "frame", "path_check"},
                    {"max_deg", "normals", "frame"})
     max_deg = number(e["max_deg"], "viewing_angle.max_deg", 0.0, 90.0, positive=True)
     if max_deg >= 90.0:
@@ -330,7 +336,7 @@ def _viewing_angle(value: Any, p: Problem) -> ViewingAngle | None:
             normals[i] = unit_vector(row, f"viewing_angle.normals[{i}]", UNIT_DIRECTION_TOL)
     if np.isnan(normals).all():
         raise VsplanError("'viewing_angle.normals' has no normal (every row is null)")
-    return ViewingAngle(max_deg, normals, frame)
+    return ViewingAngle(max_deg, normals, frame, boolean(e.get("path_check", False), "viewing_angle.path_check"))
 
 
 def _halfspace(value: Any, k: int) -> Halfspace:
