@@ -6,9 +6,10 @@ Usage:
 Runs the shipped scenarios end to end (simulate()) and times the whole-arm check of the arm
 scenarios (vsplan.sim.arm_check: the planned path alone, and with the real path of robust plans,
 vsplan.sim.real_path) against their runs' total wall time, and the pieces of the rendered loop:
-one RenderEngineVtk frame at 640x480 and at the coarse resolution the arm loop renders while
-the reference moves (camera.render_scale of the scenario, 448x336 by default), dot extraction on
-the whole image and in the tracker's window around the dots, one differential-IK step. Prints the machine
+one RenderEngineVtk frame at 640x480 and of the tracker's window only (camera.window_image,
+around fig2's desired dots), dot extraction on the whole image and in the window, one
+differential-IK step. With --whole-frames the arm scenarios run a second time rendering whole
+frames (camera.render_window: false), for the comparison. Prints the machine
 (cores, load average at the start and at the end, Drake and Python versions), a Markdown table
 with the loop's milliseconds per frame and real-time factor, and the per-piece costs; the numbers
 recorded in docs/simulation.md come from this script. Timings depend on the load: record the
@@ -23,6 +24,8 @@ import os
 import platform
 import tempfile
 import time
+
+import yaml
 from importlib import metadata
 
 import numpy as np
@@ -32,7 +35,7 @@ from vsplan.planner import plan as plan_trajectory
 from vsplan.problem import problem_from_dict
 from vsplan.sim.arm import CAMERA_FRAME, make_arm_plant, solve_camera_ik
 from vsplan.sim.real_path import real_path_model
-from vsplan.sim.scenario import load_scenario, make_station_config, resolve
+from vsplan.sim.scenario import load_scenario, make_station_config, resolve, shipped_scenarios
 from vsplan.sim.simulation import check_arm_run, make_problem, simulate
 from vsplan.sim.teach import ArmTeacher
 from vsplan.sim.station import MakeServoingStation
@@ -43,17 +46,24 @@ SCENARIOS = ("fig2", "rotation_09pi_arm", "approach_25x_arm", "fig2_free", "rota
              "rotation_09pi_ibvs")
 
 
-def time_scenarios(repeat: int) -> list[dict]:
-    """simulate() on each scenario; the loop's wall time excludes teaching and planning."""
+def time_scenarios(repeat: int, whole_frames: bool = False) -> list[dict]:
+    """simulate() on each scenario; the loop's wall time excludes teaching and planning. With
+    `whole_frames` the arm scenarios only, rendering whole frames (camera.render_window false)."""
     rows = []
     for name in SCENARIOS:
+        scenario = yaml.safe_load(open(shipped_scenarios()[name]))
+        if whole_frames:
+            if scenario.get("robot", {}).get("mode") != "arm":
+                continue
+            scenario["camera"] = {**scenario.get("camera", {}), "render_window": False}
         best = None
         for _ in range(repeat):
             with tempfile.TemporaryDirectory() as out:
-                summary = simulate(name, out)
+                summary = simulate(scenario, out)
             if best is None or summary["wall_time_s"] < best["wall_time_s"]:
                 best = summary
-        rows.append({"scenario": name, "mode": best["mode"], "sim_time_s": best["sim_time_s"],
+        rows.append({"scenario": name + (" (whole frames)" if whole_frames else ""),
+                     "mode": best["mode"], "sim_time_s": best["sim_time_s"],
                      "frames": best["frames"], "wall_time_s": best["wall_time_s"],
                      "ms_per_frame": 1e3 * best["wall_time_s"] / best["frames"],
                      "real_time_factor": best["sim_time_s"] / best["wall_time_s"],
@@ -68,7 +78,7 @@ def time_arm_checks(rows: list[dict], repeat: int) -> list[dict]:
     the real path too for robust plans with an error model, its model recomputed), with its
     share of the scenario's total wall time in `rows` (time_scenarios)."""
     out = []
-    for row in (row for row in rows if row["mode"] == "arm"):
+    for row in (row for row in rows if row["mode"] == "arm" and "(" not in row["scenario"]):
         r = resolve(load_scenario(row["scenario"]))
         station = make_station_config(r)
         seed = np.array(r.spec.robot.q_seed, float) if r.spec.robot.q_seed else None
@@ -94,8 +104,9 @@ def time_arm_checks(rows: list[dict], repeat: int) -> list[dict]:
 
 
 def time_pieces(frames: int = 60) -> dict:
-    """Median per-frame costs of rendering (full and coarse), dot extraction (whole image and the
-    tracker's window) and one differential-IK step (ms), at poses near fig2's desired one."""
+    """Median per-frame costs of rendering (the whole image and the tracker's window only), dot
+    extraction (whole image and window) and one differential-IK step (ms), at poses near fig2's
+    desired one."""
     r = resolve(load_scenario("fig2"))
     config = make_station_config(r)
     arm_plant = make_arm_plant(config.arm.X_WBase())
@@ -104,21 +115,22 @@ def time_pieces(frames: int = 60) -> dict:
     context = station.CreateDefaultContext()
     plant = station.GetSubsystemByName("plant")
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    full = station.GetOutputPort("camera.full_color_image")
-    coarse = station.GetOutputPort("camera.color_image")   # coarse before fine_from_s (t = 0)
+    full = station.GetOutputPort("camera.color_image")
+    part = station.GetOutputPort("camera.window_image")
     plant.SetPositions(plant_context, q)
     X_WC = station.GetOutputPort("camera.X_WC").Eval(context)
     expected = project(r.K, X_WC.rotation().matrix(), X_WC.translation(), r.points_W)[0]
     window = window_around(expected, GATE_PX + BlobParams().kernel_px)
-    times = {key: [] for key in ("render", "render_coarse", "extract", "extract_window")}
-    for port in (full, coarse):
+    station.GetInputPort("camera.window").FixValue(context, np.array(window))
+    times = {key: [] for key in ("render", "render_window", "extract", "extract_window")}
+    for port in (full, part):
         port.Eval(context)                                   # the first render starts the engine
     for k in range(frames):
         plant.SetPositions(plant_context, q + 1e-4 * np.sin(k) * np.ones(6))
         t0 = time.perf_counter()
         rgb = full.Eval(context).data
         t1 = time.perf_counter()
-        coarse.Eval(context)
+        part.Eval(context)
         t2 = time.perf_counter()
         dark_blob_centroids(rgb)
         t3 = time.perf_counter()
@@ -133,7 +145,7 @@ def time_pieces(frames: int = 60) -> dict:
         command.joint_velocities(q, np.array([0.0, 0.1, 0.0, 0.05, 0.0, 0.02]))
         times["diff_ik"].append(time.perf_counter() - t0)
     pieces = {f"{key}_ms": 1e3 * float(np.median(value)) for key, value in times.items()}
-    pieces["coarse_size"] = list(coarse.Eval(context).data.shape[1::-1])
+    pieces["window_size"] = list(part.Eval(context).data.shape[1::-1])
     return pieces
 
 
@@ -154,11 +166,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=1, help="runs per scenario (best is kept)")
     parser.add_argument("--json", help="also write the results to this JSON file")
+    parser.add_argument("--whole-frames", action="store_true",
+                        help="also run the arm scenarios rendering whole frames")
     args = parser.parse_args()
     start = machine()
     print(f"machine at the start: {describe(start)}")
     pieces = time_pieces()
     rows = time_scenarios(args.repeat)
+    if args.whole_frames:
+        rows += time_scenarios(args.repeat, whole_frames=True)
     checks = time_arm_checks(rows, max(args.repeat, 3))
     end = machine()
     print(f"machine at the end:   {describe(end)}")
@@ -177,9 +193,9 @@ def main() -> None:
         print(f"| {row['scenario']} | {row['real_path_scales'] or 'no'} | {row['planned_path_s']:.3f} | "
               f"{row['arm_check_s']:.3f} | {100 * row['share_of_run']:.1f} % | {row['ok']} |")
     print()
-    width, height = pieces["coarse_size"]
+    width, height = pieces["window_size"]
     print(f"per frame: render {pieces['render_ms']:.1f} ms at 640x480, "
-          f"{pieces['render_coarse_ms']:.1f} ms at {width}x{height}; dot extraction "
+          f"{pieces['render_window_ms']:.1f} ms of the {width}x{height} window; dot extraction "
           f"{pieces['extract_ms']:.1f} ms (whole image), {pieces['extract_window_ms']:.1f} ms "
           f"(tracker's window); one differential-IK step {pieces['diff_ik_ms']:.2f} ms")
     if args.json:

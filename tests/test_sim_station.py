@@ -35,12 +35,11 @@ def _station():
     return scene, config, station, context, make_arm_plant(config.arm.X_WBase())
 
 
-def _render_at(X_WC, port="camera.full_color_image", time_s=0.0):
+def _render_at(X_WC, port="camera.color_image"):
     scene, config, station, context, arm_plant = _station()
     q = solve_camera_ik(arm_plant, X_WC)
     plant = station.GetSubsystemByName("plant")
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
-    context.SetTime(time_s)
     X_true = station.GetOutputPort("camera.X_WC").Eval(context)
     image = station.GetOutputPort(port).Eval(context)
     return X_true, np.array(image.data, copy=True)
@@ -58,18 +57,37 @@ def test_rendered_dot_centroids_match_analytic_projection(which):
     assert np.max(np.linalg.norm(features - expected, axis=1)) < 0.5
 
 
-def test_the_tracked_image_is_coarse_while_the_reference_moves_then_fine():
-    scene, config, *_ = _station()
-    assert (config.render_scale, config.fine_from_s) == (0.7, 8.0)   # the scenario's defaults
-    for time_s, shape in ((0.0, (336, 448, 4)), (7.99, (336, 448, 4)), (8.0, (480, 640, 4))):
-        X_true, rgb = _render_at(scene.X_WC_initial, "camera.color_image", time_s)
-        assert rgb.shape == shape
-        # Measured in the nominal 640 x 480 image's pixels whatever the rendered size.
-        expected = scene.image_points(X_true)
-        blobs = dark_blob_centroids(rgb, image_size=config.image_size)
-        features, found = label_blobs(blobs, expected, gate_px=5.0)
-        assert found.all()
-        assert np.max(np.linalg.norm(features - expected, axis=1)) < (0.6 if time_s < 8 else 0.5)
+@pytest.mark.parametrize("which", ["desired", "initial"])
+def test_the_window_image_is_the_whole_image_inside_the_window(which):
+    """camera.window_image renders only the window (with the principal point) at full
+    resolution: its pixels are the whole image's there, but for a few edge pixels the rasterizer
+    rounds the other way (a shift of the viewport by whole pixels is not exact in floating
+    point), and its dots' centroids are the whole image's within 0.1 px."""
+    from vsplan.systems.features import BlobParams, GATE_PX, window_around
+
+    scene, config, station, context, arm_plant = _station()
+    X_WC = scene.X_WC_desired if which == "desired" else scene.X_WC_initial
+    plant = station.GetSubsystemByName("plant")
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), solve_camera_ik(arm_plant, X_WC))
+    X_true = station.GetOutputPort("camera.X_WC").Eval(context)
+    expected = scene.image_points(X_true)
+    window = window_around(expected, GATE_PX + BlobParams().kernel_px)
+    station.GetInputPort("camera.window").FixValue(context, np.array(window))
+    whole = station.GetOutputPort("camera.color_image").Eval(context).data
+    part = station.GetOutputPort("camera.window_image").Eval(context).data
+    u0, v0 = station.GetOutputPort("camera.window_origin").Eval(context).astype(int)
+    assert (u0, v0) == (int(np.floor(window[0])), int(np.floor(window[1])))
+    assert part.shape[:2] == (int(np.ceil(window[3])) - v0, int(np.ceil(window[2])) - u0)
+    assert part.shape[0] * part.shape[1] < 0.5 * whole.shape[0] * whole.shape[1]
+    same = whole[v0:v0 + part.shape[0], u0:u0 + part.shape[1]] == part
+    assert np.mean(same.all(axis=2)) > 0.999
+    from_part = dark_blob_centroids(part, window_px=window, origin_px=(u0, v0))
+    from_whole = dark_blob_centroids(whole, window_px=window)
+    assert from_part.shape == from_whole.shape and len(from_part) >= len(expected)
+    assert np.max(np.abs(np.sort(from_part, axis=0) - np.sort(from_whole, axis=0))) < 0.1
+    features, found = label_blobs(from_part, expected, gate_px=5.0)
+    assert found.all()
+    assert np.max(np.linalg.norm(features - expected, axis=1)) < 0.5
 
 
 @settings(max_examples=8, deadline=None)
@@ -207,7 +225,7 @@ def test_disc_markers_do_not_z_fight_with_the_table():
     plant = station.GetSubsystemByName("plant")
     q = solve_camera_ik(make_arm_plant(config.arm.X_WBase()), r.X_WC_desired)
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
-    rgb = station.GetOutputPort("camera.full_color_image").Eval(context).data[..., :3]
+    rgb = station.GetOutputPort("camera.color_image").Eval(context).data[..., :3]
     X = station.GetOutputPort("camera.X_WC").Eval(context)
     centers, depth = project(r.K, X.rotation().matrix(), X.translation(), r.points_W)
     v, u = np.mgrid[0:480, 0:640] + 0.5
@@ -216,20 +234,3 @@ def test_disc_markers_do_not_z_fight_with_the_table():
                        (v - cv) / (r.K[1, 1] * r.spec.target.disc_radius / z))
         ring = rgb[(rho > 1.4) & (rho < 2.2)]
         assert len(ring) > 100 and ring.min() >= 225
-
-
-def test_coarse_then_fine_image_switches_at_its_time_and_lists_its_ports():
-    from pydrake.common.value import AbstractValue
-    from pydrake.systems.sensors import ImageRgba8U
-
-    from vsplan.systems import CoarseThenFineImage
-
-    switch = CoarseThenFineImage((640, 480), switch_time_s=2.0)
-    doc = CoarseThenFineImage.__doc__
-    assert "- coarse_image\n        - fine_image\n" in doc and "- color_image\n" in doc
-    context = switch.CreateDefaultContext()
-    switch.GetInputPort("coarse_image").FixValue(context, AbstractValue.Make(ImageRgba8U(448, 336)))
-    switch.GetInputPort("fine_image").FixValue(context, AbstractValue.Make(ImageRgba8U(640, 480)))
-    for time_s, width in ((0.0, 448), (1.999, 448), (2.0, 640), (5.0, 640)):
-        context.SetTime(time_s)
-        assert switch.GetOutputPort("color_image").Eval(context).width() == width

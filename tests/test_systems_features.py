@@ -91,7 +91,7 @@ def test_tracker_follows_dots_and_signals_a_lost_one():
     def frame(points):
         image = ImageRgba8U(640, 480)
         image.mutable_data[:] = _draw(points)
-        tracker.get_input_port().FixValue(context, AbstractValue.Make(image))
+        tracker.GetInputPort("color_image").FixValue(context, AbstractValue.Make(image))
         tracker.CalcForcedDiscreteVariableUpdate(context, values)
         context.SetDiscreteState(values)
 
@@ -143,7 +143,7 @@ def test_a_swap_of_two_dots_is_inconsistent_with_the_motion_of_the_others():
 def _tracker_frame(tracker, context, points):
     image = ImageRgba8U(640, 480)
     image.mutable_data[:] = _draw(points)
-    tracker.get_input_port().FixValue(context, AbstractValue.Make(image))
+    tracker.GetInputPort("color_image").FixValue(context, AbstractValue.Make(image))
     values = context.get_mutable_discrete_state()
     tracker.CalcForcedDiscreteVariableUpdate(context, values)
     context.SetDiscreteState(values)
@@ -174,14 +174,20 @@ def test_tracker_refuses_a_swap_and_reacquires_the_dots():
                                   [1, 1, 0, 0, 0, 0, 0, 0, 0])
 
 
-def test_centroids_of_a_coarse_render_are_in_nominal_pixels():
-    # The same view rendered at 0.6 of 640 x 480 (intrinsics scaled): u' = 0.6 u, v' = 0.6 v.
-    centers = np.array([[100.5, 80.25], [320.0, 240.0], [533.3, 401.7]])
-    coarse = _draw(0.6 * centers, radius_px=0.6 * 8.0, size=(384, 288))
-    found = dark_blob_centroids(coarse, image_size=(640, 480))
-    features, ok = associate_optimal(centers, found, gate_px=3.0)
-    assert ok.all()
-    assert np.max(np.linalg.norm(features - centers, axis=1)) < 0.25
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 69), st.integers(0, 69), st.integers(0, 30), st.integers(0, 30))
+def test_a_part_of_the_image_gives_the_whole_image_centroids(left, top, right, bottom):
+    """A crop holding the window, with its origin, finds the same blobs at the same centroids
+    (in the whole image's pixels) as the whole image: WindowedColorCamera's contract."""
+    centers = np.array([[100.0, 100.0], [140.5, 110.25], [500.0, 400.0]])
+    image = _draw(centers)
+    window = window_around(centers[:2], 30.0)                # (70, 70, 170.5, 140.25)
+    x0, y0 = left, top                                       # the crop starts at or before it
+    part = image[y0:171 + bottom, x0:171 + right]
+    whole = dark_blob_centroids(image, window_px=window)
+    found = dark_blob_centroids(part, window_px=window, origin_px=(x0, y0))
+    np.testing.assert_array_equal(found, whole)
+    np.testing.assert_allclose(found, centers[:2], atol=0.15)
 
 
 def test_only_the_window_around_the_predictions_is_searched():
@@ -191,10 +197,6 @@ def test_only_the_window_around_the_predictions_is_searched():
     assert window == (70.0, 70.0, 170.0, 140.0)
     found = dark_blob_centroids(image, window_px=window)
     np.testing.assert_allclose(found, centers[:2], atol=0.15)   # the third dot is outside
-    # In a coarse render the window is in nominal pixels too.
-    coarse = _draw(0.5 * centers, radius_px=3.0, size=(320, 240))
-    found = dark_blob_centroids(coarse, image_size=(640, 480), window_px=window)
-    np.testing.assert_allclose(found, centers[:2], atol=0.3)
 
 
 def test_a_lost_dot_is_not_reacquired_on_another_blob():
@@ -235,13 +237,65 @@ def test_tracker_follows_a_2_5x_approach_with_a_roll():
         radius = 3.0 * (1.0 + 1.5 * k / 40)
         image = ImageRgba8U(640, 480)
         image.mutable_data[:] = _draw(frame(k), radius)
-        tracker.get_input_port().FixValue(context, AbstractValue.Make(image))
+        tracker.GetInputPort("color_image").FixValue(context, AbstractValue.Make(image))
         values = context.get_mutable_discrete_state()
         tracker.CalcForcedDiscreteVariableUpdate(context, values)
         context.SetDiscreteState(values)
         got = tracker.GetOutputPort("features").Eval(context).reshape(-1, 2)
         assert np.max(np.linalg.norm(got - frame(k), axis=1)) < 0.2, k
     np.testing.assert_array_equal(tracker.GetOutputPort("ever_lost").Eval(context), np.zeros(6))
+
+
+def test_a_tracker_fed_only_its_search_window_tracks_as_on_whole_images():
+    """Two trackers follow the same 2.5x approach: one sees whole images, the other only the
+    part render_bounds gives for its `search_window` (what WindowedColorCamera renders), with
+    its origin. Their features agree exactly in every frame; the window is the prediction's
+    window_around, grown by the gate and the black-hat kernel."""
+    from vsplan.systems.window_camera import render_bounds
+
+    board = np.array([[-30, -22], [30, -22], [30, 22], [-30, 22], [0, 0], [15, -10]], float)
+
+    def frame(k):
+        return (1.0 + 1.5 * k / 40) * board + [330.0 + 2.0 * k, 235.0 - k]
+
+    trackers = [DotFeatureTracker(frame(0), (640, 480), period_s=0.1) for _ in range(2)]
+    contexts = [t.CreateDefaultContext() for t in trackers]
+    trackers[1].set_features(contexts[1], frame(0), previous_px=frame(0) - [2.0, -1.0])
+    window = trackers[1].GetOutputPort("search_window").Eval(contexts[1])
+    np.testing.assert_allclose(window, window_around(frame(0) + [2.0, -1.0], 25.0 + 41))
+    trackers[0].set_features(contexts[0], frame(0), previous_px=frame(0) - [2.0, -1.0])
+    for k in range(1, 41):
+        image = _draw(frame(k), 3.0 * (1.0 + 1.5 * k / 40))
+        x0, y0, x1, y1 = render_bounds(trackers[1].GetOutputPort("search_window").Eval(contexts[1]),
+                                       (640, 480), np.array([320.0, 240.0]))
+        assert (x1 - x0) * (y1 - y0) < 0.6 * 640 * 480
+        for tracker, context, data, origin in ((trackers[0], contexts[0], image, None),
+                                               (trackers[1], contexts[1], image[y0:y1, x0:x1], (x0, y0))):
+            rendered = ImageRgba8U(data.shape[1], data.shape[0])
+            rendered.mutable_data[:] = data
+            tracker.GetInputPort("color_image").FixValue(context, AbstractValue.Make(rendered))
+            if origin is not None:
+                tracker.GetInputPort("image_origin").FixValue(context, np.array(origin, float))
+            values = context.get_mutable_discrete_state()
+            tracker.CalcForcedDiscreteVariableUpdate(context, values)
+            context.SetDiscreteState(values)
+        whole, part = (t.GetOutputPort("features").Eval(c) for t, c in zip(trackers, contexts))
+        np.testing.assert_array_equal(part, whole)
+        assert np.max(np.abs(part.reshape(-1, 2) - frame(k))) < 0.2, k
+
+
+def test_render_bounds_hold_the_window_and_the_principal_point():
+    from vsplan.systems.window_camera import render_bounds
+
+    # A window around the center: its pixels, floor and ceiling.
+    assert render_bounds(np.array([100.2, 50.7, 400.5, 300.0]), (640, 480), [320.0, 240.0]) == (100, 50, 401, 300)
+    # Clipped to the image.
+    assert render_bounds(np.array([-30.0, -5.0, 700.0, 600.0]), (640, 480), [320.0, 240.0]) == (0, 0, 640, 480)
+    # A window left of and above the principal point is grown to hold it strictly inside.
+    assert render_bounds(np.array([10.0, 20.0, 100.0, 90.0]), (640, 480), [320.0, 240.0]) == (10, 20, 321, 241)
+    assert render_bounds(np.array([330.0, 250.0, 400.0, 300.0]), (640, 480), [320.5, 240.5]) == (320, 240, 400, 300)
+    # Nothing of the window in the image: from the principal point to the nearest corner.
+    assert render_bounds(np.array([700.0, 500.0, 800.0, 600.0]), (640, 480), [320.0, 240.0]) == (319, 239, 640, 480)
 
 
 def test_a_ring_or_a_dark_colored_disc_is_not_a_dot():

@@ -4,6 +4,7 @@ import re
 
 import numpy as np
 import pytest
+from pydrake.geometry import FrameId
 from pydrake.math import RigidTransform
 
 from vsplan.examples import K_PAPER
@@ -15,6 +16,7 @@ from vsplan.systems.controller import ImageTrackingController
 from vsplan.systems.features import DotFeatureTracker
 from vsplan.systems.free_camera import FreeFlyingCamera, PinholeFeatureSensor
 from vsplan.systems.reference import FixedImageGoal, PlannedReference
+from vsplan.systems.window_camera import WindowedColorCamera
 
 
 def _documented(doc: str, kind: str) -> list[str]:
@@ -31,6 +33,8 @@ def _systems():
                                        np.zeros(6))
     yield FreeFlyingCamera(RigidTransform())
     yield PinholeFeatureSensor(np.ones((4, 3)), K_PAPER, (640, 480))
+    yield WindowedColorCamera("renderer", FrameId.get_new_id(), RigidTransform(), K_PAPER,
+                              (640, 480), (0.01, 10.0))
 
 
 @pytest.mark.parametrize("system", list(_systems()), ids=lambda s: type(s).__name__)

@@ -214,7 +214,6 @@ def _check_values(s: Scenario) -> None:
           f"(expected {', '.join(VIEWING_SETTINGS)})")),
         (s.duration_s > 0, "'duration_s' must be positive"),
         (s.camera.frame_rate_hz > 0, "'camera.frame_rate_hz' must be positive"),
-        (0 < s.camera.render_scale <= 1, "'camera.render_scale' must be in (0, 1]"),
         (s.camera.noise_px >= 0, "'camera.noise_px' must be non-negative"),
         (s.camera.measurement_noise_px >= 0, "'camera.measurement_noise_px' must be non-negative"),
         (s.controller.gain > 0, "'controller.gain' must be positive"),
@@ -241,5 +240,4 @@ def make_station_config(r: ResolvedScenario) -> StationConfig:
     radius = target.disc_radius if target else DOT_RADIUS_M
     discs = [Disc(tuple(c), normal, radius) for c in r.discs_W]
     return StationConfig(K=r.K, image_size=r.image_size, arm=arm, dice=r.dice, discs=discs,
-                         obstacles_W=r.obstacles_W, render_scale=r.spec.camera.render_scale,
-                         fine_from_s=r.spec.controller.tracking_time_s)
+                         obstacles_W=r.obstacles_W)

@@ -255,8 +255,14 @@ def MakeFreeCameraServoLoop(points_W: np.ndarray, K: np.ndarray, image_size: tup
 
 def MakeArmServoLoop(config: StationConfig, q0: np.ndarray, initial_features_px: np.ndarray,
                      trajectory: ImageTrajectory, K_hat: np.ndarray, gains: ControllerGains,
-                     timing: LoopTiming, gate_px: float = GATE_PX) -> ServoLoop:
+                     timing: LoopTiming, gate_px: float = GATE_PX,
+                     render_window: bool = True) -> ServoLoop:
     """The rendered arm loop: station, dot tracker, controller, differential IK.
+
+    .. code-block:: text
+
+        features.search_window --> station.camera.window
+        station.camera.window_image, camera.window_origin --> features (DotFeatureTracker)
 
     Args:
         config: the station (arm, scene, true K).
@@ -267,12 +273,20 @@ def MakeArmServoLoop(config: StationConfig, q0: np.ndarray, initial_features_px:
         gains: controller gains.
         timing: frame rate, timing law, differential-IK period.
         gate_px: association gate of the tracker, pixels.
+        render_window: the tracker sees only its search window (camera.window_image, the same
+            pixels, fewer rendered); false: the whole image (camera.color_image).
     """
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", MakeServoingStation(config))
     tracker = builder.AddNamedSystem("features", DotFeatureTracker(
         initial_features_px, config.image_size, 1.0 / timing.frame_rate_hz, gate_px))
-    builder.Connect(station.GetOutputPort("camera.color_image"), tracker.GetInputPort("color_image"))
+    if render_window:
+        builder.Connect(tracker.GetOutputPort("search_window"), station.GetInputPort("camera.window"))
+        builder.Connect(station.GetOutputPort("camera.window_image"), tracker.GetInputPort("color_image"))
+        builder.Connect(station.GetOutputPort("camera.window_origin"),
+                        tracker.GetInputPort("image_origin"))
+    else:
+        builder.Connect(station.GetOutputPort("camera.color_image"), tracker.GetInputPort("color_image"))
     servo = AddPlannedServoLoop(builder, trajectory, tracker.GetOutputPort("features"),
                                 tracker.GetOutputPort("valid"), K_hat, gains,
                                 timing.tracking_time_s, timing.diff_ik_period_s)

@@ -288,7 +288,8 @@ def _run(r: ResolvedScenario, station: StationConfig | None, initial: TaughtView
                                        target_normals(r))
         return run_servo_loop(loop, spec.duration_s, initial.features_px)
     loop = MakeArmServoLoop(station, initial.q, initial.features_px, trajectory, plan.K_hat,
-                            _gains(r), timing, spec.controller.gate_px)
+                            _gains(r), timing, spec.controller.gate_px,
+                            spec.camera.render_window)
     return run_servo_loop(loop, spec.duration_s, initial.features_px, initial.q)
 
 

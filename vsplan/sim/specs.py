@@ -36,9 +36,6 @@ from vsplan.systems.controller import ControllerGains
 from vsplan.systems.features import GATE_PX
 
 FORMAT = 1
-#: Default resolution of the arm's rendered images while the reference moves, as a fraction of
-#: the image size (half the pixels; docs/simulation.md "Performance").
-RENDER_SCALE = 0.7
 #: Distance below which a look-at's position and target (or its up and view directions) are
 #: taken as coincident (parallel), meters.
 DEGENERATE_M = 1e-9
@@ -131,9 +128,9 @@ class CameraSpec:
         measurement_noise_px: per-frame uniform noise of the free camera's features, pixels.
         frame_rate_hz: camera frames per second.
         seed: seed of all noise.
-        render_scale: arm mode: until controller.tracking_time_s the camera renders at this
-            fraction of image_size, with the intrinsics scaled to match, then at image_size;
-            features are in image_size pixels throughout (StationConfig.fine_from_s).
+        render_window: arm mode: the tracker's camera renders only the window it searches
+            (WindowedColorCamera: the same pixels, fewer of them; docs/simulation.md
+            "Performance"); false: every frame whole.
         K_hat_uncertainty: what the planner is told of K_hat's error, the problem's
             `calibration_uncertainty` ({focal_rel, principal_px}; empty: none).
     """
@@ -145,7 +142,7 @@ class CameraSpec:
     measurement_noise_px: float = 0.0
     frame_rate_hz: float = LoopTiming.frame_rate_hz
     seed: int = 0
-    render_scale: float = RENDER_SCALE
+    render_window: bool = True
     K_hat_uncertainty: dict = field(default_factory=dict)
 
 

@@ -18,23 +18,23 @@ from pydrake.geometry import (
     Cylinder,
     DepthRange,
     DepthRenderCamera,
+    FrameId,
     LightParameter,
     MakeRenderEngineVtk,
     RenderCameraCore,
     RenderEngineVtkParams,
-    SceneGraph,
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController
-from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from vsplan.errors import VsplanError
 from vsplan.examples import DIE_SIDE_M, DOT_RADIUS_M, IMAGE_SIZE, Die, Sphere as SphereObstacle
 from vsplan.sim.arm import CAMERA_FRAME, ArmConfig, add_arm, make_arm_plant
-from vsplan.systems.image_switch import CoarseThenFineImage
+from vsplan.systems.window_camera import WindowedColorCamera
 
 #: Name of the RenderEngineVtk instance registered with SceneGraph.
 RENDERER = "vsplan_vtk"
@@ -86,12 +86,6 @@ class StationConfig:
         obstacles_W: sphere obstacles (rendered, light red).
         table: whether to draw the table (a box whose top is z = 0).
         clipping_m: (near, far) clipping planes of the camera, meters.
-        render_scale: resolution of the coarse camera, as a fraction of `image_size` (in
-            (0, 1]), with the intrinsics scaled to match (make_camera_sensor); features are
-            measured in the nominal image's pixels whatever it is (dark_blob_centroids).
-        fine_from_s: `camera.color_image` comes from the coarse camera before this time and
-            from the full-resolution one from then on, seconds (CoarseThenFineImage); 0 (or
-            render_scale 1): always the full resolution.
     """
 
     K: np.ndarray
@@ -102,8 +96,6 @@ class StationConfig:
     obstacles_W: list[SphereObstacle] = field(default_factory=list)
     table: bool = True
     clipping_m: tuple[float, float] = (0.01, 10.0)
-    render_scale: float = 1.0
-    fine_from_s: float = 0.0
 
 
 def _frame_with_z(origin: np.ndarray, z_axis: np.ndarray) -> RigidTransform:
@@ -198,30 +190,23 @@ def make_render_params() -> RenderEngineVtkParams:
     ])
 
 
-def rendered_size(image_size: tuple[int, int], render_scale: float) -> tuple[int, int]:
-    """(width, height) of the rendered image: `image_size` times `render_scale`, rounded."""
-    return tuple(max(1, int(round(render_scale * n))) for n in image_size)
-
-
 def make_camera_sensor(plant: MultibodyPlant, K: np.ndarray, image_size: tuple[int, int],
-                       clipping_m: tuple[float, float], render_scale: float = 1.0) -> RgbdSensor:
-    """An RgbdSensor on the arm's camera frame C with intrinsics K (pixels) at `image_size`.
-
-    With render_scale < 1 it renders rendered_size(image_size, render_scale) pixels with K's
-    rows scaled by the same per-axis factors s = rendered / nominal (u' = s_u u, v' = s_v v in
-    Drake's pixel convention): the same view, fewer pixels (the render's cost is about
-    proportional to them).
-    """
-    width, height = rendered_size(image_size, render_scale)
-    s_u, s_v = width / image_size[0], height / image_size[1]
-    info = CameraInfo(width=width, height=height, focal_x=s_u * K[0, 0], focal_y=s_v * K[1, 1],
-                      center_x=s_u * K[0, 2], center_y=s_v * K[1, 2])
+                       clipping_m: tuple[float, float]) -> RgbdSensor:
+    """An RgbdSensor on the arm's camera frame C with intrinsics K (pixels) at `image_size`."""
+    width, height = image_size
+    info = CameraInfo(width=width, height=height, focal_x=K[0, 0], focal_y=K[1, 1],
+                      center_x=K[0, 2], center_y=K[1, 2])
     core = RenderCameraCore(RENDERER, info, ClippingRange(*clipping_m), RigidTransform())
-    frame_C = plant.GetFrameByName(CAMERA_FRAME)
-    X_BC = frame_C.GetFixedPoseInBodyFrame()
-    return RgbdSensor(plant.GetBodyFrameIdOrThrow(frame_C.body().index()), X_BC,
-                      ColorRenderCamera(core, False),
+    parent, X_BC = camera_mount(plant)
+    return RgbdSensor(parent, X_BC, ColorRenderCamera(core, False),
                       DepthRenderCamera(core, DepthRange(clipping_m[0], clipping_m[1])))
+
+
+def camera_mount(plant: MultibodyPlant) -> tuple[FrameId, RigidTransform]:
+    """The geometry frame of the body carrying the camera frame C, and X_BC."""
+    frame_C = plant.GetFrameByName(CAMERA_FRAME)
+    return (plant.GetBodyFrameIdOrThrow(frame_C.body().index()),
+            frame_C.GetFixedPoseInBodyFrame())
 
 
 def MakeServoingStation(config: StationConfig) -> Diagram:
@@ -232,10 +217,12 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
         name: ServoingStation
         input_ports:
         - arm.desired_state
+        - camera.window
         output_ports:
         - arm.state
         - camera.color_image
-        - camera.full_color_image
+        - camera.window_image
+        - camera.window_origin
         - query_object
         - camera.X_WC
 
@@ -243,16 +230,20 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
         arm.desired_state: (12,) desired joint positions (rad) and velocities (rad/s) of the
             joint-level controller (an InverseDynamicsController with gravity compensation).
         arm.state: (12,) measured joint positions and velocities.
-        camera.color_image: ImageRgba8U rendered by RenderEngineVtk with the true K, what the
-            tracker sees: before fine_from_s at render_scale times image_size
-            (make_camera_sensor), then at image_size.
-        camera.full_color_image: the same view at image_size (teaching by showing).
+        camera.window: (4,) (u_min, v_min, u_max, v_max), pixels: the part of the image
+            camera.window_image renders (a DotFeatureTracker's search_window).
+        camera.color_image: ImageRgba8U at image_size rendered by RenderEngineVtk with the true
+            K (teaching by showing; the tracker of `render_window: false` scenarios).
+        camera.window_image: the same camera's pixels inside camera.window only (held with the
+            principal point; WindowedColorCamera), what the tracker sees: a frame costs about
+            in proportion to its pixels.
+        camera.window_origin: (2,) pixel of the whole image at camera.window_image's first.
         camera.X_WC: RigidTransform, the true camera pose in W: the RgbdSensor's
             body_pose_in_world (its sensor frame is camera_link).
         query_object: SceneGraph's QueryObject.
 
-    Subsystems are named "plant", "scene_graph", "arm_controller", "camera" and, with a coarse
-    camera, "camera_coarse" and "image_switch".
+    Subsystems are named "plant", "scene_graph", "arm_controller", "camera" and
+    "window_camera"; a port that is not evaluated renders nothing.
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.arm.time_step)
@@ -272,29 +263,18 @@ def MakeServoingStation(config: StationConfig) -> Diagram:
     camera = builder.AddNamedSystem("camera", make_camera_sensor(
         plant, config.K, config.image_size, config.clipping_m))
     builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
-    builder.ExportOutput(_tracking_image(builder, plant, scene_graph, camera, config),
-                         "camera.color_image")
-    builder.ExportOutput(camera.color_image_output_port(), "camera.full_color_image")
+    builder.ExportOutput(camera.color_image_output_port(), "camera.color_image")
+    window = builder.AddNamedSystem("window_camera", WindowedColorCamera(
+        RENDERER, *camera_mount(plant), config.K, config.image_size, config.clipping_m))
+    builder.Connect(scene_graph.get_query_output_port(), window.GetInputPort("query_object"))
+    builder.ExportInput(window.GetInputPort("window"), "camera.window")
+    builder.ExportOutput(window.GetOutputPort("color_image"), "camera.window_image")
+    builder.ExportOutput(window.GetOutputPort("origin"), "camera.window_origin")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.X_WC")
     diagram = builder.Build()
     diagram.set_name("ServoingStation")
     return diagram
-
-
-def _tracking_image(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph,
-                    camera: RgbdSensor, config: StationConfig) -> OutputPort:
-    """The image the tracker sees: the full camera's, or coarse-then-fine (CoarseThenFineImage)."""
-    if config.render_scale >= 1.0 or config.fine_from_s <= 0.0:
-        return camera.color_image_output_port()
-    coarse = builder.AddNamedSystem("camera_coarse", make_camera_sensor(
-        plant, config.K, config.image_size, config.clipping_m, config.render_scale))
-    builder.Connect(scene_graph.get_query_output_port(), coarse.query_object_input_port())
-    switch = builder.AddNamedSystem("image_switch",
-                                    CoarseThenFineImage(config.image_size, config.fine_from_s))
-    builder.Connect(coarse.color_image_output_port(), switch.GetInputPort("coarse_image"))
-    builder.Connect(camera.color_image_output_port(), switch.GetInputPort("fine_image"))
-    return switch.GetOutputPort("color_image")
 
 
 def _make_controller(arm: ArmConfig) -> InverseDynamicsController:

@@ -57,7 +57,7 @@ def teach_free(points_W: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
 
 class ArmTeacher:
     """Brings the arm's camera to a pose, renders it at full resolution (the station's
-    camera.full_color_image) and extracts the labelled dot centroids."""
+    camera.color_image) and extracts the labelled dot centroids."""
 
     def __init__(self, config: StationConfig, points_W: np.ndarray, q_seed: np.ndarray | None = None):
         """Args: config: the station; points_W: (n, 3) true points (labels); q_seed: IK seed."""
@@ -79,10 +79,10 @@ class ArmTeacher:
                             what=f"{which} pose")
         self._plant.SetPositions(self._plant.GetMyMutableContextFromRoot(self._context), q)
         X_true = self._station.GetOutputPort("camera.X_WC").Eval(self._context)
-        rgb = self._station.GetOutputPort("camera.full_color_image").Eval(self._context).data
+        rgb = self._station.GetOutputPort("camera.color_image").Eval(self._context).data
         expected, _ = project(self._config.K, X_true.rotation().matrix(), X_true.translation(),
                               self._points_W)
-        blobs = dark_blob_centroids(rgb, image_size=self._config.image_size)
+        blobs = dark_blob_centroids(rgb)
         features, found = label_blobs(blobs, expected, LABEL_GATE_PX)
         _check_all_found(found, which)
         return TaughtView(features, X_true, q)

@@ -7,7 +7,7 @@ renderer draws it. OpenCV's centroids (pixel centers at integers) are shifted by
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -57,23 +57,6 @@ class BlobParams:
     min_fill: float = 0.4
     max_chroma: float = 20.0
 
-    def scaled(self, scale: float) -> BlobParams:
-        """The same detector for an image rendered at `scale` times the nominal resolution:
-        lengths times scale, areas times scale squared (kernel odd, at least 3 px; areas at
-        least 2 px)."""
-        if scale == 1.0:
-            return self
-        kernel = max(3, 2 * int(round(self.kernel_px * scale / 2)) + 1)
-        return replace(self, kernel_px=kernel,
-                       min_area_px=max(2, int(round(self.min_area_px * scale ** 2))),
-                       max_area_px=max(2, int(round(self.max_area_px * scale ** 2))))
-
-
-def render_scales(image_px: tuple[int, int], image_size: tuple[int, int]) -> np.ndarray:
-    """(2,) rendered pixels per nominal pixel along u and v: `image_px` (width, height) of a
-    rendered image over the camera's nominal `image_size` (width, height)."""
-    return np.asarray(image_px, float) / np.asarray(image_size, float)
-
 
 def window_around(points_px: np.ndarray, margin_px: float) -> tuple[float, float, float, float]:
     """(u_min, v_min, u_max, v_max): the bounding box of (n, 2) points grown by margin_px,
@@ -84,8 +67,8 @@ def window_around(points_px: np.ndarray, margin_px: float) -> tuple[float, float
 
 
 def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
-                        image_size: tuple[int, int] | None = None,
-                        window_px: tuple[float, float, float, float] | None = None) -> np.ndarray:
+                        window_px: tuple[float, float, float, float] | None = None,
+                        origin_px: tuple[int, int] = (0, 0)) -> np.ndarray:
     """Centroids of small dark blobs on a brighter background (the dice's dots).
 
     A blob is a dot when its area is within bounds, it fills enough of its bounding box, it is
@@ -93,26 +76,24 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
     the dark limb of a rendered sphere, or a crescent does not).
 
     Args:
-        rgb: (h, w, 3 or 4) uint8 color image.
-        params: detector parameters, in nominal pixels.
-        image_size: (width, height) of the camera's nominal image, pixels, or None for rgb's
-            own size. An image rendered at a lower resolution with intrinsics scaled by the same
-            factor (StationConfig.render_scale) is measured with the detector's sizes scaled to
-            it (BlobParams.scaled), and its centroids are returned in nominal pixels:
-            u = u_rendered / s_u exactly in Drake's pixel convention.
-        window_px: (u_min, v_min, u_max, v_max) in nominal pixels: only this part of the image
-            is searched (window_around the predicted features), or None for the whole image.
+        rgb: (h, w, 3 or 4) uint8 color image: the whole camera image, or the part of it whose
+            first pixel is the whole image's pixel `origin_px` (WindowedColorCamera).
+        params: detector parameters, pixels.
+        window_px: (u_min, v_min, u_max, v_max) in the whole image's pixels: only this part is
+            searched (window_around the predicted features), or None for all of `rgb`.
+        origin_px: (u, v), integers: the whole image's pixel at rgb's first pixel.
 
     Returns:
-        (m, 2) blob centroids (u, v) in nominal pixels, Drake's pixel convention, weighted by
-        darkness (the image moments of cv2.moments; their second moments reject elongated blobs).
+        (m, 2) blob centroids (u, v) in the whole image's pixels, Drake's pixel convention,
+        weighted by darkness (the image moments of cv2.moments; their second moments reject
+        elongated blobs). The same blobs and centroids whether `rgb` is the whole image or a
+        part holding the window.
     """
-    scales = render_scales((rgb.shape[1], rgb.shape[0]), image_size or (rgb.shape[1], rgb.shape[0]))
-    params = params.scaled(float(np.sqrt(scales[0] * scales[1])))
+    ox, oy = (int(c) for c in origin_px)
     x0, y0, x1, y1 = 0, 0, rgb.shape[1], rgb.shape[0]
     if window_px is not None:
-        x0, y0 = (max(0, int(np.floor(c * s))) for c, s in zip(window_px[:2], scales))
-        x1, y1 = (min(n, int(np.ceil(c * s))) for c, s, n in zip(window_px[2:], scales, (x1, y1)))
+        x0, y0 = max(0, int(np.floor(window_px[0])) - ox), max(0, int(np.floor(window_px[1])) - oy)
+        x1, y1 = min(x1, int(np.ceil(window_px[2])) - ox), min(y1, int(np.ceil(window_px[3])) - oy)
         if x1 <= x0 or y1 <= y0:
             return np.zeros((0, 2))
     code = cv2.COLOR_RGBA2GRAY if rgb.shape[2] == 4 else cv2.COLOR_RGB2GRAY
@@ -124,7 +105,7 @@ def dark_blob_centroids(rgb: np.ndarray, params: BlobParams = BlobParams(),
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     centroids = [c for k in range(1, count) if (c := _blob_centroid(
         darkness, crop, labels, stats[k], k, params)) is not None]
-    return (np.array(centroids, float).reshape(-1, 2) + [x0, y0]) / scales
+    return np.array(centroids, float).reshape(-1, 2) + [x0 + ox, y0 + oy]
 
 
 def _blob_centroid(darkness: np.ndarray, rgb: np.ndarray, labels: np.ndarray, stat: np.ndarray,
@@ -233,9 +214,11 @@ def label_blobs(candidates_px: np.ndarray, expected_px: np.ndarray,
 class DotFeatureTracker(LeafSystem):
     """Tracks n dark dots in a color image at a fixed frame rate.
 
-    Every `period` seconds the color image is read (this is when a connected RgbdSensor
-    renders), dark blobs are detected (dark_blob_centroids, in the window_around the predictions
-    grown by the gate and the detector's kernel: the rest of the image is not searched) and
+    Every `period` seconds the color image is read (this is when a connected RgbdSensor or
+    WindowedColorCamera renders), dark blobs are detected (dark_blob_centroids, in the
+    `search_window`: the window_around the predictions grown by the gate and the detector's
+    kernel; the rest of the image is not searched, so a WindowedColorCamera fed that window
+    needs to render nothing else) and
     associated to the tracked features optimally around a constant-velocity prediction, with a
     gate (associate_optimal). The associations, re-acquisitions included, are then checked for
     geometric consistency (inter_frame_motion): a feature
@@ -252,18 +235,25 @@ class DotFeatureTracker(LeafSystem):
         name: DotFeatureTracker
         input_ports:
         - color_image
+        - image_origin
         output_ports:
         - features
         - valid
         - num_lost
         - ever_lost
+        - search_window
 
     Ports:
-        color_image: ImageRgba8U.
+        color_image: ImageRgba8U: the whole camera image, or a part of it holding the
+            search window (WindowedColorCamera's color_image).
+        image_origin: (2,) the whole image's pixel (u, v) at color_image's first pixel
+            (WindowedColorCamera's origin); unconnected: (0, 0), a whole image.
         features: (2n,) tracked positions (u1, v1, u2, v2, ...), pixels.
         valid: (n,) 1.0 where feature i was found in the latest frame, else 0.0.
         num_lost: (1,) number of features not found in the latest frame.
         ever_lost: (n,) 1.0 for every feature that has been lost at least once (sticky).
+        search_window: (4,) (u_min, v_min, u_max, v_max), pixels: where the next frame's dots
+            are searched (from the state: the constant-velocity prediction).
     """
 
     def __init__(self, initial_features_px: np.ndarray, image_size: tuple[int, int],
@@ -273,8 +263,7 @@ class DotFeatureTracker(LeafSystem):
         """Args:
             initial_features_px: (n, 2) features of the first view, pixels (the taught initial
                 image), which fix the order of the features.
-            image_size: (width, height) of the camera's nominal image (the features' pixels);
-                the input image may be rendered at a lower resolution (dark_blob_centroids).
+            image_size: (width, height) of the camera's whole image (the features' pixels).
             period_s: frame period, seconds (first frame at t = 0).
             gate_px: association gate, pixels.
             blob_params: dot detector parameters.
@@ -288,7 +277,9 @@ class DotFeatureTracker(LeafSystem):
         self._consistency = float(consistency_px)
         self._blob = blob_params
         width, height = self._image_size = tuple(image_size)
-        self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U(width, height)))
+        self._image = self.DeclareAbstractInputPort(
+            "color_image", AbstractValue.Make(ImageRgba8U(width, height)))
+        self._origin = self.DeclareVectorInputPort("image_origin", 2)
         self._features = self.DeclareDiscreteState(p0.ravel())
         self._previous = self.DeclareDiscreteState(p0.ravel())
         self._valid = self.DeclareDiscreteState(np.ones(self._n))
@@ -300,6 +291,8 @@ class DotFeatureTracker(LeafSystem):
         self.DeclareVectorOutputPort("num_lost", 1, self._calc_num_lost,
                                      prerequisites_of_calc={self.xd_ticket()})
         self.DeclareStateOutputPort("ever_lost", self._ever_lost)
+        self.DeclareVectorOutputPort("search_window", 4, self._calc_search_window,
+                                     prerequisites_of_calc={self.xd_ticket()})
 
     @property
     def num_features(self) -> int:
@@ -317,14 +310,26 @@ class DotFeatureTracker(LeafSystem):
         context.SetDiscreteState(self._valid, np.ones(self._n))
         context.SetDiscreteState(self._ever_lost, np.zeros(self._n))
 
-    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+    def _prediction(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """(current, predicted) (n, 2) features, pixels: the state's features and their
+        constant-velocity prediction for the next frame (the valid ones; the others stay)."""
         current = context.get_discrete_state(self._features).value().reshape(-1, 2)
         previous = context.get_discrete_state(self._previous).value().reshape(-1, 2)
         valid = context.get_discrete_state(self._valid).value() > 0.5
-        predicted = current + np.where(valid[:, None], current - previous, 0.0)
-        image = self.get_input_port().Eval(context)
-        window = window_around(predicted, self._gate + self._blob.kernel_px)
-        blobs = dark_blob_centroids(image.data, self._blob, self._image_size, window)
+        return current, current + np.where(valid[:, None], current - previous, 0.0)
+
+    def _search_window(self, predicted: np.ndarray) -> tuple[float, float, float, float]:
+        return window_around(predicted, self._gate + self._blob.kernel_px)
+
+    def _calc_search_window(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(self._search_window(self._prediction(context)[1]))
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        current, predicted = self._prediction(context)
+        image = self._image.Eval(context)
+        origin = self._origin.Eval(context) if self._origin.HasValue(context) else (0, 0)
+        blobs = dark_blob_centroids(image.data, self._blob, self._search_window(predicted),
+                                    tuple(int(round(c)) for c in origin))
         features, found = associate_optimal(predicted, blobs, self._gate)
         motion, inconsistent = inter_frame_motion(current, features, found, self._consistency)
         found &= ~inconsistent
