@@ -60,6 +60,7 @@ def time_scenarios(repeat: int, whole_frames: bool = False) -> list[dict]:
         for _ in range(repeat):
             with tempfile.TemporaryDirectory() as out:
                 summary = simulate(scenario, out)
+                summary["feature_error_px"] = feature_error_px(np.load(f"{out}/log.npz"))
             if best is None or summary["wall_time_s"] < best["wall_time_s"]:
                 best = summary
         rows.append({"scenario": name + (" (whole frames)" if whole_frames else ""),
@@ -68,8 +69,44 @@ def time_scenarios(repeat: int, whole_frames: bool = False) -> list[dict]:
                      "ms_per_frame": 1e3 * best["wall_time_s"] / best["frames"],
                      "real_time_factor": best["sim_time_s"] / best["wall_time_s"],
                      "total_wall_time_s": best["total_wall_time_s"],
-                     "success": best["success"]})
+                     "success": best["success"], "feature_error_px": best["feature_error_px"]})
     return rows
+
+
+def feature_error_px(log) -> float:
+    """Largest distance of a tracked feature from its dot's true projection one frame earlier
+    (the tracker's latency), pixels, over the run's log."""
+    return float(np.max(np.linalg.norm(log["features_px"][1:] - log["points_px"][:-1], axis=2)))
+
+
+def window_fidelity(every: int = 6) -> dict:
+    """camera.window_image against camera.color_image along fig2's arm run, every `every`-th
+    frame, each with the tracker's window around the logged features: how many pixels differ
+    and how far the dots' centroids move (dark_blob_centroids in the window)."""
+    with tempfile.TemporaryDirectory() as out:
+        simulate("fig2", out)
+        log = np.load(f"{out}/log.npz")
+    station = MakeServoingStation(make_station_config(resolve(load_scenario("fig2"))))
+    context = station.CreateDefaultContext()
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    counts = {"frames": 0, "pixels": 0, "differing_pixels": 0, "max_centroid_shift_px": 0.0}
+    for q, features in zip(log["q"][::every], log["features_px"][::every]):
+        plant.SetPositions(plant_context, q)
+        window = window_around(features, GATE_PX + BlobParams().kernel_px)
+        station.GetInputPort("camera.window").FixValue(context, np.array(window))
+        whole = station.GetOutputPort("camera.color_image").Eval(context).data
+        part = station.GetOutputPort("camera.window_image").Eval(context).data
+        u0, v0 = station.GetOutputPort("camera.window_origin").Eval(context).astype(int)
+        same = whole[v0:v0 + part.shape[0], u0:u0 + part.shape[1]] == part
+        a = dark_blob_centroids(whole, window_px=window)
+        b = dark_blob_centroids(part, window_px=window, origin_px=(u0, v0))
+        shift = np.inf if a.shape != b.shape else float(np.max(np.abs(np.sort(a, 0) - np.sort(b, 0)), initial=0.0))
+        counts["frames"] += 1
+        counts["pixels"] += part.shape[0] * part.shape[1]
+        counts["differing_pixels"] += int(np.sum(~same.all(axis=2)))
+        counts["max_centroid_shift_px"] = max(counts["max_centroid_shift_px"], shift)
+    return counts
 
 
 def time_arm_checks(rows: list[dict], repeat: int) -> list[dict]:
@@ -172,6 +209,7 @@ def main() -> None:
     start = machine()
     print(f"machine at the start: {describe(start)}")
     pieces = time_pieces()
+    fidelity = window_fidelity()
     rows = time_scenarios(args.repeat)
     if args.whole_frames:
         rows += time_scenarios(args.repeat, whole_frames=True)
@@ -180,12 +218,13 @@ def main() -> None:
     print(f"machine at the end:   {describe(end)}")
     print()
     print("| scenario | mode | sim time (s) | frames | loop wall time (s) | ms per frame | "
-          "real-time factor | total wall (s) | success |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "real-time factor | total wall (s) | success | feature error (px) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         print(f"| {row['scenario']} | {row['mode']} | {row['sim_time_s']:.1f} | {row['frames']} | "
               f"{row['wall_time_s']:.2f} | {row['ms_per_frame']:.1f} | "
-              f"{row['real_time_factor']:.1f}x | {row['total_wall_time_s']:.2f} | {row['success']} |")
+              f"{row['real_time_factor']:.1f}x | {row['total_wall_time_s']:.2f} | {row['success']} | "
+              f"{row['feature_error_px']:.2f} |")
     print()
     print("| scenario | real path (scales) | planned path only (s) | arm check (s) | share of the run | passes |")
     print("|---|---|---|---|---|---|")
@@ -198,10 +237,14 @@ def main() -> None:
           f"{pieces['render_window_ms']:.1f} ms of the {width}x{height} window; dot extraction "
           f"{pieces['extract_ms']:.1f} ms (whole image), {pieces['extract_window_ms']:.1f} ms "
           f"(tracker's window); one differential-IK step {pieces['diff_ik_ms']:.2f} ms")
+    print(f"window against whole image along fig2's arm run ({fidelity['frames']} frames): "
+          f"{fidelity['differing_pixels']} of {fidelity['pixels']} pixels differ, dot centroids "
+          f"move by {fidelity['max_centroid_shift_px']:.3f} px at most")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine_start": start, "machine_end": end, "scenarios": rows,
-                       "arm_checks": checks, "pieces": pieces}, f, indent=2)
+                       "arm_checks": checks, "pieces": pieces, "window_fidelity": fidelity},
+                      f, indent=2)
 
 
 if __name__ == "__main__":
