@@ -24,11 +24,10 @@ import os
 import platform
 import tempfile
 import time
-
-import yaml
 from importlib import metadata
 
 import numpy as np
+import yaml
 
 from vsplan.geometry import project
 from vsplan.planner import plan as plan_trajectory
@@ -51,7 +50,8 @@ def time_scenarios(repeat: int, whole_frames: bool = False) -> list[dict]:
     `whole_frames` the arm scenarios only, rendering whole frames (camera.render_window false)."""
     rows = []
     for name in SCENARIOS:
-        scenario = yaml.safe_load(open(shipped_scenarios()[name]))
+        with open(shipped_scenarios()[name]) as f:
+            scenario = yaml.safe_load(f)
         if whole_frames:
             if scenario.get("robot", {}).get("mode") != "arm":
                 continue
@@ -64,6 +64,7 @@ def time_scenarios(repeat: int, whole_frames: bool = False) -> list[dict]:
             if best is None or summary["wall_time_s"] < best["wall_time_s"]:
                 best = summary
         rows.append({"scenario": name + (" (whole frames)" if whole_frames else ""),
+                     "whole_frames": whole_frames,
                      "mode": best["mode"], "sim_time_s": best["sim_time_s"],
                      "frames": best["frames"], "wall_time_s": best["wall_time_s"],
                      "ms_per_frame": 1e3 * best["wall_time_s"] / best["frames"],
@@ -115,7 +116,7 @@ def time_arm_checks(rows: list[dict], repeat: int) -> list[dict]:
     the real path too for robust plans with an error model, its model recomputed), with its
     share of the scenario's total wall time in `rows` (time_scenarios)."""
     out = []
-    for row in (row for row in rows if row["mode"] == "arm" and "(" not in row["scenario"]):
+    for row in (row for row in rows if row["mode"] == "arm" and not row["whole_frames"]):
         r = resolve(load_scenario(row["scenario"]))
         station = make_station_config(r)
         seed = np.array(r.spec.robot.q_seed, float) if r.spec.robot.q_seed else None

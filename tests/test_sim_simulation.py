@@ -98,6 +98,22 @@ def test_rendered_arm_follows_the_fig2_plan(tmp_path):
     assert np.max(error) < 1.0
 
 
+def test_whole_frames_and_the_search_window_track_alike(tmp_path):
+    """camera.render_window: false wires the tracker to the whole image (no origin: 0, 0); the
+    first two seconds of rotation_09pi_arm then track the features the windowed camera tracks, to
+    the rasterizer's rounding of a few edge pixels."""
+    logs = {}
+    for window in (True, False):
+        out = tmp_path / str(window)
+        simulate(_scenario("rotation_09pi_arm", camera__render_window=window, duration_s=2.0), out)
+        logs[window] = np.load(out / "log.npz")
+    assert len(logs[True]["features_px"]) == len(logs[False]["features_px"]) == 61
+    np.testing.assert_array_equal(logs[True]["valid"], logs[False]["valid"])
+    assert np.max(np.abs(logs[True]["features_px"] - logs[False]["features_px"])) < 0.1
+    moved = np.abs(logs[True]["features_px"][-1] - logs[True]["features_px"][0])
+    assert np.max(moved) > 5.0                                     # the dots did move
+
+
 def test_arm_without_camera_link_points_is_replanned_with_them(tmp_path):
     """Planning for the camera center alone: the housing would pass through the sphere. The arm
     check sees it on the joint path before anything moves, and the run is planned again with the

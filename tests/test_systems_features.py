@@ -284,6 +284,23 @@ def test_a_tracker_fed_only_its_search_window_tracks_as_on_whole_images():
         assert np.max(np.abs(part.reshape(-1, 2) - frame(k))) < 0.2, k
 
 
+def test_a_window_across_the_image_border_and_off_center_gives_the_whole_image_centroids():
+    """Dots in the top-left corner: the window leaves the image and lies far from the principal
+    point, so render_bounds clips it and grows it to the center; the part it gives still finds
+    the whole image's blobs at the same centroids."""
+    from vsplan.systems.window_camera import render_bounds
+
+    centers = np.array([[12.0, 9.5], [60.25, 30.0], [35.0, 70.75], [500.0, 400.0]])
+    image = _draw(centers, radius_px=4.0)
+    window = window_around(centers[:3], 66.0)
+    assert window[0] < 0 and window[1] < 0
+    x0, y0, x1, y1 = render_bounds(np.array(window), (640, 480), np.array([320.0, 240.0]))
+    assert (x0, y0, x1, y1) == (0, 0, 321, 241)
+    found = dark_blob_centroids(image[y0:y1, x0:x1], window_px=window, origin_px=(x0, y0))
+    np.testing.assert_array_equal(found, dark_blob_centroids(image, window_px=window))
+    np.testing.assert_allclose(np.sort(found, axis=0), np.sort(centers[:3], axis=0), atol=0.15)
+
+
 def test_render_bounds_hold_the_window_and_the_principal_point():
     from vsplan.systems.window_camera import render_bounds
 

@@ -121,7 +121,7 @@ def _blob_centroid(darkness: np.ndarray, rgb: np.ndarray, labels: np.ndarray, st
         return None  # dark but colored: an obstacle's shading, not a black dot
     mu = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
     # Second moments of the blob as unit pixels, not points (each adds 1/12 px^2 per axis): a
-    # dot seen obliquely at a coarse render is two pixels thin, and as points it looks a sliver.
+    # small dot seen obliquely is two pixels thin, and as points it looks a sliver.
     cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"] + np.eye(2) / 12.0
     eig = np.linalg.eigvalsh(cov)
     if eig[0] <= 0 or np.sqrt(eig[1] / eig[0]) > params.max_elongation:
@@ -218,7 +218,7 @@ class DotFeatureTracker(LeafSystem):
     WindowedColorCamera renders), dark blobs are detected (dark_blob_centroids, in the
     `search_window`: the window_around the predictions grown by the gate and the detector's
     kernel; the rest of the image is not searched, so a WindowedColorCamera fed that window
-    needs to render nothing else) and
+    renders only it, grown if need be to hold the principal point) and
     associated to the tracked features optimally around a constant-velocity prediction, with a
     gate (associate_optimal). The associations, re-acquisitions included, are then checked for
     geometric consistency (inter_frame_motion): a feature

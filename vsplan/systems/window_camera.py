@@ -2,11 +2,14 @@
 
 RenderEngineVtk renders through software OpenGL on a CPU-only machine, and a frame costs about
 in proportion to its pixels. A dot tracker reads only the window around its predicted dots
-(DotFeatureTracker's `search_window`), so this camera renders that window alone, at the full
-resolution: the same intrinsics with the principal point moved by the window's integer origin.
+(DotFeatureTracker's `search_window`), so this camera renders that window, grown if need be
+to hold the principal point (render_bounds; a window in a corner of the image costs more), at
+the full resolution: the same intrinsics with the principal point moved by the window's integer
+origin.
 The pixels are the whole image's there but for a few on the edges of shapes, which the
 rasterizer rounds the other way (the viewport's shift by whole pixels is not exact in floating
-point): 153 of 61 windows' pixels along fig2's arm run, moving the dot centroids by at most
+point): 153 of the 3,927,957 pixels of 61 windows along fig2's arm run, moving the dot
+centroids by at most
 0.08 px (docs/simulation.md, "Performance"; tests/test_sim_station.py).
 """
 
