@@ -341,3 +341,30 @@ def test_a_robust_plan_without_obstacles_passes_the_real_path_and_nominal_plans_
     nominal["planner"]["uncertainty"] = "nominal"
     assert real_path_model(plan(problem_from_dict(nominal)), nominal) is None
     assert real_path_model(robust, problem).scales == real.scales
+
+
+def test_a_trailing_link_in_a_sphere_tries_the_detour_sides_toward_the_base_first():
+    """Base at the origin of W, a sphere 0.5 m away along x and 0.3 m up, F_des turned 90 deg
+    about z (x_D = y_W, y_D = -x_W): the direction toward the base is mostly +y in F_des, so of
+    four sides about the line +y comes first for wrist 1 and -y last; a camera-rigid link, the
+    table and other failures keep the shortest-detour order."""
+    from vsplan.sim.arm_check import ArmCheck
+    from vsplan.sim.replan import ranked_sides, sphere_side_toward_base
+
+    model = ArmCollisionModel(RigidTransform(), [Sphere((0.5, 0.0, 0.3), 0.05)])
+    R_WD = RotationMatrix.MakeZRotation(np.pi / 2)          # x_D = y_W, y_D = -x_W
+    scene = Scene(model, RigidTransform(R_WD, [0.5, 0.0, 0.8]))
+    toward = sphere_side_toward_base(ArmCheck(False, "", "collision", 0.01, "wrist_1_link", 0), scene)
+    expected_D = R_WD.inverse().multiply(np.array([-0.5, 0.0, -0.3]) / np.hypot(0.5, 0.3))
+    np.testing.assert_allclose(toward, expected_D, atol=1e-12)
+    assert expected_D[1] > 0.8                                # mostly +y in F_des
+    sides = [np.array(v, float) for v in ([1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0])]
+    wrist = ArmCheck(False, "", "collision", -0.002, "wrist_1_link", 0)
+    assert [s.tolist() for s in ranked_sides(sides, wrist, scene)][:1] == [[0.0, 1.0, 0.0]]
+    assert [s.tolist() for s in ranked_sides(sides, wrist, scene)][-1] == [0.0, -1.0, 0.0]
+    natural_order = ranked_sides(sides, None, scene)          # nearest to the natural side first
+    for other in (ArmCheck(False, "", "collision", 0.01, "camera_link", 0),
+                  ArmCheck(False, "", "table", 0.01, "wrist_1_link", "table"),
+                  ArmCheck(False, "", "joint_limit")):
+        assert sphere_side_toward_base(other, scene) is None
+        assert [s.tolist() for s in ranked_sides(sides, other, scene)] == [s.tolist() for s in natural_order]

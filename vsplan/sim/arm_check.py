@@ -137,6 +137,10 @@ class ArmCollisionModel:
         X_WBase: pose of the arm's base in W.
         obstacles_W: sphere obstacles in W, meters.
         table: whether to add the table (a box whose top is z = 0).
+
+    Attributes:
+        X_WBase: the base pose given.
+        obstacle_centers_W: (3,) center of each sphere obstacle in W, meters.
     """
 
     def __init__(self, X_WBase: RigidTransform, obstacles_W: list[SphereObstacle],
@@ -144,6 +148,8 @@ class ArmCollisionModel:
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         add_arm(plant, X_WBase)
+        self.X_WBase = X_WBase
+        self.obstacle_centers_W = [np.asarray(s.center, float) for s in obstacles_W]
         self.link_of, self.body_of, fixed_height = {}, {}, []
         for k, (link, a, b, r) in enumerate(LINK_CAPSULES):
             a, b = np.asarray(a, float), np.asarray(b, float)

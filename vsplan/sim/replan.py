@@ -18,8 +18,9 @@ and planned again, a bounded number of times (REPLAN_ATTEMPTS), by what failed:
 * any other refusal (a link not rigid with the camera, a point seen too obliquely or hidden,
   sight_check): another detour side. A workspace half-space at one abscissa (side_halfspace)
   puts the camera center beyond the sphere on one of SIDES - 1 directions about the straight
-  line (the planner's own choice is the natural one), tried in the order of ranked_sides; each
-  replaces the previous one;
+  line (the planner's own choice is the natural one), tried in the order of ranked_sides (for a
+  link that trails the camera, the sides toward the arm's base first); each replaces the
+  previous one;
 * a plan that is not certified (first), or no side left (then): a translation degree one
   higher (a longer detour becomes possible).
 
@@ -128,15 +129,38 @@ def ranked_sides(sides: list[np.ndarray], check: ArmCheck | None, scene: Scene) 
     """The order in which detour sides are tried.
 
     A point seen too obliquely or hidden (check.point): the sides that move the camera most
-    along that point's surface normal first (the viewing angle falls fastest that way). Any
-    other refusal: the sides nearest to the natural one first (the shortest detours).
+    along that point's surface normal first (the viewing angle falls fastest that way). A link
+    that is not rigid with the camera in a sphere (the forearm or a wrist trailing the camera
+    through it): the sides toward the arm's base first, `sphere_side_toward_base` (the camera
+    then passes between the base and the sphere, and the links between the base and the camera
+    stay on the base's side). Any other refusal: the sides nearest to the natural one first
+    (the shortest detours).
     """
     if check is not None and check.point is not None and scene.sight is not None \
             and not np.isnan(scene.sight.normals_W[check.point]).any():
         normal = scene.X_WD.rotation().inverse().multiply(scene.sight.normals_W[check.point])
         return sorted(sides, key=lambda side: -float(np.dot(side, normal)))
+    toward_base = sphere_side_toward_base(check, scene)
+    if toward_base is not None:
+        return sorted(sides, key=lambda side: -float(np.dot(side, toward_base)))
     turn = np.arange(1, len(sides) + 1)
     return [sides[k] for k in np.argsort(np.minimum(turn, len(sides) + 1 - turn), kind="stable")]
+
+
+def sphere_side_toward_base(check: ArmCheck | None, scene: Scene) -> np.ndarray | None:
+    """The unit direction (F_des) from the center of the sphere a trailing link came too close
+    to toward the arm's base, or None when the refusal is not such a collision (no check, a
+    camera-rigid link, the table, another failure)."""
+    if check is None or check.failure not in ("collision", "collision_path"):
+        return None
+    link, obstacle, _ = check.offending()
+    if not isinstance(obstacle, int) or link in scene.model.camera_rigid_links():
+        return None
+    center_W = np.asarray(scene.model.obstacle_centers_W[obstacle], float)
+    away = scene.model.X_WBase.translation() - center_W
+    if np.linalg.norm(away) < 1e-9:
+        return None
+    return scene.X_WD.rotation().inverse().multiply(away / np.linalg.norm(away))
 
 
 def next_problem(problem: dict, plan, check: ArmCheck | None, scene: Scene, tried: set[str],
