@@ -273,8 +273,9 @@ def MakeArmServoLoop(config: StationConfig, q0: np.ndarray, initial_features_px:
         gains: controller gains.
         timing: frame rate, timing law, differential-IK period.
         gate_px: association gate of the tracker, pixels.
-        render_window: the tracker sees only its search window (camera.window_image, the same
-            pixels, fewer rendered); false: the whole image (camera.color_image).
+        render_window: the tracker sees only its search window (camera.window_image: the
+            whole image's pixels there but for a few rounded edges, far fewer rendered); false:
+            the whole image (camera.color_image).
     """
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", MakeServoingStation(config))
