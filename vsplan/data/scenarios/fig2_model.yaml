@@ -27,6 +27,7 @@ camera:
   K_hat: [[430, 0, 338], [0, 275, 250], [0, 0, 1]]
   noise_px: 1.0
   seed: 0
+  K_hat_uncertainty: {focal_rel: 0.1, principal_px: 20}   # what is known of K_hat's error (eq. 38 is within it): the plan's scale range holds the truth
 planner:
   translation_degree: 2
   obstacle_clearance: 0.02
