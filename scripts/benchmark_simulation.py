@@ -70,7 +70,9 @@ def time_scenarios(repeat: int, whole_frames: bool = False) -> list[dict]:
                      "ms_per_frame": 1e3 * best["wall_time_s"] / best["frames"],
                      "real_time_factor": best["sim_time_s"] / best["wall_time_s"],
                      "total_wall_time_s": best["total_wall_time_s"],
-                     "success": best["success"], "feature_error_px": best["feature_error_px"]})
+                     "success": best["success"], "feature_error_px": best["feature_error_px"],
+                     "final_translation_error_m": best["final_translation_error_m"],
+                     "final_rotation_error_deg": best["final_rotation_error_deg"]})
     return rows
 
 
@@ -219,13 +221,14 @@ def main() -> None:
     print(f"machine at the end:   {describe(end)}")
     print()
     print("| scenario | mode | sim time (s) | frames | loop wall time (s) | ms per frame | "
-          "real-time factor | total wall (s) | success | feature error (px) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "real-time factor | total wall (s) | success | feature error (px) | final error (mm, deg) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         print(f"| {row['scenario']} | {row['mode']} | {row['sim_time_s']:.1f} | {row['frames']} | "
               f"{row['wall_time_s']:.2f} | {row['ms_per_frame']:.1f} | "
               f"{row['real_time_factor']:.1f}x | {row['total_wall_time_s']:.2f} | {row['success']} | "
-              f"{row['feature_error_px']:.2f} |")
+              f"{row['feature_error_px']:.2f} | {1e3 * row['final_translation_error_m']:.3f}, "
+              f"{row['final_rotation_error_deg']:.4f} |")
     print()
     print("| scenario | real path (scales) | planned path only (s) | arm check (s) | share of the run | passes |")
     print("|---|---|---|---|---|---|")
