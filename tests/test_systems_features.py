@@ -334,3 +334,23 @@ def test_a_wrong_corner_is_not_blamed_on_the_opposite_one():
     wrong[2, 1] += 9.0
     _, bad = inter_frame_motion(board, wrong, np.ones(6, bool), tol_px=6.0)
     np.testing.assert_array_equal(np.flatnonzero(bad), [2])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(2, 1000), st.integers(2, 800), st.floats(0.01, 0.99), st.floats(0.01, 0.99),
+       st.floats(-500, 1500), st.floats(-500, 1500), st.floats(0, 900), st.floats(0, 900))
+def test_render_bounds_stay_in_the_image_hold_the_window_and_the_principal_point(
+        width, height, cx_frac, cy_frac, u_min, v_min, du, dv):
+    from vsplan.systems.window_camera import render_bounds
+
+    cx, cy = cx_frac * width, cy_frac * height
+    window = np.array([u_min, v_min, u_min + du, v_min + dv])
+    x0, y0, x1, y1 = render_bounds(window, (width, height), np.array([cx, cy]))
+    assert 0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height
+    assert x0 < cx < x1 and y0 < cy < y1                      # Drake's CameraInfo needs this
+    # Every pixel dark_blob_centroids reads of the window (clipped to the image) is rendered.
+    for low, high, start, stop, size in ((u_min, u_min + du, x0, x1, width),
+                                         (v_min, v_min + dv, y0, y1, height)):
+        first, last = max(0, int(np.floor(low))), min(size, int(np.ceil(high)))
+        if first < last:
+            assert start <= first and last <= stop
