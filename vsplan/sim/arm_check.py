@@ -161,15 +161,15 @@ class ArmCollisionModel:
             self.body_of[gid] = int(plant.GetBodyByName(link).index())
             if k in FIXED_HEIGHT_CAPSULES:
                 fixed_height.append(gid)
-        self.obstacle_of, self.obstacle_pose, table_set = {}, {}, GeometrySet()
+        self.obstacle_of, table_set = {}, GeometrySet()
         for i, s in enumerate(obstacles_W):
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(np.asarray(s.center)),
                                                   Sphere(s.radius), f"obstacle{i}", CoulombFriction())
-            self.obstacle_of[gid], self.obstacle_pose[gid] = i, (np.eye(3), np.asarray(s.center, float))
+            self.obstacle_of[gid] = i
         if table:
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.01]),
                                                   Box(3.0, 3.0, 0.02), TABLE, CoulombFriction())
-            self.obstacle_of[gid], self.obstacle_pose[gid] = TABLE, (np.eye(3), np.array([0.0, 0.0, -0.01]))
+            self.obstacle_of[gid] = TABLE
             table_set = GeometrySet(gid)
         plant.Finalize()
         arm_set = GeometrySet(list(self.link_of))
@@ -192,13 +192,13 @@ class ArmCollisionModel:
         #: the link bodies (LINK_CAPSULES' links), their extent (largest distance of their
         #: capsules from their origin, meters) and the joints that move them ((B, 6) bool)
         self.link_bodies = list(dict.fromkeys(int(plant.GetBodyByName(link).index()) for link, *_ in LINK_CAPSULES))
+        self.row_of = {b: k for k, b in enumerate(self.link_bodies)}
         self.extent = np.zeros(len(self.link_bodies))
         for link, a, b, r in LINK_CAPSULES:
-            k = self.link_bodies.index(int(plant.GetBodyByName(link).index()))
+            k = self.row_of[int(plant.GetBodyByName(link).index())]
             self.extent[k] = max(self.extent[k], max(np.linalg.norm(a), np.linalg.norm(b)) + r)
         affected = [{int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j.index()])} for j in self._joints]
         self.moved_by = np.array([[b in bodies for bodies in affected] for b in self.link_bodies])
-        self.row_of = {b: k for k, b in enumerate(self.link_bodies)}
         self.camera_body = int(self.frame_C.body().index())  # its frame is the camera frame C
 
     def distances(self, q: np.ndarray) -> list[tuple[str, int | str, float]]:
@@ -213,15 +213,14 @@ class ArmCollisionModel:
             out.append((link, other, float(pair.distance)))
         return out
 
-    def witnesses(self, q: np.ndarray | None, max_distance: float = np.inf
+    def witnesses(self, q: np.ndarray, max_distance: float = np.inf
                   ) -> list[tuple[str, int | str, float, int, np.ndarray, np.ndarray]]:
         """Every pair at q closer than max_distance with its witness: (link, obstacle index or
         "table", signed distance in meters, the link's body index, the witness point on the link
         in W, the unit normal in W from the obstacle toward the link, along which the distance
         grows). The link's witness is the obstacle's (fixed in W) plus distance times the
-        normal. q None: at the positions last set."""
-        if q is not None:
-            self.plant.SetPositions(self.plant_context, q)
+        normal."""
+        self.plant.SetPositions(self.plant_context, q)
         query = self.scene_graph.get_query_output_port().Eval(
             self.scene_graph.GetMyContextFromRoot(self.context))
         out = []
@@ -230,9 +229,8 @@ class ArmCollisionModel:
                 gid, other, p_O, n_W = pair.id_A, pair.id_B, pair.p_BCb, np.asarray(pair.nhat_BA_W)
             else:
                 gid, other, p_O, n_W = pair.id_B, pair.id_A, pair.p_ACa, -np.asarray(pair.nhat_BA_W)
-            R, t = self.obstacle_pose[other]
             out.append((self.link_of[gid], self.obstacle_of[other], float(pair.distance), self.body_of[gid],
-                        R @ p_O + t + pair.distance * n_W, n_W))
+                        query.GetPoseInWorld(other).multiply(p_O) + pair.distance * n_W, n_W))
         return out
 
     def joint_axes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -150,7 +150,7 @@ def pair_bounds(model, q: np.ndarray, abscissae: np.ndarray, bounds: DeviationBo
     block[:3, :3] = block[3:, 3:] = R_WD
     frames = [model.joint_axes(qk) for qk in q]
     axes_all, origins_all, bodies = (np.array([f[i] for f in frames]) for i in range(3))  # (N, 6|B, 3)
-    camera = bodies[:, model.link_bodies.index(model.camera_body)]
+    camera = bodies[:, model.row_of[model.camera_body]]
     J_cam = np.concatenate([np.swapaxes(axes_all, 1, 2),
                             np.swapaxes(np.cross(axes_all, camera[:, None] - origins_all), 1, 2)], axis=1)
     maps = np.linalg.solve(J_cam, np.broadcast_to(block, J_cam.shape))  # (N, 6 joints, 6)
