@@ -186,15 +186,19 @@ def viewing_polynomials(traj: TrajectoryData, problem: Problem, points_D: np.nda
         lowered = _lowering_profile(problem.viewing_angle.lowering_deg, np.linalg.norm(ends - q, axis=1).min())
         for j, h in enumerate(pyramid_faces(n, np.deg2rad(limit), ends - q)):
             offset, gain = halfspace_polynomial(traj, h, q, backoff)
-            width = max(offset.size, lowered.size)
-            rows.append((np.pad(offset, (0, width - offset.size)) - np.pad(lowered, (0, width - lowered.size)),
-                         np.pad(gain, ((0, width - gain.shape[0]), (0, 0)))))
+            rows.append((difference(offset, lowered), gain))
             labels.append(f"viewing angle of point {i} (face {j})")
     width = max([traj.C0.shape[0]] + [r[0].size for r in rows])
     offsets, gains = np.zeros((len(rows), width)), np.zeros((len(rows), width, traj.n_free))
     for k, (offset, gain) in enumerate(rows):
         offsets[k, :offset.size], gains[k, :gain.shape[0]] = offset, gain
     return PolynomialFamily(offsets, gains, labels, "viewing")
+
+
+def lowering_profile(a: float) -> float:
+    """The mid-path lowering's profile 4 a (1 - a) at abscissa a: 0 at the measured views, 1 half
+    way (_lowering_profile's polynomial, per unit of its scale)."""
+    return 4.0 * a * (1.0 - a)
 
 
 def _lowering_profile(lowering_deg: float, distance: float) -> np.ndarray:
@@ -207,7 +211,7 @@ def _lowering_profile(lowering_deg: float, distance: float) -> np.ndarray:
     if lowering_deg <= 0.0:
         return np.zeros(1)
     c = 4.0 * np.sin(np.deg2rad(lowering_deg)) * distance
-    return np.array([0.0, c, -c])
+    return np.array([0.0, c, -c])  # sin(lowering) rho lowering_profile(a)
 
 
 def _cone_rows(C: np.ndarray, q: np.ndarray, n: np.ndarray, theta: float, backoff: float) -> list:

@@ -358,7 +358,7 @@ class _TwoViewResiduals:
             tt = self.t0 + self.basis @ params[3:5]
             d = np.exp(np.minimum(np.maximum(params[5:5 + n], -LOG_DEPTH_MAX), LOG_DEPTH_MAX))
             X = self._rays.copy()
-            X[:, :2] += params[5 + n:].reshape(n, 2) + self.x_des - 1.0
+            X[:, :2] = self.x_des + params[5 + n:].reshape(n, 2)
             X *= d[:, None]
             self._key, self._state = key, (R, dR.reshape(9, 3).T, tt, tt / np.sqrt(tt @ tt), X)
         return self._state

@@ -30,7 +30,7 @@ from vsplan.polynomials import evaluate
 from vsplan.trajectory import line_decision_vector
 from vsplan.robust import with_allowance
 from vsplan.verification import Check, Verification, verify
-from vsplan.viewing import angle_deg, trajectory_ends, viewing_limits
+from vsplan.viewing import angle_deg, lowering_profile, trajectory_ends, viewing_limits
 
 #: Re-plans tried with the widened margins.
 ROUNDS = 3
@@ -239,7 +239,7 @@ def viewing_lowering(run: Planning, outcome: Outcome, failed: list[Check], lower
     asked = []
     for check in (c for c in failed if c.kind == "viewing_path" and c.index in limits):
         q, n, limit = limits[check.index]
-        profile = 4.0 * check.at * (1.0 - check.at)
+        profile = lowering_profile(check.at)
         slack = max(limit - lowering * profile - float(angle_deg(evaluate(C, check.at) - q, n)), 0.0)
         asked.append((slack + GROWTH * (check.required - check.value) + MIN_WIDENING_DEG) / max(profile, 1e-3))
     # at most down to 0 deg half way (the profile's peak)
