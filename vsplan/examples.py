@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from vsplan.geometry import look_at, project
+from vsplan.geometry import aligned_euler_parameters, look_at, project, rotation_from_euler_parameters
 from vsplan.scene_problem import add_view_noise, problem_from_views, scale_entry  # noqa: F401
 
 #: Side of each die, meters.
@@ -363,8 +363,6 @@ def end_depth(scene: Scene) -> float:
 def straight_line_depth(scene: Scene, samples: int = 101) -> float:
     """The smallest true depth of the scene's points from the straight line between its true
     views, the rotation's Euler parameters interpolated linearly (gamma = 1), meters."""
-    from vsplan.geometry import aligned_euler_parameters, rotation_from_euler_parameters
-
     X_ini = scene.X_DC_initial()
     xi_ini, xi_des = aligned_euler_parameters(X_ini.rotation().matrix(), np.eye(3))
     a = np.linspace(0.0, 1.0, samples)
@@ -409,11 +407,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def _tilted_normal(q: np.ndarray, c0: np.ndarray, c1: np.ndarray, side: np.ndarray, angle_deg: float) -> np.ndarray:
     """The unit bisector of the lines of sight q -> c0, q -> c1 turned toward `side` (its part
     perpendicular to the bisector) until the larger angle to the two lines is angle_deg."""
-    u0, u1 = (c - q for c in (c0, c1))
-    u0, u1 = u0 / np.linalg.norm(u0), u1 / np.linalg.norm(u1)
-    b = (u0 + u1) / np.linalg.norm(u0 + u1)
-    w = side - (side @ b) * b
-    w /= np.linalg.norm(w)
+    u0, u1 = _unit(c0 - q), _unit(c1 - q)
+    b = _unit(u0 + u1)
+    w = _unit(side - (side @ b) * b)
     tilts = np.radians(np.linspace(0.0, 89.0, 8901))
     n = np.cos(tilts)[:, None] * b + np.sin(tilts)[:, None] * w
     worst = np.degrees(np.arccos(np.clip(np.minimum(n @ u0, n @ u1), -1.0, 1.0)))
