@@ -2,17 +2,13 @@
 
 Every pose is (R, t) with x_ini = R x_des + t, ||t|| = 1, in the desired camera frame. The
 starts are every physically distinct solution the data suggest: all essential matrices of
-OpenCV's normalized eight-point and five-point RANSAC estimators (three thresholds; the
-five-point solver returns up to ten per sample), every homography decomposition, and, for the
-best refined poses, their bas-relief partners (the relief reflected about its median depth) and
-depth-stretched variants (relief x 0.5 and x 2, whole depth x 0.5 and x 2), posed by PnP.
-
-The starts are refined in two stages. All of them at once on the Sampson cost of their
-essential matrix (vsplan.estimation.epipolar: five pose unknowns, the points eliminated to first
-order); then every distinct Sampson minimum, in each of its four decompositions that keeps most
-points in front, by minimizing the pixel reprojection error of all points in both views (3n + 5
-unknowns). Refined poses that keep every point in front of both cameras are kept, the same
-minimum reached twice only once.
+OpenCV's normalized eight-point, five-point RANSAC (two thresholds) and LMedS estimators (the
+five-point solver returns up to ten per sample), each with its four decompositions (so the
+twisted-pair partner too), every homography decomposition, and, for the best refined poses,
+their bas-relief partners (the relief reflected about its median depth) and depth-stretched
+variants (relief x 0.5 and x 2, whole depth x 0.5 and x 2), posed by PnP. Each start is refined
+by minimizing the pixel reprojection error of all points in both views; refined poses that keep
+every point in front of both cameras are kept, the same minimum reached twice only once.
 """
 
 from __future__ import annotations
@@ -24,23 +20,13 @@ import numpy as np
 from scipy.optimize import leastsq
 
 from vsplan.estimation.bundle import BlockArrow, levenberg_marquardt
-from vsplan.estimation.epipolar import decompositions, refine_essential, same_essential
 
-#: Seed of OpenCV's random sampling (RANSAC), set before each call.
+#: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
 RANSAC_SEED = 0
-#: Thresholds of the five-point RANSAC consensus, normalized units (1, 4 and 10 px at a focal
-#: length of 1000 px). OpenCV's LMedS estimator was a fourth source until the Sampson stage:
-#: 13 ms of a 26 ms noisy nine-point estimate for no changed verdict on 590 problems
-#: (docs/benchmarks.md, "Two-stage refinement").
-RANSAC_THRESHOLDS = (1e-3, 4e-3, 1e-2)
 #: Refined poses closer than this (rotation and translation direction, degrees) and with depths
 #: within DUPLICATE_DEPTH (relative) are the same minimum.
 DUPLICATE_DEG = 0.05
 DUPLICATE_DEPTH = 1e-3
-#: Starts and Sampson minima with essential matrices this close (1 - |cosine| of the unit-norm
-#: matrices; 1e-12 is about 1e-4 deg, 1e-7 about 0.03 deg) are the same.
-SAME_START = 1e-12
-SAME_MINIMUM = 1e-7
 #: Eight-point estimate taken as the data's only essential matrix (essential_matrices): Sampson
 #: distance (normalized units: 1e-6 is 1e-3 px at a focal length of 1000) and the ratio of the
 #: eight-point system's ninth singular value to its eighth.
@@ -117,10 +103,6 @@ def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
                        lost: list[LostPoint] | None = None) -> list[Candidate]:
     """All distinct refined poses, best (smallest cost) first.
 
-    Every start is first refined on the Sampson cost (vsplan.estimation.epipolar, all at once);
-    each distinct essential matrix this reaches is then refined by bundle adjustment from those
-    of its four decompositions that put most points in front.
-
     Args:
         x_des, x_ini: (n, 2) normalized image coordinates K_hat^-1 p of both views.
         K: (3, 3) K_hat (its focal lengths turn normalized residuals into pixels).
@@ -133,42 +115,23 @@ def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
         starts += [(R, t, "essential") for R, t in essential_starts(x_des, x_ini)]
     if "homography" in sources and H_norm is not None:
         starts += [(R, t, "homography") for R, t in homography_starts(H_norm)]
-    f = np.array([K[0, 0], K[1, 1]])
-    minima: list[tuple[np.ndarray, np.ndarray, str]] = []
-    found = _adjust(_epipolar_minima(starts, x_des, x_ini, f, minima), x_des, x_ini, K, [], lost)
-    partners = [(R, t, "partner") for c in found[:PARTNER_SOURCES] for R, t in partner_starts(c, x_des, x_ini)]
-    _adjust(_epipolar_minima(partners, x_des, x_ini, f, minima), x_des, x_ini, K, found, lost)
+    found = _refine_all(starts, x_des, x_ini, K, [], lost)
+    for c in list(found[:PARTNER_SOURCES]):
+        _refine_all([(R, t, "partner") for R, t in partner_starts(c, x_des, x_ini)],
+                    x_des, x_ini, K, found, lost)
     return sorted(found, key=lambda c: c.cost)
 
 
-def _epipolar_minima(starts, x_des, x_ini, f, minima: list) -> list[tuple[np.ndarray, np.ndarray, str]]:
-    """The distinct Sampson minima reached from the starts (R, t, source) that are not in
-    `minima` already, lowest Sampson cost first; `minima` gains them."""
-    distinct: list[tuple[np.ndarray, np.ndarray, str]] = []
-    for R, t, source in starts:  # the four decompositions of one essential matrix: one start
-        if not any(same_essential(t, R, t2, R2, SAME_START) for R2, t2, _ in distinct):
-            distinct.append((R, t / np.linalg.norm(t), source))
-    if not distinct:
-        return []
-    R, t, cost = refine_essential(np.array([d[0] for d in distinct]), np.array([d[1] for d in distinct]),
-                                  x_des, x_ini, f)
-    new = []
-    for k in np.argsort(cost, kind="stable"):
-        if np.isfinite(cost[k]) and not any(same_essential(t[k], R[k], t2, R2, SAME_MINIMUM)
-                                            for R2, t2, _ in minima):
-            minima.append((R[k], t[k], distinct[k][2]))
-            new.append(minima[-1])
-    return new
-
-
-def _adjust(minima, x_des, x_ini, K, found: list[Candidate], lost: list[LostPoint] | None) -> list[Candidate]:
-    """`found` with the bundle adjustments of every decomposition of the Sampson minima."""
-    for R0, t0, source in minima:
-        for R, t in decompositions(R0, t0):
-            c = bundle_adjust(R, t, x_des, x_ini, K, source, known=found, lost=lost)
-            if c is not None and not any(_same_minimum(c, other) for other in found):
-                found.append(c)
-                found.sort(key=lambda c: c.cost)
+def _refine_all(starts, x_des, x_ini, K, found: list[Candidate], lost: list[LostPoint] | None) -> list[Candidate]:
+    tried: list[tuple[np.ndarray, np.ndarray]] = []
+    for R, t, source in starts:
+        if any(_same_pose(R, t, R2, t2, 1e-3) for R2, t2 in tried):
+            continue
+        tried.append((R, t))
+        c = bundle_adjust(R, t, x_des, x_ini, K, source, known=found, lost=lost)
+        if c is not None and not any(_same_minimum(c, other) for other in found):
+            found.append(c)
+        found.sort(key=lambda c: c.cost)
     return found
 
 
@@ -198,8 +161,8 @@ def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
 
 
 def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
-    """Essential matrices of the normalized eight-point estimate (n >= 8) and five-point RANSAC
-    (RANSAC_THRESHOLDS: 1, 4 and 10 px at a focal length of 1000 px), every solution of each.
+    """Essential matrices of the normalized eight-point estimate (n >= 8), five-point RANSAC
+    (thresholds 1, 4 and 10 px at unit focal length 1/1000) and LMedS, every solution of each.
 
     The widest consensus is for K_hat's error, not the noise: focal lengths 5 % off move the
     epipolar lines of widely separated views by pixels, and the tighter thresholds then keep a
@@ -222,9 +185,9 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             found.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
             if _unique_and_exact(found[0], x_des, x_ini):
                 return found
-    for threshold in RANSAC_THRESHOLDS:
+    for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.RANSAC, 1e-2), (cv2.LMEDS, 1e-3)):
         cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
-        E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=cv2.RANSAC, prob=0.999,
+        E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
                                     threshold=threshold, maxIters=1000)
         if E is None:
             continue
