@@ -5,6 +5,7 @@ recorded so that two versions of the estimator can be compared.
     python scripts/benchmark_estimation.py [--seeds 50] [--save verdicts.json]
     python scripts/benchmark_estimation.py --compare verdicts.json [--tol 1e-6]
     python scripts/benchmark_estimation.py --sweep [--seeds 150]
+    python scripts/benchmark_estimation.py --noisy-sweep [--seeds 40]
 
 Cases: `random_n` is vsplan.examples.random_scene(n, seed) noise-free (n = 5, 6, 9, 12);
 `random9_noise1` the same nine-point scenes with 1 px of noise; `fig1_noise1` is Fig. 1 with
@@ -24,6 +25,13 @@ estimate ambiguous and both fit to within 1e-6 px.
 scale; each estimate counted as right (rotation and translation direction within 0.1 deg of
 the truth, not ambiguous), ambiguous, wrong (neither: a wrong pose returned silently) or
 refused.
+
+--noisy-sweep is the same count on noisy random scenes (random_scene(n, seed, rotation_deg=60),
+no scale, `noise_px` stated as drawn), where a right estimate is within the ambiguity test's own
+tolerances of the truth (rotation 5 deg, translation direction 10 deg) and a wrong one is a
+non-ambiguous estimate beyond them: the silent failure the ambiguity test exists to prevent.
+The kinds range from nearly always pinned (9 points at 0.05 px) to nearly never (9 points at
+0.3 px).
 """
 
 from __future__ import annotations
@@ -37,6 +45,7 @@ import numpy as np
 
 from vsplan.errors import VsplanError
 from vsplan.estimation import estimate
+from vsplan.estimation.ambiguity import DIRECTION_DEG, ROTATION_DEG
 from vsplan.examples import K_HAT_PAPER, fig1_scene, random_scene
 from vsplan.problem import problem_from_dict
 
@@ -147,6 +156,42 @@ def sweep_outcome(scene) -> str:
     return "right" if right else "wrong"
 
 
+#: The noisy sweep's kinds: (number of points, noise_px).
+NOISY_KINDS = {"6 points, 0.02 px": (6, 0.02), "9 points, 0.05 px": (9, 0.05), "9 points, 0.3 px": (9, 0.3),
+               "12 points, 0.1 px": (12, 0.1), "20 points, 0.2 px": (20, 0.2), "30 points, 0.3 px": (30, 0.3)}
+#: Largest rotation and translation-direction error (degrees) of a right noisy estimate: the
+#: ambiguity test's tolerances (vsplan.estimation.ambiguity).
+NOISY_RIGHT_DEG = (ROTATION_DEG, DIRECTION_DEG)
+
+
+def noisy_outcome(n: int, noise_px: float, seed: int) -> str:
+    """"right", "ambiguous", "wrong" or "refused" of a noisy sweep problem (module docstring)."""
+    from dataclasses import replace
+    scene = replace(random_scene(n, seed, rotation_deg=60.0), scale_points=None)
+    d = scene.to_problem(noise_px=noise_px, seed=seed)
+    d["noise_px"] = noise_px
+    try:
+        est = estimate(problem_from_dict(d))
+    except VsplanError:
+        return "refused"
+    if est.ambiguity is not None:
+        return "ambiguous"
+    X = scene.X_DC_initial()
+    truth_R, truth_t = X.rotation().matrix(), X.translation() / np.linalg.norm(X.translation())
+    rotation = np.degrees(np.arccos(np.clip((np.trace(truth_R.T @ est.R_ini) - 1) / 2, -1, 1)))
+    direction = np.degrees(np.arccos(np.clip(est.t_ini @ truth_t / np.linalg.norm(est.t_ini), -1, 1)))
+    return "right" if rotation <= NOISY_RIGHT_DEG[0] and direction <= NOISY_RIGHT_DEG[1] else "wrong"
+
+
+def noisy_sweep(seeds: int) -> None:
+    """Prints the noisy sweep's counts per kind."""
+    outcomes = ("right", "ambiguous", "wrong", "refused")
+    print(f"{'scenes':18s}" + "".join(f"{o:>10s}" for o in outcomes))
+    for name, (n, noise_px) in NOISY_KINDS.items():
+        counts = [noisy_outcome(n, noise_px, seed) for seed in range(seeds)]
+        print(f"{name:18s}" + "".join(f"{counts.count(o):10d}" for o in outcomes))
+
+
 def sweep(seeds: int) -> None:
     """Prints the noise-free sweep's counts per scene kind."""
     outcomes = ("right", "ambiguous", "wrong", "refused")
@@ -164,10 +209,14 @@ def main() -> None:
     parser.add_argument("--compare", type=Path, help="compare the verdicts with this JSON file")
     parser.add_argument("--tol", type=float, default=1e-6)
     parser.add_argument("--sweep", action="store_true", help="the noise-free correctness sweep instead")
+    parser.add_argument("--noisy-sweep", action="store_true", help="the noisy ground-truth sweep instead")
     parser.add_argument("--cpu", action="store_true", help="time this process's CPU time, not wall time")
     args = parser.parse_args()
     if args.sweep:
         sweep(args.seeds)
+        return
+    if args.noisy_sweep:
+        noisy_sweep(args.seeds)
         return
     verdicts, times = run(args.seeds, tuple(args.cases), CLOCK["cpu" if args.cpu else "wall"])
     print(f"{'case':16s} {'median ms':>10s} {'p95 ms':>10s} {'ambiguous':>10s} {'refused':>8s}")
