@@ -285,6 +285,30 @@ def test_exact_views_need_only_the_eight_point_matrix():
     assert len(noisy) >= 4
 
 
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 10_000), st.integers(9, 16))
+def test_noise_free_data_with_a_unique_essential_matrix_refine_only_its_decompositions(seed, n):
+    """noise_px = 0 and a unique, exact essential matrix: one candidate, the same pose and points
+    as the full search, not ambiguous; noisy data stated as noise-free are not taken for exact."""
+    from dataclasses import replace
+    from vsplan.estimation.hypotheses import refined_candidates, unique_exact_essential
+    d = replace(random_scene(n, seed), scale_points=None).to_problem()
+    problem = problem_from_dict(d)
+    x_des, x_ini = normalized_views(problem)
+    assume(unique_exact_essential(x_des, x_ini) is not None)
+    K = problem.intrinsics
+    short = refined_candidates(x_des, x_ini, K, ("essential", "homography"), None, noise_free=True)
+    full = refined_candidates(x_des, x_ini, K, ("essential", "homography"), None)
+    assert len(short) == 1 and len(full) >= 1
+    np.testing.assert_allclose(short[0].R, full[0].R, atol=1e-9)
+    np.testing.assert_allclose(short[0].X, full[0].X, atol=1e-9)
+    est = estimate(problem)
+    assert est.candidates == 1 and est.ambiguity is None
+    noisy = problem_from_dict(dict(replace(random_scene(n, seed), scale_points=None).to_problem(noise_px=0.5, seed=seed),
+                                   noise_px=0.0))
+    assert unique_exact_essential(*normalized_views(noisy)) is None
+
+
 def test_refinement_stops_at_a_known_minimum():
     from vsplan.estimation.hypotheses import bundle_adjust
     scene = fig1_scene()

@@ -100,8 +100,15 @@ class LostPoint:
 
 def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
                        sources: tuple[str, ...], H_norm: np.ndarray | None,
-                       lost: list[LostPoint] | None = None) -> list[Candidate]:
+                       lost: list[LostPoint] | None = None, noise_free: bool = False) -> list[Candidate]:
     """All distinct refined poses, best (smallest cost) first.
+
+    With noise-free data (`noise_free`: the problem states noise_px = 0) whose essential matrix
+    is unique and fits every point to round-off (unique_exact_essential), only its four
+    decompositions are refined: the ambiguity test at zero noise rejects every pose that does not
+    fit to round-off too, and such a pose has an essential matrix in the eight-point system's
+    null space, which is one-dimensional, so it is one of those four (docs/method.md). When none
+    of them keeps every point in front, every start is refined as usual.
 
     Args:
         x_des, x_ini: (n, 2) normalized image coordinates K_hat^-1 p of both views.
@@ -109,7 +116,14 @@ def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
         sources: "essential" and/or "homography": which starts to use.
         H_norm: (3, 3) homography x_ini ~ H x_des in normalized coordinates, or None.
         lost: where the refinements that send a point to infinity are recorded, when given.
+        noise_free: whether the problem states noise-free points (noise_px = 0).
     """
+    if noise_free and "essential" in sources:
+        E = unique_exact_essential(x_des, x_ini)
+        found = [] if E is None else _refine_all([(R, t, "essential") for R, t in decompositions(E)],
+                                                 x_des, x_ini, K, [], lost)
+        if found:
+            return found
     starts = []
     if "essential" in sources:
         starts += [(R, t, "essential") for R, t in essential_starts(x_des, x_ini)]
@@ -153,11 +167,16 @@ def _near_minimum(R, t, depths, c: Candidate) -> bool:
 def essential_starts(x_des: np.ndarray, x_ini: np.ndarray):
     """(R, t) of every essential-matrix solution and each of its four decompositions."""
     for E in essential_matrices(x_des, x_ini):
-        R1, R2, t = cv2.decomposeEssentialMat(E)
-        t = t.ravel() / np.linalg.norm(t)
-        for R in (R1, R2):
-            for sign in (1.0, -1.0):
-                yield R, sign * t
+        yield from decompositions(E)
+
+
+def decompositions(E: np.ndarray):
+    """The four (R, t) of an essential matrix (OpenCV's decomposition; unit t)."""
+    R1, R2, t = cv2.decomposeEssentialMat(E)
+    t = t.ravel() / np.linalg.norm(t)
+    for R in (R1, R2):
+        for sign in (1.0, -1.0):
+            yield R, sign * t
 
 
 def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
@@ -179,11 +198,10 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
     """
     found = []
     if len(x_des) >= 8:
-        F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
-        if F is not None and F.shape == (3, 3) and np.all(np.isfinite(F)):
-            U, _, Vt = np.linalg.svd(F)
-            found.append(U @ np.diag([1.0, 1.0, 0.0]) @ Vt)
-            if _unique_and_exact(found[0], x_des, x_ini):
+        E = eight_point_essential(x_des, x_ini)
+        if E is not None:
+            found.append(E)
+            if _unique_and_exact(E, x_des, x_ini):
                 return found
     for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.RANSAC, 1e-2), (cv2.LMEDS, 1e-3)):
         cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
@@ -193,6 +211,24 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             continue
         found += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3) if np.all(np.isfinite(E[k:k + 3]))]
     return found
+
+
+def eight_point_essential(x_des: np.ndarray, x_ini: np.ndarray) -> np.ndarray | None:
+    """OpenCV's normalized eight-point estimate (n >= 8) projected onto the essential matrices
+    (singular values 1, 1, 0), or None."""
+    F, _ = cv2.findFundamentalMat(x_des, x_ini, cv2.FM_8POINT)
+    if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
+        return None
+    U, _, Vt = np.linalg.svd(F)
+    return U @ np.diag([1.0, 1.0, 0.0]) @ Vt
+
+
+def unique_exact_essential(x_des: np.ndarray, x_ini: np.ndarray) -> np.ndarray | None:
+    """The data's essential matrix when it is unique and exact (_unique_and_exact), else None."""
+    if len(x_des) < 9:
+        return None
+    E = eight_point_essential(x_des, x_ini)
+    return E if E is not None and _unique_and_exact(E, x_des, x_ini) else None
 
 
 def _unique_and_exact(E: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray) -> bool:

@@ -68,7 +68,7 @@ def estimate_two_view(problem: Problem) -> Estimate:
     H_norm = np.linalg.inv(K) @ H @ K if np.isfinite(h_rms) else None
     x_des, x_ini = m_des[:, :2] / m_des[:, 2:3], m_ini[:, :2] / m_ini[:, 2:3]
     lost: list[LostPoint] = []
-    found = refined_candidates(x_des, x_ini, K, sources, H_norm, lost)
+    found = refined_candidates(x_des, x_ini, K, sources, H_norm, lost, noise_free=problem.noise_px == 0)
     if not found:
         raise VsplanError(no_pose_reason(problem.noise_px, lost, n))
     best = found[0]
