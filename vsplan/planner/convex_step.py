@@ -30,7 +30,7 @@ COMFORT = 0.05
 
 
 def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarray,
-               objective=None, warm: list[np.ndarray] | None = None) -> Step:
+               objective=None, warm: list[np.ndarray] | None = None, verified: bool = True) -> Step:
     """One convex step, with an active set: every constraint gets a certificate.
 
     Members whose Bernstein coefficients are comfortably positive at the reference x_ref start
@@ -49,6 +49,9 @@ def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarra
             too, family by family where the family has as many members (a refinement's next
             step: the members that were active stay so, rather than all leaving at once and
             joining again after a program that ignored them).
+        verified: check the solution independently (run.check). A step whose solution only
+            aims the next one (never a plan) skips it: it then has no verification and is not
+            `certified`.
     """
     active = [~comfortable(fam, x_ref) for fam in families]
     for j, mask in enumerate((warm or [])[:len(families)]):
@@ -66,7 +69,7 @@ def solve_step(run: Planning, families: list[PolynomialFamily], x_ref: np.ndarra
     step.active = active
     step.certificates = {"sos": int(sum(m.sum() for m in active)),
                          "bernstein": int(sum((~m).sum() for m in active))}
-    step.verification = run.check(step.x)
+    step.verification = run.check(step.x) if verified else None
     return step
 
 

@@ -148,7 +148,7 @@ def refine(run: Planning, fixed: list[PolynomialFamily], normals: list[np.ndarra
     x_ref = np.zeros(run.family.n_free)
     points, sight = run.est.points_D, None
     if occluding(run.problem):  # the sight lines' planes are aimed at the camera's own detour
-        last = solve_step(run, fixed + obstacle_families(run, normals, breaks), x_ref)
+        last = solve_step(run, fixed + obstacle_families(run, normals, breaks), x_ref, verified=False)
         if last.status != "solved":
             return None, last
         x_ref, sight = last.x, initial_sight_lines(
