@@ -313,6 +313,17 @@ def offset_intrinsics(focal_x_rel: float, focal_y_rel: float, principal_x_px: fl
     return K
 
 
+#: The K_hat error box the random ground-truth problems declare (calibration_uncertainty): twice
+#: the error random_K_hat draws.
+RANDOM_K_HAT_BOX = {"focal_rel": 0.1, "principal_px": 20}
+
+
+def random_K_hat(rng: np.random.Generator) -> np.ndarray:
+    """K_PAPER with focal lengths off by U(-5 %, 5 %) each and the principal point by U(-10, 10)
+    px in x (drawn in that order): the K_hat of the random ground-truth problems."""
+    return offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
+
+
 def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01) -> tuple[dict, Scene]:
     """(problem dictionary, scene) of a random ground-truth check (scripts/check_random_scenes.py,
     tests/test_path_checks.py): `random_scene(12, 100 + seed)` with its points given as the model,
@@ -325,9 +336,9 @@ def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: floa
     off -= off @ (c1 - c0) / np.dot(c1 - c0, c1 - c0) * (c1 - c0)
     center = c0 + 0.55 * (c1 - c0) + 0.03 * off / np.linalg.norm(off)
     scene = replace(scene, model=True, obstacles_W=[Sphere(tuple(center), 0.04)], scale_points=None)
-    K = offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
+    K = random_K_hat(rng)
     d = scene.to_problem(1.0, K, seed)
-    d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    d["calibration_uncertainty"] = dict(RANDOM_K_HAT_BOX)
     d["planner"] = {"obstacle_clearance": clearance_m}
     return d, scene
 
@@ -346,9 +357,9 @@ def random_depth_problem(seed: int, rng: np.random.Generator, slack_m: float = 0
         scene = replace(random_scene(12, 200 + 100 * seed + k), model=True, scale_points=None)
         if end_depth(scene) >= end_ratio * straight_line_depth(scene):
             break
-    K = offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
+    K = random_K_hat(rng)
     d = scene.to_problem(1.0, K, seed)
-    d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    d["calibration_uncertainty"] = dict(RANDOM_K_HAT_BOX)
     d["planner"] = {"min_depth": float(straight_line_depth(scene) - slack_m)}
     return d, scene
 
@@ -388,9 +399,9 @@ def random_viewing_problem(seed: int, rng: np.random.Generator, max_deg: float =
     off -= off @ (c1 - c0) / np.dot(c1 - c0, c1 - c0) * (c1 - c0)
     center = 0.5 * (c0 + c1) + 0.01 * _unit(off)
     scene = replace(scene, model=True, obstacles_W=[Sphere(tuple(center), radius_m)], scale_points=None)
-    K = offset_intrinsics(rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-10, 10))
+    K = random_K_hat(rng)
     d = scene.to_problem(1.0, K, seed)
-    d["calibration_uncertainty"] = {"focal_rel": 0.1, "principal_px": 20}
+    d["calibration_uncertainty"] = dict(RANDOM_K_HAT_BOX)
     d["planner"] = {"obstacle_clearance": 0.01, "occlusion": False}
     half = max(0.5 * np.degrees(np.arccos(np.clip(_unit(c0 - q) @ _unit(c1 - q), -1.0, 1.0))) for q in scene.points_W)
     max_deg = max(max_deg, float(np.ceil(half + room_deg + 1.0)))
