@@ -27,7 +27,8 @@ the truth, not ambiguous), ambiguous, wrong (neither: a wrong pose returned sile
 refused.
 
 --noisy-sweep is the same count on noisy random scenes (random_scene(n, seed, rotation_deg=60),
-no scale, `noise_px` stated as drawn), where a right estimate is within the ambiguity test's own
+no scale, uniform noise of the kind's half-width h, `noise_px` h / sqrt(3) as Scene.to_problem
+states it), where a right estimate is within the ambiguity test's own
 tolerances of the truth (rotation 5 deg, translation direction 10 deg) and a wrong one is a
 non-ambiguous estimate beyond them: the silent failure the ambiguity test exists to prevent.
 The kinds range from nearly always pinned (9 points at 0.05 px) to nearly never (9 points at
@@ -156,7 +157,7 @@ def sweep_outcome(scene) -> str:
     return "right" if right else "wrong"
 
 
-#: The noisy sweep's kinds: (number of points, noise_px).
+#: The noisy sweep's kinds: (number of points, noise half-width h in pixels).
 NOISY_KINDS = {"6 points, 0.02 px": (6, 0.02), "9 points, 0.05 px": (9, 0.05), "9 points, 0.3 px": (9, 0.3),
                "12 points, 0.1 px": (12, 0.1), "20 points, 0.2 px": (20, 0.2), "30 points, 0.3 px": (30, 0.3)}
 #: Largest rotation and translation-direction error (degrees) of a right noisy estimate: the
@@ -164,12 +165,11 @@ NOISY_KINDS = {"6 points, 0.02 px": (6, 0.02), "9 points, 0.05 px": (9, 0.05), "
 NOISY_RIGHT_DEG = (ROTATION_DEG, DIRECTION_DEG)
 
 
-def noisy_outcome(n: int, noise_px: float, seed: int) -> str:
+def noisy_outcome(n: int, half_width_px: float, seed: int) -> str:
     """"right", "ambiguous", "wrong" or "refused" of a noisy sweep problem (module docstring)."""
     from dataclasses import replace
     scene = replace(random_scene(n, seed, rotation_deg=60.0), scale_points=None)
-    d = scene.to_problem(noise_px=noise_px, seed=seed)
-    d["noise_px"] = noise_px
+    d = scene.to_problem(noise_px=half_width_px, seed=seed)
     try:
         est = estimate(problem_from_dict(d))
     except VsplanError:
@@ -187,8 +187,8 @@ def noisy_sweep(seeds: int) -> None:
     """Prints the noisy sweep's counts per kind."""
     outcomes = ("right", "ambiguous", "wrong", "refused")
     print(f"{'scenes':18s}" + "".join(f"{o:>10s}" for o in outcomes))
-    for name, (n, noise_px) in NOISY_KINDS.items():
-        counts = [noisy_outcome(n, noise_px, seed) for seed in range(seeds)]
+    for name, (n, half_width_px) in NOISY_KINDS.items():
+        counts = [noisy_outcome(n, half_width_px, seed) for seed in range(seeds)]
         print(f"{name:18s}" + "".join(f"{counts.count(o):10d}" for o in outcomes))
 
 

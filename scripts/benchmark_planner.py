@@ -2,7 +2,7 @@
 n points x translation degree, against the straightforward Drake formulation; with --rotation,
 the freed rotation (gamma >= 2) on the shipped corner examples and a grid of corner turns.
 
-    python scripts/benchmark_planner.py [--quick] [--match fig1] [--out docs/benchmark_planner.json]
+    python scripts/benchmark_planner.py [--quick] [--match fig1] [--objective feasibility] [--out docs/benchmark_planner.json]
     python scripts/benchmark_planner.py --rotation [--out docs/benchmark_rotation.json]
     python scripts/benchmark_planner.py --fig2 [--runs 200] [--out docs/benchmark_fig2.json]
 
@@ -10,7 +10,9 @@ the freed rotation (gamma >= 2) on the shipped corner examples and a grid of cor
 the same constraint polynomials as symbolic `Polynomial`s and adds one `NewSosPolynomial` (u)
 plus one `AddSosConstraint` (h - a(1 - a) u) per constraint, all in one SDP with the same
 objective; its end-to-end time is estimate + steps x (build + solve of that SDP) + verify, and
-the ratio compares the two end-to-end times.
+the ratio compares the two end-to-end times. --objective plans every case with that
+`planner.objective` (default: each problem's own, `shortest`; `feasibility` is the paper's
+problem, one certified program per detour side).
 
 --fig2 times `vsplan.plan` (each run once, after one warm-up) on the first `--runs` runs of the
 Fig. 2 Monte-Carlo batches `fig2_montecarlo` (model-free, vsplan's defaults: the estimate and its
@@ -281,6 +283,8 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=200, help="runs of each Fig. 2 batch (--fig2)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     parser.add_argument("--match", default="", help="only the cases whose name contains this text")
+    parser.add_argument("--objective", choices=("shortest", "feasibility"),
+                        help="plan every case with this planner.objective")
     args = parser.parse_args()
     if args.fig2:
         fig2_benchmark(args.runs, args.out)
@@ -294,6 +298,8 @@ def main() -> None:
     d["obstacles"] = []
     cases.append(("fig1 without the sphere (9 points, degree 2)", problem_from_dict(d)))
     cases += [(f"random {n} points, degree {deg}", grid_problem(n, deg)) for n in (9, 36, 144) for deg in (2, 4, 6)]
+    if args.objective:
+        cases = [(name, with_planner(problem, objective=args.objective)) for name, problem in cases]
     rows = []
     for name, problem in tqdm([c for c in cases if args.match in c[0]], desc="benchmark", unit="case"):
         large = problem.n_points >= 144

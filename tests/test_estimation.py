@@ -285,28 +285,70 @@ def test_exact_views_need_only_the_eight_point_matrix():
     assert len(noisy) >= 4
 
 
+def full_search_estimate(problem, monkeypatch):
+    """The estimate with the noise-free shortcut of hypotheses.refined_candidates switched off."""
+    from vsplan.estimation import hypotheses, two_view
+    with monkeypatch.context() as m:
+        m.setattr(two_view, "refined_candidates",
+                  lambda *args, **kwargs: hypotheses.refined_candidates(*args, **{**kwargs, "noise_free": False}))
+        return estimate(problem)
+
+
+def same_estimate(a, b):
+    np.testing.assert_allclose(a.R_ini, b.R_ini, atol=1e-9)
+    np.testing.assert_allclose(a.t_ini, b.t_ini, atol=1e-9)
+    np.testing.assert_allclose(a.points_D, b.points_D, atol=1e-9)
+    assert (a.method, a.ambiguity, a.warnings, a.units) == (b.method, b.ambiguity, b.warnings, b.units)
+
+
 @settings(max_examples=15, deadline=None)
-@given(st.integers(0, 10_000), st.integers(9, 16))
-def test_noise_free_data_with_a_unique_essential_matrix_refine_only_its_decompositions(seed, n):
-    """noise_px = 0 and a unique, exact essential matrix: one candidate, the same pose and points
-    as the full search, not ambiguous; noisy data stated as noise-free are not taken for exact."""
+@given(st.integers(0, 10_000), st.integers(9, 16), st.booleans())
+def test_noise_free_data_with_a_unique_essential_matrix_refine_only_its_decompositions(seed, n, flat):
+    """noise_px = 0 and a unique, exact essential matrix: one candidate, and the same pose, points,
+    verdict and warnings as the whole search (homography and partner starts included), on random
+    and on shallow (relief 3 cm) scenes."""
     from dataclasses import replace
-    from vsplan.estimation.hypotheses import refined_candidates, unique_exact_essential
-    d = replace(random_scene(n, seed), scale_points=None).to_problem()
-    problem = problem_from_dict(d)
-    x_des, x_ini = normalized_views(problem)
-    assume(unique_exact_essential(x_des, x_ini) is not None)
-    K = problem.intrinsics
-    short = refined_candidates(x_des, x_ini, K, ("essential", "homography"), None, noise_free=True)
-    full = refined_candidates(x_des, x_ini, K, ("essential", "homography"), None)
-    assert len(short) == 1 and len(full) >= 1
-    np.testing.assert_allclose(short[0].R, full[0].R, atol=1e-9)
-    np.testing.assert_allclose(short[0].X, full[0].X, atol=1e-9)
-    est = estimate(problem)
-    assert est.candidates == 1 and est.ambiguity is None
-    noisy = problem_from_dict(dict(replace(random_scene(n, seed), scale_points=None).to_problem(noise_px=0.5, seed=seed),
-                                   noise_px=0.0))
-    assert unique_exact_essential(*normalized_views(noisy)) is None
+    from vsplan.estimation.hypotheses import unique_exact_essential
+    import pytest as _pytest
+    scene = replace(random_scene(n, seed), scale_points=None)
+    if flat:
+        scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, 0.2]))
+    problem = problem_from_dict(scene.to_problem())
+    assume(unique_exact_essential(*normalized_views(problem)) is not None)
+    short = estimate(problem)
+    with _pytest.MonkeyPatch.context() as monkeypatch:
+        full = full_search_estimate(problem, monkeypatch)
+    assert short.candidates == 1 and full.candidates >= 1
+    same_estimate(short, full)
+
+
+def test_the_noise_free_shortcut_matches_the_whole_search_on_fig1_and_needs_the_round_off_gap(monkeypatch):
+    """Fig. 1 (noise_px 0) takes the shortcut with the whole search's answer; a nine-point scene
+    whose eight-point system's ninth singular value is 1.9e-6 of its eighth (above the 1e-6 of
+    round-off) and noisy data stated as noise-free do not take it."""
+    from dataclasses import replace
+    from vsplan.estimation.hypotheses import unique_exact_essential
+    problem = problem_from_dict(fig1_scene().to_problem())
+    short, full = estimate(problem), full_search_estimate(problem, monkeypatch)
+    assert short.candidates == 1 and full.candidates > 1
+    same_estimate(short, full)
+    assert unique_exact_essential(*normalized_views(problem_from_dict(random_scene(9, 14).to_problem()))) is None
+    noisy = replace(random_scene(12, 3), scale_points=None).to_problem(noise_px=0.01, seed=3)
+    assert unique_exact_essential(*normalized_views(problem_from_dict(dict(noisy, noise_px=0.0)))) is None
+
+
+def test_the_noise_free_shortcut_falls_back_to_the_whole_search(monkeypatch):
+    """When none of the four decompositions refines to a pose with every point in front, every
+    start is refined: the same estimate as the whole search."""
+    from vsplan.estimation import hypotheses
+    problem = problem_from_dict(fig1_scene().to_problem())
+    full = full_search_estimate(problem, monkeypatch)
+    refine_all = hypotheses._refine_all
+    monkeypatch.setattr(hypotheses, "_refine_all", lambda starts, x_des, x_ini, K, found, lost:
+                        [] if lost is None else refine_all(starts, x_des, x_ini, K, found, lost))
+    fallback = estimate(problem)
+    assert fallback.candidates == full.candidates > 1
+    same_estimate(fallback, full)
 
 
 def test_refinement_stops_at_a_known_minimum():

@@ -296,3 +296,17 @@ def test_mismatched_views_get_a_poor_fit_warning(tmp_path):
     assert result.estimation["reprojection_rms_px"] > 5                      # pins nothing
     result.save(tmp_path / "plan.json")
     assert load_plan(tmp_path / "plan.json").estimation["warnings"] == ["ambiguous_pose", "poor_fit"]
+
+
+def test_an_unverified_solved_step_is_checked_before_it_is_judged():
+    """conclude() checks a solved step that carries no verification (an aim step) instead of
+    reading a missing one: the straight line of Fig. 1 passes no check of the sphere."""
+    from vsplan.planner.planning import conclude, start_planning
+    from vsplan.planner.state import Step
+    from vsplan.trajectory import line_decision_vector
+    run = start_planning(problem_from_dict(fig1_scene().to_problem()))
+    x = line_decision_vector(run.family)
+    status, reason, _, verification = conclude(run, Step("solved", "aim step", x, 1.0))
+    assert status == "error" and "failed the independent check" in reason
+    assert verification is not None and not verification.passed
+    assert any(c.kind == "obstacle" for c in verification.failures())

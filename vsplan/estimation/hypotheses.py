@@ -105,10 +105,12 @@ def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
 
     With noise-free data (`noise_free`: the problem states noise_px = 0) whose essential matrix
     is unique and fits every point to round-off (unique_exact_essential), only its four
-    decompositions are refined: the ambiguity test at zero noise rejects every pose that does not
-    fit to round-off too, and such a pose has an essential matrix in the eight-point system's
-    null space, which is one-dimensional, so it is one of those four (docs/method.md). When none
-    of them keeps every point in front, every start is refined as usual.
+    decompositions are refined. At zero noise the ambiguity test keeps a rival only if it fits
+    within about 1 + chi^2 / dof times the exact pose's round-off cost, so its essential matrix
+    would nearly solve the eight-point system; but every unit vector at a distance e from that
+    system's null vector leaves an algebraic residual of at least s_8 e, and s_9 < 1e-6 s_8 puts
+    that far beyond round-off for any pose the tolerances call distinct (docs/method.md). When
+    none of the four keeps every point in front, every start is refined as usual.
 
     Args:
         x_des, x_ini: (n, 2) normalized image coordinates K_hat^-1 p of both views.
@@ -121,8 +123,8 @@ def refined_candidates(x_des: np.ndarray, x_ini: np.ndarray, K: np.ndarray,
     if noise_free and "essential" in sources:
         E = unique_exact_essential(x_des, x_ini)
         found = [] if E is None else _refine_all([(R, t, "essential") for R, t in decompositions(E)],
-                                                 x_des, x_ini, K, [], lost)
-        if found:
+                                                 x_des, x_ini, K, [], None)
+        if found:  # else the whole search below refines these four again and records their losses
             return found
     starts = []
     if "essential" in sources:

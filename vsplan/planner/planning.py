@@ -175,6 +175,8 @@ def conclude(run: Planning, step: Step) -> Outcome:
     """The run's status and reason from its concluding step. When nothing was certified, the
     plan carries the straight line and its checks (the reason names what it violates)."""
     family = run.family
+    if step.status == "solved" and step.verification is None:  # an aim step: checked before judging
+        step.verification = run.check(step.x)
     if step.certified:
         run.certificates = step.certificates
         return ("certified", f"every constraint has a certificate ({step.certificates['sos']} SOS from "

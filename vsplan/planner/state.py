@@ -55,7 +55,8 @@ class Step:
         detail: the solver's own words, e.g. "Clarabel: Solved".
         x: decision vector of the solution (None unless solved).
         cost: objective value (inf unless solved).
-        verification: independent check of the extracted trajectory (None unless solved).
+        verification: independent check of the extracted trajectory (None unless solved, and
+            for a step solved only to aim the next one: convex_step.solve_step's `verified`).
         certificates: {"sos": count, "bernstein": count} of the constraints.
         timed_out: the solver stopped at the planner's time limit.
         active: per family, the members certified in the SDP (the others by Bernstein), once
