@@ -310,3 +310,14 @@ def test_an_unverified_solved_step_is_checked_before_it_is_judged():
     assert status == "error" and "failed the independent check" in reason
     assert verification is not None and not verification.passed
     assert any(c.kind == "obstacle" for c in verification.failures())
+
+
+def test_a_plan_says_when_it_takes_K_hat_as_exact():
+    """No calibration_uncertainty: the plan's assumptions say that K_hat's error is not covered;
+    a declared box removes the sentence."""
+    from vsplan.planner.planning import K_HAT_AS_GIVEN
+    d = fig1_scene().to_problem(noise_px=0.05, K_hat=K_HAT_PAPER, seed=1)
+    bare = plan(problem_from_dict(d))
+    assert bare.status == "certified" and K_HAT_AS_GIVEN in bare.estimation["assumptions"]
+    boxed = plan(problem_from_dict(dict(d, calibration_uncertainty={"focal_rel": 0.1, "principal_px": 20})))
+    assert K_HAT_AS_GIVEN not in boxed.estimation["assumptions"]

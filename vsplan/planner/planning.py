@@ -204,6 +204,17 @@ def first_failure(v: Verification) -> str:
     return failures[0].describe() if failures else "nothing"
 
 
+#: What a plan assumes of K_hat when the problem declares no calibration_uncertainty.
+K_HAT_AS_GIVEN = ("K_hat is taken as exact: no calibration_uncertainty is declared, so the "
+                  "certificate and the path checks cover the image noise (noise_px) but not an error "
+                  "of K_hat; declare calibration_uncertainty {focal_rel, principal_px} for a rough K_hat")
+
+
+def calibration_assumption(p: Problem) -> list[str]:
+    """[K_HAT_AS_GIVEN] when the problem declares no calibration box, else []."""
+    return [] if any(p.calibration_uncertainty) else [K_HAT_AS_GIVEN]
+
+
 def make_plan(run: Planning, p: Problem, status: str, reason: str, x: np.ndarray,
               verification: Verification, total: float, allowance: float | None = None) -> Plan:
     """The Plan of a run of the problem p (as the user gave it: a robust_path run's own problem
@@ -214,7 +225,8 @@ def make_plan(run: Planning, p: Problem, status: str, reason: str, x: np.ndarray
         status=status, reason=reason, translation=run.coefficients(x), rotation=run.traj.rotation,
         points_D=est.points_D, K_hat=p.intrinsics, image_size=p.image_size,
         points_initial=p.points_initial, points_desired=p.points_desired, units=est.units,
-        estimation={"method": est.method, "reason": est.reason, "assumptions": est.assumptions,
+        estimation={"method": est.method, "reason": est.reason,
+                    "assumptions": est.assumptions + calibration_assumption(p),
                     "warnings": list(est.warnings), "t_ini": est.t_ini.tolist(),
                     "xi_ini": aligned_euler_parameters(est.R_ini, np.eye(3))[0].tolist(),
                     "reprojection_rms_px": est.reprojection_rms_px,
