@@ -8,6 +8,9 @@ points and K (PnP, vsplan.ground_truth):
   points given as the model, a 4 cm sphere near the straight line, 1 px uniform noise, K_hat off
   by up to 5 % and 10 px, declared box 10 % / 20 px), clearance 10 mm: the smallest distance to
   the sphere's surface (`tracked_clearance`), for `robust` and `robust_path`;
+- `free`: `random_free_sphere_problem`, the `sphere` scenes planned model-free (the distance
+  between two points given instead of the model; uniform noise of half-width `--noise`, default
+  0.1 px, since at 1 px these narrow views are mostly ambiguous), the same clearance check;
 - `depth`: `random_depth_problem` (min_depth at the true straight line's smallest depth): the
   smallest real depth less min_depth (`tracked_depth`), for `nominal` and `robust`;
 - `viewing`: `random_viewing_problem` (true views 2 deg within a 60 deg limit, an 8 cm sphere
@@ -17,7 +20,10 @@ points and K (PnP, vsplan.ground_truth):
 `--before` switches the depth and viewing-angle path checks off (what `robust` did before
 them), to compare.
 
-    python scripts/check_random_scenes.py [--kind sphere|depth|viewing] [--scenes 30] [--before]
+    python scripts/check_random_scenes.py [--kind sphere|free|depth|viewing] [--scenes 30] [--noise 0.1] [--before]
+
+Every kind prints, per mode, how many scenes were certified and the worst real margin of those;
+a negative one is a broken certificate.
 """
 
 from __future__ import annotations
@@ -27,20 +33,24 @@ import argparse
 import numpy as np
 
 from vsplan.errors import VsplanError
-from vsplan.examples import random_depth_problem, random_sphere_problem, random_viewing_problem
+from vsplan.examples import (random_depth_problem, random_free_sphere_problem, random_sphere_problem,
+                             random_viewing_problem)
 from vsplan.ground_truth import tracked_clearance, tracked_depth, tracked_viewing_angles
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 
 CLEARANCE_M = 0.01
-MODES = {"sphere": ("robust", "robust_path"), "depth": ("nominal", "robust"), "viewing": ("nominal", "robust")}
-UNITS = {"sphere": "mm", "depth": "mm", "viewing": "deg"}
+MODES = {"sphere": ("robust", "robust_path"), "free": ("robust", "robust_path"), "depth": ("nominal", "robust"),
+         "viewing": ("nominal", "robust")}
+UNITS = {"sphere": "mm", "free": "mm", "depth": "mm", "viewing": "deg"}
 
 
-def scene_of(kind: str, seed: int, rng: np.random.Generator):
-    """(problem, real margin of a plan) of random scene `seed` of the kind."""
-    if kind == "sphere":
-        d, scene = random_sphere_problem(seed, rng, CLEARANCE_M)
+def scene_of(kind: str, seed: int, rng: np.random.Generator, noise_px: float = 0.1):
+    """(problem, real margin of a plan) of random scene `seed` of the kind (noise_px: the
+    half-width of the `free` kind's noise)."""
+    if kind in ("sphere", "free"):
+        d, scene = (random_sphere_problem(seed, rng, CLEARANCE_M) if kind == "sphere"
+                    else random_free_sphere_problem(seed, rng, CLEARANCE_M, noise_px))
         problem = problem_from_dict(d)
         return problem, lambda result: 1e3 * tracked_clearance(result, problem, scene)
     if kind == "depth":
@@ -65,6 +75,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--kind", choices=tuple(MODES), default="sphere", help="kind of scene (default sphere)")
     parser.add_argument("--scenes", type=int, default=30, help="random scenes (default 30)")
+    parser.add_argument("--noise", type=float, default=0.1, help="noise half-width of --kind free, px (default 0.1)")
     parser.add_argument("--before", action="store_true", help="without the depth and viewing-angle path checks")
     args = parser.parse_args()
     if args.before:
@@ -74,7 +85,7 @@ def main() -> None:
     kept = {mode: [] for mode in MODES[args.kind]}
     for seed in range(args.scenes):
         try:
-            problem, real = scene_of(args.kind, seed, rng)
+            problem, real = scene_of(args.kind, seed, rng, args.noise)
         except VsplanError as error:
             print(f"scene {seed}: refused ({error})")
             continue

@@ -343,6 +343,19 @@ def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: floa
     return d, scene
 
 
+def random_free_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01,
+                               noise_px: float = 0.1) -> tuple[dict, Scene]:
+    """(problem dictionary, scene) of `random_sphere_problem` planned model-free: the object's
+    model not given, the distance between points 0 and 1 given instead (`scale`), uniform noise
+    of half-width noise_px (pixels), the same K_hat and declared box (scripts/check_random_scenes.py
+    --kind free)."""
+    d, scene = random_sphere_problem(seed, rng, clearance_m)
+    scene = replace(scene, model=False, scale_points=(0, 1))
+    free = scene.to_problem(noise_px, np.array(d["intrinsics"]), seed)
+    free["calibration_uncertainty"], free["planner"] = d["calibration_uncertainty"], d["planner"]
+    return free, scene
+
+
 def random_depth_problem(seed: int, rng: np.random.Generator, slack_m: float = 0.0,
                          end_ratio: float = 1.15) -> tuple[dict, Scene]:
     """(problem dictionary, scene) with a tight depth margin (tests/test_path_checks.py,
