@@ -312,12 +312,17 @@ def test_an_unverified_solved_step_is_checked_before_it_is_judged():
     assert any(c.kind == "obstacle" for c in verification.failures())
 
 
-def test_a_plan_says_when_it_takes_K_hat_as_exact():
-    """No calibration_uncertainty: the plan's assumptions say that K_hat's error is not covered;
-    a declared box removes the sentence."""
-    from vsplan.planner.planning import K_HAT_AS_GIVEN
+def test_a_plan_says_what_its_certificate_takes_as_exact():
+    """Robust without calibration_uncertainty: K_hat (its error is not covered); a declared box
+    removes the sentence; nominal: the estimate itself, box or not."""
+    from vsplan.planner.planning import ESTIMATE_AS_TRUE, K_HAT_AS_GIVEN
     d = fig1_scene().to_problem(noise_px=0.05, K_hat=K_HAT_PAPER, seed=1)
+    boxed_d = dict(d, calibration_uncertainty={"focal_rel": 0.1, "principal_px": 20})
     bare = plan(problem_from_dict(d))
     assert bare.status == "certified" and K_HAT_AS_GIVEN in bare.estimation["assumptions"]
-    boxed = plan(problem_from_dict(dict(d, calibration_uncertainty={"focal_rel": 0.1, "principal_px": 20})))
-    assert K_HAT_AS_GIVEN not in boxed.estimation["assumptions"]
+    assert ESTIMATE_AS_TRUE not in bare.estimation["assumptions"]
+    boxed = plan(problem_from_dict(boxed_d))
+    assert not {K_HAT_AS_GIVEN, ESTIMATE_AS_TRUE} & set(boxed.estimation["assumptions"])
+    nominal = plan(with_planner(problem_from_dict(boxed_d), uncertainty="nominal"))
+    assert ESTIMATE_AS_TRUE in nominal.estimation["assumptions"]
+    assert K_HAT_AS_GIVEN not in nominal.estimation["assumptions"]

@@ -32,6 +32,7 @@ from vsplan.planner.solvers import make_solver
 from vsplan.planner.state import Outcome, Planning, Step, decreases
 from vsplan.plans import Plan
 from vsplan.problem import Problem
+from vsplan.robust import ROBUST_MODES
 from vsplan.trajectory import TranslationFamily, line_decision_vector, linear_rotation_coefficients
 from vsplan.verification import Verification
 
@@ -204,14 +205,21 @@ def first_failure(v: Verification) -> str:
     return failures[0].describe() if failures else "nothing"
 
 
-#: What a plan assumes of K_hat when the problem declares no calibration_uncertainty.
+#: What a plan assumes of K_hat when the problem declares no calibration_uncertainty (robust
+#: modes), and what a nominal plan assumes of the estimate.
 K_HAT_AS_GIVEN = ("K_hat is taken as exact: no calibration_uncertainty is declared, so the "
                   "certificate and the path checks cover the image noise (noise_px) but not an error "
                   "of K_hat; declare calibration_uncertainty {focal_rel, principal_px} for a rough K_hat")
+ESTIMATE_AS_TRUE = ("the estimate is taken as the true geometry (planner.uncertainty: nominal): the "
+                    "certificate holds for the estimated pose and points, and neither the image noise "
+                    "nor an error of K_hat is in its margins")
 
 
 def calibration_assumption(p: Problem) -> list[str]:
-    """[K_HAT_AS_GIVEN] when the problem declares no calibration box, else []."""
+    """What the certificate takes as exact, in words: the estimate itself (nominal), K_hat
+    (robust modes without a calibration box), or nothing."""
+    if p.planner.uncertainty not in ROBUST_MODES:
+        return [ESTIMATE_AS_TRUE]
     return [] if any(p.calibration_uncertainty) else [K_HAT_AS_GIVEN]
 
 
