@@ -126,7 +126,8 @@ def test_zero_parallax_says_scale_is_unused():
 
 
 def test_estimation_is_deterministic():
-    """RANSAC hypotheses come from a seeded generator: the same data, the same estimate."""
+    """OpenCV's RANSAC and LMedS sample with a generator of their own (fixed seed): the same data,
+    the same estimate, whatever the state of OpenCV's global generator."""
     import cv2
     problem = problem_from_dict(fig1_scene().to_problem(noise_px=1.0, K_hat=K_HAT_PAPER, seed=4))
     first = estimate(problem)

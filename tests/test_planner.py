@@ -326,3 +326,16 @@ def test_a_plan_says_what_its_certificate_takes_as_exact():
     nominal = plan(with_planner(problem_from_dict(boxed_d), uncertainty="nominal"))
     assert ESTIMATE_AS_TRUE in nominal.estimation["assumptions"]
     assert K_HAT_AS_GIVEN not in nominal.estimation["assumptions"]
+
+
+def test_a_zero_parallax_plan_says_that_its_rotation_is_taken_as_exact():
+    """A rotation-only estimate has no error model: box or not, the plan says that neither the
+    noise nor K_hat's error is in its margins (and does not claim to cover the noise)."""
+    from vsplan.examples import planar_scene
+    from vsplan.planner.planning import K_HAT_AS_GIVEN, ROTATION_AS_TRUE
+    d = planar_scene(rotation_only=True).to_problem(noise_px=0.5)
+    for extra in ({}, {"calibration_uncertainty": {"focal_rel": 0.1, "principal_px": 20}}):
+        result = plan(problem_from_dict(dict(d, **extra)))
+        assert result.estimation["method"] == "rotation"
+        assert ROTATION_AS_TRUE in result.estimation["assumptions"]
+        assert K_HAT_AS_GIVEN not in result.estimation["assumptions"]

@@ -21,8 +21,6 @@ from scipy.optimize import leastsq
 
 from vsplan.estimation.bundle import BlockArrow, levenberg_marquardt
 
-#: Seed of OpenCV's random sampling (RANSAC, LMedS), set before each call.
-RANSAC_SEED = 0
 #: Refined poses closer than this (rotation and translation direction, degrees) and with depths
 #: within DUPLICATE_DEPTH (relative) are the same minimum.
 DUPLICATE_DEG = 0.05
@@ -191,6 +189,11 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
     every tighter start was 88-101 deg off and no pose kept every point in front, while the
     10 px consensus starts 10 deg from the truth.
 
+    OpenCV's RANSAC and LMedS draw their samples from a generator of their own with a fixed seed
+    (not the global one that cv2.setRNGSeed sets): the same points in the same order give the
+    same matrices in any process. Another order draws other samples
+    (scripts/check_sampling_seeds.py measures what that changes).
+
     When the eight-point estimate is the only essential matrix of the data (every point on its
     epipolar lines to round-off, EXACT_EPIPOLAR, and the linear system of n >= 9 points has a
     null space of dimension one to round-off, EXACT_NULL_SPACE) the sampling estimators are not
@@ -206,7 +209,6 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             if _unique_and_exact(E, x_des, x_ini):
                 return found
     for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.RANSAC, 1e-2), (cv2.LMEDS, 1e-3)):
-        cv2.setRNGSeed(RANSAC_SEED)  # the same data give the same estimate, in any process
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
                                     threshold=threshold, maxIters=1000)
         if E is None:

@@ -213,13 +213,19 @@ K_HAT_AS_GIVEN = ("K_hat is taken as exact: no calibration_uncertainty is declar
 ESTIMATE_AS_TRUE = ("the estimate is taken as the true geometry (planner.uncertainty: nominal): the "
                     "certificate holds for the estimated pose and points, and neither the image noise "
                     "nor an error of K_hat is in its margins")
+ROTATION_AS_TRUE = ("the estimated rotation is taken as exact (zero parallax: no error model): the "
+                    "certificate holds for it, and neither the image noise nor an error of K_hat is in "
+                    "the image margins")
 
 
-def calibration_assumption(p: Problem) -> list[str]:
-    """What the certificate takes as exact, in words: the estimate itself (nominal), K_hat
-    (robust modes without a calibration box), or nothing."""
+def calibration_assumption(p: Problem, est: Estimate) -> list[str]:
+    """What the certificate takes as exact, in words: the estimate itself (nominal, or an estimate
+    without an error model: zero parallax), K_hat (robust modes without a calibration box), or
+    nothing."""
     if p.planner.uncertainty not in ROBUST_MODES:
         return [ESTIMATE_AS_TRUE]
+    if est.linearization is None:
+        return [ROTATION_AS_TRUE]
     return [] if any(p.calibration_uncertainty) else [K_HAT_AS_GIVEN]
 
 
@@ -234,7 +240,7 @@ def make_plan(run: Planning, p: Problem, status: str, reason: str, x: np.ndarray
         points_D=est.points_D, K_hat=p.intrinsics, image_size=p.image_size,
         points_initial=p.points_initial, points_desired=p.points_desired, units=est.units,
         estimation={"method": est.method, "reason": est.reason,
-                    "assumptions": est.assumptions + calibration_assumption(p),
+                    "assumptions": est.assumptions + calibration_assumption(p, est),
                     "warnings": list(est.warnings), "t_ini": est.t_ini.tolist(),
                     "xi_ini": aligned_euler_parameters(est.R_ini, np.eye(3))[0].tolist(),
                     "reprojection_rms_px": est.reprojection_rms_px,
