@@ -143,18 +143,24 @@ def sweep_scene(name: str, seed: int):
 
 def sweep_outcome(scene) -> str:
     """"right", "ambiguous", "wrong" or "refused" (see the module docstring)."""
+    return outcome(scene, scene.to_problem(), RIGHT_DEG, RIGHT_DEG)
+
+
+def outcome(scene, problem: dict, rotation_deg: float, direction_deg: float) -> str:
+    """"refused", "ambiguous", or "right" when the estimate's rotation and translation direction
+    are within the given degrees of the scene's truth, else "wrong" (a wrong pose returned
+    silently)."""
     try:
-        est = estimate(problem_from_dict(scene.to_problem()))
+        est = estimate(problem_from_dict(problem))
     except VsplanError:
         return "refused"
     if est.ambiguity is not None:
         return "ambiguous"
     X = scene.X_DC_initial()
     truth_R, truth_t = X.rotation().matrix(), X.translation() / np.linalg.norm(X.translation())
-    cos_rotation = (np.trace(truth_R.T @ est.R_ini) - 1) / 2
-    cos_direction = est.t_ini @ truth_t / np.linalg.norm(est.t_ini)
-    right = min(cos_rotation, cos_direction) > np.cos(np.radians(RIGHT_DEG))
-    return "right" if right else "wrong"
+    rotation = np.degrees(np.arccos(np.clip((np.trace(truth_R.T @ est.R_ini) - 1) / 2, -1, 1)))
+    direction = np.degrees(np.arccos(np.clip(est.t_ini @ truth_t / np.linalg.norm(est.t_ini), -1, 1)))
+    return "right" if rotation <= rotation_deg and direction <= direction_deg else "wrong"
 
 
 #: The noisy sweep's kinds: (number of points, noise half-width h in pixels).
@@ -169,18 +175,7 @@ def noisy_outcome(n: int, half_width_px: float, seed: int) -> str:
     """"right", "ambiguous", "wrong" or "refused" of a noisy sweep problem (module docstring)."""
     from dataclasses import replace
     scene = replace(random_scene(n, seed, rotation_deg=60.0), scale_points=None)
-    d = scene.to_problem(noise_px=half_width_px, seed=seed)
-    try:
-        est = estimate(problem_from_dict(d))
-    except VsplanError:
-        return "refused"
-    if est.ambiguity is not None:
-        return "ambiguous"
-    X = scene.X_DC_initial()
-    truth_R, truth_t = X.rotation().matrix(), X.translation() / np.linalg.norm(X.translation())
-    rotation = np.degrees(np.arccos(np.clip((np.trace(truth_R.T @ est.R_ini) - 1) / 2, -1, 1)))
-    direction = np.degrees(np.arccos(np.clip(est.t_ini @ truth_t / np.linalg.norm(est.t_ini), -1, 1)))
-    return "right" if rotation <= NOISY_RIGHT_DEG[0] and direction <= NOISY_RIGHT_DEG[1] else "wrong"
+    return outcome(scene, scene.to_problem(noise_px=half_width_px, seed=seed), *NOISY_RIGHT_DEG)
 
 
 def noisy_sweep(seeds: int) -> None:
