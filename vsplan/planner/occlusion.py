@@ -195,9 +195,11 @@ def initial_sight_lines(problems: list[Problem], points: np.ndarray, coefficient
         c, rho = np.mean([c for c, _ in spheres], axis=0), float(np.mean([rho for _, rho in spheres]))
         samples = piece_samples(coefficients, breaks[k])
         normals, distances = hull_normals(samples, points, c)
+        toward, robust = {}, robust_radius(problems, k)
         for p, i in zip(*np.nonzero((distances < rho) | ~point_sides(normals, points, spheres))):
-            toward = unit(np.sum([unit(w) for w in samples[p] - c], axis=0))
-            normals[p, i] = point_side_normal(toward, points[i], spheres, robust_radius(problems, k))
+            if p not in toward:  # the direction from c to the piece, once per piece
+                toward[p] = unit(np.sum([unit(w) for w in samples[p] - c], axis=0))
+            normals[p, i] = point_side_normal(toward[p], points[i], spheres, robust)
         out.append(normals)
     return out, list(breaks)
 
