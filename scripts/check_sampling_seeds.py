@@ -11,12 +11,17 @@ essential matrix does not depend on the order, only the samples drawn do) and co
 - the runs whose verdict (ambiguous, unambiguous or refused) changes: a certified run that
   becomes ambiguous in another order was certified on a search that missed a rival;
 - the unambiguous runs whose chosen pose changes beyond the ambiguity test's tolerances (5 deg
-  of rotation, 10 deg of translation direction, 10 % of depth): a silent change of branch.
+  of rotation, 10 deg of translation direction, 10 % of depth): a silent change of branch;
+- the ambiguous runs whose best pose changes branch (what `on_ambiguity: best` would plan for),
+  and the runs whose chosen pose moves at all: only the RANSAC and LMedS starts change with the
+  order (the eight-point, homography and partner starts do not), so "no change" can also mean
+  that those starts never decided the result.
 
     python scripts/check_sampling_seeds.py fig2_montecarlo_low_noise out/batch/fig2_montecarlo_low_noise [--seeds 4] [--all]
 
-Only free-camera batches whose estimate is two-view are supported (the taught views are the
-analytic projections, as the batch made them; a model's PnP estimate does no sampling). By
+Only free-camera batches whose estimate is two-view and may sample are supported (the taught
+views are the analytic projections, as the batch made them; a model's PnP estimate and the
+homography estimator do no sampling). By
 default only the certified runs are re-estimated; --all takes every run. Seed 0 is the batch's
 own order, and its verdict is checked against the batch's `ambiguous_pose` column.
 """
@@ -87,6 +92,14 @@ def branch_changed(a, b) -> bool:
     return difference(a.R_ini, a.t_ini, a.points_D[:, 2], b.R_ini, b.t_ini, b.points_D[:, 2]).distinct()
 
 
+def samples(problem) -> bool:
+    """Whether the problem's estimate runs OpenCV's sampling estimators (two-view, not the
+    homography estimator)."""
+    choice = problem.planner.estimator
+    model = problem.model_points is not None and choice in ("auto", "model")
+    return not model and choice != "homography"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("config", help="the batch config (a shipped name or a path)")
@@ -100,30 +113,36 @@ def main() -> None:
     with open(args.out / "results.csv", newline="") as f:
         rows = {int(r["run_id"]): r for r in csv.DictReader(f)}
     ids = [i for i, r in rows.items() if args.all or r["certified"] == "true"]
-    verdict_changes, branch_changes, mismatches, unbuilt = [], [], [], []
+    verdict_changes, branch_changes, best_changes, moved, mismatches, unbuilt = [], [], [], [], [], []
     for index in tqdm(ids, desc="runs", unit="run"):
         try:
             problem = run_problem(config, index)
-        except VsplanError as error:
-            unbuilt.append((index, str(error)))
+        except Exception as error:  # a run the batch itself could not build (its error row)
+            unbuilt.append((index, str(error).splitlines()[0] if str(error) else type(error).__name__))
             continue
-        if problem.model_points is not None:
-            raise SystemExit("error: the batch's estimate uses the model (PnP): nothing is sampled")
+        if not samples(problem):
+            raise SystemExit("error: the batch's estimate does not sample (the model's PnP, or the "
+                             "homography estimator): nothing to vary")
         found = outcomes(problem, args.seeds)
         if (found[0][0] == "ambiguous") != (rows[index]["ambiguous_pose"] == "true"):
             mismatches.append(index)
         if len({v for v, _ in found}) > 1:
             verdict_changes.append((index, [v for v, _ in found]))
-        unambiguous = [e for v, e in found if v == "unambiguous"]
-        if any(branch_changed(unambiguous[0], e) for e in unambiguous[1:]):
-            branch_changes.append(index)
+        for verdict, out in (("unambiguous", branch_changes), ("ambiguous", best_changes)):
+            same = [e for v, e in found if v == verdict]
+            if any(branch_changed(same[0], e) for e in same[1:]):
+                out.append(index)
+        estimates = [e for _, e in found if e is not None]
+        if any(not np.array_equal(estimates[0].R_ini, e.R_ini) for e in estimates[1:]):
+            moved.append(index)
     for index, v in verdict_changes:
         print(f"run {index}: " + ", ".join(f"order {s} {x}" for s, x in enumerate(v)))
     for index, reason in unbuilt:
         print(f"run {index}: not rebuilt ({reason})")
     print(f"{len(ids)} runs re-estimated in orders 0..{args.seeds}: {len(verdict_changes)} change verdict, "
-          f"{len(branch_changes)} unambiguous runs change branch, {len(mismatches)} differ from the batch's "
-          f"own verdict in order 0, {len(unbuilt)} not rebuilt")
+          f"{len(branch_changes)} unambiguous and {len(best_changes)} ambiguous runs change branch, "
+          f"{len(moved)} chosen poses move at all, {len(mismatches)} differ from the batch's own verdict "
+          f"in order 0, {len(unbuilt)} not rebuilt")
 
 
 if __name__ == "__main__":

@@ -208,8 +208,9 @@ def first_failure(v: Verification) -> str:
 #: What a plan assumes of K_hat when the problem declares no calibration_uncertainty (robust
 #: modes), and what a nominal plan assumes of the estimate.
 K_HAT_AS_GIVEN = ("K_hat is taken as exact: no calibration_uncertainty is declared, so the "
-                  "certificate and the path checks cover the image noise (noise_px) but not an error "
-                  "of K_hat; declare calibration_uncertainty {focal_rel, principal_px} for a rough K_hat")
+                  "certificate (and the path checks, where they apply) cover the image noise "
+                  "(noise_px) but not an error of K_hat; declare calibration_uncertainty "
+                  "{focal_rel, principal_px} for a rough K_hat")
 ESTIMATE_AS_TRUE = ("the estimate is taken as the true geometry (planner.uncertainty: nominal): the "
                     "certificate holds for the estimated pose and points, and neither the image noise "
                     "nor an error of K_hat is in its margins")
