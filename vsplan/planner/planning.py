@@ -205,8 +205,8 @@ def first_failure(v: Verification) -> str:
     return failures[0].describe() if failures else "nothing"
 
 
-#: What a plan assumes of K_hat when the problem declares no calibration_uncertainty (robust
-#: modes), and what a nominal plan assumes of the estimate.
+#: What a certificate takes as exact (certificate_assumptions): K_hat (robust modes without a
+#: calibration box), the estimate (nominal), the rotation (zero parallax: no error model).
 K_HAT_AS_GIVEN = ("K_hat is taken as exact: no calibration_uncertainty is declared, so the "
                   "certificate (and the path checks, where they apply) cover the image noise "
                   "(noise_px) but not an error of K_hat; declare calibration_uncertainty "
@@ -219,7 +219,7 @@ ROTATION_AS_TRUE = ("the estimated rotation is taken as exact (zero parallax: no
                     "the image margins")
 
 
-def calibration_assumption(p: Problem, est: Estimate) -> list[str]:
+def certificate_assumptions(p: Problem, est: Estimate) -> list[str]:
     """What the certificate takes as exact, in words: the estimate itself (nominal, or an estimate
     without an error model: zero parallax), K_hat (robust modes without a calibration box), or
     nothing."""
@@ -241,7 +241,7 @@ def make_plan(run: Planning, p: Problem, status: str, reason: str, x: np.ndarray
         points_D=est.points_D, K_hat=p.intrinsics, image_size=p.image_size,
         points_initial=p.points_initial, points_desired=p.points_desired, units=est.units,
         estimation={"method": est.method, "reason": est.reason,
-                    "assumptions": est.assumptions + calibration_assumption(p, est),
+                    "assumptions": est.assumptions + certificate_assumptions(p, est),
                     "warnings": list(est.warnings), "t_ini": est.t_ini.tolist(),
                     "xi_ini": aligned_euler_parameters(est.R_ini, np.eye(3))[0].tolist(),
                     "reprojection_rms_px": est.reprojection_rms_px,
