@@ -6,6 +6,7 @@ recorded so that two versions of the estimator can be compared.
     python scripts/benchmark_estimation.py --compare verdicts.json [--tol 1e-6]
     python scripts/benchmark_estimation.py --sweep [--seeds 150]
     python scripts/benchmark_estimation.py --noisy-sweep [--seeds 40]
+    python scripts/benchmark_estimation.py --sweep --first-seed 1000   # scenes not yet seen
 
 Cases: `random_n` is vsplan.examples.random_scene(n, seed) noise-free (n = 5, 6, 9, 12);
 `random9_noise1` the same nine-point scenes with 1 px of noise; `fig1_noise1` is Fig. 1 with
@@ -20,8 +21,8 @@ several poses fit noise-free data exactly (an ambiguous estimate) the best one i
 round-off; such pose differences are listed apart ("exact ties") when both runs call the
 estimate ambiguous and both fit to within 1e-6 px.
 
---sweep is the noise-free correctness sweep instead: `--seeds` random scenes each of 5 points,
-6 points and 12 coplanar points (random_scene with the points on the plane z = 0 of W), no
+--sweep is the noise-free correctness sweep instead: `--seeds` random scenes each of 5, 6 and 7
+points and of 12 coplanar points (random_scene with the points on the plane z = 0 of W), no
 scale; each estimate counted as right (rotation and translation direction within 0.1 deg of
 the truth, not ambiguous), ambiguous, wrong (neither: a wrong pose returned silently) or
 refused.
@@ -32,7 +33,7 @@ states it), where a right estimate is within the ambiguity test's own
 tolerances of the truth (rotation 5 deg, translation direction 10 deg) and a wrong one is a
 non-ambiguous estimate beyond them: the silent failure the ambiguity test exists to prevent.
 The kinds range from nearly always pinned (9 points at 0.05 px) to nearly never (9 points at
-0.3 px).
+0.3 px). `--first-seed S` starts either sweep at scene S instead of 0.
 """
 
 from __future__ import annotations
@@ -132,9 +133,9 @@ def compare(saved: dict, now: dict, tol: float) -> tuple[list[str], list[str]]:
 
 
 def sweep_scene(name: str, seed: int):
-    """A noise-free sweep scene: random_scene(5 or 6), or 12 points on the plane z = 0."""
+    """A noise-free sweep scene: random_scene(5, 6 or 7), or 12 points on the plane z = 0."""
     from dataclasses import replace
-    n = {"5 points": 5, "6 points": 6, "12 planar points": 12}[name]
+    n = {"5 points": 5, "6 points": 6, "7 points": 7, "12 planar points": 12}[name]
     scene = replace(random_scene(n, seed), scale_points=None)
     if name == "12 planar points":
         scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, 0.0]))
@@ -178,21 +179,21 @@ def noisy_outcome(n: int, half_width_px: float, seed: int) -> str:
     return outcome(scene, scene.to_problem(noise_px=half_width_px, seed=seed), *NOISY_RIGHT_DEG)
 
 
-def noisy_sweep(seeds: int) -> None:
-    """Prints the noisy sweep's counts per kind."""
+def noisy_sweep(seeds: int, first: int = 0) -> None:
+    """Prints the noisy sweep's counts per kind (scenes first, ..., first + seeds - 1)."""
     outcomes = ("right", "ambiguous", "wrong", "refused")
     print(f"{'scenes':18s}" + "".join(f"{o:>10s}" for o in outcomes))
     for name, (n, half_width_px) in NOISY_KINDS.items():
-        counts = [noisy_outcome(n, half_width_px, seed) for seed in range(seeds)]
+        counts = [noisy_outcome(n, half_width_px, seed) for seed in range(first, first + seeds)]
         print(f"{name:18s}" + "".join(f"{counts.count(o):10d}" for o in outcomes))
 
 
-def sweep(seeds: int) -> None:
-    """Prints the noise-free sweep's counts per scene kind."""
+def sweep(seeds: int, first: int = 0) -> None:
+    """Prints the noise-free sweep's counts per scene kind (scenes first, ..., first + seeds - 1)."""
     outcomes = ("right", "ambiguous", "wrong", "refused")
     print(f"{'scenes':18s}" + "".join(f"{o:>10s}" for o in outcomes))
-    for name in ("5 points", "6 points", "12 planar points"):
-        counts = [sweep_outcome(sweep_scene(name, seed)) for seed in range(seeds)]
+    for name in ("5 points", "6 points", "7 points", "12 planar points"):
+        counts = [sweep_outcome(sweep_scene(name, seed)) for seed in range(first, first + seeds)]
         print(f"{name:18s}" + "".join(f"{counts.count(o):10d}" for o in outcomes))
 
 
@@ -206,12 +207,14 @@ def main() -> None:
     parser.add_argument("--sweep", action="store_true", help="the noise-free correctness sweep instead")
     parser.add_argument("--noisy-sweep", action="store_true", help="the noisy ground-truth sweep instead")
     parser.add_argument("--cpu", action="store_true", help="time this process's CPU time, not wall time")
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="first scene of --sweep and --noisy-sweep (default 0; e.g. 1000 for scenes not yet seen)")
     args = parser.parse_args()
     if args.sweep:
-        sweep(args.seeds)
+        sweep(args.seeds, args.first_seed)
         return
     if args.noisy_sweep:
-        noisy_sweep(args.seeds)
+        noisy_sweep(args.seeds, args.first_seed)
         return
     verdicts, times = run(args.seeds, tuple(args.cases), CLOCK["cpu" if args.cpu else "wall"])
     print(f"{'case':16s} {'median ms':>10s} {'p95 ms':>10s} {'ambiguous':>10s} {'refused':>8s}")

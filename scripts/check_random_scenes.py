@@ -21,6 +21,11 @@ points and K (PnP, vsplan.ground_truth):
 them), to compare.
 
     python scripts/check_random_scenes.py [--kind sphere|free|depth|viewing] [--scenes 30] [--noise 0.1] [--before]
+    python scripts/check_random_scenes.py --first-seed 1000   # scenes nobody has looked at
+
+`--first-seed S` checks scenes S, S + 1, ... with the draws (sphere offsets, K_hat) from a
+generator seeded with (11, S) instead of 11: other scenes than the recorded ones, for a check on
+problems the project was not tuned on.
 
 Every kind prints, per mode, how many scenes were certified and the worst real margin of those;
 a negative one is a broken certificate.
@@ -77,13 +82,14 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=30, help="random scenes (default 30)")
     parser.add_argument("--noise", type=float, default=0.1, help="noise half-width of --kind free, px (default 0.1)")
     parser.add_argument("--before", action="store_true", help="without the depth and viewing-angle path checks")
+    parser.add_argument("--first-seed", type=int, default=0, help="first scene (default 0; others draw from (11, S))")
     args = parser.parse_args()
     if args.before:
         switch_off_new_checks()
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(11 if args.first_seed == 0 else [11, args.first_seed])
     unit = UNITS[args.kind]
     kept = {mode: [] for mode in MODES[args.kind]}
-    for seed in range(args.scenes):
+    for seed in range(args.first_seed, args.first_seed + args.scenes):
         try:
             problem, real = scene_of(args.kind, seed, rng, args.noise)
         except VsplanError as error:

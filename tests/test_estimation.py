@@ -159,6 +159,53 @@ def test_five_exact_points_never_give_a_wrong_pose_silently(seed):
     assert est.ambiguity is not None or pose_is_right(est, scene)
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 100_000), st.integers(6, 8))
+def test_six_to_eight_exact_points_never_give_a_wrong_pose_silently(seed, n):
+    """Six to eight noise-free points: the true pose (or the ambiguity) is found although the
+    sampling estimators cannot tell a sample's solutions apart at these sizes."""
+    scene = random_scene(n, seed)
+    scene.scale_points = None
+    try:
+        est = estimate(problem_from_dict(scene.to_problem()))
+    except VsplanError:
+        return
+    assert est.ambiguity is not None or pose_is_right(est, scene)
+
+
+def test_six_exact_points_the_samplers_miss_are_found_by_the_subsets(monkeypatch):
+    """random_scene(6, 1032), noise-free: the RANSAC and LMedS matrices all miss the truth, and
+    without the five-point subsets the estimate kept a pose 147 deg off at 0.003 px RMS, with no
+    warning. With them it is the true pose, reprojected to round-off."""
+    from vsplan.estimation import hypotheses
+    scene = random_scene(6, 1032)
+    scene.scale_points = None
+    problem = problem_from_dict(scene.to_problem())
+    est = estimate(problem)
+    assert est.ambiguity is None and pose_is_right(est, scene, 1e-4)
+    assert est.reprojection_rms_px < 1e-4
+    monkeypatch.setattr(hypotheses, "SUBSET_MAX_POINTS", 5)  # the samplers alone
+    without = estimate(problem)
+    assert not pose_is_right(without, scene, 10.0) and without.reprojection_rms_px > 1e-3
+
+
+def test_subset_essentials_rank_the_true_matrix_first():
+    """Every five-point subset of exact points has the true essential matrix among its
+    solutions: it fits every point (Sampson distance to round-off) and comes first."""
+    from vsplan.estimation.hypotheses import sampson_distances, subset_essentials
+    scene = random_scene(7, 3)
+    scene.scale_points = None
+    x_des, x_ini = normalized_views(problem_from_dict(scene.to_problem()))
+    X = scene.X_DC_initial().inverse()  # x_ini = R x_des + t
+    t = X.translation() / np.linalg.norm(X.translation())
+    E_true = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ X.rotation().matrix()
+    kept = subset_essentials(x_des, x_ini, 4)
+    assert len(kept) == 4
+    assert abs(kept[0].ravel() @ E_true.ravel()) / np.linalg.norm(E_true) > 1 - 1e-8
+    sums = [float(np.sum(sampson_distances(E, x_des, x_ini))) for E in kept]
+    assert sums == sorted(sums) and sums[0] < 1e-14 < sums[1]
+
+
 def test_ambiguity_fires_at_the_papers_noise_and_not_on_exact_or_wide_views():
     """Fig. 1 with 1 px noise and the coarse K_hat: the nine dots do not pin the depth (the
     measurement: wrong branches at depth ratio 0.35-0.9). Noise-free, or forty points in a wide

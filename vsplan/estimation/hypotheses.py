@@ -2,9 +2,10 @@
 
 Every pose is (R, t) with x_ini = R x_des + t, ||t|| = 1, in the desired camera frame. The
 starts are every physically distinct solution the data suggest: all essential matrices of
-OpenCV's normalized eight-point, five-point RANSAC (two thresholds) and LMedS estimators (the
-five-point solver returns up to ten per sample), each with its four decompositions (so the
-twisted-pair partner too), every homography decomposition, and, for the best refined poses,
+OpenCV's normalized eight-point, five-point RANSAC (three thresholds) and LMedS estimators (the
+five-point solver returns up to ten per sample) and, with 6 to 8 points, the best-fitting
+solutions of every five-point subset, each with its four decompositions (so the twisted-pair
+partner too), every homography decomposition, and, for the best refined poses,
 their bas-relief partners (the relief reflected about its median depth) and depth-stretched
 variants (relief x 0.5 and x 2, whole depth x 0.5 and x 2), posed by PnP. Each start is refined
 by minimizing the pixel reprojection error of all points in both views; refined poses that keep
@@ -13,6 +14,7 @@ every point in front of both cameras are kept, the same minimum reached twice on
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import cv2
@@ -30,6 +32,10 @@ DUPLICATE_DEPTH = 1e-3
 #: eight-point system's ninth singular value to its eighth.
 EXACT_EPIPOLAR = 1e-6
 EXACT_NULL_SPACE = 1e-6
+#: Up to this many points, every five-point subset is solved (essential_matrices) and the
+#: SUBSET_STARTS distinct solutions that fit every point best are started from too.
+SUBSET_MAX_POINTS = 8
+SUBSET_STARTS = 4
 #: Relief and whole-depth factors of the partner starts built from a refined pose.
 RELIEF_FACTORS = (-1.0, 0.5, 2.0)
 DEPTH_FACTORS = (0.5, 2.0)
@@ -200,6 +206,14 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
     run: every sample's solutions include that matrix and every point is its inlier, so each
     would return it again (or a matrix within round-off of it), whose starts are skipped as the
     same start or refine to the same minima.
+
+    With 6 to SUBSET_MAX_POINTS points the samplers cannot tell a sample's solutions apart:
+    LMedS's median error is that of a point of the sample itself (five of at most nine), which
+    every solution of the sample fits exactly, and RANSAC's consensus ties between the solutions
+    that fit the few other points within the threshold. So the best-fitting solutions of every
+    five-point subset (subset_essentials) are added: on random_scene(6, 1032), noise-free, the
+    samplers' four matrices all missed the truth and the estimate kept a pose 147 deg off that
+    fits at 0.003 px RMS (tests/test_estimation.py).
     """
     found = []
     if len(x_des) >= 8:
@@ -208,6 +222,8 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             found.append(E)
             if _unique_and_exact(E, x_des, x_ini):
                 return found
+    if 5 < len(x_des) <= SUBSET_MAX_POINTS:
+        found += subset_essentials(x_des, x_ini, SUBSET_STARTS)
     for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.RANSAC, 1e-2), (cv2.LMEDS, 1e-3)):
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
                                     threshold=threshold, maxIters=1000)
@@ -215,6 +231,40 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             continue
         found += [E[k:k + 3] for k in range(0, E.shape[0] - 2, 3) if np.all(np.isfinite(E[k:k + 3]))]
     return found
+
+
+def subset_essentials(x_des: np.ndarray, x_ini: np.ndarray, count: int) -> list[np.ndarray]:
+    """The `count` distinct essential matrices (unit Frobenius norm) that fit every point best
+    (sum of squared Sampson distances) among every solution of every five-point subset
+    (OpenCV's five-point solver, which returns every solution of a minimal sample)."""
+    solutions = []
+    for subset in itertools.combinations(range(len(x_des)), 5):
+        rows = list(subset)
+        E, _ = cv2.findEssentialMat(x_des[rows], x_ini[rows], np.eye(3), method=cv2.RANSAC, threshold=1e-3)
+        if E is not None:
+            solutions.append(E.reshape(-1, 3, 3))
+    if not solutions:
+        return []
+    E = np.concatenate(solutions)
+    E = E[np.all(np.isfinite(E), axis=(1, 2))]
+    E /= np.linalg.norm(E, axis=(1, 2))[:, None, None]
+    kept: list[np.ndarray] = []
+    for k in np.argsort(np.sum(sampson_distances(E, x_des, x_ini), axis=-1)):
+        if not any(min(np.linalg.norm(E[k] - F), np.linalg.norm(E[k] + F)) < 1e-6 for F in kept):
+            kept.append(E[k])
+        if len(kept) == count:
+            break
+    return kept
+
+
+def sampson_distances(E: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray) -> np.ndarray:
+    """(..., n) squared Sampson distances of the correspondences x_ini ~ E x_des (normalized
+    units) for each essential matrix of E (..., 3, 3)."""
+    a = np.column_stack([x_des, np.ones(len(x_des))])
+    b = np.column_stack([x_ini, np.ones(len(x_ini))])
+    Ea, Etb = a @ np.swapaxes(E, -1, -2), b @ E  # (..., n, 3): rows E a_k and E' b_k
+    return (np.sum(b * Ea, axis=-1) ** 2
+            / (Ea[..., 0] ** 2 + Ea[..., 1] ** 2 + Etb[..., 0] ** 2 + Etb[..., 1] ** 2))
 
 
 def eight_point_essential(x_des: np.ndarray, x_ini: np.ndarray) -> np.ndarray | None:
@@ -245,8 +295,7 @@ def _unique_and_exact(E: np.ndarray, x_des: np.ndarray, x_ini: np.ndarray) -> bo
     b = np.column_stack([x_ini, np.ones(len(x_ini))])
     A = (b[:, :, None] * a[:, None, :]).reshape(len(a), 9)
     s = np.linalg.svd(A, compute_uv=False)
-    Ea, Etb = a @ E.T, b @ E
-    sampson = np.sum(b * Ea, axis=1) ** 2 / (Ea[:, 0] ** 2 + Ea[:, 1] ** 2 + Etb[:, 0] ** 2 + Etb[:, 1] ** 2)
+    sampson = sampson_distances(E, x_des, x_ini)
     return bool(s[8] < EXACT_NULL_SPACE * s[7] and np.all(np.sqrt(sampson) < EXACT_EPIPOLAR))
 
 
