@@ -75,6 +75,30 @@ def test_too_few_points_for_the_essential_matrix():
         estimate(problem_from_dict(d))
 
 
+def four_point_scene(rotation_only: bool, model: bool = False):
+    from dataclasses import replace
+    scene = planar_scene(rotation_only)
+    return replace(scene, points_W=scene.points_W[:4], model=model)
+
+
+def test_four_points_give_a_pose_only_with_their_model_or_zero_parallax():
+    """Four points fit a homography and a family of scenes exactly: model-free, only a pure
+    rotation is estimated; a translated view is refused in one line (it used to stop in
+    MINPACK: 17 unknowns, 16 residuals), and with the model PnP gives the pose."""
+    translated = four_point_scene(rotation_only=False).to_problem()
+    for estimator in ("auto", "homography", "essential"):
+        with pytest.raises(VsplanError, match="at least 5 points"):
+            estimate(problem_from_dict(translated | {"planner": {"estimator": estimator}}))
+    rotated = estimate(problem_from_dict(four_point_scene(rotation_only=True).to_problem()))
+    assert rotated.method == "rotation"
+    scene = four_point_scene(rotation_only=False, model=True)
+    est = estimate(problem_from_dict(scene.to_problem()))
+    X = scene.X_DC_initial()
+    assert est.method == "model" and est.ambiguity is None
+    assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 1e-4
+    np.testing.assert_allclose(est.t_ini, X.translation(), atol=1e-6)
+
+
 def test_collinear_points_are_refused():
     d = fig1_scene().to_problem()
     d["points_initial"] = [[100 + 10 * i, 200 + 5 * i] for i in range(9)]
@@ -204,6 +228,23 @@ def test_subset_essentials_rank_the_true_matrix_first():
     assert abs(kept[0].ravel() @ E_true.ravel()) / np.linalg.norm(E_true) > 1 - 1e-8
     sums = [float(np.sum(sampson_distances(E, x_des, x_ini))) for E in kept]
     assert sums == sorted(sums) and sums[0] < 1e-14 < sums[1]
+
+
+def test_a_near_minimum_beyond_the_confidence_region_is_ambiguous(monkeypatch):
+    """Five coplanar noise-free points (random_scene(5, 2014) flattened onto z = 0) fit exactly
+    at poses 4-9 deg apart: not distinct by the planning tolerances, but far outside the exact
+    fit's confidence region, which is all the certificate's error model covers. The estimate is
+    ambiguous; without that test it kept a pose 4.9 deg off silently."""
+    from dataclasses import replace
+    from vsplan.estimation import ambiguity
+    scene = random_scene(5, 2014)
+    scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, 0.0]), scale_points=None)
+    problem = problem_from_dict(scene.to_problem())
+    est = estimate(problem)
+    assert est.ambiguity is not None and "beyond the best pose's linearized confidence region" in est.ambiguity
+    monkeypatch.setattr(ambiguity.PoseDifference, "beyond", lambda self, region: False)
+    silent = estimate(problem)
+    assert silent.ambiguity is None and not pose_is_right(silent, scene, 1.0)
 
 
 def test_ambiguity_fires_at_the_papers_noise_and_not_on_exact_or_wide_views():

@@ -9,8 +9,10 @@ exceed that with probability 1 %, so a true pose is wrongly rejected at most 1 %
 sigma_eff^2 = max(sigma^2, C_best / (n - 5)): a best fit worse than the stated noise (a coarse
 K_hat) widens the test instead of trusting it.
 
-Two kinds of second pose count: a distinct local minimum that passes the test, and a pose of
-the best minimum's own confidence region (linearized covariance sigma_eff^2 (J'J)^+ of the
+Three kinds of second pose count: a distinct local minimum that passes the test; a minimum that
+passes it, is not distinct but lies beyond the best minimum's confidence region (below), which
+is the error model the certificate's margins use (five coplanar noise-free points fit exactly at
+poses 5 deg apart); and a pose of the best minimum's own confidence region (linearized covariance sigma_eff^2 (J'J)^+ of the
 refinement; each quantity's own 99 % interval, chi-square with one degree of freedom) that lies
 far from it. Poses are distinct when their
 rotations differ by more than ROTATION_DEG, their translation directions by more than
@@ -45,6 +47,12 @@ class PoseDifference:
         """Whether the difference matters (beyond the tolerances of this module)."""
         return (self.rotation_deg > ROTATION_DEG or self.direction_deg > DIRECTION_DEG
                 or abs(np.log(self.depth_ratio)) > np.log1p(DEPTH_RATIO))
+
+    def beyond(self, region: PoseDifference) -> bool:
+        """Whether this difference leaves a confidence region's half-widths (region: a
+        confidence_difference) in rotation, translation direction or depth."""
+        return (self.rotation_deg > region.rotation_deg or self.direction_deg > region.direction_deg
+                or abs(np.log(self.depth_ratio)) > np.log(region.depth_ratio))
 
     def describe(self) -> str:
         """The difference in words."""
@@ -94,6 +102,17 @@ def competing_poses_sentence(count: int, noise_px: float, other_rms: float, best
     return (f"ambiguous pose: {count} other pose(s) explain the points within the noise "
             f"({level_in_words(noise_px)}; {other_rms:.2f} vs {best_rms:.2f} px RMS), the nearest "
             f"with {diff.describe()}")
+
+
+def uncovered_minimum_sentence(noise_px: float, other_rms: float, best_rms: float, diff: PoseDifference,
+                               region: PoseDifference) -> str:
+    """The ambiguity sentence for a minimum within the test that is not distinct but lies beyond
+    the best minimum's confidence region (which the uncertainty of the certificate is)."""
+    return (f"ambiguous pose: another pose explains the points within the noise ({level_in_words(noise_px)}; "
+            f"{other_rms:.2g} vs {best_rms:.2g} px RMS) with {diff.describe()}, beyond the best pose's "
+            f"linearized confidence region (half-widths: rotation {region.rotation_deg:.2g} deg, translation "
+            f"direction {region.direction_deg:.2g} deg, depth ratio {region.depth_ratio:.3g}), so the error "
+            "model of the certificate would not cover it")
 
 
 def difference(R1: np.ndarray, t1: np.ndarray, z1: np.ndarray, R2: np.ndarray, t2: np.ndarray,

@@ -24,14 +24,18 @@ from scipy.stats import chi2
 from vsplan.errors import VsplanError
 from vsplan.estimation.ambiguity import (CONFIDENCE, competing_poses_sentence, confidence_difference,
                                          degrees_of_freedom, difference, effective_variance,
-                                         level_in_words, rejection_threshold_px2, rms_px)
+                                         level_in_words, rejection_threshold_px2, rms_px,
+                                         uncovered_minimum_sentence)
 from vsplan.estimation.hypotheses import Candidate, LostPoint, refined_candidates
 from vsplan.estimation.uncertainty import linearize, uncertainty_of
 from vsplan.estimation.result import (AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, SCALE_UNUSED,
                                       ZERO_PARALLAX, Estimate, reprojection_rms)
 from vsplan.problem import Problem
 
-MIN_POINTS = {"homography": 4, "essential": 5}
+#: Points each estimator needs. `auto` needs 4 (a zero-parallax rotation); a pose with depth
+#: needs 5 (POSE_MIN_POINTS, pose_needs_five_points).
+MIN_POINTS = {"homography": 5, "essential": 5}
+POSE_MIN_POINTS = 5
 
 
 def estimate_two_view(problem: Problem) -> Estimate:
@@ -62,9 +66,10 @@ def estimate_two_view(problem: Problem) -> Estimate:
                                    "cannot fix the depths of the points")
             est.warnings.append(SCALE_UNUSED)
         return est
-    method, why = _method(choice, h_rms, threshold, n)
-    sources = {"homography": ("homography",), "essential": ("essential",)}.get(
-        choice, ("homography",) if n < MIN_POINTS["essential"] else ("essential", "homography"))
+    if n < POSE_MIN_POINTS:
+        raise VsplanError(pose_needs_five_points(n))
+    method, why = _method(choice, h_rms, threshold)
+    sources = {"homography": ("homography",), "essential": ("essential",)}.get(choice, ("essential", "homography"))
     H_norm = np.linalg.inv(K) @ H @ K if np.isfinite(h_rms) else None
     x_des, x_ini = m_des[:, :2] / m_des[:, 2:3], m_ini[:, :2] / m_ini[:, 2:3]
     lost: list[LostPoint] = []
@@ -85,6 +90,15 @@ def estimate_two_view(problem: Problem) -> Estimate:
     return Estimate(R_ini, t_ini, points, method, why, units, rms, h_rms, notes, codes,
                     ambiguity=ambiguity, candidates=len(found),
                     uncertainty=uncertainty_of(problem, lin, t_ini), linearization=lin)
+
+
+def pose_needs_five_points(n: int) -> str:
+    """Why two views of fewer than five points give no pose with depth, in one line."""
+    return (f"two views of {n} points do not determine the scene: its {3 * n + 5} unknowns (pose, "
+            f"depths, rays) face {4 * n} image coordinates, so the points fit a family of scenes "
+            "exactly (and a homography too, so their being coplanar cannot be checked); the "
+            f"two-view estimate needs at least {POSE_MIN_POINTS} points, or give the object's "
+            "model_points (PnP needs 4)")
 
 
 def no_pose_reason(noise_px: float, lost: list[LostPoint], n: int) -> str:
@@ -115,13 +129,11 @@ def no_pose_reason(noise_px: float, lost: list[LostPoint], n: int) -> str:
             "or more noise than noise_px)")
 
 
-def _method(choice: str, h_rms: float, threshold: float, n: int) -> tuple[str, str]:
-    if choice == "homography" or (choice == "auto" and (h_rms < threshold or n < MIN_POINTS["essential"])):
+def _method(choice: str, h_rms: float, threshold: float) -> tuple[str, str]:
+    if choice == "homography" or (choice == "auto" and h_rms < threshold):
         return "homography", (
             f"homography transfers the points to {h_rms:.2f} px RMS (< {threshold:g} px): planar "
-            "scene or small parallax" if choice == "auto" and h_rms < threshold else
-            "homography requested" if choice == "homography" else
-            f"only {n} points: homography (the essential matrix needs 5)")
+            "scene or small parallax" if choice == "auto" else "homography requested")
     return "essential", ("essential matrix requested" if choice == "essential" else
                          f"homography transfer error {h_rms:.2f} px RMS >= {threshold:g} px: general "
                          "3D scene, essential matrix")
@@ -141,6 +153,9 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
     """
     best = found[0]
     threshold = rejection_threshold_px2(problem.noise_px, best.cost, n)
+    region = confidence_difference(best.jacobian, best.t_basis, best.X,
+                                   effective_variance(problem.noise_px, best.cost, n),
+                                   None if problem.scale is None else tuple(problem.scale["points"]))
     R1, t1, X1, _ = _in_problem_units(problem, best)
     for other in found[1:]:
         if other.cost - best.cost > threshold:
@@ -150,9 +165,9 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
         if diff.distinct():
             return competing_poses_sentence(sum(c.cost - best.cost <= threshold for c in found) - 1,
                                             problem.noise_px, rms_px(other.cost, n), rms_px(best.cost, n), diff)
-    region = confidence_difference(best.jacobian, best.t_basis, best.X,
-                                   effective_variance(problem.noise_px, best.cost, n),
-                                   None if problem.scale is None else tuple(problem.scale["points"]))
+        if diff.beyond(region):
+            return uncovered_minimum_sentence(problem.noise_px, rms_px(other.cost, n), rms_px(best.cost, n),
+                                              diff, region)
     if region.distinct():
         return (f"ambiguous pose: the points do not pin the pose within the noise "
                 f"({level_in_words(problem.noise_px)}, linearized): poses up to {region.describe()} "
