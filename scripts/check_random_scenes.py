@@ -11,6 +11,8 @@ points and K (PnP, vsplan.ground_truth):
 - `free`: `random_free_sphere_problem`, the `sphere` scenes planned model-free (the distance
   between two points given instead of the model; uniform noise of half-width `--noise`, default
   0.1 px, since at 1 px these narrow views are mostly ambiguous), the same clearance check;
+- `planar`: `random_planar_sphere_problem` (four coplanar dots given as the model, the usual
+  servoing target, with the `sphere` kind's sphere, noise and K_hat), the same clearance check;
 - `depth`: `random_depth_problem` (min_depth at the true straight line's smallest depth): the
   smallest real depth less min_depth (`tracked_depth`), for `nominal` and `robust`;
 - `viewing`: `random_viewing_problem` (true views 2 deg within a 60 deg limit, an 8 cm sphere
@@ -20,7 +22,7 @@ points and K (PnP, vsplan.ground_truth):
 `--before` switches the depth and viewing-angle path checks off (what `robust` did before
 them), to compare.
 
-    python scripts/check_random_scenes.py [--kind sphere|free|depth|viewing] [--scenes 30] [--noise 0.1] [--before]
+    python scripts/check_random_scenes.py [--kind sphere|free|planar|depth|viewing] [--scenes 30] [--noise 0.1] [--before]
     python scripts/check_random_scenes.py --first-seed 1000   # scenes nobody has looked at
 
 `--first-seed S` checks scenes S, S + 1, ... with the draws (sphere offsets, K_hat) from a
@@ -38,23 +40,24 @@ import argparse
 import numpy as np
 
 from vsplan.errors import VsplanError
-from vsplan.examples import (random_depth_problem, random_free_sphere_problem, random_sphere_problem,
-                             random_viewing_problem)
+from vsplan.examples import (random_depth_problem, random_free_sphere_problem, random_planar_sphere_problem,
+                             random_sphere_problem, random_viewing_problem)
 from vsplan.ground_truth import tracked_clearance, tracked_depth, tracked_viewing_angles
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 
 CLEARANCE_M = 0.01
-MODES = {"sphere": ("robust", "robust_path"), "free": ("robust", "robust_path"), "depth": ("nominal", "robust"),
-         "viewing": ("nominal", "robust")}
-UNITS = {"sphere": "mm", "free": "mm", "depth": "mm", "viewing": "deg"}
+MODES = {"sphere": ("robust", "robust_path"), "free": ("robust", "robust_path"), "planar": ("robust", "robust_path"),
+         "depth": ("nominal", "robust"), "viewing": ("nominal", "robust")}
+UNITS = {"sphere": "mm", "free": "mm", "planar": "mm", "depth": "mm", "viewing": "deg"}
 
 
 def scene_of(kind: str, seed: int, rng: np.random.Generator, noise_px: float = 0.1):
     """(problem, real margin of a plan) of random scene `seed` of the kind (noise_px: the
     half-width of the `free` kind's noise)."""
-    if kind in ("sphere", "free"):
+    if kind in ("sphere", "free", "planar"):
         d, scene = (random_sphere_problem(seed, rng, CLEARANCE_M) if kind == "sphere"
+                    else random_planar_sphere_problem(seed, rng, CLEARANCE_M) if kind == "planar"
                     else random_free_sphere_problem(seed, rng, CLEARANCE_M, noise_px))
         problem = problem_from_dict(d)
         return problem, lambda result: 1e3 * tracked_clearance(result, problem, scene)

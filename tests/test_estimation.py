@@ -337,6 +337,27 @@ def test_large_planar_model_nearby_is_not_ambiguous():
         assert np.linalg.norm(est.t_ini - X.translation()) < 0.01
 
 
+def test_four_model_points_the_sqpnp_start_misses_are_found_by_epnp(monkeypatch):
+    """random_scene(4, 2005) with its model, noise-free: SQPnP's one solution for the desired
+    view refines to a 638 px^2 minimum, and the joint refinement kept a pose 157 deg off at 8.9 px
+    RMS. EPnP's solution is a start too, and the estimate is exact."""
+    import cv2
+    from dataclasses import replace
+    from vsplan.estimation import model_based
+    scene = replace(random_scene(4, 2005), model=True, scale_points=None)
+    problem = problem_from_dict(scene.to_problem())
+    est = estimate(problem)
+    X = scene.X_DC_initial()
+    assert est.method == "model" and est.ambiguity is None and est.reprojection_rms_px < 1e-6
+    assert rotation_error_deg(est.R_ini, X.rotation().matrix()) < 1e-4
+    np.testing.assert_allclose(est.t_ini, X.translation(), atol=1e-7)
+    solutions = model_based._solutions
+    monkeypatch.setattr(model_based, "_solutions",
+                        lambda M, p, K, flag: [] if flag == cv2.SOLVEPNP_EPNP else solutions(M, p, K, flag))
+    without = estimate(problem)
+    assert without.reprojection_rms_px > 1.0 and rotation_error_deg(without.R_ini, X.rotation().matrix()) > 10.0
+
+
 def test_model_points_may_leave_points_unknown():
     scene = fig1_scene()
     model = scene.points_W.tolist()

@@ -330,7 +330,13 @@ def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: floa
     a 4 cm sphere 3 cm off the straight line at 55 % of the way, 1 px uniform noise, K_hat with
     focal errors of up to 5 % and a principal point up to 10 px off (drawn from rng; declared box
     10 % / 20 px), the given obstacle clearance (meters)."""
-    scene = random_scene(12, 100 + seed)
+    return _with_sphere_model_problem(random_scene(12, 100 + seed), seed, rng, clearance_m)
+
+
+def _with_sphere_model_problem(scene: Scene, seed: int, rng: np.random.Generator,
+                               clearance_m: float) -> tuple[dict, Scene]:
+    """The scene with a 4 cm sphere 3 cm off its straight line at 55 % of the way, its points
+    as the model, 1 px uniform noise (seed), K_hat from rng (random_K_hat, box declared)."""
     c0, c1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
     off = rng.normal(size=3)
     off -= off @ (c1 - c0) / np.dot(c1 - c0, c1 - c0) * (c1 - c0)
@@ -341,6 +347,18 @@ def random_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: floa
     d["calibration_uncertainty"] = dict(RANDOM_K_HAT_BOX)
     d["planner"] = {"obstacle_clearance": clearance_m}
     return d, scene
+
+
+def random_planar_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01,
+                                 n_points: int = 4) -> tuple[dict, Scene]:
+    """(problem dictionary, scene) of `random_sphere_problem` with a planar target of n_points
+    dots (scripts/check_random_scenes.py --kind planar): `random_scene(n_points, 400 + seed)`
+    flattened onto the plane z = 0 of W, its points given as the model (four coplanar dots: the
+    usual visual-servoing target, whose PnP has two poses near each other when seen from afar),
+    the same sphere, noise, K_hat and declared box."""
+    scene = random_scene(n_points, 400 + seed)
+    scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, 0.0]))
+    return _with_sphere_model_problem(scene, seed, rng, clearance_m)
 
 
 def random_free_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01,

@@ -2,7 +2,9 @@
 
 The problem's `model_points` give the object points in an object frame O, meters, in the order
 of the image points (rows of NaN for points not modeled). Each view's pose X_CO comes from PnP
-on the modeled points: every solution of OpenCV's SQPnP and, when the model is planar or nearly
+on the modeled points: every solution of OpenCV's SQPnP and EPnP (SQPnP alone missed the exact
+pose of four noise-free points on 1 of 100 random scenes, 3 of 100 at 0.5 px, keeping fits
+of 2-9 px) and, when the model is planar or nearly
 planar (PLANARITY), both poses of IPPE on the model flattened onto its best plane — a plane
 seen at a distance has two poses that fit it about equally well (the flip of its tilt), and
 either may be the right one — those whose refinement on their own view (MINPACK's
@@ -120,7 +122,7 @@ def is_planar(M: np.ndarray) -> bool:
 
 
 def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
-    """PnP poses (R_CO, t_CO) of one view that lead to distinct minima: every SQPnP solution and,
+    """PnP poses (R_CO, t_CO) of one view that lead to distinct minima: every SQPnP and EPnP solution and,
     for a (nearly) planar model, both IPPE poses of the model flattened onto its best plane; a
     pose whose refinement on the view's pixel reprojection error (refine_view, the model
     itself) reaches a minimum an earlier pose reached is dropped.
@@ -129,7 +131,7 @@ def pnp_poses(M: np.ndarray, p: np.ndarray, K: np.ndarray, key: str) -> list[tup
         VsplanError: no PnP solution.
     """
     M, p = np.ascontiguousarray(M, float), np.ascontiguousarray(p, float)
-    found = list(_solutions(M, p, K, cv2.SOLVEPNP_SQPNP))
+    found = _solutions(M, p, K, cv2.SOLVEPNP_SQPNP) + _solutions(M, p, K, cv2.SOLVEPNP_EPNP)
     if is_planar(M):
         center = M.mean(axis=0)
         normal = np.linalg.svd(M - center)[2][-1]
