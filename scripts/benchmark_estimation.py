@@ -7,6 +7,7 @@ recorded so that two versions of the estimator can be compared.
     python scripts/benchmark_estimation.py --sweep [--seeds 150]
     python scripts/benchmark_estimation.py --noisy-sweep [--seeds 40]
     python scripts/benchmark_estimation.py --sweep --first-seed 1000   # scenes not yet seen
+    python scripts/benchmark_estimation.py --wide-sweep --seeds 40 --first-seed 2000
 
 Cases: `random_n` is vsplan.examples.random_scene(n, seed) noise-free (n = 5, 6, 9, 12);
 `random9_noise1` the same nine-point scenes with 1 px of noise; `fig1_noise1` is Fig. 1 with
@@ -33,7 +34,20 @@ states it), where a right estimate is within the ambiguity test's own
 tolerances of the truth (rotation 5 deg, translation direction 10 deg) and a wrong one is a
 non-ambiguous estimate beyond them: the silent failure the ambiguity test exists to prevent.
 The kinds range from nearly always pinned (9 points at 0.05 px) to nearly never (9 points at
-0.3 px). `--first-seed S` starts either sweep at scene S instead of 0.
+0.3 px).
+
+--wide-sweep is the same count over many more kinds of scene (`WIDE_KINDS`): 4 to 20 points,
+coplanar and shallow clouds, small objects far away, rotations up to 120 deg, exact and noisy,
+model-free and with the model (some model rows unknown); right within 0.1 deg for exact data,
+within the ambiguity test's tolerances for noisy data. A pose beyond those tolerances but within
+the estimate's own 99 % half-widths of rotation and translation direction (its error model,
+which the robust certificate carries) is counted "covered": a wide error model, not a silent
+failure (the model-based estimate has no tolerance test of its region). "wrong" is beyond both.
+"beyond" counts the estimates (right, covered or wrong) farther from the truth than their own
+half-widths in rotation or direction: about 2 % of them if the error model is calibrated (two
+99 % intervals).
+
+`--first-seed S` starts any sweep at scene S instead of 0 (scenes not looked at before).
 """
 
 from __future__ import annotations
@@ -41,6 +55,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -151,17 +166,26 @@ def outcome(scene, problem: dict, rotation_deg: float, direction_deg: float) -> 
     """"refused", "ambiguous", or "right" when the estimate's rotation and translation direction
     are within the given degrees of the scene's truth, else "wrong" (a wrong pose returned
     silently)."""
+    return judged(scene, problem, rotation_deg, direction_deg)[0]
+
+
+def judged(scene, problem: dict, rotation_deg: float, direction_deg: float) -> tuple[str, bool]:
+    """(outcome, beyond): the outcome, and whether an estimate that is not refused or ambiguous
+    is farther from the truth in rotation or translation direction than its own 99 % half-widths
+    (`estimation.uncertainty`: noise and the declared K_hat box) say it can be."""
     try:
         est = estimate(problem_from_dict(problem))
     except VsplanError:
-        return "refused"
+        return "refused", False
     if est.ambiguity is not None:
-        return "ambiguous"
+        return "ambiguous", False
     X = scene.X_DC_initial()
     truth_R, truth_t = X.rotation().matrix(), X.translation() / np.linalg.norm(X.translation())
     rotation = np.degrees(np.arccos(np.clip((np.trace(truth_R.T @ est.R_ini) - 1) / 2, -1, 1)))
     direction = np.degrees(np.arccos(np.clip(est.t_ini @ truth_t / np.linalg.norm(est.t_ini), -1, 1)))
-    return "right" if rotation <= rotation_deg and direction <= direction_deg else "wrong"
+    u = est.uncertainty
+    beyond = rotation > max(u.rotation_deg, RIGHT_DEG) or direction > max(u.direction_deg, RIGHT_DEG)
+    return ("right" if rotation <= rotation_deg and direction <= direction_deg else "wrong"), bool(beyond)
 
 
 #: The noisy sweep's kinds: (number of points, noise half-width h in pixels).
@@ -177,6 +201,74 @@ def noisy_outcome(n: int, half_width_px: float, seed: int) -> str:
     from dataclasses import replace
     scene = replace(random_scene(n, seed, rotation_deg=60.0), scale_points=None)
     return outcome(scene, scene.to_problem(noise_px=half_width_px, seed=seed), *NOISY_RIGHT_DEG)
+
+
+@dataclass(frozen=True)
+class WideKind:
+    """A kind of scene of the wide sweep: `random_scene(n, seed, rotation_deg)` with its points'
+    z scaled by `relief` (0: coplanar) and the whole cloud by `size` (a small object far away),
+    uniform noise of half-width `half_width_px`, and with `model` its points given as
+    `model_points`, the first `unmodeled` rows unknown."""
+
+    n: int
+    rotation_deg: float = 40.0
+    relief: float = 1.0
+    size: float = 1.0
+    half_width_px: float = 0.0
+    model: bool = False
+    unmodeled: int = 0
+
+    def name(self) -> str:
+        shape = ("coplanar" if self.relief == 0 else f"relief {self.relief:g}" if self.relief != 1 else "3D")
+        extra = "".join([f", {self.rotation_deg:g} deg" if self.rotation_deg != 40 else "",
+                         f", size x{self.size:g}" if self.size != 1 else "",
+                         f", {self.half_width_px:g} px" if self.half_width_px else ", exact",
+                         f", model ({self.n - self.unmodeled} known)" if self.model else ""])
+        return f"{self.n} {shape}{extra}"
+
+
+#: The wide sweep's kinds (--wide-sweep): model-free and with the model, few points to many,
+#: coplanar, shallow, small and far, wide rotations, noise-free and noisy.
+WIDE_KINDS = ([WideKind(n) for n in (5, 6, 7, 8, 9, 10, 12, 20)]
+              + [WideKind(n, rotation_deg=120.0) for n in (6, 8, 9, 12)]
+              + [WideKind(n, relief=r) for n, r in ((6, 0.1), (9, 0.1), (12, 0.02), (4, 0.0), (5, 0.0),
+                                                   (6, 0.0), (9, 0.0))]
+              + [WideKind(n, rotation_deg=60.0, half_width_px=h) for n, h in ((6, 0.05), (7, 0.05), (8, 0.1),
+                                                                             (10, 0.1), (12, 0.5), (15, 1.0))]
+              + [WideKind(n, relief=r, half_width_px=h) for n, r, h in ((9, 0.0, 0.1), (12, 0.0, 0.5), (9, 0.1, 0.1),
+                                                                        (20, 0.05, 0.3))]
+              + [WideKind(n, relief=r, half_width_px=h, model=True) for n in (4, 5, 6, 9)
+                 for r in (1.0, 0.0) for h in (0.0, 1.0)]
+              + [WideKind(n, relief=r, size=f, half_width_px=h, model=True)
+                 for n, f, h in ((4, 0.2, 0.5), (6, 0.2, 1.0), (9, 0.1, 1.0), (4, 0.1, 0.0)) for r in (0.0, 1.0)]
+              + [WideKind(9, half_width_px=h, model=True, unmodeled=m) for m, h in ((3, 0.0), (4, 1.0))])
+
+
+def wide_outcome(kind: WideKind, seed: int) -> tuple[str, bool]:
+    """(outcome, beyond its own bound) of a wide-sweep scene (`judged`); a pose beyond the
+    tolerances but within its own bound is "covered"."""
+    from dataclasses import replace
+    scene = random_scene(kind.n, seed, rotation_deg=kind.rotation_deg)
+    scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, kind.relief]) * kind.size,
+                    scale_points=None, model=kind.model)
+    problem = scene.to_problem(noise_px=kind.half_width_px, seed=seed)
+    if kind.unmodeled:
+        problem["model_points"][:kind.unmodeled] = [None] * kind.unmodeled
+    verdict, beyond = judged(scene, problem, *(NOISY_RIGHT_DEG if kind.half_width_px else (RIGHT_DEG, RIGHT_DEG)))
+    return ("covered" if verdict == "wrong" and not beyond else verdict), beyond
+
+
+def wide_sweep(seeds: int, first: int = 0) -> None:
+    """Prints the wide sweep's counts per kind, the estimates beyond their own bound, and the
+    seeds of the wrong ones."""
+    outcomes = ("right", "covered", "ambiguous", "wrong", "refused")
+    print(f"{'scenes':44s}" + "".join(f"{o:>10s}" for o in outcomes) + f"{'beyond':>8s}")
+    for kind in WIDE_KINDS:
+        found = {seed: wide_outcome(kind, seed) for seed in range(first, first + seeds)}
+        verdicts = [o for o, _ in found.values()]
+        wrong = [seed for seed, (o, _) in found.items() if o == "wrong"]
+        print(f"{kind.name():44s}" + "".join(f"{verdicts.count(o):10d}" for o in outcomes)
+              + f"{sum(b for _, b in found.values()):8d}" + (f"   wrong: seeds {wrong}" if wrong else ""), flush=True)
 
 
 def noisy_sweep(seeds: int, first: int = 0) -> None:
@@ -206,6 +298,7 @@ def main() -> None:
     parser.add_argument("--tol", type=float, default=1e-6)
     parser.add_argument("--sweep", action="store_true", help="the noise-free correctness sweep instead")
     parser.add_argument("--noisy-sweep", action="store_true", help="the noisy ground-truth sweep instead")
+    parser.add_argument("--wide-sweep", action="store_true", help="the wide ground-truth sweep instead")
     parser.add_argument("--cpu", action="store_true", help="time this process's CPU time, not wall time")
     parser.add_argument("--first-seed", type=int, default=0,
                         help="first scene of --sweep and --noisy-sweep (default 0; e.g. 1000 for scenes not yet seen)")
@@ -215,6 +308,9 @@ def main() -> None:
         return
     if args.noisy_sweep:
         noisy_sweep(args.seeds, args.first_seed)
+        return
+    if args.wide_sweep:
+        wide_sweep(args.seeds, args.first_seed)
         return
     verdicts, times = run(args.seeds, tuple(args.cases), CLOCK["cpu" if args.cpu else "wall"])
     print(f"{'case':16s} {'median ms':>10s} {'p95 ms':>10s} {'ambiguous':>10s} {'refused':>8s}")
