@@ -213,6 +213,33 @@ def test_six_exact_points_the_samplers_miss_are_found_by_the_subsets(monkeypatch
     assert not pose_is_right(without, scene, 10.0) and without.reprojection_rms_px > 1e-3
 
 
+def fig2_paper_run(index):
+    """(problem, true depths in F_des) of run `index` of the shipped fig2_montecarlo_paper batch,
+    built as the batch builds it."""
+    from vsplan.batch.config import load_config
+    from vsplan.batch.sampling import make_run
+    from vsplan.sim.scenario import resolve, scenario_from_dict
+    from vsplan.sim.simulation import make_problem
+    from vsplan.sim.teach import teach_free
+    r = resolve(scenario_from_dict(make_run(load_config("fig2_montecarlo_paper"), index).scenario, name="run"))
+    views = [teach_free(r.points_W, r.K, r.image_size, X, key).features_px
+             for X, key in ((r.X_WC_desired, "desired"), (r.X_WC_initial, "initial"))]
+    depths = (r.X_WC_desired.inverse().multiply(r.points_W.T)).T[:, 2]
+    return problem_from_dict(make_problem(r, *views)), depths
+
+
+def test_nine_noisy_points_of_fig2_reach_the_right_branch_with_the_subsets(monkeypatch):
+    """Run 603 of fig2_montecarlo_paper (1 px, K_hat of eq. 38): with the five-point subsets the
+    best minimum is on the right branch (depths within the K_hat bias of the truth); with the
+    samplers alone it was on the bas-relief branch (depth ratio 0.455 instead of 1.026)."""
+    from vsplan.estimation import hypotheses
+    problem, depths = fig2_paper_run(603)
+    ratio = np.median(estimate(problem).points_D[:, 2] / depths)
+    assert 1.0 < ratio < 1.1
+    monkeypatch.setattr(hypotheses, "SUBSET_MAX_POINTS", 8)
+    assert np.median(estimate(problem).points_D[:, 2] / depths) < 0.9
+
+
 def test_subset_essentials_rank_the_true_matrix_first():
     """Every five-point subset of exact points has the true essential matrix among its
     solutions: it fits every point (Sampson distance to round-off) and comes first."""

@@ -3,7 +3,7 @@
 Every pose is (R, t) with x_ini = R x_des + t, ||t|| = 1, in the desired camera frame. The
 starts are every physically distinct solution the data suggest: all essential matrices of
 OpenCV's normalized eight-point, five-point RANSAC (three thresholds) and LMedS estimators (the
-five-point solver returns up to ten per sample) and, with 6 to 8 points, the best-fitting
+five-point solver returns up to ten per sample) and, with 6 to 9 points, the best-fitting
 solutions of every five-point subset, each with its four decompositions (so the twisted-pair
 partner too), every homography decomposition, and, for the best refined poses,
 their bas-relief partners (the relief reflected about its median depth) and depth-stretched
@@ -33,8 +33,9 @@ DUPLICATE_DEPTH = 1e-3
 EXACT_EPIPOLAR = 1e-6
 EXACT_NULL_SPACE = 1e-6
 #: Up to this many points, every five-point subset is solved (essential_matrices) and the
-#: SUBSET_STARTS distinct solutions that fit every point best are started from too.
-SUBSET_MAX_POINTS = 8
+#: SUBSET_STARTS distinct solutions that fit every point best are started from too (nine points:
+#: 126 subsets, about 19 ms).
+SUBSET_MAX_POINTS = 9
 SUBSET_STARTS = 4
 #: Relief and whole-depth factors of the partner starts built from a refined pose.
 RELIEF_FACTORS = (-1.0, 0.5, 2.0)
@@ -213,7 +214,9 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
     that fit the few other points within the threshold. So the best-fitting solutions of every
     five-point subset (subset_essentials) are added: on random_scene(6, 1032), noise-free, the
     samplers' four matrices all missed the truth and the estimate kept a pose 147 deg off that
-    fits at 0.003 px RMS (tests/test_estimation.py).
+    fits at 0.003 px RMS (tests/test_estimation.py); on the nine points of the paper's Fig. 2
+    (fig2_montecarlo_paper, 1000 noise seeds) the subsets put 7 more estimates on the right
+    branch and none on the wrong one (docs/batch.md).
     """
     found = []
     if len(x_des) >= 8:
