@@ -15,6 +15,10 @@ points and K (PnP, vsplan.ground_truth):
   servoing target, with the `sphere` kind's sphere, noise and K_hat), the same clearance check;
 - `depth`: `random_depth_problem` (min_depth at the true straight line's smallest depth): the
   smallest real depth less min_depth (`tracked_depth`), for `nominal` and `robust`;
+- `workspace`: `random_workspace_problem` (the `sphere` scenes with a wall 12 cm from the
+  straight line behind the detour, about the K_hat box's path deviation, and 10 mm to keep
+  from it): the smallest real distance to the wall less 10 mm (`tracked_workspace_slack`), for
+  `nominal` and `robust`;
 - `viewing`: `random_viewing_problem` (true views 2 deg within a 60 deg limit, an 8 cm sphere
   to detour around): max_deg less the largest real viewing angle (`tracked_viewing_angles`), for
   `nominal` and `robust`.
@@ -22,7 +26,7 @@ points and K (PnP, vsplan.ground_truth):
 `--before` switches the depth and viewing-angle path checks off (what `robust` did before
 them), to compare.
 
-    python scripts/check_random_scenes.py [--kind sphere|free|planar|depth|viewing] [--scenes 30] [--noise 0.1] [--before]
+    python scripts/check_random_scenes.py [--kind sphere|free|planar|depth|workspace|viewing] [--scenes 30] [--noise 0.1] [--before]
     python scripts/check_random_scenes.py --first-seed 1000   # scenes nobody has looked at
 
 `--first-seed S` checks scenes S, S + 1, ... with the draws (sphere offsets, K_hat) from a
@@ -41,15 +45,15 @@ import numpy as np
 
 from vsplan.errors import VsplanError
 from vsplan.examples import (random_depth_problem, random_free_sphere_problem, random_planar_sphere_problem,
-                             random_sphere_problem, random_viewing_problem)
-from vsplan.ground_truth import tracked_clearance, tracked_depth, tracked_viewing_angles
+                             random_sphere_problem, random_viewing_problem, random_workspace_problem)
+from vsplan.ground_truth import tracked_clearance, tracked_depth, tracked_viewing_angles, tracked_workspace_slack
 from vsplan.planner import plan
 from vsplan.problem import problem_from_dict, with_planner
 
 CLEARANCE_M = 0.01
 MODES = {"sphere": ("robust", "robust_path"), "free": ("robust", "robust_path"), "planar": ("robust", "robust_path"),
-         "depth": ("nominal", "robust"), "viewing": ("nominal", "robust")}
-UNITS = {"sphere": "mm", "free": "mm", "planar": "mm", "depth": "mm", "viewing": "deg"}
+         "depth": ("nominal", "robust"), "workspace": ("nominal", "robust"), "viewing": ("nominal", "robust")}
+UNITS = {"sphere": "mm", "free": "mm", "planar": "mm", "depth": "mm", "workspace": "mm", "viewing": "deg"}
 
 
 def scene_of(kind: str, seed: int, rng: np.random.Generator, noise_px: float = 0.1):
@@ -61,6 +65,10 @@ def scene_of(kind: str, seed: int, rng: np.random.Generator, noise_px: float = 0
                     else random_free_sphere_problem(seed, rng, CLEARANCE_M, noise_px))
         problem = problem_from_dict(d)
         return problem, lambda result: 1e3 * tracked_clearance(result, problem, scene)
+    if kind == "workspace":
+        d, scene = random_workspace_problem(seed, rng)
+        problem = problem_from_dict(d)
+        return problem, lambda result: 1e3 * tracked_workspace_slack(result, problem, scene)
     if kind == "depth":
         d, scene = random_depth_problem(seed, rng)
         problem = problem_from_dict(d)

@@ -464,3 +464,34 @@ def test_five_points_cannot_show_their_noise_so_their_model_is_never_exact():
         d["noise_px"] = 0.0
         lin = estimate(problem_from_dict(d)).linearization
         assert lin.testable == testable and not lin.exact, n
+
+
+def test_the_tracked_workspace_slack_of_exact_data_is_the_plans_own():
+    """Noise-free views through the true K: the camera that sees the tracked images is the
+    planned one, so its slack to the wall is the plan's verified workspace margin."""
+    from vsplan.examples import random_workspace_problem
+    from vsplan.ground_truth import tracked_workspace_slack
+
+    d, scene = random_workspace_problem(2, np.random.default_rng(11))
+    exact = scene.to_problem() | {"planner": d["planner"]}
+    problem = problem_from_dict(exact)
+    result = plan(with_planner(problem, uncertainty="nominal"))
+    assert result.certified and len(problem.workspace) == 1
+    assert tracked_workspace_slack(result, problem, scene, samples=257) == pytest.approx(
+        result.margins["min_workspace_slack"], abs=2e-4)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_workspace_scenes_certified_by_default_keep_the_wall_in_reality(seed):
+    """A wall 12 cm behind the detour, 10 mm to keep (random_workspace_problem): a plan
+    certified by default keeps it for the camera that really sees its tracked images."""
+    from vsplan.examples import random_workspace_problem
+    from vsplan.ground_truth import tracked_workspace_slack
+
+    d, scene = random_workspace_problem(seed, np.random.default_rng(seed))
+    problem = problem_from_dict(d)
+    result = plan(problem)
+    if result.certified:
+        assert tracked_workspace_slack(result, problem, scene) >= 0.0
+    else:
+        assert result.status == "infeasible" and result.reason

@@ -361,6 +361,23 @@ def random_planar_sphere_problem(seed: int, rng: np.random.Generator, clearance_
     return _with_sphere_model_problem(scene, seed, rng, clearance_m)
 
 
+def random_workspace_problem(seed: int, rng: np.random.Generator, wall_m: float = 0.12,
+                             distance_m: float = 0.01) -> tuple[dict, Scene]:
+    """(problem dictionary, scene) of `random_sphere_problem` (its sphere, noise, K_hat, declared
+    box, 10 mm clearance) with a wall (scripts/check_random_scenes.py --kind workspace): the
+    half-space whose plane is parallel to the true straight line, wall_m from it on the side
+    away from the sphere's offset, where the detour around the sphere goes, the camera center
+    to keep distance_m from it (meters)."""
+    d, scene = random_sphere_problem(seed, rng)
+    c0, c1 = scene.X_WC_initial.translation(), scene.X_WC_desired.translation()
+    axis = (c1 - c0) / np.linalg.norm(c1 - c0)
+    offset = np.asarray(scene.obstacles_W[0].center) - (c0 + 0.55 * (c1 - c0))
+    normal = _unit(offset - (offset @ axis) * axis)  # toward the sphere: the wall stands behind the detour
+    scene = replace(scene, workspace_W=[(tuple(normal), tuple(c0 - wall_m * normal), distance_m)])
+    d["workspace"] = scene.workspace_D()
+    return d, scene
+
+
 def random_free_sphere_problem(seed: int, rng: np.random.Generator, clearance_m: float = 0.01,
                                noise_px: float = 0.1) -> tuple[dict, Scene]:
     """(problem dictionary, scene) of `random_sphere_problem` planned model-free: the object's

@@ -75,6 +75,15 @@ def tracked_clearance(plan: Plan, problem: Problem, scene: Scene, samples: int =
                      for ob in problem.obstacles))
 
 
+def tracked_workspace_slack(plan: Plan, problem: Problem, scene: Scene, samples: int = 81) -> float:
+    """Smallest d'(t - o) - w of the camera that sees the tracked images (`tracked_centers`)
+    over every half-space of the problem (F_des, meters): the real run's workspace slack, which a
+    certified plan keeps at least 0."""
+    _, centers = tracked_centers(plan, problem, scene, samples)
+    return float(min(((centers - np.asarray(h.origin)) @ np.asarray(h.direction)).min() - h.distance
+                     for h in problem.workspace))
+
+
 def tracked_depth(plan: Plan, problem: Problem, scene: Scene, samples: int = 81) -> float:
     """Smallest depth along the optical axis of any true point from the camera that sees the
     tracked images (`tracked_poses`), meters: the real run's depth, which a certified plan keeps
