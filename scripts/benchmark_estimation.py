@@ -301,7 +301,8 @@ def main() -> None:
     parser.add_argument("--wide-sweep", action="store_true", help="the wide ground-truth sweep instead")
     parser.add_argument("--cpu", action="store_true", help="time this process's CPU time, not wall time")
     parser.add_argument("--first-seed", type=int, default=0,
-                        help="first scene of --sweep and --noisy-sweep (default 0; e.g. 1000 for scenes not yet seen)")
+                        help="first scene of --sweep, --noisy-sweep and --wide-sweep (default 0; e.g. 1000 for "
+                             "scenes not yet seen)")
     args = parser.parse_args()
     if args.sweep:
         sweep(args.seeds, args.first_seed)

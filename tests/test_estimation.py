@@ -184,9 +184,9 @@ def test_five_exact_points_never_give_a_wrong_pose_silently(seed):
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 100_000), st.integers(6, 8))
-def test_six_to_eight_exact_points_never_give_a_wrong_pose_silently(seed, n):
-    """Six to eight noise-free points: the true pose (or the ambiguity) is found although the
+@given(st.integers(0, 100_000), st.integers(6, 9))
+def test_six_to_nine_exact_points_never_give_a_wrong_pose_silently(seed, n):
+    """Six to nine noise-free points: the true pose (or the ambiguity) is found although the
     sampling estimators cannot tell a sample's solutions apart at these sizes."""
     scene = random_scene(n, seed)
     scene.scale_points = None
@@ -244,7 +244,7 @@ def test_subset_essentials_rank_the_true_matrix_first():
     """Every five-point subset of exact points has the true essential matrix among its
     solutions: it fits every point (Sampson distance to round-off) and comes first."""
     from vsplan.estimation.hypotheses import sampson_distances, subset_essentials
-    scene = random_scene(7, 3)
+    scene = random_scene(8, 3)
     scene.scale_points = None
     x_des, x_ini = normalized_views(problem_from_dict(scene.to_problem()))
     X = scene.X_DC_initial().inverse()  # x_ini = R x_des + t
@@ -252,9 +252,11 @@ def test_subset_essentials_rank_the_true_matrix_first():
     E_true = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ X.rotation().matrix()
     kept = subset_essentials(x_des, x_ini, 4)
     assert len(kept) == 4
+    gaps = [min(np.linalg.norm(E - F), np.linalg.norm(E + F)) for i, E in enumerate(kept) for F in kept[:i]]
+    assert min(gaps) > 1e-3  # the same solution from other subsets (round-off apart) is one start
     assert abs(kept[0].ravel() @ E_true.ravel()) / np.linalg.norm(E_true) > 1 - 1e-8
     sums = [float(np.sum(sampson_distances(E, x_des, x_ini))) for E in kept]
-    assert sums == sorted(sums) and sums[0] < 1e-14 < sums[1]
+    assert sums == sorted(sums) and sums[0] < 1e-14 < 1e-6 < sums[1]
 
 
 def test_a_near_minimum_beyond_the_confidence_region_is_ambiguous(monkeypatch):

@@ -77,11 +77,11 @@ def tracked_clearance(plan: Plan, problem: Problem, scene: Scene, samples: int =
 
 def tracked_workspace_slack(plan: Plan, problem: Problem, scene: Scene, samples: int = 81) -> float:
     """Smallest d'(t - o) - w of the camera that sees the tracked images (`tracked_centers`)
-    over every half-space of the problem (F_des, meters): the real run's workspace slack, which a
-    certified plan keeps at least 0."""
+    over the problem's half-spaces that hold for every a (F_des, meters): the real run's
+    workspace slack, which a certified plan keeps at least 0."""
     _, centers = tracked_centers(plan, problem, scene, samples)
     return float(min(((centers - np.asarray(h.origin)) @ np.asarray(h.direction)).min() - h.distance
-                     for h in problem.workspace))
+                     for h in problem.workspace if h.at is None))
 
 
 def tracked_depth(plan: Plan, problem: Problem, scene: Scene, samples: int = 81) -> float:

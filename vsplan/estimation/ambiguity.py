@@ -9,10 +9,11 @@ exceed that with probability 1 %, so a true pose is wrongly rejected at most 1 %
 sigma_eff^2 = max(sigma^2, C_best / (n - 5)): a best fit worse than the stated noise (a coarse
 K_hat) widens the test instead of trusting it.
 
-Three kinds of second pose count: a distinct local minimum that passes the test; a minimum that
-passes it, is not distinct but lies beyond the best minimum's confidence region (below), which
-is the error model the certificate's margins use (five coplanar noise-free points fit exactly at
-poses 5 deg apart); and a pose of the best minimum's own confidence region (linearized covariance sigma_eff^2 (J'J)^+ of the
+For the two-view estimate three kinds of second pose count: a distinct local minimum that passes
+the test; a minimum that passes it, is not distinct but lies beyond the best minimum's
+confidence region (below), which is the error model the certificate's margins use (five
+coplanar noise-free points fit exactly at poses 4.4 deg apart); and a pose of the best
+minimum's own confidence region (linearized covariance sigma_eff^2 (J'J)^+ of the
 refinement; each quantity's own 99 % interval, chi-square with one degree of freedom) that lies
 far from it. Poses are distinct when their
 rotations differ by more than ROTATION_DEG, their translation directions by more than
@@ -111,8 +112,8 @@ def uncovered_minimum_sentence(noise_px: float, other_rms: float, best_rms: floa
     return (f"ambiguous pose: another pose explains the points within the noise ({level_in_words(noise_px)}; "
             f"{other_rms:.2g} vs {best_rms:.2g} px RMS) with {diff.describe()}, beyond the best pose's "
             f"linearized confidence region (half-widths: rotation {region.rotation_deg:.2g} deg, translation "
-            f"direction {region.direction_deg:.2g} deg, depth ratio {region.depth_ratio:.3g}), so the error "
-            "model of the certificate would not cover it")
+            f"direction {region.direction_deg:.2g} deg, depth {100 * (region.depth_ratio - 1):.2g} %), so the "
+            "error model of the certificate would not cover it")
 
 
 def difference(R1: np.ndarray, t1: np.ndarray, z1: np.ndarray, R2: np.ndarray, t2: np.ndarray,

@@ -34,9 +34,12 @@ EXACT_EPIPOLAR = 1e-6
 EXACT_NULL_SPACE = 1e-6
 #: Up to this many points, every five-point subset is solved (essential_matrices) and the
 #: SUBSET_STARTS distinct solutions that fit every point best are started from too (nine points:
-#: 126 subsets, about 19 ms).
+#: 126 subsets, about 19 ms). Solutions (unit Frobenius norm, either sign) closer than
+#: SUBSET_DISTINCT are one start: the same solution from other subsets differs by round-off
+#: (noise-free) or by the noise, about 1e-3 (a few hundredths of a degree of pose).
 SUBSET_MAX_POINTS = 9
 SUBSET_STARTS = 4
+SUBSET_DISTINCT = 1e-2
 #: Relief and whole-depth factors of the partner starts built from a refined pose.
 RELIEF_FACTORS = (-1.0, 0.5, 2.0)
 DEPTH_FACTORS = (0.5, 2.0)
@@ -237,9 +240,10 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
 
 
 def subset_essentials(x_des: np.ndarray, x_ini: np.ndarray, count: int) -> list[np.ndarray]:
-    """The `count` distinct essential matrices (unit Frobenius norm) that fit every point best
-    (sum of squared Sampson distances) among every solution of every five-point subset
-    (OpenCV's five-point solver, which returns every solution of a minimal sample)."""
+    """The `count` distinct essential matrices (unit Frobenius norm; SUBSET_DISTINCT apart) that
+    fit every point best (sum of squared Sampson distances) among every solution of every
+    five-point subset (OpenCV's five-point solver, which returns every solution of a minimal
+    sample)."""
     solutions = []
     for subset in itertools.combinations(range(len(x_des)), 5):
         rows = list(subset)
@@ -253,7 +257,7 @@ def subset_essentials(x_des: np.ndarray, x_ini: np.ndarray, count: int) -> list[
     E /= np.linalg.norm(E, axis=(1, 2))[:, None, None]
     kept: list[np.ndarray] = []
     for k in np.argsort(np.sum(sampson_distances(E, x_des, x_ini), axis=-1)):
-        if not any(min(np.linalg.norm(E[k] - F), np.linalg.norm(E[k] + F)) < 1e-6 for F in kept):
+        if not any(min(np.linalg.norm(E[k] - F), np.linalg.norm(E[k] + F)) < SUBSET_DISTINCT for F in kept):
             kept.append(E[k])
         if len(kept) == count:
             break

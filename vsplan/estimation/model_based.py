@@ -15,7 +15,10 @@ modeled free; pairs that put a point behind a camera
 are dropped unless no pair is left. The lowest cost wins, and the chi-square test of
 vsplan.estimation.ambiguity (the same as the two-view estimate's, with 4n - 12 - 3m degrees of
 freedom for m points not modeled) says whether another refined pair that differs from it
-explains the data within the noise (`ambiguity`, warning `ambiguous_pose`). The estimate is
+explains the data within the noise (`ambiguity`, warning `ambiguous_pose`). Unlike the two-view
+estimate, no rival inside the planning tolerances and no width of the confidence region makes
+it ambiguous: that region is the error model the robust certificate carries (about 10 deg of
+rotation on the Fig. 2 dice at 1 px with K_hat's box, where every plan succeeds). The estimate is
 in meters in F_des.
 """
 

@@ -49,9 +49,9 @@ def estimate_two_view(problem: Problem) -> Estimate:
     p_ini, p_des = problem.points_initial, problem.points_desired
     choice = problem.planner.estimator
     n = len(p_ini)
-    need = MIN_POINTS.get(choice, 4)
-    if n < need:
-        raise VsplanError(f"the {choice} estimator needs at least {need} points (got {n})")
+    if n < MIN_POINTS.get(choice, 4):
+        raise VsplanError(f"the {choice} estimator: " + pose_needs_five_points(n) if choice in MIN_POINTS
+                          else f"the {choice} estimator needs at least 4 points (got {n})")
     for key, p in (("points_initial", p_ini), ("points_desired", p_des)):
         _check_not_collinear(p, key)
     m_ini, m_des = normalized_coordinates(K, p_ini), normalized_coordinates(K, p_des)
@@ -157,14 +157,13 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
                                    effective_variance(problem.noise_px, best.cost, n),
                                    None if problem.scale is None else tuple(problem.scale["points"]))
     R1, t1, X1, _ = _in_problem_units(problem, best)
-    for other in found[1:]:
-        if other.cost - best.cost > threshold:
-            break
-        R2, t2, X2, _ = _in_problem_units(problem, other)
-        diff = difference(R1, t1, X1[:, 2], R2, t2, X2[:, 2])
+    within = [c for c in found[1:] if c.cost - best.cost <= threshold]
+    diffs = [difference(R1, t1, X1[:, 2], *_depth_pose(problem, c)) for c in within]
+    for other, diff in zip(within, diffs):
         if diff.distinct():
-            return competing_poses_sentence(sum(c.cost - best.cost <= threshold for c in found) - 1,
-                                            problem.noise_px, rms_px(other.cost, n), rms_px(best.cost, n), diff)
+            return competing_poses_sentence(len(within), problem.noise_px, rms_px(other.cost, n),
+                                            rms_px(best.cost, n), diff)
+    for other, diff in zip(within, diffs):
         if diff.beyond(region):
             return uncovered_minimum_sentence(problem.noise_px, rms_px(other.cost, n), rms_px(best.cost, n),
                                               diff, region)
@@ -173,6 +172,12 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
                 f"({level_in_words(problem.noise_px)}, linearized): poses up to {region.describe()} "
                 "explain them")
     return None
+
+
+def _depth_pose(problem: Problem, c: Candidate):
+    """(R_ini, t_ini, depths) of a candidate in problem units (the arguments `difference` takes)."""
+    R_ini, t_ini, points, _ = _in_problem_units(problem, c)
+    return R_ini, t_ini, points[:, 2]
 
 
 def _in_problem_units(problem: Problem, c: Candidate):
