@@ -3,8 +3,8 @@
 Every pose is (R, t) with x_ini = R x_des + t, ||t|| = 1, in the desired camera frame. The
 starts are every physically distinct solution the data suggest: all essential matrices of
 OpenCV's normalized eight-point, five-point RANSAC (three thresholds) and LMedS estimators (the
-five-point solver returns up to ten per sample) and, with 6 to 9 points, the best-fitting
-solutions of every five-point subset, each with its four decompositions (so the twisted-pair
+five-point solver returns up to ten per sample; LMedS from ten points on) and, with 6 to 9
+points, the best-fitting solutions of every five-point subset, each with its four decompositions (so the twisted-pair
 partner too), every homography decomposition, and, for the best refined poses,
 their bas-relief partners (the relief reflected about its median depth) and depth-stretched
 variants (relief x 0.5 and x 2, whole depth x 0.5 and x 2), posed by PnP. Each start is refined
@@ -219,7 +219,9 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
     samplers' four matrices all missed the truth and the estimate kept a pose 147 deg off that
     fits at 0.003 px RMS (tests/test_estimation.py); on the nine points of the paper's Fig. 2
     (fig2_montecarlo_paper, 1000 noise seeds) the subsets put 7 more estimates on the right
-    branch and none on the wrong one (docs/batch.md).
+    branch and none on the wrong one (docs/batch.md). LMedS is then not run: its pick is one
+    solution of one subset, chosen by round-off (without it the same 1000 seeds, and the 1000
+    of fig2_montecarlo_low_noise, give the same outcomes and depth ratios; docs/benchmarks.md).
     """
     found = []
     if len(x_des) >= 8:
@@ -228,9 +230,12 @@ def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]
             found.append(E)
             if _unique_and_exact(E, x_des, x_ini):
                 return found
-    if 5 < len(x_des) <= SUBSET_MAX_POINTS:
+    subsets = 5 < len(x_des) <= SUBSET_MAX_POINTS
+    if subsets:
         found += subset_essentials(x_des, x_ini, SUBSET_STARTS)
     for method, threshold in ((cv2.RANSAC, 1e-3), (cv2.RANSAC, 4e-3), (cv2.RANSAC, 1e-2), (cv2.LMEDS, 1e-3)):
+        if method == cv2.LMEDS and subsets:  # its pick is one sample's solution, chosen by round-off
+            continue
         E, _ = cv2.findEssentialMat(x_des, x_ini, np.eye(3), method=method, prob=0.999,
                                     threshold=threshold, maxIters=1000)
         if E is None:
