@@ -3,7 +3,7 @@
 Every pose is (R, t) with x_ini = R x_des + t, ||t|| = 1, in the desired camera frame. The
 starts are every physically distinct solution the data suggest: all essential matrices of
 OpenCV's normalized eight-point, five-point RANSAC (three thresholds) and LMedS estimators (the
-five-point solver returns up to ten per sample; LMedS from ten points on) and, with 6 to 9
+five-point solver returns up to ten per sample; LMedS except with 6 to 9 points) and, with 6 to 9
 points, the best-fitting solutions of every five-point subset, each with its four decompositions (so the twisted-pair
 partner too), every homography decomposition, and, for the best refined poses,
 their bas-relief partners (the relief reflected about its median depth) and depth-stretched
@@ -191,7 +191,8 @@ def decompositions(E: np.ndarray):
 
 def essential_matrices(x_des: np.ndarray, x_ini: np.ndarray) -> list[np.ndarray]:
     """Essential matrices of the normalized eight-point estimate (n >= 8), five-point RANSAC
-    (thresholds 1, 4 and 10 px at unit focal length 1/1000) and LMedS, every solution of each.
+    (thresholds 1, 4 and 10 px at unit focal length 1/1000) and LMedS (not with 6 to
+    SUBSET_MAX_POINTS points), every solution of each.
 
     The widest consensus is for K_hat's error, not the noise: focal lengths 5 % off move the
     epipolar lines of widely separated views by pixels, and the tighter thresholds then keep a
