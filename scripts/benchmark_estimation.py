@@ -55,7 +55,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -149,7 +149,6 @@ def compare(saved: dict, now: dict, tol: float) -> tuple[list[str], list[str]]:
 
 def sweep_scene(name: str, seed: int):
     """A noise-free sweep scene: random_scene(5, 6 or 7), or 12 points on the plane z = 0."""
-    from dataclasses import replace
     n = {"5 points": 5, "6 points": 6, "7 points": 7, "12 planar points": 12}[name]
     scene = replace(random_scene(n, seed), scale_points=None)
     if name == "12 planar points":
@@ -198,7 +197,6 @@ NOISY_RIGHT_DEG = (ROTATION_DEG, DIRECTION_DEG)
 
 def noisy_outcome(n: int, half_width_px: float, seed: int) -> str:
     """"right", "ambiguous", "wrong" or "refused" of a noisy sweep problem (module docstring)."""
-    from dataclasses import replace
     scene = replace(random_scene(n, seed, rotation_deg=60.0), scale_points=None)
     return outcome(scene, scene.to_problem(noise_px=half_width_px, seed=seed), *NOISY_RIGHT_DEG)
 
@@ -247,7 +245,6 @@ WIDE_KINDS = ([WideKind(n) for n in (5, 6, 7, 8, 9, 10, 12, 20)]
 def wide_outcome(kind: WideKind, seed: int) -> tuple[str, bool]:
     """(outcome, beyond its own bound) of a wide-sweep scene (`judged`); a pose beyond the
     tolerances but within its own bound is "covered"."""
-    from dataclasses import replace
     scene = random_scene(kind.n, seed, rotation_deg=kind.rotation_deg)
     scene = replace(scene, points_W=scene.points_W * np.array([1.0, 1.0, kind.relief]) * kind.size,
                     scale_points=None, model=kind.model)

@@ -32,10 +32,12 @@ from vsplan.estimation.result import (AMBIGUOUS_POSE, POOR_FIT, POOR_FIT_PX, SCA
                                       ZERO_PARALLAX, Estimate, reprojection_rms)
 from vsplan.problem import Problem
 
-#: Points each estimator needs. `auto` needs 4 (a zero-parallax rotation); a pose with depth
-#: needs 5 (POSE_MIN_POINTS, pose_needs_five_points).
-MIN_POINTS = {"homography": 5, "essential": 5}
+#: Points a pose with depth needs (pose_needs_five_points); `auto` estimates fewer, down to
+#: AUTO_MIN_POINTS, only as a zero-parallax rotation.
 POSE_MIN_POINTS = 5
+AUTO_MIN_POINTS = 4
+#: Points each explicit two-view estimator needs.
+MIN_POINTS = {"homography": POSE_MIN_POINTS, "essential": POSE_MIN_POINTS}
 
 
 def estimate_two_view(problem: Problem) -> Estimate:
@@ -49,9 +51,10 @@ def estimate_two_view(problem: Problem) -> Estimate:
     p_ini, p_des = problem.points_initial, problem.points_desired
     choice = problem.planner.estimator
     n = len(p_ini)
-    if n < MIN_POINTS.get(choice, 4):
-        raise VsplanError(f"the {choice} estimator: " + pose_needs_five_points(n) if choice in MIN_POINTS
-                          else f"the {choice} estimator needs at least 4 points (got {n})")
+    if n < MIN_POINTS.get(choice, 0):
+        raise VsplanError(f"the {choice} estimator: {pose_needs_five_points(n)}")
+    if n < AUTO_MIN_POINTS:
+        raise VsplanError(f"the {choice} estimator needs at least {AUTO_MIN_POINTS} points (got {n})")
     for key, p in (("points_initial", p_ini), ("points_desired", p_des)):
         _check_not_collinear(p, key)
     m_ini, m_des = normalized_coordinates(K, p_ini), normalized_coordinates(K, p_des)
@@ -156,9 +159,8 @@ def pose_ambiguity(problem: Problem, found: list[Candidate], n: int) -> str | No
     region = confidence_difference(best.jacobian, best.t_basis, best.X,
                                    effective_variance(problem.noise_px, best.cost, n),
                                    None if problem.scale is None else tuple(problem.scale["points"]))
-    R1, t1, X1, _ = _in_problem_units(problem, best)
-    within = [c for c in found[1:] if c.cost - best.cost <= threshold]
-    diffs = [difference(R1, t1, X1[:, 2], *_depth_pose(problem, c)) for c in within]
+    within, best_pose = [c for c in found[1:] if c.cost - best.cost <= threshold], _depth_pose(problem, best)
+    diffs = [difference(*best_pose, *_depth_pose(problem, c)) for c in within]
     for other, diff in zip(within, diffs):
         if diff.distinct():
             return competing_poses_sentence(len(within), problem.noise_px, rms_px(other.cost, n),
